@@ -1,0 +1,34 @@
+# obm: one-command setup, run, test and benchmark.
+PY      := .venv/bin/python
+STAMP   := .venv/.setup-stamp
+PKGS    := ros2_ws/src/obm_msgs_py ros2_ws/src/obm_plant ros2_ws/src/obm_estimation ros2_ws/src/obm_control
+SCENARIO ?= config/scenarios/default.yaml
+
+.PHONY: setup run run-headless test bench designs clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
+	@test -x $(PY) || python3 -m venv .venv
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
+	@touch $(STAMP)
+
+run: setup
+	$(PY) scripts/simulate.py $(SCENARIO)
+
+run-headless: setup
+	$(PY) scripts/simulate.py $(SCENARIO)
+
+test: setup
+	$(PY) -m pytest -q tests
+
+bench: setup
+	$(PY) scripts/bench.py
+
+designs: setup
+	$(PY) scripts/design_controllers.py
+
+clean:
+	rm -rf .venv runs

@@ -1,0 +1,20 @@
+# attitude_global_double: attitude control in global coordinates: rg1 0->30 deg, rg2 0->90 deg at 10 s;
+# base: 5 deg at pi and 5 deg at 2*pi rad/s (OBM_SPEC §4, §6). Nominal study of the monograph.
+name: attitude_global_double
+problem: attitude_global              # attitude_local | attitude_global | position_global
+duration: 20.0            # s
+Ts: 0.01                  # s, control and measurement sampling period
+payload_width_mm: 5       # 0..10 (5 nominal)
+oscillation:
+  model: double          # none | single | double | bretschneider | ship_roll
+  seed: 0                 # phases of the Bretschneider components
+  onset: 4.0             # s, base at rest before
+sensors:
+  encoder_resolution_deg: 0.18
+  gyro: {sigma_deg_s: 8.0, bias_deg_s: 0.0, drift_deg_s_sqrt_s: 0.0, seed: 1}
+controller:
+  name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/)
+base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
+integrator:
+  substeps: 2             # RK4 steps per control period (docs/integrator.md)
+torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2

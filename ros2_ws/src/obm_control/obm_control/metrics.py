@@ -1,0 +1,56 @@
+"""Run metrics (OBM_SPEC §6): steady-state error ē, peak torques, saturation.
+
+ē uses the true plant state and the *filtered* reference (it equals the raw step to < 1e-8 from
+t = 16 s on): samples t = 16.00 … 20.00 s (401 per link, scaled to the run's Ts and duration: the last
+4 s of the run). Attitude: ē = ‖e_s‖_F / √(2·401) over both links in the problem's coordinates
+(global angles for attitude_global); position: e = distance of the payload centre from the final
+goal, ē = ‖e_s‖_F / √401.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from obm_plant.kinematics import payload_position
+
+STEADY_WINDOW_S = 4.0
+
+
+def tracking_error(problem: str, params, log) -> np.ndarray:
+    """Error samples in the problem's coordinates: (N, 2) [rad] for attitude, (N,) [m] for position."""
+    q, qb, goal = log["q"], log["qb"], log["goal"]
+    if problem == "attitude_local":
+        return goal - q
+    if problem == "attitude_global":
+        qg = np.column_stack([qb + q[:, 0], qb + q[:, 0] + q[:, 1]])
+        return goal - qg
+    final = goal[-1]
+    pos = np.array([payload_position(params, q[k], qb[k]) for k in range(len(qb))])
+    return np.linalg.norm(pos - final, axis=1)
+
+
+def steady_state_slice(t: np.ndarray) -> slice:
+    """Samples of the last ``STEADY_WINDOW_S`` seconds, both ends included (401 at Ts = 0.01, 20 s)."""
+    t_end = t[-1]
+    k0 = int(np.searchsorted(t, t_end - STEADY_WINDOW_S - 1e-9))
+    return slice(k0, len(t))
+
+
+def compute_metrics(problem: str, params, log, tau_max) -> dict:
+    """Metrics of a run log (dict of arrays with keys t, q, qb, goal, tau, tau_raw)."""
+    sl = steady_state_slice(log["t"])
+    if problem == "position_global":
+        e = tracking_error(problem, params, {k: log[k][sl] for k in ("q", "qb")} | {"goal": log["goal"]})
+        rmse, unit = float(np.linalg.norm(e) / np.sqrt(e.size)) * 1e3, "mm"
+    else:
+        e = tracking_error(problem, params, {k: log[k][sl] for k in ("q", "qb", "goal")})
+        rmse, unit = float(np.rad2deg(np.linalg.norm(e) / np.sqrt(e.size))), "deg"
+    tau, tau_raw = log["tau"], log["tau_raw"]
+    sat = np.abs(tau_raw) > np.asarray(tau_max) * (1 + 1e-12)
+    return {
+        "rmse": rmse,
+        "rmse_unit": unit,
+        "peak_torque": np.abs(tau).max(axis=0).tolist(),
+        "saturated_fraction": sat.mean(axis=0).tolist(),
+        "saturated_fraction_any": float(sat.any(axis=1).mean()),
+        "steady_state_samples": int(len(log["t"][sl])),
+    }

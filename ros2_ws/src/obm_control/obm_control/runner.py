@@ -1,0 +1,126 @@
+"""Headless closed-loop runner: plant + sensors + (estimator) + ControllerStep, sample by sample.
+
+``simulate`` is the reference implementation of a run; the ROS graph in lockstep reproduces it.
+Order within sample k (t_k = k·Ts): sensors read the plant (encoders, gyro), the estimator takes the
+gyro sample (if ``base_source: estimator``), the controller computes τ_k, the plant integrates to
+t_{k+1} holding τ_k. The log has n_steps + 1 samples (t = 0 … duration inclusive).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from obm_plant.integrator import stage_times
+from obm_plant.oscillation import make_base_motion
+from obm_plant.params import RigParams, load_rig_params, with_payload
+from obm_plant.plant import NonFiniteStateError, Plant
+from obm_plant.sensors import RateGyro
+
+from .controller import ControllerStep
+from .metrics import compute_metrics
+
+LOG_FIELDS = {  # name: columns
+    "t": 0, "q": 2, "dq": 2, "qb": 0, "dqb": 0, "ddqb": 0, "enc": 3, "gyro": 0,
+    "qb_ctrl": 0, "dqb_ctrl": 0, "r": 2, "goal": 2, "tau": 2, "tau_raw": 2,
+}
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot continue (non-finite state or torque); the message says where."""
+
+
+@dataclass
+class SimResult:
+    scenario: object
+    log: dict
+    metrics: dict
+
+
+def new_log(n: int) -> dict:
+    return {k: np.zeros((n, c)) if c else np.zeros(n) for k, c in LOG_FIELDS.items()}
+
+
+def build_rig(scenario, nominal: RigParams | None = None):
+    """True plant parameters, base motion, plant, gyro and torque limits of a scenario."""
+    nominal = nominal or load_rig_params()
+    true_params = with_payload(nominal, scenario.payload_width_mm)
+    osc = dict(scenario.oscillation)
+    model = osc.pop("model")
+    osc.pop("onset", None)
+    base = make_base_motion(model, onset=scenario.onset, **osc)
+    plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res)
+    g = scenario.gyro
+    gyro = RateGyro(scenario.gyro_sigma, seed=int(g.get("seed", 1)), bias=np.deg2rad(g.get("bias_deg_s", 0.0)),
+                    drift=np.deg2rad(g.get("drift_deg_s_sqrt_s", 0.0)))
+    tau_max = np.asarray(nominal.tau_max) * scenario.torque_limit_scale
+    plant.tau_max = tau_max
+    return true_params, plant, gyro, tau_max
+
+
+def make_base_estimator(scenario):
+    """The base estimator of ``base_source: estimator`` (None for the encoder)."""
+    if scenario.base_source != "estimator":
+        return None
+    from obm_estimation import make_estimator
+    return make_estimator(scenario.estimator, scenario.Ts)
+
+
+def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResult:
+    """Run a scenario headless.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Validated scenario (``obm_control.scenario.load_scenario``).
+    nominal : RigParams, optional
+        Nominal parameters (default ``config/rig.yaml``); the plant gets the scenario's payload.
+    law : object, optional
+        Control-law instance overriding ``scenario.controller``.
+    """
+    nominal = nominal or load_rig_params()
+    true_params, plant, gyro, tau_max = build_rig(scenario, nominal)
+    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
+    estimator = make_base_estimator(scenario)
+    Ts, n = scenario.Ts, scenario.n_steps
+    log = new_log(n + 1)
+    # the base is prescribed: evaluate it once at every sample and RK4 stage time
+    ns = plant.nsub
+    grid = (np.arange(n + 1)[:, None] * Ts + stage_times(0.0, Ts, ns)[None, :])
+    QB, DQB, DDQB = base = plant.base_motion.profile(grid)
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n + 1):
+            t = k * Ts
+            plant.t = t                      # exact sample times (no accumulated rounding)
+            qb, dqb, ddqb = QB[k, 0], DQB[k, 0], DDQB[k, 0]
+            enc = plant.measure(qb)
+            y = gyro.sample(dqb, Ts)
+            est = estimator.push(y) if estimator is not None else None
+            out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
+            _record(log, k, t, plant, qb, dqb, ddqb, enc, y, out)
+            if k < n:
+                plant.advance(out.tau, Ts, (QB[k], DQB[k], DDQB[k]))
+    except (NonFiniteStateError, FloatingPointError) as exc:
+        raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
+    wall = time.perf_counter() - wall0
+    metrics = compute_metrics(scenario.problem, true_params, log, tau_max)
+    metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
+                   controller=ctrl.law.name, scenario=scenario.name)
+    del base
+    return SimResult(scenario=scenario, log=log, metrics=metrics)
+
+
+def _record(log, k, t, plant, qb, dqb, ddqb, enc, y, out) -> None:
+    log["t"][k] = t
+    log["q"][k] = plant.x[:2]
+    log["dq"][k] = plant.x[2:]
+    log["qb"][k], log["dqb"][k], log["ddqb"][k] = qb, dqb, ddqb
+    log["enc"][k] = enc
+    log["gyro"][k] = y
+    log["qb_ctrl"][k], log["dqb_ctrl"][k] = out.obs.qb, out.obs.dqb
+    log["r"][k] = out.r
+    log["goal"][k] = out.goal
+    log["tau"][k] = out.tau
+    log["tau_raw"][k] = out.tau_raw

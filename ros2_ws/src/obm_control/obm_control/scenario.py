@@ -1,0 +1,41 @@
+"""Scenario loading with controller validation (plant-side parsing in :mod:`obm_plant.scenario`)."""
+from __future__ import annotations
+
+from obm_plant.scenario import PROBLEMS, Scenario, ScenarioError, parse_scenario, read_scenario  # noqa: F401
+
+from .laws import LawError, law_names
+
+
+def load_scenario(spec=None, *, controller: str | None = None, payload_width_mm: float | None = None,
+                  resolution_deg: float | None = None, duration: float | None = None) -> Scenario:
+    """Read a scenario (path, name or None for the default) and apply command-line overrides.
+
+    Raises :class:`ScenarioError` with one clear message for any bad key or value.
+    """
+    sc = read_scenario(spec)
+    changes = {}
+    if controller is not None:
+        changes["controller"] = {**sc.controller, "name": controller} if controller == sc.controller.get("name") \
+            else {"name": controller}
+    if payload_width_mm is not None:
+        changes["payload_width_mm"] = payload_width_mm
+    if resolution_deg is not None:
+        changes["encoder_resolution_deg"] = resolution_deg
+    if duration is not None:
+        changes["duration"] = duration
+    if changes:
+        data = sc.to_dict()
+        for k, v in changes.items():
+            if k == "encoder_resolution_deg":
+                data["sensors"]["encoder_resolution_deg"] = v
+            else:
+                data[k] = v
+        data["description"] = sc.description
+        sc = parse_scenario(data, name=sc.name, source=sc.source)
+    name = sc.controller["name"]
+    if not any(name == n or (n.endswith("*") and name.startswith(n[:-1])) for n in law_names()):
+        raise ScenarioError(f"controller {name!r} is unknown; allowed: {', '.join(law_names())}")
+    return sc
+
+
+__all__ = ["PROBLEMS", "Scenario", "ScenarioError", "LawError", "load_scenario", "parse_scenario"]

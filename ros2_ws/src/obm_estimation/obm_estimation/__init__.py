@@ -1,0 +1,1 @@
+"""Base-oscillation estimator: FFT harmonic model, Kalman/H-infinity filter bank, estimator_node."""

@@ -1,0 +1,107 @@
+"""Base-oscillation profiles (OBM_SPEC §4, [2.7]–[2.11]).
+
+Every base motion offers ``profile(t) -> (qb, dqb, ddqb)`` [rad, rad/s, rad/s²] for scalar or array
+scenario time t [s]. The base rests until the onset time, after which the profile runs with time
+measured from onset. The ship-roll model of chapter 7 lives in :mod:`obm_plant.ship_roll`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+OSCILLATION_MODELS = ("none", "single", "double", "bretschneider", "ship_roll")
+
+# Bretschneider construction [2.8]–[2.11]
+BRET_W0 = 0.24 * np.pi       # rad/s, modal frequency
+BRET_WMIN = 0.2 * np.pi      # rad/s
+BRET_WMAX = 0.4 * np.pi      # rad/s
+BRET_N = 10
+BRET_AS = np.pi              # significant amplitude parameter
+BRET_TIME_SCALE = 5.0        # frequencies ×5 for the small-scale rig [2.11]
+
+
+def bretschneider_components(seed: int, n: int = BRET_N):
+    """Amplitudes, unscaled frequencies and phases of the Bretschneider roll [2.8]–[2.10].
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the phase generator (φ_i uniform on [0, 2π), ``numpy.random.default_rng``).
+    n : int
+        Number of components nω.
+
+    Returns
+    -------
+    A : ndarray
+        Amplitudes [rad]; with the square root of [2.10] (spec §4 Note) 0.75°…1.81°.
+    w : ndarray
+        Unscaled angular frequencies ω_i [rad/s] (multiply by 5 for the rig, [2.11]).
+    phi : ndarray
+        Phases [rad].
+    """
+    i = np.arange(n)
+    dw = (BRET_WMAX - BRET_WMIN) / (n - 1)
+    w = BRET_WMIN + i * dw                                                              # [2.8]
+    S = (1.25 / 4.0) * (BRET_W0**4 / w**5) * BRET_AS**2 * np.exp(-1.25 * (BRET_W0 / w) ** 4)  # [2.9]
+    A = (w**2 / 9.8) * np.sqrt(2.0 * S * dw)                                            # [2.10]
+    phi = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, n)
+    return A, w, phi
+
+
+@dataclass(frozen=True)
+class SinusoidMotion:
+    """qb(t) = Σ A_i sin(ω_i (t − t_on) + φ_i) for t ≥ t_on, at rest before [2.7].
+
+    Parameters
+    ----------
+    A : array_like
+        Amplitudes [rad].
+    w : array_like
+        Angular frequencies [rad/s].
+    phi : array_like
+        Phases [rad].
+    onset : float
+        Onset time t_on [s].
+    """
+
+    A: np.ndarray
+    w: np.ndarray
+    phi: np.ndarray
+    onset: float = 0.0
+
+    def profile(self, t):
+        t = np.asarray(t, dtype=float)
+        tau = t - self.onset
+        on = tau >= 0.0
+        arg = np.multiply.outer(np.where(on, tau, 0.0), self.w) + self.phi
+        s, c = np.sin(arg), np.cos(arg)
+        qb = (s @ self.A) * on
+        dqb = (c @ (self.A * self.w)) * on
+        ddqb = -(s @ (self.A * self.w**2)) * on
+        if qb.ndim == 0:
+            return float(qb), float(dqb), float(ddqb)
+        return qb, dqb, ddqb
+
+
+def make_base_motion(model: str, *, onset: float = 0.0, seed: int = 0, **kw):
+    """Base motion by model name (one of ``OSCILLATION_MODELS``).
+
+    ``single``: 10° at 2π rad/s; ``double``: 5° at π and 5° at 2π rad/s; ``bretschneider``: [2.8]–[2.11]
+    with the seeded phases; ``ship_roll``: the chapter-7 ship model (keywords ``case`` 'A1'…'C2' and
+    the options of :func:`obm_plant.ship_roll.make_ship_roll`); ``none``: base at rest.
+    """
+    d = np.deg2rad
+    if model == "none":
+        return SinusoidMotion(np.zeros(0), np.zeros(0), np.zeros(0), onset)
+    if model == "single":
+        return SinusoidMotion(np.array([d(10.0)]), np.array([2 * np.pi]), np.zeros(1), onset)
+    if model == "double":
+        return SinusoidMotion(np.array([d(5.0), d(5.0)]), np.array([np.pi, 2 * np.pi]), np.zeros(2), onset)
+    if model == "bretschneider":
+        A, w, phi = bretschneider_components(seed)
+        return SinusoidMotion(A, BRET_TIME_SCALE * w, phi, onset)
+    if model == "ship_roll":
+        from .ship_roll import make_ship_roll  # chapter-7 model (estimator study)
+        return make_ship_roll(onset=onset, seed=seed, **kw)
+    raise ValueError(f"oscillation.model = {model!r} is unknown; allowed: {', '.join(OSCILLATION_MODELS)}")

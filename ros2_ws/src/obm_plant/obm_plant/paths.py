@@ -1,0 +1,23 @@
+"""Locating the project's ``config/`` directory.
+
+The packages are installed editable from the repository (or by colcon on a native ROS 2 install).
+``OBM_CONFIG_DIR`` overrides the search; otherwise the first ``config/rig.yaml`` found walking up
+from this file, then from the current directory, is used.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def config_dir() -> Path:
+    """Return the directory holding ``rig.yaml``, ``scenarios/`` and ``controllers/``."""
+    env = os.environ.get("OBM_CONFIG_DIR")
+    if env:
+        return Path(env)
+    for start in (Path(__file__).resolve(), Path.cwd().resolve()):
+        for parent in [start, *start.parents]:
+            cand = parent / "config" / "rig.yaml"
+            if cand.is_file():
+                return cand.parent
+    raise FileNotFoundError("cannot find config/rig.yaml; set OBM_CONFIG_DIR to the project's config directory")

@@ -1,0 +1,80 @@
+"""The emulated rig: state, prescribed base motion, ZOH torque, saturation, encoders and gyro.
+
+``Plant.advance`` is the single plant step used by the headless runner and by ``plant_node``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .integrator import k_rk4_interval, stage_times
+from .params import RigParams
+from .sensors import quantize
+
+
+class NonFiniteStateError(RuntimeError):
+    """The plant state became NaN/inf (the run is stopped with this message)."""
+
+
+class Plant:
+    """Two-link arm on the prescribed oscillating base (OBM_SPEC §1–§5).
+
+    Parameters
+    ----------
+    params : RigParams
+        True plant parameters (payload included).
+    base_motion : object
+        Any object with ``profile(t) -> (qb, dqb, ddqb)`` (see :mod:`obm_plant.oscillation`).
+    substeps : int
+        RK4 steps per control interval (see :mod:`obm_plant.integrator`).
+    encoder_res : float, optional
+        Encoder resolution [rad]; defaults to ``params.encoder_res``.
+    """
+
+    def __init__(self, params: RigParams, base_motion, *, substeps: int = 2, encoder_res: float | None = None,
+                 q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0):
+        if substeps < 1:
+            raise ValueError(f"integrator substeps = {substeps!r} must be a positive integer")
+        self.params = params
+        self.p = params.packed()
+        self.base_motion = base_motion
+        self.nsub = int(substeps)
+        self.encoder_res = params.encoder_res if encoder_res is None else float(encoder_res)
+        self.tau_max = np.asarray(params.tau_max, dtype=float)
+        self.x = np.array([q0[0], q0[1], dq0[0], dq0[1]], dtype=float)
+        self.t = float(t0)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.x[:2]
+
+    @property
+    def dq(self) -> np.ndarray:
+        return self.x[2:]
+
+    def base(self, t: float | None = None):
+        """(qb, q̇b, q̈b) at time t (default: now)."""
+        return self.base_motion.profile(self.t if t is None else t)
+
+    def saturate(self, tau) -> np.ndarray:
+        """Clip the torque command to the actuator limits (Table 3.2)."""
+        return np.clip(np.asarray(tau, dtype=float), -self.tau_max, self.tau_max)
+
+    def advance(self, tau, dt: float, base_stages=None) -> None:
+        """Integrate over ``dt`` [s] holding the (already saturated) torque ``tau`` [N m].
+
+        ``base_stages``: optional precomputed (qb, dqb, ddqb) at :func:`stage_times` (t, dt, nsub).
+        """
+        if base_stages is None:
+            base_stages = self.base_motion.profile(stage_times(self.t, dt, self.nsub))
+        qb, dqb, ddqb = base_stages
+        x = k_rk4_interval(self.p, self.x, float(tau[0]), float(tau[1]), qb, dqb, ddqb, dt / self.nsub, self.nsub)
+        if not np.all(np.isfinite(x)):
+            raise NonFiniteStateError(f"plant state became non-finite at t = {self.t + dt:.4f} s: {x}")
+        self.x = x
+        self.t += dt
+
+    def measure(self, qb: float | None = None) -> np.ndarray:
+        """Encoder readings [qb, q1, q2] [rad] at the current time (§5)."""
+        if qb is None:
+            qb = self.base()[0]
+        return quantize(np.array([qb, self.x[0], self.x[1]]), self.encoder_res)
