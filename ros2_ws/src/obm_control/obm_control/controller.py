@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from obm_plant.params import RigParams
@@ -63,25 +65,27 @@ class ControllerStep:
         self._reset_pending = True
         self._tau0 = self.tau_prev.copy() if bumpless else None
 
-    def observe(self, t: float, enc, base=None) -> Observation:
-        """Observation from encoder readings ``enc`` = [qb, q1, q2] (and optional ``base`` = (qb, q̇b))."""
+    def observe(self, t: float, enc, base=None):
+        """(Observation, filtered goal) from encoder readings ``enc`` = [qb, q1, q2] (and optional ``base`` = (qb, q̇b))."""
         q = np.array([enc[1], enc[2]], dtype=float)
         dq = self.dq_est(q)
         dqb_enc = float(self.dqb_est((enc[0],))[0])
         qb, dqb = (float(enc[0]), dqb_enc) if base is None else (float(base[0]), float(base[1]))
-        r, dr, ddr = self.reference.joint(t, qb, dqb, q[0], dq[0])
+        goal = self.reference.goal(t)
+        r, dr, ddr = self.reference.joint(t, qb, dqb, q[0], dq[0], goal)
         r = np.array(r)
-        return Observation(t=t, q=q, dq=dq, qb=qb, dqb=dqb, r=r, dr=np.array(dr), ddr=np.array(ddr),
-                           e=r - q, Ts=self.Ts, problem=self.problem)
+        obs = Observation(t=t, q=q, dq=dq, qb=qb, dqb=dqb, r=r, dr=np.array(dr), ddr=np.array(ddr),
+                          e=r - q, Ts=self.Ts, problem=self.problem)
+        return obs, goal[0]
 
     def __call__(self, t: float, enc, base=None) -> ControlOutput:
-        obs = self.observe(t, enc, base)
+        obs, goal = self.observe(t, enc, base)
         if self._reset_pending:
             self.law.reset(obs, self._tau0)
             self._reset_pending, self._tau0 = False, None
         tau_raw = np.asarray(self.law.step(obs), dtype=float)
-        if tau_raw.shape != (2,) or not np.all(np.isfinite(tau_raw)):
+        if tau_raw.shape != (2,) or not math.isfinite(tau_raw[0] + tau_raw[1]):
             raise FloatingPointError(f"law {self.law.name} returned a non-finite torque {tau_raw} at t = {t:.3f} s")
         tau = np.minimum(np.maximum(tau_raw, -self.tau_max), self.tau_max)
         self.tau_prev = tau
-        return ControlOutput(tau=tau, tau_raw=tau_raw, r=obs.r, goal=self.reference.goal(t)[0], obs=obs)
+        return ControlOutput(tau=tau, tau_raw=tau_raw, r=obs.r, goal=goal, obs=obs)

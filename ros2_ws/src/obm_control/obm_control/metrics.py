@@ -1,7 +1,8 @@
 """Run metrics (OBM_SPEC §6): steady-state error ē, peak torques, saturation.
 
-ē uses the true plant state and the *filtered* reference (it equals the raw step to < 1e-8 from
-t = 16 s on): samples t = 16.00 … 20.00 s (401 per link, scaled to the run's Ts and duration: the last
+ē uses the true plant state and the *filtered* reference, as the spec asks. (The spec's remark that
+the choice does not matter from 16 s on is not quite right: at 16 s the filter still lacks
+e^-7.5 = 5.5e-4 of the step, 0.05° of rg2's 90°, which moves ē of a good controller by ~2 %.) Samples t = 16.00 … 20.00 s (401 per link, scaled to the run's Ts and duration: the last
 4 s of the run). Attitude: ē = ‖e_s‖_F / √(2·401) over both links in the problem's coordinates
 (global angles for attitude_global); position: e = distance of the payload centre from the final
 goal, ē = ‖e_s‖_F / √401.

@@ -59,14 +59,14 @@ class Reference:
         (a, da, dda), (b, db, ddb) = (filtered_steps(t, ini, st) for ini, st in self.channels)
         return (a, b), (da, db), (dda, ddb)
 
-    def joint(self, t: float, qb: float, dqb: float, q1: float, dq1: float):
+    def joint(self, t: float, qb: float, dqb: float, q1: float, dq1: float, goal=None):
         """Joint references (r, ṙ, r̈) as 2-tuples [rad, rad/s, rad/s²] from the controller's view.
 
         attitude_global: r1 = rg1 − qb, r2 = rg2 − qb − q1 (§6); r̈ omits q̈b, q̈1 (not measured).
         position_global: inverse kinematics [5.4]–[5.5] of the filtered target; ṙ, r̈ are zero
         (the laws that need them difference r themselves).
         """
-        (g1, g2), (dg1, dg2), (ddg1, ddg2) = self.goal(t)
+        (g1, g2), (dg1, dg2), (ddg1, ddg2) = goal or self.goal(t)
         if self.problem == "attitude_local":
             return (g1, g2), (dg1, dg2), (ddg1, ddg2)
         if self.problem == "attitude_global":

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from obm_plant.integrator import stage_times
+from obm_plant.integrator import base_stages
 from obm_plant.oscillation import make_base_motion
 from obm_plant.params import RigParams, load_rig_params, with_payload
 from obm_plant.plant import NonFiniteStateError, Plant
@@ -86,9 +86,8 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
     Ts, n = scenario.Ts, scenario.n_steps
     log = new_log(n + 1)
     # the base is prescribed: evaluate it once at every sample and RK4 stage time
-    ns = plant.nsub
-    grid = (np.arange(n + 1)[:, None] * Ts + stage_times(0.0, Ts, ns)[None, :])
-    QB, DQB, DDQB = base = plant.base_motion.profile(grid)
+    QB, DQB, DDQB = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
+    plant.warmup()
     wall0 = time.perf_counter()
     try:
         for k in range(n + 1):
@@ -108,7 +107,6 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
     metrics = compute_metrics(scenario.problem, true_params, log, tau_max)
     metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
                    controller=ctrl.law.name, scenario=scenario.name)
-    del base
     return SimResult(scenario=scenario, log=log, metrics=metrics)
 
 

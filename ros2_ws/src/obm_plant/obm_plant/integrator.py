@@ -54,6 +54,19 @@ def k_rk4_interval_batch(P, X, TAU, QB, DQB, DDQB, h, nsub):
         X[n, :] = k_rk4_interval(P[n], X[n], TAU[n, 0], TAU[n, 1], QB[n], DQB[n], DDQB[n], h, nsub)
 
 
-def stage_times(t0: float, dt: float, nsub: int) -> np.ndarray:
-    """RK4 stage times t0 + k·h/2, k = 0…2·nsub, h = dt/nsub [s]."""
-    return t0 + np.arange(2 * nsub + 1) * (0.5 * dt / nsub)
+def stage_times(t0, dt: float, nsub: int) -> np.ndarray:
+    """RK4 stage times t0 + k·h/2, k = 0…2·nsub, h = dt/nsub [s] (t0 scalar, or an array: one row each)."""
+    return np.add.outer(t0, np.arange(2 * nsub + 1) * (0.5 * dt / nsub))
+
+
+def base_stages(motion, t0, dt: float, nsub: int):
+    """Base (qb, q̇b, q̈b) at the stage times of the interval(s) starting at t0.
+
+    The last stage of an interval takes the profile's left limit, so a jump at the interval's end
+    (the velocity jump at the onset) stays out of the interval and RK4 keeps its order.
+    """
+    times = stage_times(t0, dt, nsub)
+    qb, dqb, ddqb = (np.array(a, dtype=float) for a in motion.profile(times))
+    lqb, ldqb, lddqb = motion.profile(times[..., -1], left=True)
+    qb[..., -1], dqb[..., -1], ddqb[..., -1] = lqb, ldqb, lddqb
+    return qb, dqb, ddqb

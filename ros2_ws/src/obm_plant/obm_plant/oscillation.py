@@ -1,7 +1,8 @@
 """Base-oscillation profiles (OBM_SPEC §4, [2.7]–[2.11]).
 
-Every base motion offers ``profile(t) -> (qb, dqb, ddqb)`` [rad, rad/s, rad/s²] for scalar or array
-scenario time t [s]. The base rests until the onset time, after which the profile runs with time
+Every base motion offers ``profile(t, left=False) -> (qb, dqb, ddqb)`` [rad, rad/s, rad/s²] for
+scalar or array scenario time t [s]; ``left=True`` asks for the left limit where the profile jumps
+(the velocity jumps at the onset), used for the last RK4 stage of an interval ending there. The base rests until the onset time, after which the profile runs with time
 measured from onset. The ship-roll model of chapter 7 lives in :mod:`obm_plant.ship_roll`.
 """
 from __future__ import annotations
@@ -70,10 +71,11 @@ class SinusoidMotion:
     phi: np.ndarray
     onset: float = 0.0
 
-    def profile(self, t):
+    def profile(self, t, left: bool = False):
+        """(qb, q̇b, q̈b) at t; ``left=True`` gives the left limit (at rest exactly at the onset)."""
         t = np.asarray(t, dtype=float)
         tau = t - self.onset
-        on = tau >= 0.0
+        on = tau > 0.0 if left else tau >= 0.0
         arg = np.multiply.outer(np.where(on, tau, 0.0), self.w) + self.phi
         s, c = np.sin(arg), np.cos(arg)
         qb = (s @ self.A) * on

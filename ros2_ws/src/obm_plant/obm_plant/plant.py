@@ -4,9 +4,11 @@
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .integrator import k_rk4_interval, stage_times
+from .integrator import base_stages, k_rk4_interval
 from .params import RigParams
 from .sensors import quantize
 
@@ -59,16 +61,14 @@ class Plant:
         """Clip the torque command to the actuator limits (Table 3.2)."""
         return np.clip(np.asarray(tau, dtype=float), -self.tau_max, self.tau_max)
 
-    def advance(self, tau, dt: float, base_stages=None) -> None:
+    def advance(self, tau, dt: float, stages=None) -> None:
         """Integrate over ``dt`` [s] holding the (already saturated) torque ``tau`` [N m].
 
-        ``base_stages``: optional precomputed (qb, dqb, ddqb) at :func:`stage_times` (t, dt, nsub).
+        ``stages``: optional precomputed :func:`~obm_plant.integrator.base_stages` (t, dt, nsub).
         """
-        if base_stages is None:
-            base_stages = self.base_motion.profile(stage_times(self.t, dt, self.nsub))
-        qb, dqb, ddqb = base_stages
+        qb, dqb, ddqb = base_stages(self.base_motion, self.t, dt, self.nsub) if stages is None else stages
         x = k_rk4_interval(self.p, self.x, float(tau[0]), float(tau[1]), qb, dqb, ddqb, dt / self.nsub, self.nsub)
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(x[0] + x[1] + x[2] + x[3]):   # NaN/inf anywhere makes the sum non-finite
             raise NonFiniteStateError(f"plant state became non-finite at t = {self.t + dt:.4f} s: {x}")
         self.x = x
         self.t += dt
@@ -78,3 +78,8 @@ class Plant:
         if qb is None:
             qb = self.base()[0]
         return quantize(np.array([qb, self.x[0], self.x[1]]), self.encoder_res)
+
+    def warmup(self) -> None:
+        """Load the compiled kernels (first call) without changing the state."""
+        z = np.zeros(2 * self.nsub + 1)
+        k_rk4_interval(self.p, self.x, 0.0, 0.0, z, z, z, 1e-3, self.nsub)

@@ -1,0 +1,47 @@
+"""Shared command-line plumbing: clear one-line errors instead of tracebacks."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+
+class CliError(Exception):
+    """An error to report to the user as one line (exit status 2)."""
+
+
+def run_main(main, argv=None) -> int:
+    """Call ``main(argv)``; expected errors become ``error: …`` on stderr and exit status 2."""
+    from obm_plant.params import ParamError
+    from obm_plant.scenario import ScenarioError
+
+    from .laws import LawError
+    from .runner import SimulationError
+    try:
+        return main(argv) or 0
+    except (CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def to_jsonable(obj):
+    """Convert numpy scalars/arrays (and complex numbers as [re, im]) for ``json.dumps``."""
+    if isinstance(obj, dict):
+        return {k: to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [float(obj.real), float(obj.imag)]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def dumps(obj) -> str:
+    return json.dumps(to_jsonable(obj))

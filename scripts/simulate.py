@@ -1,0 +1,63 @@
+#!/usr/bin/env python3
+"""Run a scenario headless and print its metrics.
+
+    scripts/simulate.py [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG]
+                        [--duration S] [--json] [--plot DIR]
+
+SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
+attitude_global_double).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def simulate_main(argv=None) -> int:
+    from obm_control.cli import dumps
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
+    ap.add_argument("--controller", help="control law: PID, K11..K23, ...")
+    ap.add_argument("--payload-width", type=float, metavar="MM", help="payload width 0..10 mm")
+    ap.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg]")
+    ap.add_argument("--duration", type=float, metavar="S", help="run length [s]")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
+    args = ap.parse_args(argv)
+    sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
+                       resolution_deg=args.resolution, duration=args.duration)
+    res = simulate(scenario=sc)
+    m = dict(res.metrics)
+    if args.plot:
+        from obm_control.plots import plot_run
+        from obm_plant.params import load_rig_params, with_payload
+        params = with_payload(load_rig_params(), sc.payload_width_mm)
+        m["plots"] = [str(p) for p in plot_run(res.log, sc.problem, params, sc_tau_max(sc), args.plot, sc.name)]
+    if args.json:
+        print(dumps(m))
+    else:
+        print(f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']}, payload "
+              f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s)")
+        print(f"controller  {m['controller']}")
+        print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+        print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m")
+        print(f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of samples")
+        print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.3f} s "
+              f"({m['real_time_factor']:.0f}x real time)")
+        for p in m.get("plots", []):
+            print(f"figure      {p}")
+    return 0
+
+
+def sc_tau_max(sc):
+    from obm_plant.params import load_rig_params
+    import numpy as np
+    return np.asarray(load_rig_params().tau_max) * sc.torque_limit_scale
+
+
+if __name__ == "__main__":
+    from obm_control.cli import run_main
+    sys.exit(run_main(simulate_main))
