@@ -1,1 +1,9 @@
-"""Base-oscillation estimator: FFT harmonic model, Kalman/H-infinity filter bank, estimator_node."""
+"""Base-oscillation estimator: FFT harmonic model, Kalman/H-infinity filter bank, estimator_node.
+
+ROS-free core (OBM_SPEC §10): :class:`BaseEstimator` (streaming, ``push(y) -> EstimatorOutput``) and
+:func:`make_estimator` (from a scenario's ``estimator:`` block). See docs/estimation.md.
+"""
+from .config import EstimatorConfig
+from .estimator import STATUSES, BaseEstimator, EstimatorOutput, make_estimator
+
+__all__ = ["EstimatorConfig", "BaseEstimator", "EstimatorOutput", "STATUSES", "make_estimator"]

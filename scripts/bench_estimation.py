@@ -1,0 +1,56 @@
+#!/usr/bin/env python3
+"""Benchmark of the base-oscillation estimator (issue 4): per-sample cost and a 160 s study case.
+
+``bench() -> dict`` with
+* ``estimator_us_per_sample``: mean wall time of ``BaseEstimator.push`` [µs] at the study settings
+  (Δt = 0.1 s, T_FFT = 11.2 s, Δt_FFT = 22.4 s, n = 5, N = 10 → 11 filters), averaged over 4800
+  samples (480 s, model rebuilds included), after a JIT warm-up;
+* ``estimator_us_per_sample_max_rebuild``: the slowest single push (a model rebuild) [µs];
+* ``estimation_case_wall_s``: wall time of one 160 s study case (A1: ship roll, gyro, estimator,
+  RMSE) [s].
+Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from obm_estimation import make_estimator  # noqa: E402
+
+
+def bench() -> dict:
+    import estimation_study
+
+    dt = 0.1
+    rng = np.random.default_rng(0)
+    t = np.arange(4800) * dt
+    y = 0.3 * np.cos(2.2 * t) + 0.1 * np.cos(3.1 * t + 1.0) + np.deg2rad(8.0) * rng.standard_normal(t.size)
+    warm = make_estimator({}, dt)
+    for v in y[:400]:
+        warm.push(v)
+    est = make_estimator({}, dt)
+    push = est.push
+    worst = 0.0
+    t0 = time.perf_counter()
+    for v in y:
+        a = time.perf_counter()
+        push(v)
+        worst = max(worst, time.perf_counter() - a)
+    total = time.perf_counter() - t0
+    estimation_study.run_case("A1", seed=1)          # warm (imports, caches)
+    c0 = time.perf_counter()
+    estimation_study.run_case("A1", seed=0)
+    case = time.perf_counter() - c0
+    return {"estimator_us_per_sample": round(total / y.size * 1e6, 2),
+            "estimator_us_per_sample_max_rebuild": round(worst * 1e6, 1),
+            "estimation_case_wall_s": round(case, 3)}
+
+
+if __name__ == "__main__":
+    print(json.dumps(bench(), indent=1))
