@@ -1,12 +1,49 @@
-"""Control laws, registered by name (``make_law``). See :mod:`obm_control.laws.base` for the interface."""
+"""Control laws, registered by name (``make_law``). See :mod:`obm_control.laws.base` for the interface.
+
+Names: ``PID`` (§8) and the H∞ laws ``K11`` … ``K23`` (design files under ``config/controllers/``).
+The ROS parameters ``controller.type`` / ``controller.design`` map onto them with
+:func:`law_parameters` and :func:`law_from_parameters`.
+"""
+from pathlib import Path
+
+from . import hinf  # noqa: F401  (registers K11..K23)
 from .base import LawError, Observation, law_names, make_law, register_law
 from .pid import PID, pid_factory
 
 register_law("PID", pid_factory)
 
-try:  # H-infinity laws K11..K23 (design files under config/controllers/)
-    from . import hinf as _hinf  # noqa: F401  (registers itself)
-except ImportError:  # pragma: no cover - only while the module is absent
-    pass
 
-__all__ = ["LawError", "Observation", "PID", "law_names", "make_law", "register_law"]
+def law_parameters(name: str) -> tuple[str, str]:
+    """(controller.type, controller.design) of a law name: 'PID' -> ('pid', ''), 'K22' -> ('hinf', 'K22')."""
+    if name == "PID":
+        return "pid", ""
+    if name in hinf.HINF_NAMES:
+        return "hinf", name
+    raise LawError(f"controller {name!r} is unknown; allowed: {', '.join(law_names())}")
+
+
+def law_from_parameters(ctype: str, design: str, scenario, params):
+    """A law from the controller node's parameters.
+
+    ``ctype`` 'pid' -> PID with the scenario's gains; 'hinf' -> the design ``design``: a name
+    (K11…K23) or a design file path. Raises :class:`LawError` with the reason otherwise.
+    """
+    if ctype == "pid":
+        return make_law("PID", scenario, params)
+    if ctype == "hinf":
+        if not design:
+            raise LawError("controller.design is required for controller.type hinf (e.g. K22 or a design file)")
+        if design in hinf.HINF_NAMES:
+            return make_law(design, scenario.replace(controller={"name": design}), params)
+        path = Path(design)
+        if not path.is_file():
+            raise LawError(f"design file {design!r} does not exist (give K11..K23 or a path)")
+        try:
+            return hinf.HinfLaw(path, params, local=scenario.problem == "attitude_local", Ts=scenario.Ts)
+        except hinf.DesignFileError as exc:
+            raise LawError(str(exc)) from None
+    raise LawError(f"controller.type {ctype!r} is unknown; allowed: pid, hinf")
+
+
+__all__ = ["LawError", "Observation", "PID", "law_from_parameters", "law_names", "law_parameters", "make_law",
+           "register_law"]

@@ -1,0 +1,107 @@
+"""Small helpers shared by the OBM nodes: typed parameter declaration, parameter files, executors.
+
+Parameters are declared from a table of :class:`Param` (name, default, description, range or
+choices) so every node documents its parameters the same way. Parameter files use the standard
+``<node_name>: ros__parameters: {...}`` layout (``/**`` applies to every node).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.parameter import Parameter
+
+
+class ParameterFileError(ValueError):
+    """A malformed node parameter file (message names the file and the problem)."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: Sequence[str] | None = None
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only)
+        if self.choices:
+            d.additional_constraints = "one of: " + ", ".join(self.choices)
+        if self.lo is not None and isinstance(self.default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(self.lo), to_value=float(self.hi), step=0.0)]
+        elif self.lo is not None and isinstance(self.default, int) and not isinstance(self.default, bool):
+            d.integer_range = [IntegerRange(from_value=int(self.lo), to_value=int(self.hi), step=1)]
+        return d
+
+
+def declare(node, params: Sequence[Param]) -> dict:
+    """Declare every parameter on ``node``; returns {name: value}. Choices are checked here."""
+    values = {}
+    for p in params:
+        value = node.declare_parameter(p.name, p.default, p.descriptor()).value
+        if p.choices and value not in p.choices:
+            raise ParameterFileError(f"parameter {node.get_name()}.{p.name} = {value!r}; allowed: {', '.join(p.choices)}")
+        values[p.name] = value
+    return values
+
+
+def load_parameter_file(path: str | Path, node_name: str) -> dict:
+    """Parameters for ``node_name`` from a ``ros__parameters`` YAML file (``/**`` entries merged first)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ParameterFileError(f"parameter file {path} does not exist") from None
+    except yaml.YAMLError as exc:
+        raise ParameterFileError(f"parameter file {path} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ParameterFileError(f"parameter file {path}: expected '<node>: ros__parameters: {{...}}' at top level")
+    out: dict = {}
+    for key in ("/**", node_name, "/" + node_name):
+        block = data.get(key)
+        if block is None:
+            continue
+        if not isinstance(block, dict) or not isinstance(block.get("ros__parameters"), dict):
+            raise ParameterFileError(f"parameter file {path}: '{key}' must contain a 'ros__parameters' mapping")
+        out.update(_flatten(block["ros__parameters"]))
+    return out
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def overrides(values: dict) -> list[Parameter]:
+    """``parameter_overrides`` for a Node from a {name: value} mapping."""
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def make_executor(kind: str, context):
+    """'events' (rclpy.experimental.EventsExecutor), 'single' or 'multi' threaded executor."""
+    import rclpy.executors
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return rclpy.executors.SingleThreadedExecutor(context=context)
+    if kind == "multi":
+        return rclpy.executors.MultiThreadedExecutor(num_threads=2, context=context)
+    raise ValueError(f"executor {kind!r} is unknown; allowed: events, single, multi")
+
+
+def steady_clock():
+    """A wall-clock (steady) ROS clock for timers that must not follow /clock."""
+    from rclpy.clock import Clock, ClockType
+    return Clock(clock_type=ClockType.STEADY_TIME)

@@ -1,0 +1,63 @@
+#!/usr/bin/env python3
+"""Benchmark of the H∞ issue: six γ-iteration designs, the H∞ law step, the default scenario with K22.
+
+    scripts/bench_hinf.py [--json]
+
+``bench() -> dict`` is merged into scripts/bench.py (section 'hinf').
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def bench(n_steps: int = 20000) -> dict:
+    from obm_control.design.synthesis import CONTROLLER_NAMES, design_siso
+    from obm_control.laws import Observation
+    from obm_control.laws.hinf import HinfLaw, design_path
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+    from obm_plant.params import load_rig_params
+
+    design_siso("K11")                                   # warm imports / slycot
+    t0 = time.perf_counter()
+    designs = {n: design_siso(n) for n in CONTROLLER_NAMES}
+    wall = time.perf_counter() - t0
+
+    params = load_rig_params()
+    law = HinfLaw(design_path("K22"), params)
+    obs = Observation(t=0.0, q=np.array([0.1, 0.2]), dq=np.array([0.01, -0.02]), qb=0.05, dqb=0.0,
+                      r=np.array([0.11, 0.19]), dr=np.zeros(2), ddr=np.zeros(2), e=np.array([0.01, -0.01]),
+                      Ts=0.01, problem="attitude_global")
+    law.reset(obs)
+    law.step(obs)                                        # JIT warm-up
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        law.step(obs)
+    step_us = (time.perf_counter() - t0) / n_steps * 1e6
+
+    sc = load_scenario(None, controller="K22")
+    simulate(scenario=sc)                                # warm
+    rtf = max(simulate(scenario=sc).metrics["real_time_factor"] for _ in range(3))
+    pid = load_scenario(None, controller="PID")
+    rtf_pid = max(simulate(scenario=pid).metrics["real_time_factor"] for _ in range(3))
+    return {
+        "hinf_designs_wall_s": wall,
+        "hinf_gamma": {n: d.gamma for n, d in designs.items()},
+        "hinf_order": {n: d.order for n, d in designs.items()},
+        "hinf_law_step_us": step_us,
+        "hinf_default_K22_real_time_factor": rtf,
+        "pid_default_real_time_factor": rtf_pid,
+    }
+
+
+if __name__ == "__main__":
+    res = bench()
+    if "--json" in sys.argv[1:]:
+        print(json.dumps(res, indent=1))
+    else:
+        for k, v in res.items():
+            print(f"{k:40s} {v}")

@@ -1,0 +1,132 @@
+#!/usr/bin/env python3
+"""Regenerate the γ-iteration H∞ controllers K11…K23 (spec §7.1–§7.5) as design files.
+
+    scripts/design_controllers.py [--only K11,K22] [--out DIR] [--json] [--margin 0.1]
+    scripts/design_controllers.py --search-F [--F1 20:90:1] [--F2 20:90:1] [--json]
+
+Writes DIR/<name>.json (default config/controllers/) with the continuous and discrete state
+space, Ts, discretisation, weights, γ, order, poles, zeros and the creation parameters.
+``--json`` prints per controller: name, gamma, order, poles, zeros (continuous, [re, im]).
+
+``--search-F`` reruns the monograph's direct search for the linear state feedback F [4.62]:
+for every (F1, F2) of the grid, design K22 with that F and fly it on attitude-global, double
+frequency; report the F minimising the steady-state error norm ‖e_s‖_F (no files written).
+The full grid 20…90 × 20…90 is 5041 design+simulation pairs (≈ 5 min on one core).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from obm_control.design.designfile import write_design
+from obm_control.design.synthesis import (CONTROLLER_NAMES, DEFAULT_MARGIN, DEFAULT_TS, design_checks,
+                                          design_siso)
+from obm_plant.paths import config_dir
+
+
+def parse_names(text: str | None) -> list[str]:
+    if not text:
+        return list(CONTROLLER_NAMES)
+    names = [n.strip() for n in text.replace(" ", ",").split(",") if n.strip()]
+    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    if bad:
+        raise SystemExit(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(CONTROLLER_NAMES)}")
+    return names
+
+
+def generate(names, out: Path, margin: float = DEFAULT_MARGIN, Ts: float = DEFAULT_TS) -> list[dict]:
+    """Design and write each controller; return the per-controller summaries."""
+    summary = []
+    for name in names:
+        t0 = time.perf_counter()
+        d = design_siso(name, margin=margin, Ts=Ts)
+        wall = time.perf_counter() - t0
+        params = {"script": "scripts/design_controllers.py", "Ts": Ts}
+        write_design(d, out / f"{name}.json", parameters=params, checks=design_checks(d))
+        summary.append({"name": name, "gamma": d.gamma, "gamma_opt": d.gamma_opt, "gamma_bound": d.gamma_bound,
+                        "order": d.order,
+                        "poles": [[z.real, z.imag] for z in d.poles()],
+                        "zeros": [[z.real, z.imag] for z in d.zeros()],
+                        "design_wall_s": wall})
+    return summary
+
+
+def parse_range(text: str) -> list[float]:
+    """'20:90:5' → [20, 25, …, 90] (inclusive)."""
+    try:
+        lo, hi, *step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise SystemExit(f"range {text!r} must be LO:HI[:STEP]") from None
+    step = step[0] if step else 1.0
+    if step <= 0 or hi < lo:
+        raise SystemExit(f"range {text!r}: need LO <= HI and STEP > 0")
+    return [float(x) for x in np.arange(lo, hi + 0.5 * step, step)]
+
+
+def search_F(F1_values, F2_values, name: str = "K22", scenario: str = "attitude_global_double",
+             margin: float = DEFAULT_MARGIN) -> dict:
+    """Direct search over F (spec §7.1): minimise ‖e_s‖_F = RMSE·sqrt(802) of the scenario."""
+    from obm_control.design.designfile import design_from_dict, design_to_dict
+    from obm_control.laws.hinf import HinfLaw
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+    from obm_plant.params import load_rig_params
+
+    sc = load_scenario(scenario, controller=name)
+    params = load_rig_params()
+    cost = np.full((len(F1_values), len(F2_values)), np.nan)
+    for i, F1 in enumerate(F1_values):
+        for j, F2 in enumerate(F2_values):
+            try:
+                d = design_siso(name, margin=margin, Ts=sc.Ts, F=(F1, F2))
+            except Exception:                       # no admissible controller for this F
+                continue
+            law = HinfLaw(design_from_dict(design_to_dict(d)), params, local=(sc.problem == "attitude_local"))
+            cost[i, j] = simulate(scenario=sc, law=law).metrics["rmse"] * np.sqrt(802)
+    i, j = np.unravel_index(np.nanargmin(cost), cost.shape)
+    return {"controller": name, "scenario": scenario, "F_best": [F1_values[i], F2_values[j]],
+            "cost_best": float(cost[i, j]), "cost_unit": "deg (Frobenius norm of the 802 steady-state errors)",
+            "F1": list(F1_values), "F2": list(F2_values), "cost": cost.tolist()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", help="comma-separated controller names (default: all of K11..K23)")
+    ap.add_argument("--out", type=Path, default=None, help="output directory (default config/controllers/)")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ap.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
+                    help=f"suboptimality margin: gamma = (1 + margin) gamma_opt (default {DEFAULT_MARGIN})")
+    ap.add_argument("--search-F", action="store_true", help="rerun the direct search for F = [F1, F2] [4.62]")
+    ap.add_argument("--F1", default="20:90:1", help="F1 grid LO:HI[:STEP] for --search-F (default 20:90:1)")
+    ap.add_argument("--F2", default="20:90:1", help="F2 grid LO:HI[:STEP] for --search-F (default 20:90:1)")
+    args = ap.parse_args(argv)
+    if not args.margin > 0.0:
+        raise SystemExit("--margin must be > 0")
+    if args.search_F:
+        res = search_F(parse_range(args.F1), parse_range(args.F2), margin=args.margin)
+        if args.json:
+            print(json.dumps(res))
+        else:
+            print(f"best F = {res['F_best']}  (||e_s||_F = {res['cost_best']:.4f} deg; "
+                  f"{res['controller']} on {res['scenario']})")
+        return 0
+    out = args.out or config_dir() / "controllers"
+    summary = generate(parse_names(args.only), out, margin=args.margin)
+    if args.json:
+        print(json.dumps([{k: s[k] for k in ("name", "gamma", "order", "poles", "zeros")} for s in summary],
+                         indent=1))
+    else:
+        for s in summary:
+            print(f"{s['name']}: gamma = {s['gamma']:.6g} (gamma_opt {s['gamma_opt']:.6g}, bound "
+                  f"{s['gamma_bound']:.6g}), order {s['order']}, {s['design_wall_s'] * 1e3:.0f} ms "
+                  f"-> {out / (s['name'] + '.json')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""Runtime H∞ law: [4.32] + F [4.62] + discrete diag(K, K), registry, bumpless reset, closed loop."""
+import numpy as np
+import pytest
+
+from obm_control.design.designfile import load_design
+from obm_control.laws import LawError, Observation, make_law
+from obm_control.laws.hinf import HinfLaw, design_path
+from obm_plant.dynamics import coriolis, damping, gravity, mass_matrix
+from obm_plant.params import load_rig_params
+
+RNG = np.random.default_rng(11)
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_rig_params()
+
+
+def obs(q, dq, qb, e, problem="attitude_global", t=0.0):
+    q, dq, e = (np.asarray(x, float) for x in (q, dq, e))
+    return Observation(t=t, q=q, dq=dq, qb=qb, dqb=0.0, r=q + e, dr=np.zeros(2), ddr=np.zeros(2), e=e,
+                       Ts=0.01, problem=problem)
+
+
+@pytest.mark.parametrize("local", [False, True])
+def test_step_matches_independent_computation(params, local):
+    d = load_design(design_path("K22"))
+    law = HinfLaw(d, params, local=local, Ts=0.01)
+    law.reset(obs([0, 0], [0, 0], 0.0, [0, 0]))
+    x = np.zeros((d.order, 2))                       # controller state per joint (columns)
+    F1, F2 = 66.0, 24.0
+    for k in range(30):
+        q, dq = RNG.uniform(-1, 1, 2), RNG.uniform(-3, 3, 2)
+        qb, e = RNG.uniform(-0.2, 0.2), RNG.uniform(-0.05, 0.05, 2)
+        ub = (d.Cd @ x + d.Dd * e).ravel()
+        x = d.Ad @ x + d.Bd @ e[None, :]
+        u = -F1 * q - F2 * dq + ub
+        tau_ref = (coriolis(params, q, dq) + gravity(params, q, 0.0 if local else qb)
+                   + damping(params) @ dq + mass_matrix(params, q) @ u)
+        tau = law.step(obs(q, dq, qb, e, "attitude_local" if local else "attitude_global"))
+        np.testing.assert_allclose(tau, tau_ref, rtol=1e-10, atol=1e-12)
+
+
+def test_gravity_compensation_at_rest(params):
+    """With zero error and zero controller state the law is the pure compensator G_n (or G_l)."""
+    law = HinfLaw(design_path("K11"), params)
+    q = np.array([0.3, -0.4])
+    o = obs(q, [0, 0], 0.1, [0, 0])
+    law.reset(o)
+    tau = law.step(o)
+    u = -66.0 * q
+    np.testing.assert_allclose(tau, gravity(params, q, 0.1) + mass_matrix(params, q) @ u, rtol=1e-12)
+
+
+def test_bumpless_reset(params):
+    law = HinfLaw(design_path("K23"), params)
+    o = obs([0.2, 0.5], [0.1, -0.2], 0.05, [0.01, -0.02])
+    tau0 = np.array([0.05, -0.004])
+    law.reset(o, tau0)
+    np.testing.assert_allclose(law.step(o), tau0, rtol=1e-9, atol=1e-12)
+    law.reset(o)
+    assert not np.allclose(law.step(o), tau0)
+
+
+def test_registry_and_errors(params, tmp_path):
+    class Sc:
+        problem = "attitude_local"
+        Ts = 0.01
+        controller = {"name": "K21"}
+    law = make_law("K21", Sc(), params)
+    assert law.name == "K21" and law.local
+    Sc.controller = {"name": "K21", "design": str(tmp_path / "missing.json")}
+    with pytest.raises(LawError, match="not found"):
+        make_law("K21", Sc(), params)
+    Sc.controller = {"name": "K21", "design": "controllers/K22.json"}     # relative to config/
+    assert make_law("K21", Sc(), params).design.name == "K22"
+    Sc.controller = {"name": "K21", "gains": {}}
+    with pytest.raises(LawError, match="allowed: name, design"):
+        make_law("K21", Sc(), params)
+    Sc.controller, Sc.Ts = {"name": "K21"}, 0.001
+    with pytest.raises(LawError, match="designed for Ts"):
+        make_law("K21", Sc(), params)
+    with pytest.raises(LawError, match="K11"):
+        make_law("K24", Sc(), params)
+
+
+@pytest.fixture(scope="module")
+def rmse():
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+
+    def run(name, controller):
+        return simulate(scenario=load_scenario(name, controller=controller)).metrics["rmse"]
+    return run
+
+
+def test_closed_loop_k22_beats_pid(rmse):
+    """K22, attitude-global double (default): ≈0.10–0.12° steady-state RMSE; PID attitude-local ≈0.33°."""
+    k22 = rmse("attitude_global_double", "K22")
+    pid_local = rmse("attitude_local_double", "PID")
+    assert k22 < 0.25
+    assert k22 < 0.6 * pid_local
