@@ -419,7 +419,7 @@ def test_recorder_callbacks_times_errors_and_canonicalization(tmp_path):
     w2 = bag.BagWriter(tmp_path / "fake2.mcap")
     bag.BagRecorder(node2, [("/chatter", "std_msgs/msg/String")], w2, log_time="clock")
     from std_msgs.msg import String
-    node2.subs["/chatter"][1](serialize_message(String(data="hi")), {})
+    node2.subs["/chatter"][1](serialize_message(String(data="hi")))     # publish_time='log': no info arg
     w2.close()
     with bag.BagReader(tmp_path / "fake2.mcap") as r:
         (m,) = list(r.messages())

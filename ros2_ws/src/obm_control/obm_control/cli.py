@@ -18,9 +18,16 @@ def run_main(main, argv=None) -> int:
 
     from .laws import LawError
     from .runner import SimulationError
+    expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError]
+    try:
+        from obm_msgs_py.nodeutil import ParameterFileError
+        from rclpy.exceptions import InvalidParameterValueException, ParameterException
+        expected += [ParameterFileError, InvalidParameterValueException, ParameterException]
+    except ImportError:      # pragma: no cover - headless use without ROS
+        pass
     try:
         return main(argv) or 0
-    except (CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError) as exc:
+    except tuple(expected) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

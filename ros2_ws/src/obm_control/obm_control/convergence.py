@@ -15,7 +15,9 @@ import numpy as np
 
 from obm_plant.integrator import base_stages, k_rk4_interval
 
-from .runner import build_rig, simulate
+from obm_plant.rig import build_rig
+
+from .runner import simulate
 
 
 def step_error(scenario, nsub: int, ref_factor: int = 10) -> float:

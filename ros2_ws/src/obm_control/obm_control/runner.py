@@ -13,10 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from obm_plant.integrator import base_stages
-from obm_plant.oscillation import make_base_motion
-from obm_plant.params import RigParams, load_rig_params, with_payload
-from obm_plant.plant import NonFiniteStateError, Plant
-from obm_plant.sensors import RateGyro
+from obm_plant.params import RigParams, load_rig_params
+from obm_plant.plant import NonFiniteStateError
+from obm_plant.rig import build_rig
 
 from .controller import ControllerStep
 from .metrics import compute_metrics
@@ -40,23 +39,6 @@ class SimResult:
 
 def new_log(n: int) -> dict:
     return {k: np.zeros((n, c)) if c else np.zeros(n) for k, c in LOG_FIELDS.items()}
-
-
-def build_rig(scenario, nominal: RigParams | None = None):
-    """True plant parameters, base motion, plant, gyro and torque limits of a scenario."""
-    nominal = nominal or load_rig_params()
-    true_params = with_payload(nominal, scenario.payload_width_mm)
-    osc = dict(scenario.oscillation)
-    model = osc.pop("model")
-    osc.pop("onset", None)
-    base = make_base_motion(model, onset=scenario.onset, **osc)
-    plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res)
-    g = scenario.gyro
-    gyro = RateGyro(scenario.gyro_sigma, seed=int(g.get("seed", 1)), bias=np.deg2rad(g.get("bias_deg_s", 0.0)),
-                    drift=np.deg2rad(g.get("drift_deg_s_sqrt_s", 0.0)))
-    tau_max = np.asarray(nominal.tau_max) * scenario.torque_limit_scale
-    plant.tau_max = tau_max
-    return true_params, plant, gyro, tau_max
 
 
 def make_base_estimator(scenario):

@@ -500,12 +500,20 @@ class CdrCanonicalizer:
     subscriber receives over the wire.  Only padding changes and slack goes, so the result
     deserializes exactly like the input.
     Wide strings are not supported (:class:`CdrLayoutError`).
+
+    Fast path: the walk's control flow depends only on the length fields it reads, so the padding
+    ranges found for one message are cached per (class, size) together with those length fields;
+    a later message of the same class and size whose length fields are equal has exactly the same
+    padding, and only needs the cached ranges zeroed (a few µs instead of a full walk).
     """
 
     def __init__(self) -> None:
         from rosidl_parser import definition as d   # part of the ROS Python runtime
         self._d = d
         self._classes: dict[tuple[str, ...], type] = {}
+        self._plans: dict[tuple[type, int], tuple] = {}
+        self._pads: list = []
+        self._reads: list = []
 
     def _nested_class(self, t: Any) -> type:
         key = tuple(t.namespaces) + (t.name,)
@@ -520,6 +528,15 @@ class CdrCanonicalizer:
         """Copy of ``data`` with padding zeroed.  If the bytes do not walk cleanly, return them
         unchanged (or raise :class:`CdrLayoutError` when ``strict``)."""
         buf = bytearray(data)
+        key = (msg_class, len(buf), bytes(buf[:2]))
+        plan = self._plans.get(key)
+        if plan is not None:
+            pads, reads, end, order = plan
+            if all(struct.unpack_from(order + "I", buf, p)[0] == v for p, v in reads):
+                for a, b in pads:
+                    buf[a:b] = bytes(b - a)
+                return bytes(buf[:end])
+        self._pads, self._reads = [], []
         try:
             if len(buf) < 4 or buf[0] != 0 or buf[1] not in (0, 1):
                 raise CdrLayoutError(f"not a classic CDR encapsulation: {bytes(buf[:4]).hex()}")
@@ -529,22 +546,26 @@ class CdrCanonicalizer:
             if strict:
                 raise CdrLayoutError(str(exc)) from exc
             return bytes(data)
+        if len(self._plans) < 4096:             # bounded cache
+            self._plans[key] = (tuple(self._pads), tuple(self._reads), end, order)
         return bytes(buf[:end])                 # drop serializer slack after the last field
 
-    @staticmethod
-    def _align(buf: bytearray, pos: int, n: int) -> int:
+    def _align(self, buf: bytearray, pos: int, n: int) -> int:
         pad = (-(pos - 4)) % n
         if pos + pad > len(buf):
             raise CdrLayoutError("message ends inside alignment padding")
-        for i in range(pos, pos + pad):
-            buf[i] = 0
+        if pad:
+            buf[pos:pos + pad] = bytes(pad)
+            self._pads.append((pos, pos + pad))
         return pos + pad
 
     def _u32(self, buf: bytearray, pos: int, order: str) -> tuple[int, int]:
         pos = self._align(buf, pos, 4)
         if pos + 4 > len(buf):
             raise CdrLayoutError("message ends inside a length field")
-        return struct.unpack_from(order + "I", buf, pos)[0], pos + 4
+        value = struct.unpack_from(order + "I", buf, pos)[0]
+        self._reads.append((pos, value))
+        return value, pos + 4
 
     def _walk_struct(self, cls: type, buf: bytearray, pos: int, order: str) -> int:
         for t in cls.SLOT_TYPES:

@@ -61,13 +61,15 @@ class Plant:
         """Clip the torque command to the actuator limits (Table 3.2)."""
         return np.clip(np.asarray(tau, dtype=float), -self.tau_max, self.tau_max)
 
-    def advance(self, tau, dt: float, stages=None) -> None:
+    def advance(self, tau, dt: float, stages=None, nsub: int | None = None) -> None:
         """Integrate over ``dt`` [s] holding the (already saturated) torque ``tau`` [N m].
 
-        ``stages``: optional precomputed :func:`~obm_plant.integrator.base_stages` (t, dt, nsub).
+        ``stages``: optional precomputed :func:`~obm_plant.integrator.base_stages` (t, dt, nsub);
+        ``nsub``: RK4 steps for this interval (default: the plant's ``substeps``).
         """
-        qb, dqb, ddqb = base_stages(self.base_motion, self.t, dt, self.nsub) if stages is None else stages
-        x = k_rk4_interval(self.p, self.x, float(tau[0]), float(tau[1]), qb, dqb, ddqb, dt / self.nsub, self.nsub)
+        nsub = self.nsub if nsub is None else nsub
+        qb, dqb, ddqb = base_stages(self.base_motion, self.t, dt, nsub) if stages is None else stages
+        x = k_rk4_interval(self.p, self.x, float(tau[0]), float(tau[1]), qb, dqb, ddqb, dt / nsub, nsub)
         if not math.isfinite(x[0] + x[1] + x[2] + x[3]):   # NaN/inf anywhere makes the sum non-finite
             raise NonFiniteStateError(f"plant state became non-finite at t = {self.t + dt:.4f} s: {x}")
         self.x = x

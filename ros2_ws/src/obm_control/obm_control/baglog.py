@@ -1,0 +1,137 @@
+"""Run logs and metrics recomputed from an MCAP bag alone (scenario, rig file and designs inside).
+
+The log has the same fields as :func:`obm_control.runner.simulate`'s, one row per sample stamp, so
+``compute_metrics`` gives the same figures as the run that wrote the bag.
+"""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from obm_msgs_py import convert, topics
+from obm_msgs_py.bag import BagReader
+from obm_plant.params import load_rig_params, with_payload
+from obm_plant.scenario import parse_scenario
+
+from .metrics import compute_metrics
+from .runner import new_log
+
+SCENARIO_RECORD = "obm_scenario"     # metadata record: {'yaml': effective scenario, 'source': original text}
+RUN_RECORD = "obm_run"               # metadata record: mode, layout, executor, controller, ...
+RIG_ATTACHMENT = "config/rig.yaml"
+
+
+class BagError(ValueError):
+    """A bag that lacks what an analysis needs (the message says what)."""
+
+
+def scenario_metadata(scenario) -> dict:
+    return {"yaml": yaml.safe_dump(scenario.to_dict(), sort_keys=False), "source": scenario.source}
+
+
+def read_run(path) -> dict:
+    """Scenario, nominal/true parameters, log and per-topic diagnostics of a recorded run."""
+    with BagReader(path) as bag:
+        meta = bag.metadata(SCENARIO_RECORD)
+        if meta is None:
+            raise BagError(f"{path}: no '{SCENARIO_RECORD}' metadata record (not written by run_rig.py?)")
+        scenario = parse_scenario(yaml.safe_load(meta["yaml"]), source=meta.get("source", ""))
+        run = bag.metadata(RUN_RECORD) or {}
+        rig = bag.attachment(RIG_ATTACHMENT)
+        if rig is not None:
+            with tempfile.TemporaryDirectory() as d:
+                f = Path(d) / "rig.yaml"
+                f.write_bytes(bytes(rig.data))
+                nominal = load_rig_params(f)
+        else:
+            nominal = load_rig_params()
+        rows: dict[str, dict[int, object]] = {name: {} for name in (
+            topics.GROUND_TRUTH, topics.JOINT_STATES, topics.GYRO, topics.REFERENCE, topics.CONTROLLER_STATE,
+            topics.JOINT_COMMAND, topics.BASE_ESTIMATE)}
+        parsers = {topics.GROUND_TRUTH: convert.parse_ground_truth, topics.JOINT_STATES: convert.parse_joint_states,
+                   topics.GYRO: convert.parse_gyro, topics.REFERENCE: convert.parse_reference,
+                   topics.CONTROLLER_STATE: convert.parse_controller_state,
+                   topics.JOINT_COMMAND: convert.parse_command, topics.BASE_ESTIMATE: convert.parse_base_estimate}
+        diagnostics: dict[str, list] = {}
+        counts = bag.message_counts
+        for rec in bag.messages():
+            if rec.topic in parsers:
+                parsed = parsers[rec.topic](rec.message)
+                rows[rec.topic][parsed.t_ns] = parsed
+            elif rec.topic == topics.DIAGNOSTICS:
+                t_ns, statuses = convert.parse_diagnostics(rec.message)
+                for st in statuses:
+                    diagnostics.setdefault(st.name, []).append((t_ns, st))
+        finalized = bag.finalized
+    stamps = sorted(rows[topics.GROUND_TRUTH])
+    # keep the samples for which every signal arrived (a killed run may end mid-sample)
+    need = (topics.JOINT_STATES, topics.GYRO, topics.REFERENCE, topics.CONTROLLER_STATE)
+    stamps = [s for s in stamps if all(s in rows[n] for n in need)]
+    if not stamps:
+        raise BagError(f"{path}: no complete samples recorded")
+    log = new_log(len(stamps))
+    for k, s in enumerate(stamps):
+        gt, js, gy = rows[topics.GROUND_TRUTH][s], rows[topics.JOINT_STATES][s], rows[topics.GYRO][s]
+        ref, cs = rows[topics.REFERENCE][s], rows[topics.CONTROLLER_STATE][s]
+        log["t"][k] = s * 1e-9
+        log["q"][k], log["dq"][k] = gt.q, gt.dq
+        log["qb"][k], log["dqb"][k], log["ddqb"][k] = gt.qb, gt.dqb, gt.ddqb
+        log["enc"][k] = (js.qb, js.q1, js.q2)
+        log["gyro"][k] = gy.rate
+        log["r"][k] = ref.r
+        log["goal"][k] = (ref.goals["g1"], ref.goals["g2"])
+        log["qb_ctrl"][k], log["dqb_ctrl"][k] = cs.qb, cs.dqb
+        log["tau_raw"][k] = cs.tau_raw
+        log["tau"][k] = gt.tau
+    if run.get("mode", "lockstep") == "lockstep":
+        Ts_ns = convert.s_to_ns(scenario.Ts)
+        log["t"] = np.array([round(s / Ts_ns) for s in stamps]) * scenario.Ts   # exact k*Ts as headless
+    est = rows[topics.BASE_ESTIMATE]
+    base_estimate = np.array([[est[s].qb, est[s].dqb] if s in est else [np.nan, np.nan] for s in stamps])
+    return {"scenario": scenario, "nominal": nominal, "true_params": with_payload(nominal, scenario.payload_width_mm),
+            "log": log, "base_estimate": base_estimate, "diagnostics": diagnostics, "run": run,
+            "message_counts": counts, "finalized": finalized}
+
+
+def last_status(diagnostics: dict, name: str) -> dict:
+    """Key/values of the last diagnostic status of component ``name`` ({} if none)."""
+    entries = diagnostics.get(name) or []
+    return entries[-1][1].as_dict if entries else {}
+
+
+def _num(v):
+    if v in (None, "None", ""):
+        return None
+    try:
+        f = float(v)
+    except ValueError:
+        return v
+    return int(f) if f.is_integer() and "." not in str(v) and "e" not in str(v) else f
+
+
+def run_metrics(run: dict) -> dict:
+    """The metrics ``run_rig.py`` prints, recomputed from :func:`read_run`'s result."""
+    sc, log = run["scenario"], run["log"]
+    tau_max = np.asarray(run["nominal"].tau_max) * sc.torque_limit_scale
+    m = compute_metrics(sc.problem, run["true_params"], log, tau_max)
+    plant = last_status(run["diagnostics"], "plant_node")
+    ctrl = last_status(run["diagnostics"], "controller_node")
+    sim_time = float(log["t"][-1] - log["t"][0])
+    wall = float(run["run"].get("wall_time_s", "nan"))
+    m.update(
+        scenario=sc.name, controller=ctrl.get("controller", sc.controller["name"]), sim_time_s=sim_time,
+        samples=len(log["t"]), wall_time_s=wall, real_time_factor=sim_time / wall if wall > 0 else None,
+        latency_us={q: _num(plant.get(f"latency_us.{q}")) for q in ("p50", "p99", "max")},
+        tick_jitter_us={q: _num(plant.get(f"tick_jitter_us.{q}")) for q in ("p50", "p99", "max")},
+        deadline_misses=_num(plant.get("deadline_misses", 0)), watchdog_trips=_num(plant.get("watchdog_trips", 0)),
+        missed_periods=_num(plant.get("missed_periods", 0)),
+        commands_rejected=(_num(plant.get("commands_rejected_nonfinite", 0)) or 0)
+        + (_num(plant.get("commands_rejected_length", 0)) or 0),
+        commands_saturated=_num(plant.get("commands_saturated", 0)),
+        controller_switches=_num(ctrl.get("switches", 0)), last_switch_torque_step=ctrl.get("last_switch_torque_step"),
+        message_counts=dict(run["message_counts"]), finalized=run["finalized"],
+        mode=run["run"].get("mode"), layout=run["run"].get("layout"), executor=run["run"].get("executor"))
+    return m

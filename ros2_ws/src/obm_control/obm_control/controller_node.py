@@ -1,0 +1,214 @@
+"""controller_node: references + control law + saturation (the headless runner's ControllerStep).
+
+Subscribes to the encoder samples (and, with ``base_source: estimator``, the base estimate of the same
+sample), publishes the torque command stamped with the sample it answers, the references and the
+controller's internal view (base angle/rate used, unsaturated torque).
+
+Runtime swap: ``controller.type`` (pid | hinf), ``controller.design`` (design name such as K22, or a
+design file path) and ``base_source`` (encoder | estimator) can be set while running through the
+standard parameter services. A request is validated and the new law built in the parameter callback;
+an invalid one is rejected with the reason and the running law continues. An accepted law takes over
+at the next sample, reset bumplessly from the operating point; the torque step at the switch is
+reported in /diagnostics.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+
+from obm_msgs_py import convert, topics
+from obm_msgs_py.nodeutil import Param, declare, make_executor
+from obm_msgs_py.qos import publisher_qos, subscription_qos
+from obm_plant.params import load_rig_params
+from obm_plant.scenario import BASE_SOURCES
+
+from .controller import ControllerStep
+from .laws import LawError, law_from_parameters, law_parameters
+from .scenario import load_scenario
+
+CONTROLLER_TYPES = ("pid", "hinf")
+
+PARAMS = (
+    Param("scenario", "", "scenario YAML path or name under config/scenarios/ ('' = default)"),
+    Param("lockstep", True, "sample times are k*Ts of the plant's simulated clock (exact replay of headless)"),
+    Param("controller.type", "", "control law family ('' = from the scenario)", choices=("",) + CONTROLLER_TYPES),
+    Param("controller.design", "", "H-infinity design name (K11..K23) or design file path"),
+    Param("base_source", "", "base angle source ('' = from the scenario)", choices=("",) + BASE_SOURCES),
+    Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
+)
+
+
+class ControllerNode(Node):
+    def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "controller_node"):
+        super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
+        self.cfg = declare(self, PARAMS)
+        self.scenario = load_scenario(self.cfg["scenario"] or None)
+        self.nominal = load_rig_params()
+        ctype, design = law_parameters(self.scenario.controller["name"])
+        ctype = self.cfg["controller.type"] or ctype
+        design = self.cfg["controller.design"] or design
+        self.base_source = self.cfg["base_source"] or self.scenario.base_source
+        law = law_from_parameters(ctype, design, self.scenario, self.nominal)
+        self.active = {"controller.type": ctype, "controller.design": design}
+        tau_max = np.asarray(self.nominal.tau_max) * self.scenario.torque_limit_scale
+        self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
+        self.Ts_ns = convert.s_to_ns(self.scenario.Ts)
+        self.pending_law = None
+        self.switches = 0
+        self.rejected_requests = 0
+        self.last_switch_torque_step = None
+        self._switch_sample = False
+        self.samples = 0
+        self.bad_inputs = 0
+        self.errors = 0
+        self._next_diag = 0.0
+        self._joint = None          # encoder sample waiting for its base estimate
+        self._estimates: dict[int, tuple] = {}
+        self.pub_cmd = self._pub(topics.JOINT_COMMAND)
+        self.pub_ref = self._pub(topics.REFERENCE)
+        self.pub_state = self._pub(topics.CONTROLLER_STATE)
+        self.pub_diag = self._pub(topics.DIAGNOSTICS)
+        self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
+                                 self._on_joint, subscription_qos(topics.JOINT_STATES))
+        self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
+                                 self._on_estimate, subscription_qos(topics.BASE_ESTIMATE))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _pub(self, name):
+        return self.create_publisher(topics.TOPICS[name].msg_class, name, publisher_qos(name))
+
+    # ------------------------------------------------------------------ runtime swap
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        request = dict(self.active)
+        base_source = self.base_source
+        for p in params:
+            if p.name in ("controller.type", "controller.design"):
+                request[p.name] = p.value
+            elif p.name == "base_source":
+                if p.value not in BASE_SOURCES:
+                    return self._reject(f"base_source {p.value!r} is unknown; allowed: {', '.join(BASE_SOURCES)}")
+                base_source = p.value
+            elif p.name in ("scenario", "lockstep"):
+                return self._reject(f"{p.name} cannot change while running")
+        law = None
+        if request != self.active:
+            if request["controller.type"] not in CONTROLLER_TYPES:
+                return self._reject(f"controller.type {request['controller.type']!r} is unknown; "
+                                    f"allowed: {', '.join(CONTROLLER_TYPES)}")
+            try:
+                law = law_from_parameters(request["controller.type"], request["controller.design"],
+                                          self.scenario, self.nominal)
+            except (LawError, ValueError, OSError, KeyError) as exc:
+                return self._reject(str(exc))
+        if law is not None:
+            self.pending_law = law
+            self.active = request
+        self.base_source = base_source
+        return SetParametersResult(successful=True)
+
+    def _reject(self, reason: str) -> SetParametersResult:
+        self.rejected_requests += 1
+        self.get_logger().warning(f"rejected parameter request: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
+
+    # ------------------------------------------------------------------ samples
+    def _on_joint(self, msg) -> None:
+        try:
+            js = convert.parse_joint_states(msg)
+        except ValueError:
+            self.bad_inputs += 1
+            return
+        self._joint = js
+        self._try_compute()
+
+    def _on_estimate(self, msg) -> None:
+        try:
+            est = convert.parse_base_estimate(msg)
+        except ValueError:
+            self.bad_inputs += 1
+            return
+        self._estimates[est.t_ns] = (est.qb, est.dqb)
+        if len(self._estimates) > 64:                        # bounded: drop the oldest
+            self._estimates.pop(next(iter(self._estimates)))
+        self._try_compute()
+
+    def _try_compute(self) -> None:
+        js = self._joint
+        if js is None:
+            return
+        base = None
+        if self.base_source == "estimator":
+            base = self._estimates.pop(js.t_ns, None)
+            if base is None:
+                return                                       # wait for the estimate of this sample
+        self._joint = None
+        self._compute(js, base)
+
+    def _compute(self, js, base) -> None:
+        k = round(js.t_ns / self.Ts_ns)
+        t = k * self.scenario.Ts if self.cfg["lockstep"] else js.t_ns * 1e-9
+        tau_before = self.step.tau_prev.copy()
+        if self.pending_law is not None:
+            self.step.switch(self.pending_law)
+            self.pending_law = None
+            self.switches += 1
+            self._switch_sample = True
+        try:
+            out = self.step(t, (js.qb, js.q1, js.q2), base)
+        except (FloatingPointError, ValueError) as exc:
+            self.errors += 1
+            self.get_logger().error(f"control step failed at t = {t:.3f} s: {exc}")
+            return
+        if self._switch_sample:
+            self.last_switch_torque_step = np.abs(out.tau - tau_before).tolist()
+            self._switch_sample = False
+            self.get_logger().info(f"switched to {self.step.law.name} at t = {t:.3f} s, "
+                                   f"torque step {self.last_switch_torque_step}")
+        self.pub_cmd.publish(convert.make_command(js.t_ns, out.tau))
+        self.pub_ref.publish(convert.make_reference(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
+                                                    goals=dict(zip(("g1", "g2"), out.goal))))
+        self.pub_state.publish(convert.make_controller_state(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
+        self.samples += 1
+        if t + 1e-9 >= self._next_diag:
+            self._next_diag = t + self.cfg["diagnostics_period"]
+            self._diagnostics(js.t_ns)
+
+    def status(self) -> dict:
+        return {"controller": self.step.law.name, **self.active, "base_source": self.base_source,
+                "samples": self.samples, "switches": self.switches, "rejected_requests": self.rejected_requests,
+                "last_switch_torque_step": self.last_switch_torque_step, "bad_inputs": self.bad_inputs,
+                "errors": self.errors}
+
+    def _diagnostics(self, t_ns: int) -> None:
+        self.pub_diag.publish(convert.make_diagnostics(t_ns, self.get_name(), "ERROR" if self.errors else "OK",
+                                                       f"active law {self.step.law.name}", self.status()))
+
+
+def main(argv=None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = ControllerNode()
+        executor = make_executor("events", node.context)
+        executor.add_node(node)
+        executor.spin()
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    except ValueError as exc:
+        print(f"controller_node: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,281 @@
+"""Start the ROS 2 rig graph (plant, estimator, controller, recorder), run a scenario, record a bag.
+
+Layouts: ``single-process`` (all nodes in this process, one executor, one rclpy Context) or
+``multi-process`` (one process per node started from Python, the recorder here). The run ends when
+the plant reports 'finished' (or on SIGINT/SIGTERM, or ``stop`` set); the bag is finalised in every
+case, and the metrics are recomputed from the bag (:mod:`obm_control.baglog`), so the figures printed
+are those any later analysis of the bag gives.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+
+from obm_msgs_py import convert, topics
+from obm_msgs_py.bag import BagRecorder, BagWriter
+from obm_msgs_py.nodeutil import load_parameter_file, make_executor, overrides
+from obm_plant.paths import config_dir
+
+from .baglog import RIG_ATTACHMENT, RUN_RECORD, SCENARIO_RECORD, read_run, run_metrics, scenario_metadata
+from .scenario import load_scenario
+
+LAYOUTS = ("single-process", "multi-process")
+EXECUTORS = ("events", "single", "multi")
+MODES = ("lockstep", "realtime")
+NODE_MODULES = {"plant_node": "obm_plant.plant_node", "estimator_node": "obm_estimation.estimator_node",
+                "controller_node": "obm_control.controller_node"}
+
+
+@dataclass
+class GraphOptions:
+    scenario: str | None = None
+    mode: str = "lockstep"
+    duration: float | None = None
+    controller: str | None = None
+    bag: str | None = None
+    layout: str = "single-process"
+    executor: str = "events"
+    domain_id: int | None = None
+    params_file: str | None = None          # node parameter file (config/nodes/rig.yaml by default)
+    node_params: dict = field(default_factory=dict)   # {node_name: {param: value}} overrides
+    command_timeout: float = 0.5
+    during_run: object = None               # callable(graph) called once the plant has started
+
+
+class RigGraph:
+    """One run of the graph; ``run()`` returns the metrics recomputed from the bag."""
+
+    def __init__(self, opts: GraphOptions):
+        if opts.layout not in LAYOUTS:
+            raise ValueError(f"layout {opts.layout!r} is unknown; allowed: {', '.join(LAYOUTS)}")
+        if opts.executor not in EXECUTORS:
+            raise ValueError(f"executor {opts.executor!r} is unknown; allowed: {', '.join(EXECUTORS)}")
+        if opts.mode not in MODES:
+            raise ValueError(f"mode {opts.mode!r} is unknown; allowed: {', '.join(MODES)}")
+        self.opts = opts
+        self.scenario = load_scenario(opts.scenario, controller=opts.controller, duration=opts.duration)
+        self.scenario_file = self._write_effective_scenario()
+        self.bag_path = Path(opts.bag) if opts.bag else self._default_bag_path()
+        self.domain_id = opts.domain_id if opts.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+        self.stop = threading.Event()
+        self.node_params = self._node_parameters()
+        self.nodes: dict[str, Node] = {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.plant_finished = False
+        self.plant_started = False
+
+    # ------------------------------------------------------------------ configuration
+    def _default_bag_path(self) -> Path:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        return Path("runs") / f"{self.scenario.name}-{self.opts.mode}-{stamp}-{os.getpid()}.mcap"
+
+    def _write_effective_scenario(self) -> Path:
+        """The scenario with command-line overrides, as a file every node (and process) reads."""
+        import tempfile
+        import yaml
+        fd, path = tempfile.mkstemp(prefix="obm-scenario-", suffix=".yaml")
+        with os.fdopen(fd, "w") as fh:
+            yaml.safe_dump(self.scenario.to_dict(), fh, sort_keys=False)
+        return Path(path)
+
+    def _node_parameters(self) -> dict:
+        pfile = self.opts.params_file or (config_dir() / "nodes" / "rig.yaml")
+        lockstep = self.opts.mode == "lockstep"
+        base_needed = self.scenario.base_source == "estimator"
+        out = {}
+        for name in NODE_MODULES:
+            vals = load_parameter_file(pfile, name) if Path(pfile).is_file() or self.opts.params_file else {}
+            vals["scenario"] = str(self.scenario_file)
+            if name != "plant_node":
+                vals["use_sim_time"] = True
+            out[name] = vals
+        out["plant_node"].update(mode=self.opts.mode, command_timeout=float(self.opts.command_timeout),
+                                 require_subscribers=[f"{topics.JOINT_STATES}:2", f"{topics.GYRO}:2",
+                                                      f"{topics.GROUND_TRUTH}:1", f"{topics.JOINT_COMMAND}:2",
+                                                      f"{topics.REFERENCE}:1", f"{topics.CONTROLLER_STATE}:1",
+                                                      f"{topics.BASE_ESTIMATE}:{2 if base_needed else 1}"])
+        out["controller_node"].update(lockstep=lockstep)
+        for name, vals in self.opts.node_params.items():
+            out.setdefault(name, {}).update(vals)
+        return out
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> dict:
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=self.domain_id)
+        writer = None
+        executor = None
+        old_handlers = self._install_signal_handlers()
+        wall0 = time.perf_counter()
+        try:
+            self.bag_path.parent.mkdir(parents=True, exist_ok=True)
+            writer = BagWriter(self.bag_path, metadata=None)
+            writer.add_metadata(SCENARIO_RECORD, scenario_metadata(self.scenario))
+            writer.add_attachment(RIG_ATTACHMENT, (config_dir() / "rig.yaml").read_bytes(), "application/yaml")
+            self._attach_designs(writer)
+            rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
+            recorder = BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True)
+            self._diag_sub = rec_node.create_subscription(
+                topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
+            done, watch = self._make_watch(rec_node, writer)
+            executor = make_executor(self.opts.executor, ctx)
+            executor.add_node(rec_node)
+            if self.opts.layout == "single-process":
+                self._start_in_process(ctx, executor)
+            else:
+                self._start_processes()
+            wall0 = time.perf_counter()
+            self._spin(executor, done, watch)
+            wall = time.perf_counter() - wall0
+            end = time.monotonic() + (0.3 if self.opts.layout == "single-process" else 1.0)
+            while time.monotonic() < end:            # drain: last ground truth and diagnostics
+                executor.spin_once(timeout_sec=0.02)
+            writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
+                                             "executor": self.opts.executor, "wall_time_s": repr(wall),
+                                             "interrupted": str(self.stop.is_set() and not self.plant_finished)})
+            counts = recorder.counts
+        finally:
+            self._stop_processes()
+            if writer is not None:
+                writer.close()
+            for node in self.nodes.values():
+                node.destroy_node()
+            if executor is not None:
+                executor.shutdown()
+            ctx.try_shutdown()
+            self._restore_signal_handlers(old_handlers)
+            self.scenario_file.unlink(missing_ok=True)
+        metrics = run_metrics(read_run(self.bag_path))
+        metrics["recorded_counts"] = counts
+        metrics["bag"] = str(self.bag_path)
+        metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
+        return metrics
+
+    def _attach_designs(self, writer) -> None:
+        ctrl = self.scenario.controller
+        design = ctrl.get("design") or (ctrl["name"] if ctrl["name"].startswith("K") else None)
+        directory = config_dir() / "controllers"
+        files = sorted(directory.glob("*.json")) if directory.is_dir() else []
+        for f in files:                 # all designs: a swap during the run may use any of them
+            writer.add_attachment(f"config/controllers/{f.name}", f.read_bytes(), "application/json")
+        if design and Path(design).is_file():
+            writer.add_attachment(f"design/{Path(design).name}", Path(design).read_bytes(), "application/json")
+
+    def _start_in_process(self, ctx, executor) -> None:
+        from obm_estimation.estimator_node import EstimatorNode
+        from obm_plant.plant_node import PlantNode
+
+        from .controller_node import ControllerNode
+        classes = {"estimator_node": EstimatorNode, "controller_node": ControllerNode, "plant_node": PlantNode}
+        for name, cls in classes.items():
+            node = cls(context=ctx, parameter_overrides=overrides(self.node_params[name]))
+            self.nodes[name] = node
+            executor.add_node(node)
+
+    def _start_processes(self) -> None:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        env.setdefault("OBM_CONFIG_DIR", str(config_dir()))
+        for name in ("estimator_node", "controller_node", "plant_node"):
+            args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args"]
+            for k, v in self.node_params[name].items():
+                args += ["-p", f"{k}:={_ros_arg(v)}"]
+            self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
+
+    def _make_watch(self, rec_node, writer):
+        """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.
+
+        (Created before the node joins the executor: rclpy's EventsExecutor does not see timers
+        created on a node it already holds.)
+        """
+        from rclpy.task import Future
+
+        from obm_msgs_py.nodeutil import steady_clock
+        done = Future()
+        state = {"called": False, "next_flush": time.monotonic() + 0.5}
+
+        def watch():
+            plant = self.nodes.get("plant_node")
+            if plant is not None:
+                self.plant_started, self.plant_finished = plant.started, plant.done
+            if self.plant_started and not state["called"] and self.opts.during_run is not None:
+                state["called"] = True
+                threading.Thread(target=self.opts.during_run, args=(self,), daemon=True).start()
+            if time.monotonic() > state["next_flush"]:      # a killed run still leaves a readable bag
+                writer.flush()
+                state["next_flush"] = time.monotonic() + 0.5
+            for name, p in self.procs.items():
+                if p.poll() is not None and not self.plant_finished:
+                    state["error"] = f"{name} exited early with status {p.returncode}"
+                    self.stop.set()
+            if (self.plant_finished or self.stop.is_set()) and not done.done():
+                done.set_result(True)
+
+        self._watch_timer = rec_node.create_timer(0.02, watch, clock=steady_clock())
+        self._watch_state = state
+        return done, watch
+
+    def _spin(self, executor, done, watch) -> None:
+        plant = self.nodes.get("plant_node")
+        if plant is not None:
+            plant.on_finished = watch
+        # a finite timeout: rclpy 7.1.6's EventsExecutor never returns from
+        # spin_until_future_complete(future) without one
+        while not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=3600.0)
+        if "error" in self._watch_state:
+            raise RuntimeError(self._watch_state["error"])
+
+    def _on_diagnostics(self, msg) -> None:
+        _, statuses = convert.parse_diagnostics(msg)
+        for st in statuses:
+            if st.name == "plant_node":
+                self.plant_started = True
+                if st.message == "finished" or st.as_dict.get("finished") == "true":
+                    self.plant_finished = True
+
+    def _stop_processes(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 5.0
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def _install_signal_handlers(self):
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        handler = lambda signum, frame: self.stop.set()       # noqa: E731
+        return {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _restore_signal_handlers(self, old) -> None:
+        for s, h in (old or {}).items():
+            signal.signal(s, h)
+
+
+def _ros_arg(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(f"'{x}'" if isinstance(x, str) else str(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def run_graph(**kw) -> dict:
+    """Keyword form of ``RigGraph(GraphOptions(**kw)).run()``."""
+    return RigGraph(GraphOptions(**kw)).run()

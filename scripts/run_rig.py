@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""Start the ROS 2 rig graph on a scenario, record an MCAP bag and print the run's metrics.
+
+    scripts/run_rig.py [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
+                       [--bag PATH] [--layout single-process|multi-process]
+                       [--executor events|single|multi] [--params FILE] [--domain-id N] [--json]
+
+The metrics are recomputed from the finished bag (as scripts/analyze_bag.py does). SIGINT/SIGTERM
+stop the run and finalise the bag.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def rig_main(argv=None) -> int:
+    from obm_control.cli import dumps
+    from obm_control.graph import EXECUTORS, LAYOUTS, MODES, GraphOptions, RigGraph
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
+    ap.add_argument("--mode", choices=MODES, default="lockstep")
+    ap.add_argument("--duration", type=float, metavar="S")
+    ap.add_argument("--controller", help="control law: PID, K11..K23")
+    ap.add_argument("--bag", metavar="PATH", help="bag file (default runs/<scenario>-<mode>-<time>.mcap)")
+    ap.add_argument("--layout", choices=LAYOUTS, default="single-process")
+    ap.add_argument("--executor", choices=EXECUTORS, default="events")
+    ap.add_argument("--params", metavar="FILE", help="node parameter file (default config/nodes/rig.yaml)")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args(argv)
+    graph = RigGraph(GraphOptions(scenario=args.scenario, mode=args.mode, duration=args.duration,
+                                  controller=args.controller, bag=args.bag, layout=args.layout,
+                                  executor=args.executor, params_file=args.params, domain_id=args.domain_id))
+    m = graph.run()
+    if args.json:
+        print(dumps(m))
+        return 0
+    print_summary(m)
+    return 0
+
+
+def print_summary(m: dict) -> None:
+    lat = m["latency_us"]
+    print(f"scenario    {m['scenario']}  ({m['mode']}, {m['layout']}, executor {m['executor']})")
+    print(f"controller  {m['controller']}")
+    print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+    print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m;  saturated "
+          f"{100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} %")
+    rtf = m.get("real_time_factor")
+    print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.2f} s"
+          + (f" ({rtf:.1f}x real time)" if rtf else ""))
+    print(f"latency     p50 {lat['p50']} us, p99 {lat['p99']} us, max {lat['max']} us;  deadline misses "
+          f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}")
+    print("messages    " + ", ".join(f"{k} {v}" for k, v in m["message_counts"].items()))
+    if m.get("interrupted"):
+        print("note        run interrupted; the bag holds what was recorded")
+    print(f"bag         {m['bag']}")
+
+
+if __name__ == "__main__":
+    from obm_control.cli import run_main
+    sys.exit(run_main(rig_main))

@@ -1,0 +1,281 @@
+"""Integration tests of the ROS 2 rig graph (real rclpy + Fast DDS, own Context and domain per test)."""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_ids = itertools.count()
+
+
+@pytest.fixture
+def domain_id(monkeypatch):
+    did = 20 + (os.getpid() * 7 + next(_ids)) % 70
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return did
+
+
+def headless(scenario, **kw):
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+    return simulate(scenario=load_scenario(scenario, **kw))
+
+
+def bag_log(path):
+    from obm_control.baglog import read_run
+    return read_run(path)
+
+
+def assert_same_log(a: dict, b: dict, tol=1e-9):
+    assert len(a["t"]) == len(b["t"])
+    for k in a:
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=tol, err_msg=k)
+
+
+def payloads(path, skip=("/diagnostics",)):
+    from obm_msgs_py.bag import BagReader
+    with BagReader(path) as bag:
+        out = {}
+        for rec in bag.messages(decode=False):
+            if rec.topic not in skip:
+                out.setdefault(rec.topic, []).append(rec.data)
+    return out
+
+
+def test_lockstep_single_process_equals_headless_and_is_deterministic(tmp_path, domain_id):
+    from obm_control.graph import run_graph
+    ref = headless(None, duration=12.0)
+    m1 = run_graph(duration=12.0, bag=str(tmp_path / "a.mcap"), domain_id=domain_id)
+    assert_same_log(ref.log, bag_log(tmp_path / "a.mcap")["log"])
+    assert m1["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
+    assert m1["watchdog_trips"] == 0 and m1["missed_periods"] == 0
+    assert m1["message_counts"]["/obm/joint_states"] == 1201
+    # a second run: byte-identical payloads on every topic but the wall-clock diagnostics
+    run_graph(duration=12.0, bag=str(tmp_path / "b.mcap"), domain_id=domain_id, executor="single")
+    pa, pb = payloads(tmp_path / "a.mcap"), payloads(tmp_path / "b.mcap")
+    assert pa.keys() == pb.keys() and len(pa) >= 7
+    for topic in pa:
+        assert pa[topic] == pb[topic], topic
+
+
+def test_lockstep_multi_process_equals_headless(tmp_path, domain_id):
+    from obm_control.graph import run_graph
+    ref = headless("position_global_double", duration=6.0)
+    m = run_graph(scenario="position_global_double", duration=6.0, layout="multi-process",
+                  bag=str(tmp_path / "m.mcap"), domain_id=domain_id)
+    assert_same_log(ref.log, bag_log(tmp_path / "m.mcap")["log"])
+    assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
+
+
+def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
+    from obm_control.graph import run_graph
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+    sc = load_scenario(None, controller="K22", duration=8.0).replace(base_source="estimator")
+    path = tmp_path / "sc.yaml"
+    import yaml
+    path.write_text(yaml.safe_dump(sc.to_dict()))
+    ref = simulate(scenario=load_scenario(str(path)))
+    run_graph(scenario=str(path), bag=str(tmp_path / "e.mcap"), domain_id=domain_id)
+    run = bag_log(tmp_path / "e.mcap")
+    assert_same_log(ref.log, run["log"])
+    np.testing.assert_allclose(run["base_estimate"][:, 0], ref.log["qb_ctrl"], atol=1e-12)
+
+
+def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
+    from obm_control.graph import run_graph
+    from set_controller import set_parameters
+
+    results = {}
+
+    def swap(graph):
+        ctx = graph.nodes["controller_node"].context
+        while graph.nodes["plant_node"].k < 1100:          # t = 11 s, after the step at 10 s
+            time.sleep(0.005)
+        results["unknown"] = set_parameters({"controller.type": "lqg"}, context=ctx)
+        results["missing"] = set_parameters({"controller.type": "hinf", "controller.design": "/no/such.json"},
+                                            context=ctx)
+        bad = tmp_path / "corrupt.json"
+        bad.write_text("{not json")
+        results["corrupt"] = set_parameters({"controller.type": "hinf", "controller.design": str(bad)}, context=ctx)
+        results["ok"] = set_parameters({"controller.type": "hinf", "controller.design": "K22"}, context=ctx)
+
+    m = run_graph(duration=20.0, bag=str(tmp_path / "s.mcap"), domain_id=domain_id, during_run=swap,
+                  node_params={"plant_node": {"command_timeout": 5.0}})
+    assert results["ok"][0][0] is True
+    for key in ("unknown", "missing", "corrupt"):
+        ok, reason = results[key][0]
+        assert ok is False and reason, key
+    assert "lqg" in results["unknown"][0][1]
+    assert m["controller_switches"] == 1 and m["controller"] == "K22"
+    step = [float(x) for x in m["last_switch_torque_step"].strip("[]").split(",")]
+    # bumpless: the torque step at the switch is a small fraction of the limits
+    assert step[0] < 0.1 * 0.2625 and step[1] < 0.1 * 0.0269
+    assert m["rmse"] < 1.0                                 # still tracking after the switch
+
+
+class _Responder:
+    """A stand-in controller: answers the plant with scripted commands (in-process)."""
+
+    def __init__(self, ctx, script):
+        import rclpy.node
+        from obm_msgs_py import convert, topics
+        from obm_msgs_py.qos import publisher_qos, subscription_qos
+        self.node = rclpy.node.Node("fake_controller", context=ctx)
+        self.convert = convert
+        self.script = script
+        self.pub = self.node.create_publisher(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
+                                              publisher_qos(topics.JOINT_COMMAND))
+        self.node.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES, self.on,
+                                      subscription_qos(topics.JOINT_STATES))
+
+    def on(self, msg):
+        from sensor_msgs.msg import JointState
+        js = self.convert.parse_joint_states(msg)
+        k = round(js.t_ns / 1e7)
+        effort = self.script(k)
+        if effort is None:
+            return                                     # stops answering
+        cmd = JointState()
+        cmd.header.stamp = msg.header.stamp
+        cmd.name = ["q1", "q2"]
+        cmd.effort = list(effort)
+        self.pub.publish(cmd)
+
+
+def _spin_plant(ctx, script, duration=3.0, **params):
+    from obm_msgs_py.nodeutil import make_executor, overrides
+    from obm_plant.plant_node import PlantNode
+    plant = PlantNode(context=ctx, parameter_overrides=overrides(
+        {"duration": duration, "settle_time": 0.1, "command_timeout": 0.01, "watchdog_periods": 5, **params}))
+    fake = _Responder(ctx, script)
+    ex = make_executor("events", ctx)
+    ex.add_node(plant)
+    ex.add_node(fake.node)
+    deadline = time.monotonic() + 60
+    while not plant.done and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    return plant
+
+
+@pytest.fixture
+def ctx(domain_id):
+    import rclpy
+    c = rclpy.Context()
+    rclpy.init(context=c, domain_id=domain_id)
+    yield c
+    c.try_shutdown()
+
+
+def test_bad_commands_rejected_or_saturated(ctx):
+    def script(k):
+        return {10: [float("nan"), 0.0], 11: [0.0, float("inf")], 12: [0.0], 13: [5.0, -5.0]}.get(k, [0.0, 0.0])
+    plant = _spin_plant(ctx, script, duration=1.0)
+    s = plant.status()
+    assert plant.done and not plant.error and plant.k == 100
+    assert s["commands_rejected_nonfinite"] == 2 and s["commands_rejected_length"] == 1
+    assert s["commands_saturated"] == 1
+    assert np.all(np.isfinite(plant.plant.x))
+
+
+def test_watchdog_trips_and_run_continues(ctx):
+    plant = _spin_plant(ctx, lambda k: [0.01, 0.001] if k < 50 else None, duration=1.0)
+    s = plant.status()
+    assert plant.done and plant.k == 100                      # the run went on to the end
+    assert s["watchdog_trips"] == 1 and s["missed_periods"] == 51
+    np.testing.assert_array_equal(plant.tau, [0.0, 0.0])      # safe state
+
+
+def _run_rig_proc(tmp_path, domain_id, *args):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    return subprocess.Popen([sys.executable, str(ROOT / "scripts/run_rig.py"), *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
+    bag = tmp_path / "int.mcap"
+    p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "60")
+    time.sleep(8.0)
+    p.send_signal(sig)
+    p.communicate(timeout=60)
+    if sig == signal.SIGINT:
+        assert p.returncode == 0
+    a = subprocess.run([sys.executable, str(ROOT / "scripts/analyze_bag.py"), str(bag), "--json"],
+                       capture_output=True, text=True)
+    assert a.returncode == 0, a.stderr
+    import json
+    m = json.loads(a.stdout)
+    assert m["samples"] > 50 and np.isfinite(m["rmse"])
+    assert m["finalized"] is (sig == signal.SIGINT)
+
+
+def test_malformed_parameter_file_and_scenario_fail_clearly(tmp_path, domain_id):
+    bad = tmp_path / "params.yaml"
+    bad.write_text("plant_node: [1, 2\n")
+    p = _run_rig_proc(tmp_path, domain_id, "--params", str(bad))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "not valid YAML" in err and "Traceback" not in err
+    bad.write_text("controller_node:\n  ros__parameters:\n    controller.type: lqg\n")
+    p = _run_rig_proc(tmp_path, domain_id, "--params", str(bad))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "lqg" in err and "Traceback" not in err
+    bad.write_text("plant_node:\n  ros__parameters:\n    watchdog_periods: -3\n")
+    p = _run_rig_proc(tmp_path, domain_id, "--params", str(bad))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "watchdog_periods" in err and "Traceback" not in err
+    sc = tmp_path / "sc.yaml"
+    sc.write_text("problem: attitude_global\noscillation: {model: tsunami}\n")
+    p = _run_rig_proc(tmp_path, domain_id, str(sc))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 2 and "oscillation.model" in err and "Traceback" not in err
+
+
+def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id, ctx):
+    import json
+
+    from obm_control.graph import run_graph
+    m = run_graph(duration=3.0, bag=str(tmp_path / "r.mcap"), domain_id=domain_id)
+    a = subprocess.run([sys.executable, str(ROOT / "scripts/analyze_bag.py"), str(tmp_path / "r.mcap"), "--json",
+                        "--plot", str(tmp_path / "fig")], capture_output=True, text=True, env=dict(os.environ))
+    assert a.returncode == 0, a.stderr
+    ma = json.loads(a.stdout)
+    for k in ("rmse", "peak_torque", "saturated_fraction", "deadline_misses", "watchdog_trips", "latency_us",
+              "message_counts", "real_time_factor"):
+        assert ma[k] == m[k], k
+    assert (tmp_path / "fig" / "error_psd.png").is_file() and (tmp_path / "fig" / "base.png").is_file()
+
+    # replay the gyro stream into a fresh estimator node and compare its output with the recorded one
+    from obm_estimation.estimator_node import EstimatorNode
+    from obm_msgs_py import convert, topics
+    from obm_msgs_py.nodeutil import make_executor, overrides
+    from replay_bag import replay
+    est = EstimatorNode(context=ctx, parameter_overrides=overrides({}))
+    got = []
+    est.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
+                            lambda msg: got.append(convert.parse_base_estimate(msg)), 100)
+    ex = make_executor("events", ctx)
+    ex.add_node(est)
+    import threading
+    stop = threading.Event()
+    th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+    th.start()
+    try:
+        counts = replay(tmp_path / "r.mcap", rate=20.0, topic_names=[topics.GYRO], context=ctx)
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        th.join()
+    assert counts[topics.GYRO] == 301
+    recorded = bag_log(tmp_path / "r.mcap")["base_estimate"]
+    assert len(got) == 301
+    np.testing.assert_array_equal([g.qb for g in got], recorded[:, 0])
