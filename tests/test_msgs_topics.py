@@ -110,7 +110,7 @@ def test_profiles_are_fresh_objects():
 
 GOLDEN_SAMPLE_YAML = """\
 - history: keep_last
-  depth: 100
+  depth: 1000
   reliability: reliable
   durability: volatile
   deadline:

@@ -8,7 +8,7 @@ plant_node:
     watchdog_periods: 5         # consecutive missed periods before zero torque
     diagnostics_period: 1.0     # s of sample time
     start_timeout: 10.0         # s (wall clock) to wait for the other nodes
-    settle_time: 0.3            # s (wall clock) after they are seen
+    settle_time: 0.5            # s (wall clock) after they are seen
 estimator_node:
   ros__parameters:
     diagnostics_period: 1.0

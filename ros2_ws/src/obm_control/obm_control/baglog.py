@@ -120,7 +120,8 @@ def run_metrics(run: dict) -> dict:
     plant = last_status(run["diagnostics"], "plant_node")
     ctrl = last_status(run["diagnostics"], "controller_node")
     sim_time = float(log["t"][-1] - log["t"][0])
-    wall = float(run["run"].get("wall_time_s", "nan"))
+    # wall time of the run proper: the plant's, from its first sample to its last (start-up excluded)
+    wall = float(plant.get("run_wall_time_s", run["run"].get("wall_time_s", "nan")))
     m.update(
         scenario=sc.name, controller=ctrl.get("controller", sc.controller["name"]), sim_time_s=sim_time,
         samples=len(log["t"]), wall_time_s=wall, real_time_factor=sim_time / wall if wall > 0 else None,

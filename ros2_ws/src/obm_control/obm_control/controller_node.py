@@ -14,7 +14,6 @@ reported in /diagnostics.
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 import rclpy
@@ -22,7 +21,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, make_executor
+from obm_msgs_py.nodeutil import Param, declare, make_executor, spin_until
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.params import load_rig_params
 from obm_plant.scenario import BASE_SOURCES
@@ -54,6 +53,7 @@ class ControllerNode(Node):
         design = self.cfg["controller.design"] or design
         self.base_source = self.cfg["base_source"] or self.scenario.base_source
         law = law_from_parameters(ctype, design, self.scenario, self.nominal)
+        self._warm_up(ctype, design)
         self.active = {"controller.type": ctype, "controller.design": design}
         tau_max = np.asarray(self.nominal.tau_max) * self.scenario.torque_limit_scale
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
@@ -78,6 +78,13 @@ class ControllerNode(Node):
         self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
                                  self._on_estimate, subscription_qos(topics.BASE_ESTIMATE))
         self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _warm_up(self, ctype, design) -> None:
+        """Run one step of a throwaway copy of the law, so compiled kernels load before the first
+        sample (a lockstep command must not miss its deadline on a JIT cache load)."""
+        law = law_from_parameters(ctype, design, self.scenario, self.nominal)
+        step = ControllerStep(self.scenario, self.nominal, np.asarray(self.nominal.tau_max), law=law)
+        step(0.0, (0.0, 0.0, 0.0), None)
 
     def _pub(self, name):
         return self.create_publisher(topics.TOPICS[name].msg_class, name, publisher_qos(name))
@@ -196,7 +203,7 @@ def main(argv=None) -> int:
         node = ControllerNode()
         executor = make_executor("events", node.context)
         executor.add_node(node)
-        executor.spin()
+        spin_until(executor)
         return 0
     except KeyboardInterrupt:
         return 0

@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.bag import BagRecorder, BagWriter
-from obm_msgs_py.nodeutil import load_parameter_file, make_executor, overrides
+from obm_msgs_py.nodeutil import load_parameter_file, make_executor, overrides, spin_until
 from obm_plant.paths import config_dir
 
 from .baglog import RIG_ATTACHMENT, RUN_RECORD, SCENARIO_RECORD, read_run, run_metrics, scenario_metadata
@@ -98,7 +99,7 @@ class RigGraph:
             if name != "plant_node":
                 vals["use_sim_time"] = True
             out[name] = vals
-        out["plant_node"].update(mode=self.opts.mode, command_timeout=float(self.opts.command_timeout),
+        out["plant_node"].update(mode=self.opts.mode, command_timeout=float(self.opts.command_timeout), autostart=False,
                                  require_subscribers=[f"{topics.JOINT_STATES}:2", f"{topics.GYRO}:2",
                                                       f"{topics.GROUND_TRUTH}:1", f"{topics.JOINT_COMMAND}:2",
                                                       f"{topics.REFERENCE}:1", f"{topics.CONTROLLER_STATE}:1",
@@ -126,7 +127,8 @@ class RigGraph:
             recorder = BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True)
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
-            done, watch = self._make_watch(rec_node, writer)
+            self._start_client = rec_node.create_client(SetParameters, "/plant_node/set_parameters")
+            done, watch = self._make_watch(rec_node, writer, recorder)
             executor = make_executor(self.opts.executor, ctx)
             executor.add_node(rec_node)
             if self.opts.layout == "single-process":
@@ -191,7 +193,7 @@ class RigGraph:
                 args += ["-p", f"{k}:={_ros_arg(v)}"]
             self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
 
-    def _make_watch(self, rec_node, writer):
+    def _make_watch(self, rec_node, writer, recorder):
         """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.
 
         (Created before the node joins the executor: rclpy's EventsExecutor does not see timers
@@ -205,6 +207,9 @@ class RigGraph:
 
         def watch():
             plant = self.nodes.get("plant_node")
+            if not state.get("start_sent") and self._everyone_ready(recorder):
+                state["start_sent"] = True
+                self._send_start()
             if plant is not None:
                 self.plant_started, self.plant_finished = plant.started, plant.done
             if self.plant_started and not state["called"] and self.opts.during_run is not None:
@@ -224,14 +229,24 @@ class RigGraph:
         self._watch_state = state
         return done, watch
 
+    def _everyone_ready(self, recorder) -> bool:
+        """The recorder has matched a publisher on every topic (3 on /diagnostics) and the plant is up."""
+        need = {name: 1 for name in topics.RECORDED_TOPICS}
+        need[topics.DIAGNOSTICS] = 3
+        counts = recorder.publisher_counts()
+        return all(counts.get(k, 0) >= v for k, v in need.items()) and self._start_client.service_is_ready()
+
+    def _send_start(self) -> None:
+        from rclpy.parameter import Parameter
+        req = SetParameters.Request()
+        req.parameters = [Parameter("start", value=True).to_parameter_msg()]
+        self._start_future = self._start_client.call_async(req)
+
     def _spin(self, executor, done, watch) -> None:
         plant = self.nodes.get("plant_node")
         if plant is not None:
             plant.on_finished = watch
-        # a finite timeout: rclpy 7.1.6's EventsExecutor never returns from
-        # spin_until_future_complete(future) without one
-        while not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=3600.0)
+        spin_until(executor, done)
         if "error" in self._watch_state:
             raise RuntimeError(self._watch_state["error"])
 

@@ -13,7 +13,7 @@ import rclpy
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, make_executor
+from obm_msgs_py.nodeutil import Param, declare, make_executor, spin_until
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import read_scenario
 
@@ -31,6 +31,7 @@ class EstimatorNode(Node):
         self.cfg = declare(self, PARAMS)
         sc = read_scenario(self.cfg["scenario"] or None)
         self.estimator = make_estimator(sc.estimator, sc.Ts)
+        make_estimator(sc.estimator, sc.Ts).push(0.0)      # load compiled kernels before the first sample
         self.samples = 0
         self.bad_inputs = 0
         self.last = None
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
         node = EstimatorNode()
         executor = make_executor("events", node.context)
         executor.add_node(node)
-        executor.spin()
+        spin_until(executor)
         return 0
     except KeyboardInterrupt:
         return 0

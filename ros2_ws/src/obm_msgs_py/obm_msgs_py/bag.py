@@ -726,6 +726,7 @@ class BagRecorder:
         self._classes: dict[str, type] = {}
         self._canon = CdrCanonicalizer() if canonicalize else None
         self._subs: list[Any] = []
+        self._sub_by_topic: dict[str, Any] = {}
         for item in topics:
             if isinstance(item, TopicSpec):
                 name, type_str = item.name, item.type
@@ -757,6 +758,7 @@ class BagRecorder:
             sub = node.create_subscription(cls, name, cb,
                                            profile, raw=True, callback_group=callback_group)
             self._subs.append(sub)
+            self._sub_by_topic[name] = sub
 
     def _on_data(self, topic: str, data: bytes) -> None:
         self._on_message(topic, data, None)
@@ -800,9 +802,14 @@ class BagRecorder:
         with self._lock:
             return sum(self._counts.values())
 
+    def publisher_counts(self) -> dict[str, int]:
+        """Publishers matched by each recording subscription (the recorder is ready when all are)."""
+        return {name: sub.get_publisher_count() for name, sub in self._sub_by_topic.items()}
+
     def stop(self) -> None:
         """Destroy the subscriptions (idempotent); the writer stays open."""
         subs, self._subs = self._subs, []
+        self._sub_by_topic = {}
         for sub in subs:
             try:
                 self._node.destroy_subscription(sub)

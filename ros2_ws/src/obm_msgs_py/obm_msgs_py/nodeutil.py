@@ -105,3 +105,16 @@ def steady_clock():
     """A wall-clock (steady) ROS clock for timers that must not follow /clock."""
     from rclpy.clock import Clock, ClockType
     return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def spin_until(executor, done=None, period: float = 1.0) -> None:
+    """Spin until the rclpy Future ``done`` completes (never, if None) or the context shuts down.
+
+    rclpy 7.1.6's EventsExecutor never returns from ``spin()`` / ``spin_until_future_complete``
+    without a timeout and serves nothing while stuck, so this loops over finite waits.
+    """
+    from rclpy.task import Future
+    fut = done if done is not None else Future()
+    context = executor.context
+    while context.ok() and not fut.done():
+        executor.spin_until_future_complete(fut, timeout_sec=period)

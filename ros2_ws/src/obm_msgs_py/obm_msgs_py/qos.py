@@ -6,7 +6,7 @@ the module keeps no profile instances around).
 Classes (see :data:`obm_msgs_py.topics.TopicSpec.qos`):
 
 ``sample``       the lockstep data path (joint states, gyro, ground truth, command, base estimate,
-                 reference): RELIABLE, VOLATILE, KEEP_LAST depth :data:`SAMPLE_DEPTH` (100).  In
+                 reference): RELIABLE, VOLATILE, KEEP_LAST depth :data:`SAMPLE_DEPTH` (1000).  In
                  lockstep at most one or two samples per topic are in flight, so the control loop
                  never needs the depth; it is there so that a lagging subscriber that does not gate
                  the loop (the recorder) can fall up to 100 periods behind before reliable
@@ -47,9 +47,9 @@ __all__ = [
     "qos_profiles_to_yaml", "qos_profiles_from_yaml", "dump_rosbag2_yaml",
 ]
 
-SAMPLE_DEPTH = 100
+SAMPLE_DEPTH = 1000     # 10 s at 100 Hz: a node that lags (JIT warm-up, a busy core) loses nothing
 DIAGNOSTICS_DEPTH = 10
-RECORDER_DEPTH = 1000
+RECORDER_DEPTH = 2000
 
 
 def qos_for_class(qos_class: str) -> QoSProfile:

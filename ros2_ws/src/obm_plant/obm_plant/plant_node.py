@@ -19,9 +19,10 @@ import time
 import numpy as np
 import rclpy
 from rclpy.node import Node
+from rclpy.task import Future
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, make_executor, steady_clock
+from obm_msgs_py.nodeutil import Param, declare, make_executor, spin_until, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
 from .integrator import base_stages
@@ -39,6 +40,8 @@ PARAMS = (
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
     Param("require_subscribers", ["/obm/joint_states:1"],
           "start when these 'topic:count' subscriber counts are reached (or after start_timeout)"),
+    Param("autostart", True, "start by itself when require_subscribers is met; if false, wait for 'start'"),
+    Param("start", False, "set true (parameter service) to start a plant with autostart false"),
     Param("start_timeout", 10.0, "wall-clock wait for the required subscribers [s]", lo=0.0, hi=600.0),
     Param("settle_time", 0.3, "wall-clock pause after the subscribers are seen, for discovery to settle [s]",
           lo=0.0, hi=60.0),
@@ -106,7 +109,10 @@ class PlantNode(Node):
 
     def _try_start(self) -> None:
         now = time.monotonic()
-        if self._ready_since is None and (self._ready() or now - self._created > self.cfg["start_timeout"]):
+        if not self.cfg["autostart"]:
+            if self._ready_since is None and self.get_parameter("start").value:
+                self._ready_since = now
+        elif self._ready_since is None and (self._ready() or now - self._created > self.cfg["start_timeout"]):
             if not self._ready():
                 self.get_logger().warning("starting without all required subscribers")
             self._ready_since = now
@@ -243,7 +249,8 @@ class PlantNode(Node):
                 "missed_periods": self.watchdog.misses, "deadline_misses": self.deadline_misses,
                 "stale_commands": self.stale_commands, **self.gate.counters(),
                 "latency_us": self.latency.summary(), "tick_jitter_us": self.jitter.summary(),
-                "finished": self.done, "error": self.error}
+                "finished": self.done, "error": self.error,
+                "run_wall_time_s": (time.monotonic() - self._t0_wall) if self.started else 0.0}
 
     def _maybe_diagnostics(self, t: float, force: bool = False) -> None:
         if not force and t + 1e-9 < self._next_diag:
@@ -275,13 +282,13 @@ def main(argv=None) -> int:
     node = None
     try:
         node = PlantNode()
+        finished = Future()
+        node.on_finished = lambda: finished.set_result(True)
         executor = make_executor("events", node.context)
         executor.add_node(node)
-        while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.1)
-        end = time.monotonic() + 0.5        # let the last messages go out
-        while rclpy.ok() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+        spin_until(executor, finished)
+        linger = Future()                   # let the last messages go out
+        executor.spin_until_future_complete(linger, timeout_sec=0.5)
         return 1 if node.error else 0
     except KeyboardInterrupt:
         return 130
