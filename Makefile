@@ -16,10 +16,10 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 	@touch $(STAMP)
 
 run: setup
-	$(PY) scripts/simulate.py $(SCENARIO)
+	$(PY) scripts/run_rig.py $(SCENARIO)
 
 run-headless: setup
-	$(PY) scripts/simulate.py $(SCENARIO)
+	$(PY) scripts/run_rig.py $(SCENARIO)
 
 test: setup
 	$(PY) -m pytest -q tests
