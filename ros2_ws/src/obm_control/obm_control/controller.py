@@ -53,8 +53,7 @@ class ControllerStep:
         self.tau_max = np.asarray(tau_max, dtype=float)
         self.reference = Reference(scenario.problem, params)
         self.law = law if law is not None else make_law(scenario.controller["name"], scenario, params)
-        self.dq_est = BackwardDifference(2, self.Ts)
-        self.dqb_est = BackwardDifference(1, self.Ts)
+        self.enc_diff = BackwardDifference(3, self.Ts)      # velocities [q̇b, q̇1, q̇2] of the encoder readings
         self.tau_prev = np.zeros(2)
         self._reset_pending = True
         self._tau0 = None
@@ -66,16 +65,19 @@ class ControllerStep:
         self._tau0 = self.tau_prev.copy() if bumpless else None
 
     def observe(self, t: float, enc, base=None):
-        """(Observation, filtered goal) from encoder readings ``enc`` = [qb, q1, q2] (and optional ``base`` = (qb, q̇b))."""
-        q = np.array([enc[1], enc[2]], dtype=float)
-        dq = self.dq_est(q)
-        dqb_enc = float(self.dqb_est((enc[0],))[0])
-        qb, dqb = (float(enc[0]), dqb_enc) if base is None else (float(base[0]), float(base[1]))
+        """(Observation, filtered goal) from encoder readings ``enc`` = [qb, q1, q2] (and optional ``base`` = (qb, q̇b)).
+
+        The arithmetic runs on Python floats; the Observation's vectors are rows of one fresh array.
+        """
+        enc = np.asarray(enc, dtype=float).tolist()
+        dqb_enc, dq1, dq2 = self.enc_diff(enc)
+        qb_enc, q1, q2 = enc
+        qb, dqb = (qb_enc, dqb_enc) if base is None else (float(base[0]), float(base[1]))
         goal = self.reference.goal(t)
-        r, dr, ddr = self.reference.joint(t, qb, dqb, q[0], dq[0], goal)
-        r = np.array(r)
-        obs = Observation(t=t, q=q, dq=dq, qb=qb, dqb=dqb, r=r, dr=np.array(dr), ddr=np.array(ddr),
-                          e=r - q, Ts=self.Ts, problem=self.problem)
+        (r1, r2), dr, ddr = self.reference.joint(t, qb, dqb, q1, dq1, goal)
+        v = np.array((q1, q2, dq1, dq2, r1, r2, *dr, *ddr, r1 - q1, r2 - q2))
+        q, dq, r, dr, ddr, e = v[0:2], v[2:4], v[4:6], v[6:8], v[8:10], v[10:12]
+        obs = Observation(t, q, dq, qb, dqb, r, dr, ddr, e, self.Ts, self.problem)   # (fields in order)
         return obs, goal[0]
 
     def __call__(self, t: float, enc, base=None) -> ControlOutput:
@@ -84,8 +86,11 @@ class ControllerStep:
             self.law.reset(obs, self._tau0)
             self._reset_pending, self._tau0 = False, None
         tau_raw = np.asarray(self.law.step(obs), dtype=float)
-        if tau_raw.shape != (2,) or not math.isfinite(tau_raw[0] + tau_raw[1]):
+        u = tau_raw.tolist()
+        if tau_raw.shape != (2,) or not math.isfinite(u[0] + u[1]):
             raise FloatingPointError(f"law {self.law.name} returned a non-finite torque {tau_raw} at t = {t:.3f} s")
-        tau = np.minimum(np.maximum(tau_raw, -self.tau_max), self.tau_max)
+        # saturation on floats: equals np.minimum(np.maximum(tau_raw, -tau_max), tau_max) for finite values
+        (u1, u2), (m1, m2) = u, self.tau_max.tolist()
+        tau = np.array((min(max(u1, -m1), m1), min(max(u2, -m2), m2)))
         self.tau_prev = tau
-        return ControlOutput(tau=tau, tau_raw=tau_raw, r=obs.r, goal=goal, obs=obs)
+        return ControlOutput(tau, tau_raw, obs.r, goal, obs)

@@ -16,12 +16,11 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, make_executor, spin_until
+from obm_msgs_py.nodeutil import Param, declare, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.params import load_rig_params
 from obm_plant.scenario import BASE_SOURCES
@@ -197,24 +196,7 @@ class ControllerNode(Node):
 
 
 def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = ControllerNode()
-        executor = make_executor("events", node.context)
-        executor.add_node(node)
-        spin_until(executor)
-        return 0
-    except KeyboardInterrupt:
-        return 0
-    except ValueError as exc:
-        print(f"controller_node: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_node(ControllerNode, argv)
 
 
 if __name__ == "__main__":

@@ -56,7 +56,9 @@ class Reference:
 
     def goal(self, t: float):
         """Filtered goal and its two derivatives, each a 2-tuple."""
-        (a, da, dda), (b, db, ddb) = (filtered_steps(t, ini, st) for ini, st in self.channels)
+        (ini1, st1), (ini2, st2) = self.channels
+        a, da, dda = filtered_steps(t, ini1, st1)
+        b, db, ddb = filtered_steps(t, ini2, st2)
         return (a, b), (da, db), (dda, ddb)
 
     def joint(self, t: float, qb: float, dqb: float, q1: float, dq1: float, goal=None):

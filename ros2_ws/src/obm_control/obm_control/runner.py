@@ -41,6 +41,24 @@ def new_log(n: int) -> dict:
     return {k: np.zeros((n, c)) if c else np.zeros(n) for k, c in LOG_FIELDS.items()}
 
 
+def _log_columns() -> dict:
+    """Column slice of every log field in a row of the run's (n, 22) record (fields in LOG_FIELDS order)."""
+    cols, j = {}, 0
+    for k, c in LOG_FIELDS.items():
+        cols[k] = slice(j, j + max(c, 1))
+        j += max(c, 1)
+    return cols
+
+
+LOG_COLUMNS = _log_columns()
+LOG_WIDTH = sum(max(c, 1) for c in LOG_FIELDS.values())
+
+
+def _log_from_record(rec: np.ndarray) -> dict:
+    """The log (one contiguous array per field) from the per-sample rows of :func:`_record_row`."""
+    return {k: np.ascontiguousarray(rec[:, sl] if LOG_FIELDS[k] else rec[:, sl.start]) for k, sl in LOG_COLUMNS.items()}
+
+
 def make_base_estimator(scenario):
     """The base estimator of ``base_source: estimator`` (None for the encoder)."""
     if scenario.base_source != "estimator":
@@ -66,41 +84,36 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
     ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
     estimator = make_base_estimator(scenario)
     Ts, n = scenario.Ts, scenario.n_steps
-    log = new_log(n + 1)
+    rec = np.zeros((n + 1, LOG_WIDTH))
     # the base is prescribed: evaluate it once at every sample and RK4 stage time
     QB, DQB, DDQB = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
+    base_now = list(zip(QB[:, 0].tolist(), DQB[:, 0].tolist(), DDQB[:, 0].tolist()))   # (qb, q̇b, q̈b) at t_k
     plant.warmup()
     wall0 = time.perf_counter()
     try:
         for k in range(n + 1):
             t = k * Ts
             plant.t = t                      # exact sample times (no accumulated rounding)
-            qb, dqb, ddqb = QB[k, 0], DQB[k, 0], DDQB[k, 0]
+            qb, dqb, ddqb = base_now[k]
             enc = plant.measure(qb)
             y = gyro.sample(dqb, Ts)
             est = estimator.push(y) if estimator is not None else None
             out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
-            _record(log, k, t, plant, qb, dqb, ddqb, enc, y, out)
+            rec[k] = _record_row(t, plant, qb, dqb, ddqb, enc, y, out)
             if k < n:
                 plant.advance(out.tau, Ts, (QB[k], DQB[k], DDQB[k]))
     except (NonFiniteStateError, FloatingPointError) as exc:
         raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
     wall = time.perf_counter() - wall0
+    log = _log_from_record(rec)
     metrics = compute_metrics(scenario.problem, true_params, log, tau_max)
     metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
                    controller=ctrl.law.name, scenario=scenario.name)
     return SimResult(scenario=scenario, log=log, metrics=metrics)
 
 
-def _record(log, k, t, plant, qb, dqb, ddqb, enc, y, out) -> None:
-    log["t"][k] = t
-    log["q"][k] = plant.x[:2]
-    log["dq"][k] = plant.x[2:]
-    log["qb"][k], log["dqb"][k], log["ddqb"][k] = qb, dqb, ddqb
-    log["enc"][k] = enc
-    log["gyro"][k] = y
-    log["qb_ctrl"][k], log["dqb_ctrl"][k] = out.obs.qb, out.obs.dqb
-    log["r"][k] = out.r
-    log["goal"][k] = out.goal
-    log["tau"][k] = out.tau
-    log["tau_raw"][k] = out.tau_raw
+def _record_row(t, plant, qb, dqb, ddqb, enc, y, out) -> tuple:
+    """One log row of sample k, the fields in LOG_FIELDS order (t, q, dq, qb, …, tau_raw)."""
+    obs = out.obs
+    return (t, *plant.x.tolist(), qb, dqb, ddqb, *enc.tolist(), y, obs.qb, obs.dqb, *out.r.tolist(), *out.goal,
+            *out.tau.tolist(), *out.tau_raw.tolist())

@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, make_executor, spin_until
+from obm_msgs_py.nodeutil import Param, declare, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import read_scenario
 
@@ -64,24 +63,7 @@ class EstimatorNode(Node):
 
 
 def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = EstimatorNode()
-        executor = make_executor("events", node.context)
-        executor.add_node(node)
-        spin_until(executor)
-        return 0
-    except KeyboardInterrupt:
-        return 0
-    except ValueError as exc:
-        print(f"estimator_node: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_node(EstimatorNode, argv)
 
 
 if __name__ == "__main__":

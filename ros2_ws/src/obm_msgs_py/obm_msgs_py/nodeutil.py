@@ -32,7 +32,7 @@ class Param:
     def descriptor(self) -> ParameterDescriptor:
         d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only)
         if self.choices:
-            d.additional_constraints = "one of: " + ", ".join(self.choices)
+            d.additional_constraints = "one of: " + ", ".join(repr(c) if c == "" else c for c in self.choices)
         if self.lo is not None and isinstance(self.default, float):
             d.floating_point_range = [FloatingPointRange(from_value=float(self.lo), to_value=float(self.hi), step=0.0)]
         elif self.lo is not None and isinstance(self.default, int) and not isinstance(self.default, bool):
@@ -46,7 +46,8 @@ def declare(node, params: Sequence[Param]) -> dict:
     for p in params:
         value = node.declare_parameter(p.name, p.default, p.descriptor()).value
         if p.choices and value not in p.choices:
-            raise ParameterFileError(f"parameter {node.get_name()}.{p.name} = {value!r}; allowed: {', '.join(p.choices)}")
+            allowed = ", ".join(repr(c) if c == "" else c for c in p.choices)
+            raise ParameterFileError(f"parameter {node.get_name()}.{p.name} = {value!r}; allowed: {allowed}")
         values[p.name] = value
     return values
 
@@ -118,3 +119,38 @@ def spin_until(executor, done=None, period: float = 1.0) -> None:
     context = executor.context
     while context.ok() and not fut.done():
         executor.spin_until_future_complete(fut, timeout_sec=period)
+
+
+def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int:
+    """The ``main()`` of a node: init, build, spin until ``finished(node)`` (a Future) completes or
+    the process is interrupted, then shut down cleanly.
+
+    A bad scenario or parameter at start-up (ValueError, rclpy ParameterException) is reported in
+    one line on stderr with exit status 2; ``node.exit_code`` (default 0) is returned otherwise.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.task import Future
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = make_node()
+        executor = make_executor("events", node.context)
+        executor.add_node(node)
+        spin_until(executor, finished(node) if finished else None)
+        if linger > 0:                                   # let the last messages go out
+            executor.spin_until_future_complete(Future(), timeout_sec=linger)
+        return int(getattr(node, "exit_code", 0))
+    except KeyboardInterrupt:
+        return 0
+    except (ValueError, ParameterException) as exc:
+        name = node.get_name() if node is not None else getattr(make_node, "__name__", "node")
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -70,7 +70,8 @@ class Plant:
         nsub = self.nsub if nsub is None else nsub
         qb, dqb, ddqb = base_stages(self.base_motion, self.t, dt, nsub) if stages is None else stages
         x = k_rk4_interval(self.p, self.x, float(tau[0]), float(tau[1]), qb, dqb, ddqb, dt / nsub, nsub)
-        if not math.isfinite(x[0] + x[1] + x[2] + x[3]):   # NaN/inf anywhere makes the sum non-finite
+        x1, x2, x3, x4 = x.tolist()
+        if not math.isfinite(x1 + x2 + x3 + x4):            # NaN/inf anywhere makes the sum non-finite
             raise NonFiniteStateError(f"plant state became non-finite at t = {self.t + dt:.4f} s: {x}")
         self.x = x
         self.t += dt
@@ -79,7 +80,9 @@ class Plant:
         """Encoder readings [qb, q1, q2] [rad] at the current time (§5)."""
         if qb is None:
             qb = self.base()[0]
-        return quantize(np.array([qb, self.x[0], self.x[1]]), self.encoder_res)
+        q1, q2 = self.x[:2].tolist()
+        res = self.encoder_res
+        return np.array((quantize(float(qb), res), quantize(q1, res), quantize(q2, res)))
 
     def warmup(self) -> None:
         """Load the compiled kernels (first call) without changing the state."""

@@ -17,12 +17,11 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
 from rclpy.task import Future
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, make_executor, spin_until, steady_clock
+from obm_msgs_py.nodeutil import Param, declare, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
 from .integrator import base_stages
@@ -269,6 +268,7 @@ class PlantNode(Node):
     def _finish(self, error: str = "") -> None:
         self.done = True
         self.error = error
+        self.exit_code = 1 if error else 0
         self._waiting = False
         self._maybe_diagnostics(0.0, force=True)
         if self.on_finished is not None:
@@ -277,29 +277,14 @@ class PlantNode(Node):
             self.get_logger().error(error)
 
 
+def _finished(node: PlantNode) -> Future:
+    fut = Future()
+    node.on_finished = lambda: fut.set_result(True)
+    return fut
+
+
 def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = PlantNode()
-        finished = Future()
-        node.on_finished = lambda: finished.set_result(True)
-        executor = make_executor("events", node.context)
-        executor.add_node(node)
-        spin_until(executor, finished)
-        linger = Future()                   # let the last messages go out
-        executor.spin_until_future_complete(linger, timeout_sec=0.5)
-        return 1 if node.error else 0
-    except KeyboardInterrupt:
-        return 130
-    except ValueError as exc:          # bad scenario or parameter: one clear line
-        print(f"plant_node: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_node(PlantNode, argv, finished=_finished, linger=0.5)
 
 
 if __name__ == "__main__":

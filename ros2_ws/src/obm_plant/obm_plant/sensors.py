@@ -1,18 +1,29 @@
 """Sensors of the rig (OBM_SPEC §5): encoders, backward-difference velocity, base rate gyro."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def quantize(q, res: float):
-    """Encoder reading res·round(q/res) [rad] (res [rad] > 0; res = 0 means an ideal sensor)."""
+    """Encoder reading res·round(q/res) [rad] (res [rad] > 0; res = 0 means an ideal sensor).
+
+    Rounds half to even (``np.rint``). A finite Python float takes the scalar route: ``round`` rounds the
+    same way, and copysign restores the sign rint gives a zero reading, so both routes agree bit for bit.
+    """
     if res <= 0.0:
         return q
-    return res * np.round(np.asarray(q) / res)
+    if type(q) is float and math.isfinite(q):
+        return math.copysign(res * round(q / res), q)
+    return res * np.rint(np.asarray(q) / res)
 
 
 class BackwardDifference:
     """Velocity estimate (y_k − y_{k−1})/Ts of a sampled signal (§5); zero at the first sample.
+
+    Works on Python floats (the signals are a few channels sampled one at a time): ``__call__`` takes
+    a sequence of numbers and returns a tuple.
 
     Parameters
     ----------
@@ -24,19 +35,19 @@ class BackwardDifference:
 
     def __init__(self, n: int, Ts: float):
         self.Ts = float(Ts)
-        self.prev = np.zeros(n)
+        self.prev = (0.0,) * n
         self.started = False
 
     def reset(self, y=None) -> None:
         """Forget history; with ``y`` the next difference is taken against it (bumpless start)."""
         self.started = y is not None
         if y is not None:
-            self.prev = np.array(y, dtype=float)
+            self.prev = tuple(np.asarray(y, dtype=float).tolist())
 
-    def __call__(self, y) -> np.ndarray:
-        y = np.asarray(y, dtype=float)
-        v = (y - self.prev) / self.Ts if self.started else np.zeros_like(y)
-        self.prev = y.copy()
+    def __call__(self, y) -> tuple:
+        y, Ts = tuple(y), self.Ts
+        v = tuple([(a - b) / Ts for a, b in zip(y, self.prev)]) if self.started else (0.0,) * len(y)
+        self.prev = y
         self.started = True
         return v
 
@@ -67,5 +78,5 @@ class RateGyro:
     def sample(self, dqb_true: float, dt: float) -> float:
         """One reading of the true rate ``dqb_true`` [rad/s]; ``dt`` [s] since the previous one."""
         if self.drift > 0.0:
-            self.bias += self.drift * np.sqrt(dt) * self.rng.standard_normal()
+            self.bias += self.drift * math.sqrt(dt) * self.rng.standard_normal()
         return float(dqb_true + self.bias + self.sigma * self.rng.standard_normal())

@@ -16,6 +16,9 @@ DEFAULT_GAINS = {"FP": (2.3, 0.32), "FD": (0.05, 0.01), "FI": (2.9, 0.19)}
 
 
 class PID:
+    """PID of [5.1]–[5.2]; the arithmetic runs on Python floats, per joint (two-element arrays cost more
+    than the sums themselves)."""
+
     name = "PID"
 
     def __init__(self, FP=DEFAULT_GAINS["FP"], FD=DEFAULT_GAINS["FD"], FI=DEFAULT_GAINS["FI"]):
@@ -23,24 +26,27 @@ class PID:
         for key, g in (("FP", self.FP), ("FD", self.FD), ("FI", self.FI)):
             if g.shape != (2,) or not np.all(np.isfinite(g)):
                 raise LawError(f"PID gain {key} must be two finite numbers, got {g.tolist()}")
-        self.integral = np.zeros(2)
+        self._gains = tuple(zip(self.FP.tolist(), self.FD.tolist(), self.FI.tolist()))   # per joint (FP, FD, FI)
+        self.integral = (0.0, 0.0)
         self.e_prev = None
 
     def reset(self, obs: Observation, tau0=None) -> None:
         """Zero state, or (with ``tau0``) the integral that makes the first output equal ``tau0``."""
-        self.e_prev = obs.e.copy()
-        self.integral = np.zeros(2)
+        self.e_prev = tuple(obs.e.tolist())
+        self.integral = (0.0, 0.0)
         if tau0 is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
                 I = (np.asarray(tau0, float) - self.FP * obs.e) / self.FI - obs.e * obs.Ts
-            self.integral = np.where(self.FI != 0.0, I, 0.0)
+            self.integral = tuple(np.where(self.FI != 0.0, I, 0.0).tolist())
 
     def step(self, obs: Observation) -> np.ndarray:
-        e = obs.e
-        de = np.zeros(2) if self.e_prev is None else (e - self.e_prev) / obs.Ts
-        self.e_prev = e
-        self.integral = self.integral + e * obs.Ts
-        return self.FP * e + self.FD * de + self.FI * self.integral
+        (e1, e2), Ts = obs.e.tolist(), obs.Ts
+        (P1, D1, I1), (P2, D2, I2) = self._gains
+        de1, de2 = (0.0, 0.0) if self.e_prev is None else ((e1 - self.e_prev[0]) / Ts, (e2 - self.e_prev[1]) / Ts)
+        self.e_prev = (e1, e2)
+        s1, s2 = self.integral
+        self.integral = s1, s2 = s1 + e1 * Ts, s2 + e2 * Ts
+        return np.array((P1 * e1 + D1 * de1 + I1 * s1, P2 * e2 + D2 * de2 + I2 * s2))
 
 
 def pid_factory(name, scenario, params):
