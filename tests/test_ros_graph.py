@@ -201,14 +201,14 @@ def _run_rig_proc(tmp_path, domain_id, *args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
 def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
     bag = tmp_path / "int.mcap"
     p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "60")
     time.sleep(8.0)
     p.send_signal(sig)
     p.communicate(timeout=60)
-    if sig == signal.SIGINT:
+    if sig != signal.SIGKILL:
         assert p.returncode == 0
     a = subprocess.run([sys.executable, str(ROOT / "scripts/analyze_bag.py"), str(bag), "--json"],
                        capture_output=True, text=True)
@@ -216,7 +216,7 @@ def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
     import json
     m = json.loads(a.stdout)
     assert m["samples"] > 50 and np.isfinite(m["rmse"])
-    assert m["finalized"] is (sig == signal.SIGINT)
+    assert m["finalized"] is (sig != signal.SIGKILL)
 
 
 def test_malformed_parameter_file_and_scenario_fail_clearly(tmp_path, domain_id):
@@ -279,3 +279,25 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     recorded = bag_log(tmp_path / "r.mcap")["base_estimate"]
     assert len(got) == 301
     np.testing.assert_array_equal([g.qb for g in got], recorded[:, 0])
+
+
+def test_set_controller_cli_against_a_running_rig(tmp_path, domain_id):
+    """scripts/set_controller.py from another process: accepted swap, rejected unknown law."""
+    import json
+    bag = tmp_path / "cli.mcap"
+    p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "40", "--json")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    cli = [sys.executable, str(ROOT / "scripts/set_controller.py")]
+    try:
+        time.sleep(6.0)
+        ok = subprocess.run(cli + ["K22", "--timeout", "20"], capture_output=True, text=True, env=env)
+        bad = subprocess.run(cli + ["hinf", "--design", "/no/such/design.json", "--timeout", "20"],
+                             capture_output=True, text=True, env=env)
+        time.sleep(1.0)
+    finally:
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    assert ok.returncode == 0 and ok.stdout.startswith("accepted"), ok.stdout + ok.stderr
+    assert bad.returncode == 1 and "rejected" in bad.stdout and "does not exist" in bad.stdout
+    m = json.loads(out)
+    assert m["controller"] == "K22" and m["controller_switches"] == 1
