@@ -15,7 +15,7 @@ def rand(*shape, cplx=False):
 
 def solve_loop_lower(M, K, p1, m1):
     """F_l by solving the loop equations z = M11 w + M12 u, y = M21 w + M22 u, u = K y for w = I."""
-    p2, m2 = M.shape[0] - p1, M.shape[1] - m1
+    p2 = M.shape[0] - p1
     # unknowns [z (p1×m1), y (p2×m1)] stacked; u = K y
     M11, M12, M21, M22 = M[:p1, :m1], M[:p1, m1:], M[p1:, :m1], M[p1:, m1:]
     A = np.block([[np.eye(p1), -M12 @ K], [np.zeros((p2, p1)), np.eye(p2) - M22 @ K]])

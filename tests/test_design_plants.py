@@ -1,5 +1,4 @@
 """Virtual plant [4.62] and generalized plants Paug1/2 [4.69]–[4.73], Paug1b/2b [4.75]–[4.80]."""
-import control
 import numpy as np
 import pytest
 
