@@ -1,4 +1,9 @@
-"""Many headless runs at once (sweeps): one process per core, each running ``simulate``."""
+"""Many headless runs at once (sweeps): one process per core, each running ``simulate``.
+
+The workers are forked from this process after it has loaded the compiled kernels (a short run per law
+and base source), so no worker loads the JIT cache itself; scenarios go out one at a time, which keeps
+both cores busy to the end (a run is ~30 ms, the per-task overhead well under 1 ms).
+"""
 from __future__ import annotations
 
 import multiprocessing as mp
@@ -6,9 +11,21 @@ import os
 
 from .runner import simulate
 
+WARMUP_SAMPLES = 10
+
 
 def _run(scenario):
     return simulate(scenario=scenario).metrics
+
+
+def _warm_up(scenarios) -> None:
+    """Load the kernels every scenario needs (law, base source) here, before the workers fork."""
+    seen = set()
+    for s in scenarios:
+        key = (s.controller.get("name"), s.base_source)
+        if key not in seen:
+            seen.add(key)
+            simulate(scenario=s.replace(duration=WARMUP_SAMPLES * s.Ts))
 
 
 def run_batch(scenarios, processes: int | None = None) -> list[dict]:
@@ -16,5 +33,6 @@ def run_batch(scenarios, processes: int | None = None) -> list[dict]:
     processes = processes or os.cpu_count() or 1
     if processes == 1 or len(scenarios) < 2:
         return [_run(s) for s in scenarios]
+    _warm_up(scenarios)
     with mp.get_context("fork").Pool(processes) as pool:
-        return pool.map(_run, scenarios, chunksize=max(1, len(scenarios) // (4 * processes)))
+        return pool.map(_run, scenarios, chunksize=1)

@@ -67,7 +67,7 @@ class ControllerStep:
     def observe(self, t: float, enc, base=None):
         """(Observation, filtered goal) from encoder readings ``enc`` = [qb, q1, q2] (and optional ``base`` = (qb, q̇b)).
 
-        The arithmetic runs on Python floats; the Observation's vectors are rows of one fresh array.
+        The arithmetic runs on Python floats; the Observation's vectors are slices of one fresh array.
         """
         enc = np.asarray(enc, dtype=float).tolist()
         dqb_enc, dq1, dq2 = self.enc_diff(enc)

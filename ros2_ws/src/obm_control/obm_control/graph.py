@@ -48,7 +48,7 @@ class GraphOptions:
     domain_id: int | None = None
     params_file: str | None = None          # node parameter file (config/nodes/rig.yaml by default)
     node_params: dict = field(default_factory=dict)   # {node_name: {param: value}} overrides
-    command_timeout: float = 0.5
+    command_timeout: float | None = None     # plant's lockstep command timeout [s] (None: parameter file)
     during_run: object = None               # callable(graph) called once the plant has started
 
 
@@ -91,7 +91,6 @@ class RigGraph:
     def _node_parameters(self) -> dict:
         pfile = self.opts.params_file or (config_dir() / "nodes" / "rig.yaml")
         lockstep = self.opts.mode == "lockstep"
-        base_needed = self.scenario.base_source == "estimator"
         out = {}
         for name in NODE_MODULES:
             vals = load_parameter_file(pfile, name) if Path(pfile).is_file() or self.opts.params_file else {}
@@ -99,11 +98,10 @@ class RigGraph:
             if name != "plant_node":
                 vals["use_sim_time"] = True
             out[name] = vals
-        out["plant_node"].update(mode=self.opts.mode, command_timeout=float(self.opts.command_timeout), autostart=False,
-                                 require_subscribers=[f"{topics.JOINT_STATES}:2", f"{topics.GYRO}:2",
-                                                      f"{topics.GROUND_TRUTH}:1", f"{topics.JOINT_COMMAND}:2",
-                                                      f"{topics.REFERENCE}:1", f"{topics.CONTROLLER_STATE}:1",
-                                                      f"{topics.BASE_ESTIMATE}:{2 if base_needed else 1}"])
+        # the plant starts when run() has seen every publisher matched (_everyone_ready)
+        out["plant_node"].update(mode=self.opts.mode, autostart=False)
+        if self.opts.command_timeout is not None:
+            out["plant_node"]["command_timeout"] = float(self.opts.command_timeout)
         out["controller_node"].update(lockstep=lockstep)
         for name, vals in self.opts.node_params.items():
             out.setdefault(name, {}).update(vals)
@@ -163,12 +161,11 @@ class RigGraph:
         return metrics
 
     def _attach_designs(self, writer) -> None:
-        ctrl = self.scenario.controller
-        design = ctrl.get("design") or (ctrl["name"] if ctrl["name"].startswith("K") else None)
+        """Every design file (a swap during the run may use any), and the scenario's own design file."""
         directory = config_dir() / "controllers"
-        files = sorted(directory.glob("*.json")) if directory.is_dir() else []
-        for f in files:                 # all designs: a swap during the run may use any of them
+        for f in sorted(directory.glob("*.json")) if directory.is_dir() else []:
             writer.add_attachment(f"config/controllers/{f.name}", f.read_bytes(), "application/json")
+        design = self.scenario.controller.get("design")
         if design and Path(design).is_file():
             writer.add_attachment(f"design/{Path(design).name}", Path(design).read_bytes(), "application/json")
 

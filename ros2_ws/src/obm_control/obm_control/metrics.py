@@ -25,7 +25,7 @@ def tracking_error(problem: str, params, log) -> np.ndarray:
         qg = np.column_stack([qb + q[:, 0], qb + q[:, 0] + q[:, 1]])
         return goal - qg
     final = goal[-1]
-    pos = np.array([payload_position(params, q[k], qb[k]) for k in range(len(qb))])
+    pos = payload_position(params, q.T, qb).T          # all samples at once (elementwise, as per sample)
     return np.linalg.norm(pos - final, axis=1)
 
 

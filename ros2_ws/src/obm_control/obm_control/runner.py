@@ -89,23 +89,24 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
     QB, DQB, DDQB = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
     base_now = list(zip(QB[:, 0].tolist(), DQB[:, 0].tolist(), DDQB[:, 0].tolist()))   # (qb, q̇b, q̈b) at t_k
     plant.warmup()
+    measure, gyro_sample, advance = plant.measure, gyro.sample, plant.advance
     wall0 = time.perf_counter()
     try:
         for k in range(n + 1):
             t = k * Ts
             plant.t = t                      # exact sample times (no accumulated rounding)
             qb, dqb, ddqb = base_now[k]
-            enc = plant.measure(qb)
-            y = gyro.sample(dqb, Ts)
+            enc = measure(qb)
+            y = gyro_sample(dqb, Ts)
             est = estimator.push(y) if estimator is not None else None
             out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
             rec[k] = _record_row(t, plant, qb, dqb, ddqb, enc, y, out)
             if k < n:
-                plant.advance(out.tau, Ts, (QB[k], DQB[k], DDQB[k]))
+                advance(out.tau, Ts, (QB[k], DQB[k], DDQB[k]))
     except (NonFiniteStateError, FloatingPointError) as exc:
         raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
-    wall = time.perf_counter() - wall0
     log = _log_from_record(rec)
+    wall = time.perf_counter() - wall0
     metrics = compute_metrics(scenario.problem, true_params, log, tau_max)
     metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
                    controller=ctrl.law.name, scenario=scenario.name)

@@ -80,7 +80,7 @@ class Plant:
         """Encoder readings [qb, q1, q2] [rad] at the current time (§5)."""
         if qb is None:
             qb = self.base()[0]
-        q1, q2 = self.x[:2].tolist()
+        q1, q2, _, _ = self.x.tolist()
         res = self.encoder_res
         return np.array((quantize(float(qb), res), quantize(q1, res), quantize(q2, res)))
 

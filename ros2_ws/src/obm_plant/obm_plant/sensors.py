@@ -23,7 +23,7 @@ class BackwardDifference:
     """Velocity estimate (y_k − y_{k−1})/Ts of a sampled signal (§5); zero at the first sample.
 
     Works on Python floats (the signals are a few channels sampled one at a time): ``__call__`` takes
-    a sequence of numbers and returns a tuple.
+    a sequence of numbers and returns a list.
 
     Parameters
     ----------
@@ -44,9 +44,9 @@ class BackwardDifference:
         if y is not None:
             self.prev = tuple(np.asarray(y, dtype=float).tolist())
 
-    def __call__(self, y) -> tuple:
+    def __call__(self, y) -> list:
         y, Ts = tuple(y), self.Ts
-        v = tuple([(a - b) / Ts for a, b in zip(y, self.prev)]) if self.started else (0.0,) * len(y)
+        v = [(a - b) / Ts for a, b in zip(y, self.prev)] if self.started else [0.0] * len(y)
         self.prev = y
         self.started = True
         return v
@@ -71,12 +71,23 @@ class RateGyro:
         self.sigma, self.bias0, self.drift, self.seed = float(sigma), float(bias), float(drift), int(seed)
         self.reset()
 
+    NOISE_BLOCK = 1024   # standard normals drawn per generator call (the same sequence as one draw at a time)
+
     def reset(self) -> None:
         self.rng = np.random.default_rng(self.seed)
+        self._noise = iter(())
         self.bias = self.bias0
+
+    def _standard_normal(self) -> float:
+        """Next draw of the seeded N(0, 1) sequence (taken from the generator in blocks)."""
+        w = next(self._noise, None)
+        if w is None:
+            self._noise = iter(self.rng.standard_normal(self.NOISE_BLOCK).tolist())
+            w = next(self._noise)
+        return w
 
     def sample(self, dqb_true: float, dt: float) -> float:
         """One reading of the true rate ``dqb_true`` [rad/s]; ``dt`` [s] since the previous one."""
         if self.drift > 0.0:
-            self.bias += self.drift * math.sqrt(dt) * self.rng.standard_normal()
-        return float(dqb_true + self.bias + self.sigma * self.rng.standard_normal())
+            self.bias += self.drift * math.sqrt(dt) * self._standard_normal()
+        return float(dqb_true + self.bias + self.sigma * self._standard_normal())

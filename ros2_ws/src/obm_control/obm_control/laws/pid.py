@@ -16,8 +16,8 @@ DEFAULT_GAINS = {"FP": (2.3, 0.32), "FD": (0.05, 0.01), "FI": (2.9, 0.19)}
 
 
 class PID:
-    """PID of [5.1]–[5.2]; the arithmetic runs on Python floats, per joint (two-element arrays cost more
-    than the sums themselves)."""
+    """PID of [5.1]–[5.2]. The step runs on Python floats per joint (two-element arrays cost more than
+    the sums themselves); the gains are read once, at construction."""
 
     name = "PID"
 
