@@ -16,8 +16,8 @@ def bench(realtime_s: float = 60.0) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        for ex in ("events", "single", "multi"):
-            m = _run(tmp, f"lock-{ex}", executor=ex)
+        for ex, duration in (("events", None), ("single", None), ("multi", 2.0)):   # multi is ~100x slower
+            m = _run(tmp, f"lock-{ex}", executor=ex, duration=duration)
             out[f"ros_lockstep_single_process_{ex}_rtf"] = m["real_time_factor"]
         out["ros_lockstep_single_process_rtf"] = out["ros_lockstep_single_process_events_rtf"]
         m = _run(tmp, "lock-mp", layout="multi-process")

@@ -508,3 +508,23 @@ def test_live_recorder_records_all_messages(tmp_path, ros_context):
     times = [m.log_time_ns for m in clock_msgs]
     assert times == sorted(times) and times[0] > 10**18    # node clock (system time, no sim time)
     assert all(m.publish_time_ns > 10**18 for m in clock_msgs)  # middleware source timestamps
+
+
+def test_deferred_recorder_writes_on_drain_in_arrival_order(tmp_path):
+    node = _FakeNode()
+    w = bag.BagWriter(tmp_path / "deferred.mcap")
+    rec = bag.BagRecorder(node, [topics.JOINT_STATES, topics.CLOCK], w, canonicalize=True, deferred=True)
+    msgs = [(topics.CLOCK, cv.make_clock(k * PERIOD)) if k % 2 else
+            (topics.JOINT_STATES, cv.make_joint_states(k * PERIOD, 0.1 * k, 0.2, 0.3)) for k in range(6)]
+    for name, m in msgs:
+        node.subs[name][1](serialize_message(m))
+    assert rec.total == 0                            # nothing written before drain
+    assert rec.drain() == 6 and rec.drain() == 0
+    assert rec.counts == {topics.JOINT_STATES: 3, topics.CLOCK: 3}
+    w.close()
+    with bag.BagReader(tmp_path / "deferred.mcap") as r:
+        got = list(r.messages(log_time_order=False))
+    assert [g.log_time_ns for g in got] == [k * PERIOD for k in range(6)]
+    assert [g.data for g in got] == [cv.serialize(m) for _, m in msgs]
+    with pytest.raises(ValueError, match="deferred"):
+        bag.BagRecorder(_FakeNode(), [topics.CLOCK], w, deferred=True, publish_time="source")

@@ -122,7 +122,8 @@ class RigGraph:
             writer.add_attachment(RIG_ATTACHMENT, (config_dir() / "rig.yaml").read_bytes(), "application/yaml")
             self._attach_designs(writer)
             rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
-            recorder = BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True)
+            # deferred: callbacks only queue bytes; the watch timer writes them between control samples
+            recorder = BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True)
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
             self._start_client = rec_node.create_client(SetParameters, "/plant_node/set_parameters")
@@ -139,6 +140,7 @@ class RigGraph:
             end = time.monotonic() + (0.3 if self.opts.layout == "single-process" else 1.0)
             while time.monotonic() < end:            # drain: last ground truth and diagnostics
                 executor.spin_once(timeout_sec=0.02)
+            recorder.drain()
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
                                              "interrupted": str(self.stop.is_set() and not self.plant_finished)})
@@ -212,6 +214,7 @@ class RigGraph:
             if self.plant_started and not state["called"] and self.opts.during_run is not None:
                 state["called"] = True
                 threading.Thread(target=self.opts.during_run, args=(self,), daemon=True).start()
+            recorder.drain()
             if time.monotonic() > state["next_flush"]:      # a killed run still leaves a readable bag
                 writer.flush()
                 state["next_flush"] = time.monotonic() + 0.5
@@ -222,7 +225,7 @@ class RigGraph:
             if (self.plant_finished or self.stop.is_set()) and not done.done():
                 done.set_result(True)
 
-        self._watch_timer = rec_node.create_timer(0.02, watch, clock=steady_clock())
+        self._watch_timer = rec_node.create_timer(0.005, watch, clock=steady_clock())   # short bursts of writing
         self._watch_state = state
         return done, watch
 

@@ -15,6 +15,7 @@ See docs/bags.md for what matches rosbag2 and what does not.
 """
 from __future__ import annotations
 
+import collections
 import functools
 import os
 import struct
@@ -703,13 +704,21 @@ class BagRecorder:
         (:class:`.convert.CdrCanonicalizer`), so that equal messages give equal bags even when
         the publisher's serializer leaves garbage in the padding.  Off by default: bytes are
         written as received, like rosbag2.
+    :param deferred: with ``publish_time='log'``, callbacks only queue the bytes and
+        :meth:`drain` (called by the owner, e.g. from an idle-time timer) writes them, in arrival
+        order; this keeps canonicalisation and writing off a control loop's critical path.
+        With ``log_time='clock'`` the log time is still taken on arrival.
     """
 
     def __init__(self, node: Any, topics: Iterable[str | TopicSpec | tuple[str, str]],
                  writer: BagWriter, *, clock: Any = None, log_time: str = "header",
                  publish_time: str = "log", qos: Any = None,
                  offered_qos: Callable[[str], Any] | None = None,
-                 canonicalize: bool = False, callback_group: Any = None) -> None:
+                 canonicalize: bool = False, callback_group: Any = None, deferred: bool = False) -> None:
+        if deferred and publish_time != "log":
+            raise ValueError("deferred recording needs publish_time='log'")
+        self._deferred = deferred
+        self._queue: collections.deque = collections.deque()
         if log_time not in ("header", "clock"):
             raise ValueError("log_time must be 'header' or 'clock'")
         if publish_time not in ("log", "source"):
@@ -761,7 +770,20 @@ class BagRecorder:
             self._sub_by_topic[name] = sub
 
     def _on_data(self, topic: str, data: bytes) -> None:
+        if self._deferred:
+            stamp = None if self._use_stamp[topic] else {"clock_ns": self._clock.now().nanoseconds}
+            self._queue.append((topic, data, stamp))
+            return
         self._on_message(topic, data, None)
+
+    def drain(self) -> int:
+        """Write the queued messages (deferred mode); returns how many were taken."""
+        n = 0
+        while self._queue:
+            topic, data, stamp = self._queue.popleft()
+            self._on_message(topic, data, stamp)
+            n += 1
+        return n
 
     def _on_message(self, topic: str, data: bytes, info: Any) -> None:
         try:
@@ -770,7 +792,8 @@ class BagRecorder:
             if self._use_stamp[topic]:
                 log_ns = cdr_stamp_ns(data)
             else:
-                log_ns = self._clock.now().nanoseconds
+                log_ns = info["clock_ns"] if isinstance(info, Mapping) and "clock_ns" in info \
+                    else self._clock.now().nanoseconds
             if self._publish_time == "source" and isinstance(info, Mapping) \
                     and info.get("source_timestamp"):
                 pub_ns = int(info["source_timestamp"])

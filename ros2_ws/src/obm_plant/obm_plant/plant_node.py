@@ -133,17 +133,19 @@ class PlantNode(Node):
         self.base_now = (qb, dqb, ddqb)
         enc = self.plant.measure(qb)
         y = self.gyro.sample(dqb, self.Ts)
+        joint = convert.make_joint_states(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
+        gyro = convert.make_gyro(t_ns, y, sigma=self.gyro.sigma)
         self.pub_clock.publish(convert.make_clock(t_ns))
         self._t_pub_wall = time.monotonic()
-        self.pub_joint.publish(convert.make_joint_states(t_ns, float(enc[0]), float(enc[1]), float(enc[2])))
-        self.pub_gyro.publish(convert.make_gyro(t_ns, y, sigma=self.gyro.sigma))
+        self.pub_joint.publish(joint)        # first: the controller's input heads the executor's queue
+        self.pub_gyro.publish(gyro)
         self._waiting = True
         self._answered = False
 
-    def _publish_truth(self) -> None:
+    def _truth_message(self):
+        """Ground truth of the current sample with the torque applied from it."""
         qb, dqb, ddqb = self.base_now
-        self.pub_truth.publish(convert.make_ground_truth(self.t_ns, self.plant.x[:2], self.plant.x[2:], qb, dqb,
-                                                         ddqb, tau=self.tau))
+        return convert.make_ground_truth(self.t_ns, self.plant.x[:2], self.plant.x[2:], qb, dqb, ddqb, tau=self.tau)
 
     def _on_command(self, msg) -> None:
         now = time.monotonic()
@@ -181,11 +183,12 @@ class PlantNode(Node):
                 self._arrivals.append((time.monotonic() - self._t0_wall, self.tau))
 
     def _finish_period(self) -> None:
-        """Lockstep: ground truth of sample k, then integrate to k+1 and publish it."""
+        """Lockstep: integrate to k+1, publish sample k+1, then the ground truth of sample k."""
         self._waiting = False
-        self._publish_truth()
+        truth = self._truth_message()
         self._maybe_diagnostics(self.k * self.Ts)
         if self.k >= self.n:
+            self.pub_truth.publish(truth)
             self._finish()
             return
         try:
@@ -193,11 +196,13 @@ class PlantNode(Node):
             k = self.k
             self.plant.advance(self.tau, self.Ts, (st[0][k], st[1][k], st[2][k]))
         except NonFiniteStateError as exc:
+            self.pub_truth.publish(truth)
             self._finish(str(exc))
             return
         self.plant.t = (self.k + 1) * self.Ts
         self.k += 1
         self._publish_sample(self.k)
+        self.pub_truth.publish(truth)         # after the new sample: off the command's critical path
 
     def _on_timer(self) -> None:
         if self.done:
@@ -221,7 +226,7 @@ class PlantNode(Node):
         if not self._answered:
             self.deadline_misses += 1
             self._missed()
-        self._publish_truth()
+        truth = self._truth_message()
         segments, t_seg, tau = [], self.plant.t, self.tau
         for t_arr, tau_new in self._arrivals:
             t_arr = min(max(t_arr, t_seg), t_now)
@@ -236,11 +241,13 @@ class PlantNode(Node):
             self._finish(str(exc))
             return
         self.k += 1
-        self._maybe_diagnostics(self.plant.t)
         if self.plant.t >= self.scenario.duration - 1e-9:
+            self.pub_truth.publish(truth)
             self._finish()
             return
         self._publish_sample(self.k)
+        self.pub_truth.publish(truth)         # after the new sample: off the command's critical path
+        self._maybe_diagnostics(self.plant.t)
 
     # ------------------------------------------------------------------ reporting
     def status(self) -> dict:
