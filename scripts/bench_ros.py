@@ -1,28 +1,39 @@
 """ROS graph benchmarks (merged into scripts/bench.py): lockstep real-time factors per executor and
-layout, and a 60 s real-time run (deadline misses, command latency, tick jitter)."""
+layout, and a 60 s real-time run (deadline misses, command latency, tick jitter).
+
+Each figure comes from a fresh ``scripts/run_rig.py --json`` process, as a user runs it (inside one
+long-lived benchmark process earlier runs' threads and DDS participants slow later ones down).
+"""
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
+RUN_RIG = Path(__file__).resolve().parent / "run_rig.py"
 
-def _run(tmp: Path, name: str, **kw) -> dict:
-    from obm_control.graph import run_graph
-    return run_graph(bag=str(tmp / f"{name}.mcap"), domain_id=90 + os.getpid() % 10, **kw)
+
+def _run(tmp: Path, name: str, *args: str) -> dict:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(90 + os.getpid() % 10), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    p = subprocess.run([sys.executable, str(RUN_RIG), "--bag", str(tmp / f"{name}.mcap"), "--json", *args],
+                       capture_output=True, text=True, env=env, check=True)
+    return json.loads(p.stdout)
 
 
 def bench(realtime_s: float = 60.0) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        for ex, duration in (("events", None), ("single", None), ("multi", 2.0)):   # multi is ~100x slower
-            m = _run(tmp, f"lock-{ex}", executor=ex, duration=duration)
+        for ex, extra in (("events", ()), ("single", ()), ("multi", ("--duration", "2"))):   # multi: ~100x slower
+            m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
             out[f"ros_lockstep_single_process_{ex}_rtf"] = m["real_time_factor"]
         out["ros_lockstep_single_process_rtf"] = out["ros_lockstep_single_process_events_rtf"]
-        m = _run(tmp, "lock-mp", layout="multi-process")
+        m = _run(tmp, "lock-mp", "--layout", "multi-process")
         out["ros_lockstep_multi_process_rtf"] = m["real_time_factor"]
-        m = _run(tmp, "rt", mode="realtime", duration=realtime_s)
+        m = _run(tmp, "rt", "--mode", "realtime", "--duration", str(realtime_s))
         out.update(ros_realtime_duration_s=realtime_s, ros_realtime_deadline_misses=m["deadline_misses"],
                    ros_realtime_latency_us=m["latency_us"], ros_realtime_tick_jitter_us=m["tick_jitter_us"],
                    ros_realtime_watchdog_trips=m["watchdog_trips"], ros_realtime_rmse=m["rmse"])
@@ -30,6 +41,4 @@ def bench(realtime_s: float = 60.0) -> dict:
 
 
 if __name__ == "__main__":
-    import json
-    import sys
     print(json.dumps(bench(float(sys.argv[1]) if len(sys.argv) > 1 else 60.0)))

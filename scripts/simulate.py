@@ -33,9 +33,9 @@ def simulate_main(argv=None) -> int:
     m = dict(res.metrics)
     if args.plot:
         from obm_control.plots import plot_run
-        from obm_plant.params import load_rig_params, with_payload
-        params = with_payload(load_rig_params(), sc.payload_width_mm)
-        m["plots"] = [str(p) for p in plot_run(res.log, sc.problem, params, sc_tau_max(sc), args.plot, sc.name)]
+        from obm_plant.rig import build_rig
+        true_params, _, _, tau_max = build_rig(sc)
+        m["plots"] = [str(p) for p in plot_run(res.log, sc.problem, true_params, tau_max, args.plot, sc.name)]
     if args.json:
         print(dumps(m))
     else:
@@ -50,12 +50,6 @@ def simulate_main(argv=None) -> int:
         for p in m.get("plots", []):
             print(f"figure      {p}")
     return 0
-
-
-def sc_tau_max(sc):
-    from obm_plant.params import load_rig_params
-    import numpy as np
-    return np.asarray(load_rig_params().tau_max) * sc.torque_limit_scale
 
 
 if __name__ == "__main__":
