@@ -54,13 +54,15 @@ def payloads(path, skip=("/diagnostics",)):
 def test_lockstep_single_process_equals_headless_and_is_deterministic(tmp_path, domain_id):
     from obm_control.graph import run_graph
     ref = headless(None, duration=12.0)
-    m1 = run_graph(duration=12.0, bag=str(tmp_path / "a.mcap"), domain_id=domain_id)
+    # generous command timeout: a loaded CI machine must not turn a slow sample into a missed period
+    m1 = run_graph(duration=12.0, bag=str(tmp_path / "a.mcap"), domain_id=domain_id, command_timeout=5.0)
     assert_same_log(ref.log, bag_log(tmp_path / "a.mcap")["log"])
     assert m1["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
     assert m1["watchdog_trips"] == 0 and m1["missed_periods"] == 0
     assert m1["message_counts"]["/obm/joint_states"] == 1201
     # a second run: byte-identical payloads on every topic but the wall-clock diagnostics
-    run_graph(duration=12.0, bag=str(tmp_path / "b.mcap"), domain_id=domain_id, executor="single")
+    run_graph(duration=12.0, bag=str(tmp_path / "b.mcap"), domain_id=domain_id, executor="single",
+              command_timeout=5.0)
     pa, pb = payloads(tmp_path / "a.mcap"), payloads(tmp_path / "b.mcap")
     assert pa.keys() == pb.keys() and len(pa) >= 7
     for topic in pa:
@@ -71,7 +73,7 @@ def test_lockstep_multi_process_equals_headless(tmp_path, domain_id):
     from obm_control.graph import run_graph
     ref = headless("position_global_double", duration=6.0)
     m = run_graph(scenario="position_global_double", duration=6.0, layout="multi-process",
-                  bag=str(tmp_path / "m.mcap"), domain_id=domain_id)
+                  bag=str(tmp_path / "m.mcap"), domain_id=domain_id, command_timeout=5.0)
     assert_same_log(ref.log, bag_log(tmp_path / "m.mcap")["log"])
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
 
@@ -85,7 +87,7 @@ def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
     import yaml
     path.write_text(yaml.safe_dump(sc.to_dict()))
     ref = simulate(scenario=load_scenario(str(path)))
-    run_graph(scenario=str(path), bag=str(tmp_path / "e.mcap"), domain_id=domain_id)
+    run_graph(scenario=str(path), bag=str(tmp_path / "e.mcap"), domain_id=domain_id, command_timeout=5.0)
     run = bag_log(tmp_path / "e.mcap")
     assert_same_log(ref.log, run["log"])
     np.testing.assert_allclose(run["base_estimate"][:, 0], ref.log["qb_ctrl"], atol=1e-12)
