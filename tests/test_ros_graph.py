@@ -190,7 +190,7 @@ def test_bad_commands_rejected_or_saturated(ctx):
 
 
 def test_watchdog_trips_and_run_continues(ctx):
-    plant = _spin_plant(ctx, lambda k: [0.01, 0.001] if k < 50 else None, duration=1.0)
+    plant = _spin_plant(ctx, lambda k: [0.01, 0.001] if k < 50 else None, duration=1.0, command_timeout=0.05)
     s = plant.status()
     assert plant.done and plant.k == 100                      # the run went on to the end
     assert s["watchdog_trips"] == 1 and s["missed_periods"] == 51

@@ -15,6 +15,7 @@ sensors:
 controller:
   name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/)
 base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
+# estimator: {t_fft: 11.2, dt_fft: 22.4, n_modes: 5, n_hinf: 10, comp_fade_s: 3.0}   # docs/estimation.md
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md)
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2
