@@ -2,7 +2,7 @@
 """Start the ROS 2 rig graph on a scenario, record an MCAP bag and print the run's metrics.
 
     scripts/run_rig.py [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
-                       [--bag PATH] [--layout single-process|multi-process]
+                       [--base-source encoder|estimator] [--bag PATH] [--layout single-process|multi-process]
                        [--executor events|single|multi] [--params FILE] [--domain-id N] [--json]
 
 The metrics are recomputed from the finished bag (as scripts/analyze_bag.py does). SIGINT/SIGTERM
@@ -23,6 +23,7 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--mode", choices=MODES, default="lockstep")
     ap.add_argument("--duration", type=float, metavar="S")
     ap.add_argument("--controller", help="control law: PID, K11..K23")
+    ap.add_argument("--base-source", choices=("encoder", "estimator"), help="base angle from the encoder or the estimator")
     ap.add_argument("--bag", metavar="PATH", help="bag file (default runs/<scenario>-<mode>-<time>.mcap)")
     ap.add_argument("--layout", choices=LAYOUTS, default="single-process")
     ap.add_argument("--executor", choices=EXECUTORS, default="events")
@@ -31,7 +32,8 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     graph = RigGraph(GraphOptions(scenario=args.scenario, mode=args.mode, duration=args.duration,
-                                  controller=args.controller, bag=args.bag, layout=args.layout,
+                                  controller=args.controller, base_source=args.base_source,
+                                  bag=args.bag, layout=args.layout,
                                   executor=args.executor, params_file=args.params, domain_id=args.domain_id))
     m = graph.run()
     if args.json:

@@ -2,7 +2,7 @@
 """Run a scenario headless and print its metrics.
 
     scripts/simulate.py [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG]
-                        [--duration S] [--json] [--plot DIR]
+                        [--duration S] [--base-source encoder|estimator] [--json] [--plot DIR]
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
 attitude_global_double).
@@ -24,11 +24,12 @@ def simulate_main(argv=None) -> int:
     ap.add_argument("--payload-width", type=float, metavar="MM", help="payload width 0..10 mm")
     ap.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg]")
     ap.add_argument("--duration", type=float, metavar="S", help="run length [s]")
+    ap.add_argument("--base-source", choices=("encoder", "estimator"), help="base angle from the encoder or the gyro estimator")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
-                       resolution_deg=args.resolution, duration=args.duration)
+                       resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source)
     res = simulate(scenario=sc)
     m = dict(res.metrics)
     if args.plot:
@@ -39,7 +40,7 @@ def simulate_main(argv=None) -> int:
     if args.json:
         print(dumps(m))
     else:
-        print(f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']}, payload "
+        print(f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']} from {sc.base_source}, payload "
               f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s)")
         print(f"controller  {m['controller']}")
         print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")

@@ -49,8 +49,12 @@ def test_unknown_controller():
 
 
 def test_overrides():
-    sc = load_scenario("position_global_single", payload_width_mm=0, resolution_deg=0.0018, duration=5)
-    assert (sc.payload_width_mm, sc.encoder_resolution_deg, sc.duration, sc.problem) == (0, 0.0018, 5, "position_global")
+    sc = load_scenario("position_global_single", payload_width_mm=0, resolution_deg=0.0018, duration=5,
+                       base_source="estimator")
+    assert (sc.payload_width_mm, sc.encoder_resolution_deg, sc.duration, sc.problem, sc.base_source) == \
+        (0, 0.0018, 5, "position_global", "estimator")
+    with pytest.raises(ScenarioError, match="base_source"):
+        load_scenario(None, base_source="lidar")
 
 
 @pytest.mark.parametrize("args,match", [

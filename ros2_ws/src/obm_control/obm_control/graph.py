@@ -42,6 +42,7 @@ class GraphOptions:
     mode: str = "lockstep"
     duration: float | None = None
     controller: str | None = None
+    base_source: str | None = None
     bag: str | None = None
     layout: str = "single-process"
     executor: str = "events"
@@ -63,7 +64,8 @@ class RigGraph:
         if opts.mode not in MODES:
             raise ValueError(f"mode {opts.mode!r} is unknown; allowed: {', '.join(MODES)}")
         self.opts = opts
-        self.scenario = load_scenario(opts.scenario, controller=opts.controller, duration=opts.duration)
+        self.scenario = load_scenario(opts.scenario, controller=opts.controller, duration=opts.duration,
+                                      base_source=opts.base_source)
         self.scenario_file = self._write_effective_scenario()
         self.bag_path = Path(opts.bag) if opts.bag else self._default_bag_path()
         self.domain_id = opts.domain_id if opts.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))

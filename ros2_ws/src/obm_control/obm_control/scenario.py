@@ -7,7 +7,8 @@ from .laws import LawError, law_names
 
 
 def load_scenario(spec=None, *, controller: str | None = None, payload_width_mm: float | None = None,
-                  resolution_deg: float | None = None, duration: float | None = None) -> Scenario:
+                  resolution_deg: float | None = None, duration: float | None = None,
+                  base_source: str | None = None) -> Scenario:
     """Read a scenario (path, name or None for the default) and apply command-line overrides.
 
     Raises :class:`ScenarioError` with one clear message for any bad key or value.
@@ -23,6 +24,8 @@ def load_scenario(spec=None, *, controller: str | None = None, payload_width_mm:
         changes["encoder_resolution_deg"] = resolution_deg
     if duration is not None:
         changes["duration"] = duration
+    if base_source is not None:
+        changes["base_source"] = base_source
     if changes:
         data = sc.to_dict()
         for k, v in changes.items():
