@@ -161,9 +161,7 @@ class PlantNode(Node):
             self.stale_commands += 1
             return
         self.latency.add((now - self._t_pub_wall) * 1e6)
-        tau = self.gate.check(effort) if effort is not None else None
-        if effort is None:
-            self.gate.rejected_length += 1
+        tau = self.gate.check(effort)           # a malformed message (effort None) counts as wrong length
         self._answered = True
         if tau is None:
             self._missed()
