@@ -434,7 +434,7 @@ def test_recorder_callbacks_times_errors_and_canonicalization(tmp_path):
 
 @pytest.fixture
 def ros_context(monkeypatch):
-    domain = 1 + (os.getpid() * 7 + 29) % 100
+    domain = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "1")) + (os.getpid() * 7 + 29) % int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "100"))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     ctx = Context()

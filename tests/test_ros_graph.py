@@ -18,7 +18,8 @@ _ids = itertools.count()
 
 @pytest.fixture
 def domain_id(monkeypatch):
-    did = 20 + (os.getpid() * 7 + next(_ids)) % 70
+    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
+    did = base + (os.getpid() * 7 + next(_ids)) % span
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return did
