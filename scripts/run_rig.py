@@ -3,7 +3,8 @@
 
     scripts/run_rig.py [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
                        [--base-source encoder|estimator] [--bag PATH] [--layout single-process|multi-process]
-                       [--executor events|single|multi] [--params FILE] [--domain-id N] [--json]
+                       [--executor events|single|multi] [--params FILE] [--domain-id N]
+                       [--sampling-period S] [--torque-limit-scale X] [--json]
 
 The metrics are recomputed from the finished bag (as scripts/analyze_bag.py does). SIGINT/SIGTERM
 stop the run and finalise the bag.
@@ -22,20 +23,28 @@ def rig_main(argv=None) -> int:
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
     ap.add_argument("--mode", choices=MODES, default="lockstep")
     ap.add_argument("--duration", type=float, metavar="S")
-    ap.add_argument("--controller", help="control law: PID, K11..K23")
+    ap.add_argument("--controller", help="control law: PID, K11..K23, SMC-RSSI[-robust|-example], SMC-I")
     ap.add_argument("--base-source", choices=("encoder", "estimator"), help="base angle from the encoder or the estimator")
     ap.add_argument("--bag", metavar="PATH", help="bag file (default runs/<scenario>-<mode>-<time>.mcap)")
     ap.add_argument("--layout", choices=LAYOUTS, default="single-process")
     ap.add_argument("--executor", choices=EXECUTORS, default="events")
     ap.add_argument("--params", metavar="FILE", help="node parameter file (default config/nodes/rig.yaml)")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
+    ap.add_argument("--sampling-period", type=float, metavar="S", help="control/measurement period Ts [s] (e.g. 0.001)")
+    ap.add_argument("--torque-limit-scale", type=float, metavar="X", help="multiply the motor torque limits (study setting)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    graph = RigGraph(GraphOptions(scenario=args.scenario, mode=args.mode, duration=args.duration,
+    scenario, tmp = scenario_with_overrides(args.scenario, args.sampling_period, args.torque_limit_scale)
+    graph = RigGraph(GraphOptions(scenario=scenario, mode=args.mode, duration=args.duration,
                                   controller=args.controller, base_source=args.base_source,
                                   bag=args.bag, layout=args.layout,
                                   executor=args.executor, params_file=args.params, domain_id=args.domain_id))
-    m = graph.run()
+    try:
+        m = graph.run()
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+    m.update(sampling_period=graph.scenario.Ts, torque_limit_scale=graph.scenario.torque_limit_scale)
     if args.json:
         print(dumps(m))
         return 0
@@ -43,10 +52,29 @@ def rig_main(argv=None) -> int:
     return 0
 
 
+def scenario_with_overrides(spec, Ts, torque_limit_scale):
+    """(scenario spec, temporary file): a scenario file with Ts / torque_limit_scale replaced, if given."""
+    if Ts is None and torque_limit_scale is None:
+        return spec, None
+    import tempfile
+    from pathlib import Path
+
+    import yaml
+
+    from obm_control.scenario import load_scenario
+    sc = load_scenario(spec, Ts=Ts, torque_limit_scale=torque_limit_scale)
+    fd, path = tempfile.mkstemp(prefix=f"{sc.name}-", suffix=".yaml")
+    with open(fd, "w") as fh:
+        yaml.safe_dump({**sc.to_dict(), "description": sc.description}, fh, sort_keys=False)
+    return path, Path(path)
+
+
 def print_summary(m: dict) -> None:
     lat = m["latency_us"]
     print(f"scenario    {m['scenario']}  ({m['mode']}, {m['layout']}, executor {m['executor']})")
     print(f"controller  {m['controller']}")
+    if m.get("torque_limit_scale", 1.0) != 1.0:
+        print(f"torque      limits scaled x{m['torque_limit_scale']:g} (study setting, not the motors)")
     print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
     print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m;  saturated "
           f"{100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} %")

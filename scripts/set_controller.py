@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Swap the running controller through the controller node's standard parameter service.
 
-    scripts/set_controller.py NAME [--design D] [--base-source encoder|estimator] [--node controller_node]
-                              [--domain-id N] [--timeout S]
+    scripts/set_controller.py NAME [--design D] [--boundary-layer PHI] [--base-source encoder|estimator]
+                              [--node controller_node] [--domain-id N] [--timeout S]
 
-NAME: pid | hinf, or a law name (PID, K11..K23) that implies type and design. The node validates the
+NAME: pid | hinf | smc, or a law name (PID, K11..K23, SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I)
+that implies type and design. The node validates the
 request; a rejected one is printed with its reason (exit status 1) and the running law continues.
 """
 from __future__ import annotations
@@ -46,9 +47,9 @@ def set_parameters(values: dict, *, node_name: str = "controller_node", domain_i
             ctx.try_shutdown()
 
 
-def request_for(name: str, design: str | None, base_source: str | None) -> dict:
+def request_for(name: str, design: str | None, base_source: str | None, boundary_layer: float | None = None) -> dict:
     from obm_control.laws import law_parameters
-    if name in ("pid", "hinf"):
+    if name in ("pid", "hinf", "smc"):
         values = {"controller.type": name}
         if design:
             values["controller.design"] = design
@@ -57,20 +58,23 @@ def request_for(name: str, design: str | None, base_source: str | None) -> dict:
         values = {"controller.type": ctype, "controller.design": design or d}
     if base_source:
         values["base_source"] = base_source
+    if boundary_layer is not None:
+        values["controller.boundary_layer"] = float(boundary_layer)
     return values
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("name", help="pid | hinf | PID | K11..K23")
-    ap.add_argument("--design", help="design name or file (hinf)")
+    ap.add_argument("name", help="pid | hinf | smc | PID | K11..K23 | SMC-RSSI[-robust|-example] | SMC-I")
+    ap.add_argument("--design", help="design name or file (hinf); SMC law name or parameter-set file (smc)")
+    ap.add_argument("--boundary-layer", type=float, metavar="PHI", help="smc boundary layer phi >= 0 (0 = off)")
     ap.add_argument("--base-source", choices=("encoder", "estimator"))
     ap.add_argument("--node", default="controller_node")
     ap.add_argument("--domain-id", type=int)
     ap.add_argument("--timeout", type=float, default=5.0)
     args = ap.parse_args(argv)
     try:
-        values = request_for(args.name, args.design, args.base_source)
+        values = request_for(args.name, args.design, args.base_source, args.boundary_layer)
         results = set_parameters(values, node_name=args.node, domain_id=args.domain_id, timeout=args.timeout)
     except (TimeoutError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -2,7 +2,8 @@
 """Run a scenario headless and print its metrics.
 
     scripts/simulate.py [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG]
-                        [--duration S] [--base-source encoder|estimator] [--json] [--plot DIR]
+                        [--duration S] [--base-source encoder|estimator] [--sampling-period S]
+                        [--torque-limit-scale X] [--json] [--plot DIR]
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
 attitude_global_double).
@@ -20,18 +21,21 @@ def simulate_main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
-    ap.add_argument("--controller", help="control law: PID, K11..K23, ...")
+    ap.add_argument("--controller", help="control law: PID, K11..K23, SMC-RSSI[-robust|-example], SMC-I")
     ap.add_argument("--payload-width", type=float, metavar="MM", help="payload width 0..10 mm")
     ap.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg]")
     ap.add_argument("--duration", type=float, metavar="S", help="run length [s]")
     ap.add_argument("--base-source", choices=("encoder", "estimator"), help="base angle from the encoder or the gyro estimator")
+    ap.add_argument("--sampling-period", type=float, metavar="S", help="control/measurement period Ts [s] (e.g. 0.001)")
+    ap.add_argument("--torque-limit-scale", type=float, metavar="X", help="multiply the motor torque limits (study setting)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
-                       resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source)
+                       resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source,
+                       Ts=args.sampling_period, torque_limit_scale=args.torque_limit_scale)
     res = simulate(scenario=sc)
-    m = dict(res.metrics)
+    m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
     if args.plot:
         from obm_control.plots import plot_run
         from obm_plant.rig import build_rig
@@ -43,6 +47,8 @@ def simulate_main(argv=None) -> int:
         print(f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']} from {sc.base_source}, payload "
               f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s)")
         print(f"controller  {m['controller']}")
+        if sc.torque_limit_scale != 1.0:
+            print(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
         print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
         print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m")
         print(f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of samples")

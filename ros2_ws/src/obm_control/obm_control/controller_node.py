@@ -4,8 +4,9 @@ Subscribes to the encoder samples (and, with ``base_source: estimator``, the bas
 sample), publishes the torque command stamped with the sample it answers, the references and the
 controller's internal view (base angle/rate used, unsaturated torque).
 
-Runtime swap: ``controller.type`` (pid | hinf), ``controller.design`` (design name such as K22, or a
-design file path) and ``base_source`` (encoder | estimator) can be set while running through the
+Runtime swap: ``controller.type`` (pid | hinf | smc), ``controller.design`` (design name such as K22, or a
+design file path; for smc an SMC law name or parameter-set file), ``controller.boundary_layer`` (smc φ)
+and ``base_source`` (encoder | estimator) can be set while running through the
 standard parameter services. A request is validated and the new law built in the parameter callback;
 an invalid one is rejected with the reason and the running law continues. An accepted law takes over
 at the next sample, reset bumplessly from the operating point; the torque step at the switch is
@@ -29,13 +30,16 @@ from .controller import ControllerStep
 from .laws import LawError, law_from_parameters, law_parameters
 from .scenario import load_scenario
 
-CONTROLLER_TYPES = ("pid", "hinf")
+CONTROLLER_TYPES = ("pid", "hinf", "smc")
 
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name under config/scenarios/ ('' = default)"),
     Param("lockstep", True, "sample times are k*Ts of the plant's simulated clock (exact replay of headless)"),
     Param("controller.type", "", "control law family ('' = from the scenario)", choices=("",) + CONTROLLER_TYPES),
-    Param("controller.design", "", "H-infinity design name (K11..K23) or design file path"),
+    Param("controller.design", "", "H-infinity design name (K11..K23) or design file path; smc: SMC-RSSI, "
+          "SMC-RSSI-robust, SMC-RSSI-example, SMC-I or a parameter-set file"),
+    Param("controller.boundary_layer", 0.0, "smc boundary layer phi, sgn(s) -> sat(s/phi) (0 = off / the scenario's)",
+          lo=0.0, hi=1e6),
     Param("base_source", "", "base angle source ('' = from the scenario)", choices=("",) + BASE_SOURCES),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
 )
@@ -51,9 +55,10 @@ class ControllerNode(Node):
         ctype = self.cfg["controller.type"] or ctype
         design = self.cfg["controller.design"] or design
         self.base_source = self.cfg["base_source"] or self.scenario.base_source
-        law = law_from_parameters(ctype, design, self.scenario, self.nominal)
-        self._warm_up(ctype, design)
-        self.active = {"controller.type": ctype, "controller.design": design}
+        phi = self.cfg["controller.boundary_layer"] or float(self.scenario.controller.get("boundary_layer", 0.0))
+        law = law_from_parameters(ctype, design, self.scenario, self.nominal, phi)
+        self._warm_up(ctype, design, phi)
+        self.active = {"controller.type": ctype, "controller.design": design, "controller.boundary_layer": phi}
         tau_max = np.asarray(self.nominal.tau_max) * self.scenario.torque_limit_scale
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
         self.Ts_ns = convert.s_to_ns(self.scenario.Ts)
@@ -78,10 +83,10 @@ class ControllerNode(Node):
                                  self._on_estimate, subscription_qos(topics.BASE_ESTIMATE))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-    def _warm_up(self, ctype, design) -> None:
+    def _warm_up(self, ctype, design, phi=None) -> None:
         """Run one step of a throwaway copy of the law, so compiled kernels load before the first
         sample (a lockstep command must not miss its deadline on a JIT cache load)."""
-        law = law_from_parameters(ctype, design, self.scenario, self.nominal)
+        law = law_from_parameters(ctype, design, self.scenario, self.nominal, phi)
         step = ControllerStep(self.scenario, self.nominal, np.asarray(self.nominal.tau_max), law=law)
         step(0.0, (0.0, 0.0, 0.0), None)
 
@@ -93,7 +98,7 @@ class ControllerNode(Node):
         request = dict(self.active)
         base_source = self.base_source
         for p in params:
-            if p.name in ("controller.type", "controller.design"):
+            if p.name in ("controller.type", "controller.design", "controller.boundary_layer"):
                 request[p.name] = p.value
             elif p.name == "base_source":
                 if p.value not in BASE_SOURCES:
@@ -108,7 +113,7 @@ class ControllerNode(Node):
                                     f"allowed: {', '.join(CONTROLLER_TYPES)}")
             try:
                 law = law_from_parameters(request["controller.type"], request["controller.design"],
-                                          self.scenario, self.nominal)
+                                          self.scenario, self.nominal, request["controller.boundary_layer"])
             except (LawError, ValueError, OSError, KeyError) as exc:
                 return self._reject(str(exc))
         if law is not None:

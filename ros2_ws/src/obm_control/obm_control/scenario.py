@@ -8,7 +8,8 @@ from .laws import LawError, law_names
 
 def load_scenario(spec=None, *, controller: str | None = None, payload_width_mm: float | None = None,
                   resolution_deg: float | None = None, duration: float | None = None,
-                  base_source: str | None = None) -> Scenario:
+                  base_source: str | None = None, Ts: float | None = None,
+                  torque_limit_scale: float | None = None) -> Scenario:
     """Read a scenario (path, name or None for the default) and apply command-line overrides.
 
     Raises :class:`ScenarioError` with one clear message for any bad key or value.
@@ -26,6 +27,10 @@ def load_scenario(spec=None, *, controller: str | None = None, payload_width_mm:
         changes["duration"] = duration
     if base_source is not None:
         changes["base_source"] = base_source
+    if Ts is not None:
+        changes["Ts"] = Ts
+    if torque_limit_scale is not None:
+        changes["torque_limit_scale"] = torque_limit_scale
     if changes:
         data = sc.to_dict()
         for k, v in changes.items():

@@ -1,0 +1,389 @@
+"""Sliding-mode control with rotating sliding surface and variable-gain integral (OBM_SPEC §9, chapter 6).
+
+Per joint j (x ↔ joint 1, z ↔ joint 2), with the law's error sign e = q − r:
+
+    s = ė + a(e) e + b(e) ∫e dt                                                  [6.3]–[6.4]
+    a(e) = a_min + (a_max − a_min)/cosh(e/σa),  b(e) = b_min + (b_max − b_min)/cosh(e/σb)  [6.5]–[6.16]
+    a′(e) = −(a_max − a_min) sinh(e/σa)/(σa cosh²(e/σa)),  b′(e) likewise
+    v = −f − [a ė + a′(e) e ė + b e + b′(e) ė ∫e]                                 [6.19]
+    γ = v − k sgn(s),   τ = M_n(q) γ                                               [6.17]
+
+with f = −M_n⁻¹(C_n q̇ + D q̇ + G_n(q, qb)) built from the nominal model and the *measured* base angle in
+every problem (§9 Note), so τ = C_n q̇ + D q̇ + G_n(q, qb) + M_n (γ + f) needs no matrix inverse.
+On the nominal plant q̈ = f + γ, hence ṡ = −k sgn(s) − r̈: the reference acceleration is part of the
+disturbance the switching gain dominates, k > |d − r̈| [6.21]–[6.22].
+
+Discrete implementation (one sample of period Ts, encoder measurements only): ė is the backward
+difference of e, ∫e the rectangular sum including the current sample (as the PID law), q̇ the
+backward difference of the encoder angles (the Observation). The optional boundary layer replaces
+sgn(s) by sat(s/φ) (``boundary_layer`` φ > 0; 0 = off, the law as printed).
+
+SMC-I is the constant-gain case (a_min = a_max, b_min = b_max); it has its own kernel without the
+gain functions, and for the comparison uses the maximal gains of a parameter set as constants.
+
+Parameter sets are data: ``config/controllers/SMC-RSSI-<set>.yaml`` (sets ``nominal``, ``robust``
+[Table 6.2] and ``example`` [Table 6.1]).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+import yaml
+
+from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
+from obm_plant.paths import config_dir
+from obm_plant.params import RigParams
+
+from .base import LawError, Observation, register_law
+
+SET_NAMES = ("nominal", "robust", "example")
+SMC_NAMES = {"SMC-RSSI": "nominal", "SMC-RSSI-robust": "robust", "SMC-RSSI-example": "example", "SMC-I": "nominal"}
+JOINT_KEYS = ("a_min", "a_max", "sigma_a", "b_min", "b_max", "sigma_b", "k")
+CONTROLLER_KEYS = ("name", "boundary_layer", "parameters")
+FILE_FORMAT = "obm-smc-parameters"
+
+
+# ---------------------------------------------------------------- gains [6.5]–[6.16] (array functions)
+def gain(e, lo: float, hi: float, sigma: float | None):
+    """lo + (hi − lo)/cosh(e/σ) [6.5]; the constant ``hi`` where lo == hi (σ unused)."""
+    e = np.asarray(e, dtype=float)
+    if hi == lo:
+        return np.full_like(e, hi)
+    return lo + (hi - lo) / np.cosh(np.clip(e / sigma, -700.0, 700.0))
+
+
+def dgain(e, lo: float, hi: float, sigma: float | None):
+    """d/de of :func:`gain`: −(hi − lo) sinh(e/σ)/(σ cosh²(e/σ))."""
+    e = np.asarray(e, dtype=float)
+    if hi == lo:
+        return np.zeros_like(e)
+    x = np.clip(e / sigma, -700.0, 700.0)
+    return -(hi - lo) * np.tanh(x) / (sigma * np.cosh(x))
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Gains of one joint: a(e), b(e) [6.5]–[6.16] and the switching gain k [rad/s²]."""
+
+    a_min: float
+    a_max: float
+    sigma_a: float | None
+    b_min: float
+    b_max: float
+    sigma_b: float | None
+    k: float
+
+    def a(self, e):
+        return gain(e, self.a_min, self.a_max, self.sigma_a)
+
+    def b(self, e):
+        return gain(e, self.b_min, self.b_max, self.sigma_b)
+
+    def da(self, e):
+        return dgain(e, self.a_min, self.a_max, self.sigma_a)
+
+    def db(self, e):
+        return dgain(e, self.b_min, self.b_max, self.sigma_b)
+
+    def row(self) -> list[float]:
+        """[a_min, a_max, σa, b_min, b_max, σb, k] for the kernels (σ = 1 where the gain is constant)."""
+        return [self.a_min, self.a_max, self.sigma_a or 1.0, self.b_min, self.b_max, self.sigma_b or 1.0, self.k]
+
+
+@dataclass(frozen=True)
+class SmcParameters:
+    """A parameter set: per-joint gains, its name and the file it came from."""
+
+    set: str
+    joints: tuple
+    path: str = ""
+
+    def constant(self) -> "SmcParameters":
+        """The maximal gains as constants (SMC-I of the comparison, §9)."""
+        return replace(self, set=f"{self.set}-constant",
+                       joints=tuple(replace(g, a_min=g.a_max, b_min=g.b_max) for g in self.joints))
+
+    def with_joint(self, j: int, **changes) -> "SmcParameters":
+        """A copy with joint j's gains changed (studies, tests); validated like a file."""
+        joints = list(self.joints)
+        joints[j] = _joint_gains({**joints[j].__dict__, **changes}, f"{self.set} joint {j + 1}")
+        return replace(self, joints=tuple(joints))
+
+
+def _joint_gains(d, where: str) -> JointGains:
+    """Validate one joint's mapping; LawError naming the key and the allowed values."""
+    if not isinstance(d, dict):
+        raise LawError(f"SMC parameters {where}: expected a mapping with keys {', '.join(JOINT_KEYS)}")
+    for key in d:
+        if key not in JOINT_KEYS:
+            raise LawError(f"SMC parameters {where}: key {key!r} is unknown; allowed: {', '.join(JOINT_KEYS)}")
+    vals = {}
+    for key in JOINT_KEYS:
+        v = d.get(key)
+        if key.startswith("sigma") and v is None:
+            vals[key] = None
+            continue
+        if v is None:
+            raise LawError(f"SMC parameters {where}: key {key!r} is missing; allowed: {', '.join(JOINT_KEYS)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise LawError(f"SMC parameters {where}: key {key!r} = {v!r} must be a finite number")
+        vals[key] = float(v)
+    for g in ("a", "b"):
+        lo, hi, sig = vals[f"{g}_min"], vals[f"{g}_max"], vals[f"sigma_{g}"]
+        if lo <= 0.0:
+            raise LawError(f"SMC parameters {where}: key '{g}_min' = {lo:g} must be positive (a Hurwitz surface)")
+        if lo > hi:
+            raise LawError(f"SMC parameters {where}: key '{g}_min' = {lo:g} exceeds '{g}_max' = {hi:g}; "
+                           f"allowed: 0 < {g}_min <= {g}_max")
+        if sig is not None and sig <= 0.0:
+            raise LawError(f"SMC parameters {where}: key 'sigma_{g}' = {sig:g} must be positive "
+                           f"(or null where {g}_min = {g}_max)")
+        if sig is None and lo != hi:
+            raise LawError(f"SMC parameters {where}: key 'sigma_{g}' is missing; a positive width is needed "
+                           f"where {g}_min < {g}_max")
+    if vals["k"] <= 0.0:
+        raise LawError(f"SMC parameters {where}: key 'k' = {vals['k']:g} must be positive (switching gain [rad/s^2])")
+    return JointGains(**vals)
+
+
+def parameter_set_path(spec: str) -> Path:
+    """The file of a set name (nominal, robust, example) or a parameter-file path."""
+    if spec in SET_NAMES:
+        return config_dir() / "controllers" / f"SMC-RSSI-{spec}.yaml"
+    path = Path(spec)
+    if path.suffix in (".yaml", ".yml"):
+        for cand in (path, config_dir() / path):
+            if cand.is_file():
+                return cand
+    raise LawError(f"SMC parameter set {spec!r} is unknown; allowed: {', '.join(SET_NAMES)} "
+                   "or the path of an obm-smc-parameters YAML file")
+
+
+def load_parameter_set(spec: str = "nominal") -> SmcParameters:
+    """Read and validate a parameter set (name or file); :class:`LawError` with one clear line otherwise."""
+    path = parameter_set_path(str(spec))
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise LawError(f"SMC parameter file {path}: cannot be read: {exc}") from None
+    if not isinstance(data, dict) or data.get("format") != FILE_FORMAT:
+        raise LawError(f"SMC parameter file {path}: key 'format' must be {FILE_FORMAT!r}")
+    joints = data.get("joints")
+    if not isinstance(joints, list) or len(joints) != 2:
+        raise LawError(f"SMC parameter file {path}: key 'joints' must be a list of two mappings (joint 1, joint 2)")
+    name = str(data.get("set", path.stem))
+    return SmcParameters(set=name, joints=tuple(_joint_gains(d, f"{name} joint {j + 1}") for j, d in enumerate(joints)),
+                         path=str(path))
+
+
+# ---------------------------------------------------------------- admissible sampling period
+def linear_loop_matrix(a: float, b: float, Ts: float) -> np.ndarray:
+    """Per-joint discrete loop of the equivalent control, linearised at e = 0 (nominal plant, k = 0).
+
+    State z_k = [e_k, ė_k, e_{k−1}]: the plant ë = u is a double integrator under ZOH, the law applies
+    u_k = −a (e_k − e_{k−1})/Ts − b e_k (a′(0) = b′(0) = 0, so the ∫e terms drop out).
+    """
+    h = Ts
+    return np.array([[1.0 - b * h * h / 2 - a * h / 2, h, a * h / 2],
+                     [-b * h - a, 1.0, a],
+                     [1.0, 0.0, 0.0]])
+
+
+def max_sampling_period(a: float, b: float) -> float:
+    """The sampling period at which :func:`linear_loop_matrix` loses stability (spectral radius 1)."""
+    rho = lambda h: float(np.max(np.abs(np.linalg.eigvals(linear_loop_matrix(a, b, h)))))   # noqa: E731
+    lo, hi = 1e-7, 1e-4
+    while rho(hi) < 1.0:
+        lo, hi = hi, 2.0 * hi
+        if hi > 10.0:
+            return math.inf
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rho(mid) < 1.0 else (lo, mid)
+    return lo
+
+
+def sampling_period_limit(parameters: SmcParameters) -> float:
+    """The longest sampling period both joints' linearised loops (gains a(0), b(0)) run at [s]."""
+    return min(max_sampling_period(float(g.a(0.0)), float(g.b(0.0))) for g in parameters.joints)
+
+
+def check_sampling_period(parameters: SmcParameters, Ts: float, name: str) -> None:
+    limit = sampling_period_limit(parameters)
+    if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and 0.0 < Ts < limit):
+        raise LawError(f"scenario key 'Ts' = {Ts!r} s: {name} (set {parameters.set}) cannot run at it, its "
+                       f"linearised loop is unstable; allowed: 0 < Ts < {limit:.4g} s")
+
+
+# ---------------------------------------------------------------- kernels
+@nb.njit(cache=True)
+def _sech_tanh(x):
+    if x > 350.0:
+        return 0.0, 1.0
+    if x < -350.0:
+        return 0.0, -1.0
+    return 1.0 / math.cosh(x), math.tanh(x)
+
+
+@nb.njit(cache=True)
+def _switch(s, phi):
+    """sgn(s), or sat(s/φ) for a boundary layer φ > 0."""
+    if phi > 0.0:
+        y = s / phi
+        return 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y)
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+@nb.njit(cache=True)
+def _torque(p, q1, q2, dq1, dq2, qb, w1, w2):
+    """τ = M_n (w − f) = C_n q̇ + D q̇ + G_n(q, qb) + M_n w, with w = γ + f."""
+    M11, M12, M22 = k_mass(p, q2)
+    c1, c2 = k_coriolis(p, q2, dq1, dq2)
+    g1, g2 = k_gravity(p, q1, q2, qb)
+    return c1 + p[8] * dq1 + g1 + M11 * w1 + M12 * w2, c2 + p[9] * dq2 + g2 + M12 * w1 + M22 * w2
+
+
+@nb.njit(cache=True)
+def _rssi_joint(g, j, st, e, Ts, phi):
+    """γ + f of joint j ([6.17], [6.19]); updates st = [∫e1, ∫e2, e_prev1, e_prev2, s1, s2]."""
+    de = (e - st[2 + j]) / Ts
+    st[2 + j] = e
+    I = st[j] + e * Ts
+    st[j] = I
+    a_min, a_max, sa, b_min, b_max, sb, k = g[j, 0], g[j, 1], g[j, 2], g[j, 3], g[j, 4], g[j, 5], g[j, 6]
+    ha, ta = _sech_tanh(e / sa)                  # no constant-gain shortcut: SMC-I is the other code path
+    a = a_min + (a_max - a_min) * ha
+    da = -(a_max - a_min) * ta * ha / sa
+    hb, tb = _sech_tanh(e / sb)
+    b = b_min + (b_max - b_min) * hb
+    db = -(b_max - b_min) * tb * hb / sb
+    s = de + a * e + b * I
+    st[4 + j] = s
+    return -(a * de + da * e * de + b * e + db * de * I) - k * _switch(s, phi)
+
+
+@nb.njit(cache=True)
+def k_smc_rssi_step(p, g, st, q1, q2, dq1, dq2, qb, e1, e2, Ts, phi):
+    """One SMC-RSSI sample; e = q − r. Returns (τ1, τ2) unsaturated [N m]."""
+    w1 = _rssi_joint(g, 0, st, e1, Ts, phi)
+    w2 = _rssi_joint(g, 1, st, e2, Ts, phi)
+    return _torque(p, q1, q2, dq1, dq2, qb, w1, w2)
+
+
+@nb.njit(cache=True)
+def _smci_joint(g, j, st, e, Ts, phi):
+    """Constant gains g[j] = (a, b, k): γ + f = −(a ė + b e) − k sgn(s)."""
+    de = (e - st[2 + j]) / Ts
+    st[2 + j] = e
+    I = st[j] + e * Ts
+    st[j] = I
+    a, b, k = g[j, 0], g[j, 1], g[j, 2]
+    s = de + a * e + b * I
+    st[4 + j] = s
+    return -(a * de + b * e) - k * _switch(s, phi)
+
+
+@nb.njit(cache=True)
+def k_smc_i_step(p, g, st, q1, q2, dq1, dq2, qb, e1, e2, Ts, phi):
+    """One SMC-I sample (constant gains); e = q − r. Returns (τ1, τ2) unsaturated [N m]."""
+    w1 = _smci_joint(g, 0, st, e1, Ts, phi)
+    w2 = _smci_joint(g, 1, st, e2, Ts, phi)
+    return _torque(p, q1, q2, dq1, dq2, qb, w1, w2)
+
+
+# ---------------------------------------------------------------- the law
+class SmcLaw:
+    """SMC-RSSI (or, with ``constant=True``, SMC-I with the set's maximal gains) for the rig.
+
+    Parameters
+    ----------
+    parameters : SmcParameters
+        Gains per joint (:func:`load_parameter_set`).
+    params : RigParams
+        Nominal parameters (M_n, C_n, D, G_n of f).
+    constant : bool
+        SMC-I: a = a_max, b = b_max as constants, computed by the constant-gain kernel.
+    boundary_layer : float
+        φ ≥ 0; sgn(s) → sat(s/φ) for φ > 0 (0: off).
+    name : str
+        Law name (reported in the metrics).
+    Ts : float, optional
+        Loop sampling period; checked against :func:`sampling_period_limit` unless ``check_Ts`` is False.
+    """
+
+    def __init__(self, parameters: SmcParameters, params: RigParams, *, constant: bool = False,
+                 boundary_layer: float = 0.0, name: str | None = None, Ts: float | None = None,
+                 check_Ts: bool = True):
+        self.name = name or ("SMC-I" if constant else "SMC-RSSI")
+        self.constant = bool(constant)
+        self.parameters = parameters.constant() if constant else parameters
+        if isinstance(boundary_layer, bool) or not isinstance(boundary_layer, (int, float)) \
+                or not math.isfinite(boundary_layer) or boundary_layer < 0.0:
+            raise LawError(f"controller key 'boundary_layer' = {boundary_layer!r} must be a number >= 0 "
+                           "(0 = off: sgn(s); phi > 0: sat(s/phi))")
+        self.phi = float(boundary_layer)
+        if Ts is not None and check_Ts:
+            check_sampling_period(self.parameters, Ts, self.name)
+        self._p = params.packed()
+        if self.constant:
+            self._g = np.array([[g.a_max, g.b_max, g.k] for g in self.parameters.joints])
+            self._kernel = k_smc_i_step
+        else:
+            self._g = np.array([g.row() for g in self.parameters.joints])
+            self._kernel = k_smc_rssi_step
+        self._st = np.zeros(6)           # ∫e1, ∫e2, e_prev1, e_prev2, s1, s2
+
+    @property
+    def s(self) -> np.ndarray:
+        """Sliding variables (s1, s2) of the last sample."""
+        return self._st[4:6].copy()
+
+    @property
+    def integral(self) -> np.ndarray:
+        return self._st[0:2].copy()
+
+    def reset(self, obs: Observation, tau0=None) -> None:
+        """Restart on the surface: ∫e such that s = 0 at this sample (bumpless start or switch).
+
+        The law's first output is then the equivalent control M_n v (plus k·sgn of a rounding-level s),
+        which continues any law that held the plant at the operating point; ``tau0`` is not needed.
+        ė at this sample is taken as q̇ − ṙ (the previous error is set to match it).
+        """
+        e = -np.asarray(obs.e, dtype=float)
+        de = np.asarray(obs.dq, dtype=float) - np.asarray(obs.dr, dtype=float)
+        for j, g in enumerate(self.parameters.joints):
+            self._st[2 + j] = e[j] - de[j] * obs.Ts
+            self._st[j] = -(de[j] + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * obs.Ts
+            self._st[4 + j] = 0.0
+
+    def step(self, obs: Observation) -> np.ndarray:
+        q, dq, e = obs.q, obs.dq, obs.e
+        t1, t2 = self._kernel(self._p, self._g, self._st, q[0], q[1], dq[0], dq[1], obs.qb, -e[0], -e[1],
+                              obs.Ts, self.phi)
+        return np.array((t1, t2))
+
+
+def smc_factory(name, scenario, params):
+    """``factory(name, scenario, params)`` for the registry: SMC-RSSI[-robust|-example], SMC-I.
+
+    Controller-block keys: ``boundary_layer`` (φ ≥ 0, default 0 = off) and ``parameters`` (a parameter
+    set name or file overriding the one the name implies).
+    """
+    if name not in SMC_NAMES:
+        raise LawError(f"SMC controller {name!r} is unknown; allowed: {', '.join(SMC_NAMES)}")
+    cfg = dict(getattr(scenario, "controller", None) or {}) if scenario is not None else {}
+    for key in cfg:
+        if key not in CONTROLLER_KEYS:
+            raise LawError(f"controller key {key!r} is not used by {name}; allowed: {', '.join(CONTROLLER_KEYS)}")
+    parameters = load_parameter_set(cfg.get("parameters") or SMC_NAMES[name])
+    Ts = getattr(scenario, "Ts", None) if scenario is not None else None
+    return SmcLaw(parameters, params, constant=(name == "SMC-I"), boundary_layer=cfg.get("boundary_layer", 0.0),
+                  name=name, Ts=Ts)
+
+
+for _n in SMC_NAMES:
+    register_law(_n, smc_factory)
