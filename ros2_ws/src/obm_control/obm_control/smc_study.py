@@ -1,0 +1,300 @@
+"""Chapter-6 studies: Table 6.3, SMC-I against SMC-RSSI, encoder resolution and sampling period.
+
+Every run is a headless :func:`obm_control.runner.simulate` of a nominal scenario (payload 5 mm);
+the runs of a study go to a process pool (``concurrent.futures``, fork start, kernels loaded before
+the fork). The functions return plain dictionaries (the ``--json`` of ``scripts/smc_study.py``):
+
+* :func:`table_6_3` — ``{"cells": [{"problem", "oscillation", "column", "rmse", "rmse_unit",
+  "sampling_period", "resolution_deg", "torque_limit_scale"}, ...]}`` over 3 problems × 3 base motions ×
+  the columns :data:`TABLE_COLUMNS` (SMC-RSSI at 1 kHz, K2j at 100 Hz, K21/K22/K23 for
+  single/double/Bretschneider).
+* :func:`compare_smci` — SMC-I (the nominal set's maximal gains as constants) against SMC-RSSI:
+  RMSE, peak torque and the chattering measure :func:`torque_hf_rms`, with time responses for plots.
+* :func:`resolution_study` — K12, K22, SMC-RSSI at 0.18° and 0.0018° encoders, and SMC-RSSI at
+  sampling periods 1, 2, 5, 10 ms (beyond the law's admissible period it is run anyway and flagged).
+
+The 5× torque limits of the 0.18° SMC column are a study setting (§9); every cell says so in
+``torque_limit_scale``.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import time
+
+import numpy as np
+
+from obm_plant.params import load_rig_params
+
+from .laws.smc import SMC_NAMES, SmcLaw, load_parameter_set, sampling_period_limit
+from .metrics import steady_state_slice, tracking_error
+from .runner import simulate
+from .scenario import load_scenario
+
+PROBLEMS = ("attitude_local", "attitude_global", "position_global")
+OSCILLATIONS = ("single", "double", "bretschneider")
+K2J = {"single": "K21", "double": "K22", "bretschneider": "K23"}
+K1J = {"single": "K11", "double": "K12", "bretschneider": "K13"}
+SMC_TS = 0.001
+HINF_TS = 0.01
+FINE, COARSE = 0.0018, 0.18
+# column: (law family, Ts, encoder resolution [deg], torque-limit scale)
+TABLE_COLUMNS = {
+    "SMC-RSSI_0.18deg_5xTorque": ("SMC-RSSI", SMC_TS, COARSE, 5.0),
+    "SMC-RSSI_0.0018deg": ("SMC-RSSI", SMC_TS, FINE, 1.0),
+    "K2j_0.18deg": ("K2j", HINF_TS, COARSE, 1.0),
+    "K2j_0.0018deg": ("K2j", HINF_TS, FINE, 1.0),
+}
+HF_CUTOFF_HZ = 20.0           # chattering measure: torque content above this frequency
+SAMPLING_PERIODS = (0.001, 0.002, 0.005, 0.01)
+TRANSIENT = {"attitude_local": (10.0, 16.0), "attitude_global": (10.0, 16.0), "position_global": (4.0, 10.0)}   # s
+
+
+# ---------------------------------------------------------------- runs
+def torque_hf_rms(t, tau, cutoff_hz: float = HF_CUTOFF_HZ) -> list[float]:
+    """RMS [N m] per joint of the torque's content above ``cutoff_hz`` in the steady-state window
+    (the chattering measure): √(Σ_{f > fc} |T(f)|²)/N of the mean-free torque, by Parseval."""
+    sl = steady_state_slice(t)
+    x = np.asarray(tau)[sl]
+    x = x - x.mean(axis=0)
+    n = len(x)
+    X = np.fft.rfft(x, axis=0)
+    f = np.fft.rfftfreq(n, d=float(t[1] - t[0]))
+    w = np.where((f == 0) | (f == f[-1]) & (n % 2 == 0), 1.0, 2.0)    # one-sided spectrum weights
+    P = (w[:, None] * np.abs(X) ** 2 / n**2)[f > cutoff_hz].sum(axis=0)
+    return np.sqrt(P).tolist()
+
+
+def job(problem: str, oscillation: str, controller: str, Ts: float, resolution_deg: float,
+        torque_limit_scale: float = 1.0, *, check_Ts: bool = True, keep_log: bool = False, **tags) -> dict:
+    """One run description (a plain dict, picklable)."""
+    return dict(problem=problem, oscillation=oscillation, controller=controller, Ts=Ts, resolution_deg=resolution_deg,
+                torque_limit_scale=torque_limit_scale, check_Ts=check_Ts, keep_log=keep_log, tags=tags)
+
+
+def _scenario(j):
+    return load_scenario(f"{j['problem']}_{j['oscillation']}", controller=j["controller"], Ts=j["Ts"],
+                         resolution_deg=j["resolution_deg"], torque_limit_scale=j["torque_limit_scale"])
+
+
+def run_job(j: dict) -> dict:
+    """Simulate one job; metrics, the chattering measure and (``keep_log``) decimated time responses."""
+    nominal = load_rig_params()
+    law = None
+    if not j["check_Ts"] and j["controller"] in SMC_NAMES:
+        sc = load_scenario(f"{j['problem']}_{j['oscillation']}", Ts=j["Ts"], resolution_deg=j["resolution_deg"],
+                           torque_limit_scale=j["torque_limit_scale"])
+        name = j["controller"]
+        law = SmcLaw(load_parameter_set(SMC_NAMES[name]), nominal, constant=(name == "SMC-I"), name=name,
+                     Ts=sc.Ts, check_Ts=False)
+    else:
+        sc = _scenario(j)
+    try:
+        res = simulate(scenario=sc, nominal=nominal, law=law)
+    except Exception as exc:          # a diverging run is a result of the study, not a crash of it
+        return {**j, "rmse": float("nan"), "rmse_unit": "", "error": str(exc)}
+    m = res.metrics
+    out = {**j, "rmse": m["rmse"], "rmse_unit": m["rmse_unit"], "peak_torque": m["peak_torque"],
+           "saturated_fraction": m["saturated_fraction"], "tau_hf_rms": torque_hf_rms(res.log["t"], res.log["tau"]),
+           "wall_time_s": m["wall_time_s"]}
+    if j["keep_log"]:
+        step = max(1, int(round(0.005 / sc.Ts)))
+        from obm_plant.rig import build_rig
+        e = np.asarray(tracking_error(sc.problem, build_rig(sc, nominal)[0], res.log))
+        t = res.log["t"]
+        tr = (t >= TRANSIENT[sc.problem][0]) & (t < TRANSIENT[sc.problem][1])
+        scale = 1e3 if sc.problem == "position_global" else np.rad2deg(1.0)
+        out["rmse_transient"] = float(scale * np.sqrt(np.mean(e[tr] ** 2)))
+        out["log"] = {"t": res.log["t"][::step].tolist(), "e": np.asarray(e)[::step].tolist(),
+                      "tau": res.log["tau"][::step].tolist()}
+    return out
+
+
+def _warm_up(jobs) -> None:
+    """Load every compiled kernel the jobs need in this process, before the workers fork."""
+    for name in sorted({j["controller"] for j in jobs}):
+        Ts = SMC_TS if name in SMC_NAMES else HINF_TS
+        simulate(scenario=load_scenario("attitude_local_double", controller=name, Ts=Ts).replace(duration=10 * Ts))
+
+
+def run_jobs(jobs, processes: int | None = None) -> list[dict]:
+    """All jobs, in order, on a fork process pool (one worker per core)."""
+    processes = processes or os.cpu_count() or 1
+    if processes == 1 or len(jobs) < 2:
+        return [run_job(j) for j in jobs]
+    _warm_up(jobs)
+    with cf.ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("fork")) as pool:
+        return list(pool.map(run_job, jobs, chunksize=1))
+
+
+# ---------------------------------------------------------------- studies
+def table_6_3(processes: int | None = None) -> dict:
+    """Table 6.3: RMSE per problem × base motion × column (see :data:`TABLE_COLUMNS`)."""
+    jobs = []
+    for p in PROBLEMS:
+        for o in OSCILLATIONS:
+            for col, (fam, Ts, res, tls) in TABLE_COLUMNS.items():
+                jobs.append(job(p, o, K2J[o] if fam == "K2j" else fam, Ts, res, tls, column=col))
+    cells = [{"problem": r["problem"], "oscillation": r["oscillation"], "column": r["tags"]["column"],
+              "rmse": r["rmse"], "rmse_unit": r["rmse_unit"], "sampling_period": r["Ts"],
+              "resolution_deg": r["resolution_deg"], "torque_limit_scale": r["torque_limit_scale"]}
+             for r in run_jobs(jobs, processes)]
+    return {"cells": cells}
+
+
+def compare_smci(problem: str = "attitude_global", oscillation: str = "double", processes: int | None = None) -> dict:
+    """SMC-I against SMC-RSSI (nominal set) at 1 kHz, 0.0018° encoders and 0.18° with 5× torque limits."""
+    jobs = [job(problem, oscillation, law, SMC_TS, res, tls, keep_log=True)
+            for res, tls in ((FINE, 1.0), (COARSE, 5.0)) for law in ("SMC-RSSI", "SMC-I")]
+    rows = run_jobs(jobs, processes)
+    return {"problem": problem, "oscillation": oscillation, "hf_cutoff_hz": HF_CUTOFF_HZ,
+            "smci_gains": [{"a": g.a_max, "b": g.b_max, "k": g.k} for g in load_parameter_set("nominal").joints],
+            "transient_window_s": list(TRANSIENT[problem]),
+            "rows": [{k: r[k] for k in ("controller", "Ts", "resolution_deg", "torque_limit_scale", "rmse", "rmse_unit",
+                                        "rmse_transient", "peak_torque", "saturated_fraction", "tau_hf_rms")}
+                     for r in rows],
+            "logs": [{"controller": r["controller"], "resolution_deg": r["resolution_deg"], **r.get("log", {})}
+                     for r in rows]}
+
+
+def resolution_study(oscillation: str = "double", processes: int | None = None) -> dict:
+    """Encoder resolution (K12, K22 at 100 Hz; SMC-RSSI at 1 kHz, also with 5× torque limits at 0.18°) on the
+    three problems, and SMC-RSSI's sensitivity to the sampling period (attitude_global, both encoders)."""
+    res_jobs = []
+    for p in PROBLEMS:
+        for res in (COARSE, FINE):
+            res_jobs += [job(p, oscillation, K1J[oscillation], HINF_TS, res), job(p, oscillation, K2J[oscillation], HINF_TS, res),
+                         job(p, oscillation, "SMC-RSSI", SMC_TS, res)]
+            if res == COARSE:
+                res_jobs.append(job(p, oscillation, "SMC-RSSI", SMC_TS, res, 5.0))
+    limit = sampling_period_limit(load_parameter_set("nominal"))
+    ts_jobs = [job("attitude_global", oscillation, "SMC-RSSI", Ts, res, tls, check_Ts=False)
+               for Ts in SAMPLING_PERIODS for res, tls in ((FINE, 1.0), (COARSE, 5.0))]
+    rows = run_jobs(res_jobs + ts_jobs, processes)
+    keys = ("problem", "controller", "Ts", "resolution_deg", "torque_limit_scale", "rmse", "rmse_unit", "peak_torque",
+            "saturated_fraction", "tau_hf_rms")
+    sampling = []
+    for r in rows[len(res_jobs):]:
+        sampling.append({**{k: r[k] for k in keys if k in r}, "admissible": r["Ts"] < limit,
+                         **({"error": r["error"]} if "error" in r else {})})
+    return {"oscillation": oscillation, "resolution": [{k: r[k] for k in keys} for r in rows[:len(res_jobs)]],
+            "sampling": sampling, "sampling_period_limit": limit, "hf_cutoff_hz": HF_CUTOFF_HZ}
+
+
+# ---------------------------------------------------------------- tables and plots
+def format_table_6_3(result: dict) -> str:
+    cols = list(TABLE_COLUMNS)
+    lines = [f"{'problem':16s} {'oscillation':14s} " + " ".join(f"{c:>26s}" for c in cols)]
+    cells = {(c["problem"], c["oscillation"], c["column"]): c for c in result["cells"]}
+    for p in PROBLEMS:
+        for o in OSCILLATIONS:
+            unit = cells[(p, o, cols[0])]["rmse_unit"] or cells[(p, o, cols[-1])]["rmse_unit"]
+            lines.append(f"{p:16s} {o:14s} " + " ".join(f"{cells[(p, o, c)]['rmse']:26.4f}" for c in cols)
+                         + f"  {unit}")
+    lines.append("RMSE over 16-20 s (attitude: deg, both links; position: mm). SMC at Ts = 1 ms, K2j at 10 ms; "
+                 "the SMC 0.18 deg column runs with 5x the motor torque limits (study setting).")
+    return "\n".join(lines)
+
+
+def format_rows(rows, extra=()) -> str:
+    head = f"{'problem':16s} {'controller':16s} {'Ts ms':>6s} {'enc deg':>8s} {'tau x':>5s} {'RMSE':>9s} {'unit':4s} " \
+           f"{'peak tau1':>9s} {'peak tau2':>9s} {'hf rms 1':>9s} {'hf rms 2':>9s}" + "".join(f" {e:>10s}" for e in extra)
+    lines = [head]
+    for r in rows:
+        pk, hf = r.get("peak_torque") or [np.nan] * 2, r.get("tau_hf_rms") or [np.nan] * 2
+        lines.append(f"{r.get('problem', ''):16s} {r['controller']:16s} {1e3 * r['Ts']:6.1f} {r['resolution_deg']:8.4f} "
+                     f"{r['torque_limit_scale']:5.1f} {r['rmse']:9.4f} {r['rmse_unit']:4s} {pk[0]:9.4f} {pk[1]:9.4f} "
+                     f"{hf[0]:9.2e} {hf[1]:9.2e}" + "".join(f" {_fmt(r.get(e, '')):>10s}" for e in extra))
+    return "\n".join(lines)
+
+
+def _fmt(v) -> str:
+    return f"{v:.4f}" if isinstance(v, float) else str(v)
+
+
+def plot_table_6_3(result: dict, directory) -> list[str]:
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    cells = {(c["problem"], c["oscillation"], c["column"]): c for c in result["cells"]}
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    cols = list(TABLE_COLUMNS)
+    x = np.arange(len(OSCILLATIONS))
+    for ax, p in zip(axes, PROBLEMS):
+        for i, c in enumerate(cols):
+            ax.bar(x + (i - 1.5) * 0.2, [cells[(p, o, c)]["rmse"] for o in OSCILLATIONS], 0.2, label=c)
+        ax.set_xticks(x, OSCILLATIONS)
+        ax.set_yscale("log")
+        ax.set_title(p)
+        ax.set_ylabel("RMSE [" + cells[(p, OSCILLATIONS[0], cols[-1])]["rmse_unit"] + "]")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "smc_table_6_3.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [str(path)]
+
+
+def plot_compare(result: dict, directory) -> list[str]:
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for res in (FINE, COARSE):
+        logs = [lg for lg in result["logs"] if lg["resolution_deg"] == res and lg.get("t")]
+        fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+        for lg in logs:
+            t, e, tau = np.array(lg["t"]), np.array(lg["e"]), np.array(lg["tau"])
+            ax[0].plot(t, np.rad2deg(e[:, 0]) if e.ndim == 2 else 1e3 * e, lw=0.8, label=lg["controller"])
+            ax[1].plot(t, tau[:, 0], lw=0.6, label=lg["controller"])
+            ax[2].plot(t, tau[:, 1], lw=0.6, label=lg["controller"])
+        ax[0].set_ylabel("e1 [deg]")
+        ax[0].set_ylim(-2, 2)
+        ax[1].set_ylabel("tau1 [N m]")
+        ax[2].set_ylabel("tau2 [N m]")
+        ax[2].set_xlabel("t [s]")
+        ax[0].legend()
+        fig.suptitle(f"SMC-I vs SMC-RSSI, {result['problem']} {result['oscillation']}, encoder {res} deg")
+        fig.tight_layout()
+        paths.append(out / f"smc_compare_smci_{str(res).replace('.', 'p')}deg.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return [str(p) for p in paths]
+
+
+def plot_resolution(result: dict, directory) -> list[str]:
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4))
+    for res, tls in ((FINE, 1.0), (COARSE, 5.0)):
+        rows = [r for r in result["sampling"] if r["resolution_deg"] == res]
+        ax[0].semilogy([1e3 * r["Ts"] for r in rows], [r["rmse"] for r in rows], "o-", label=f"{res} deg, {tls:g}x torque")
+        ax[1].semilogy([1e3 * r["Ts"] for r in rows], [max(r.get("tau_hf_rms") or [np.nan]) for r in rows], "o-",
+                       label=f"{res} deg")
+    for a in ax:
+        a.axvline(1e3 * result["sampling_period_limit"], color="r", lw=0.8, ls="--", label="admissible Ts limit")
+        a.set_xlabel("Ts [ms]")
+        a.legend(fontsize=8)
+    ax[0].set_ylabel("RMSE [deg] (attitude_global)")
+    ax[1].set_ylabel(f"torque rms above {HF_CUTOFF_HZ:g} Hz [N m]")
+    fig.suptitle("SMC-RSSI sampling-period sensitivity")
+    fig.tight_layout()
+    path = out / "smc_sampling.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [str(path)]
+
+
+def timed(fn, *a, **kw):
+    """(result, wall seconds) of a study call."""
+    t0 = time.perf_counter()
+    res = fn(*a, **kw)
+    return res, time.perf_counter() - t0
