@@ -1,0 +1,82 @@
+"""The ROS 2 rig graph at 1 kHz with the sliding-mode laws: lockstep == headless, runtime swap to and from SMC."""
+from __future__ import annotations
+
+import itertools
+import os
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+_ids = itertools.count()
+
+
+@pytest.fixture
+def domain_id(monkeypatch):
+    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
+    did = base + (os.getpid() * 7 + next(_ids) + 3) % span
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return did
+
+
+def _scenario_file(tmp_path, name, **kw):
+    from obm_control.scenario import load_scenario
+    sc = load_scenario(name, **kw)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(sc.to_dict()))
+    return path
+
+
+def test_lockstep_1khz_smc_equals_headless(tmp_path, domain_id):
+    from obm_control.baglog import read_run
+    from obm_control.graph import run_graph
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+    path = _scenario_file(tmp_path, "position_global_double", controller="SMC-RSSI", Ts=0.001, duration=6.5,
+                          torque_limit_scale=5.0)
+    ref = simulate(scenario=load_scenario(str(path)))
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "smc.mcap"), domain_id=domain_id, command_timeout=5.0)
+    log = read_run(tmp_path / "smc.mcap")["log"]
+    assert len(log["t"]) == len(ref.log["t"]) == 6501
+    for k in ref.log:
+        np.testing.assert_allclose(log[k], ref.log[k], rtol=0, atol=1e-9, err_msg=k)
+    assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
+    assert m["controller"] == "SMC-RSSI" and m["missed_periods"] == 0
+
+
+def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
+    from obm_control.graph import run_graph
+    from set_controller import set_parameters
+    path = _scenario_file(tmp_path, "attitude_global_double", Ts=0.001, duration=8.0, resolution_deg=0.0018)
+    steps, results = [], {}
+
+    def wait(cond):
+        while not cond():
+            time.sleep(0.002)
+
+    def swap(graph):
+        ctx = graph.nodes["controller_node"].context
+        plant, ctrl = graph.nodes["plant_node"], graph.nodes["controller_node"]
+        wait(lambda: plant.k >= 6000)                      # base oscillating since 4 s
+        results["bad_phi"] = set_parameters({"controller.boundary_layer": -1.0}, context=ctx)
+        results["bad_set"] = set_parameters({"controller.type": "smc", "controller.design": "fast.yaml"}, context=ctx)
+        results["to_smc"] = set_parameters({"controller.type": "smc", "controller.design": "SMC-RSSI"}, context=ctx)
+        wait(lambda: ctrl.switches >= 1 and ctrl.last_switch_torque_step is not None)
+        steps.append(list(ctrl.last_switch_torque_step))
+        wait(lambda: plant.k >= 7000)
+        results["to_pid"] = set_parameters({"controller.type": "pid"}, context=ctx)
+        wait(lambda: ctrl.switches >= 2)
+        steps.append(list(ctrl.last_switch_torque_step))
+
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "swap.mcap"), domain_id=domain_id, during_run=swap,
+                  node_params={"plant_node": {"command_timeout": 5.0}})
+    assert results["to_smc"][0][0] and results["to_pid"][0][0]
+    assert not results["bad_phi"][0][0] and not results["bad_set"][0][0]
+    assert "allowed: nominal, robust, example" in results["bad_set"][0][1]
+    assert m["controller_switches"] == 2 and m["controller"] == "PID"
+    limits = np.array([0.2625, 0.0269])
+    for step in steps:                                     # bumpless: < 10 % of the limits both ways
+        assert np.all(np.array(step) < 0.1 * limits), steps
+    assert m["rmse"] < 1.0
