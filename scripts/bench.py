@@ -4,8 +4,9 @@
     scripts/bench.py [--json] [--skip SECTION ...]
 
 Sections: headless (real-time factor of the 20 s default scenario, 100-scenario batch, integrator
-error against a 10x finer reference), and, where present, hinf, estimation and ros
-(scripts/bench_hinf.py, scripts/bench_estimation.py, scripts/bench_ros.py, each a ``bench() -> dict``).
+error against a 10x finer reference), and, where present, hinf, estimation, ros and smc
+(scripts/bench_hinf.py, scripts/bench_estimation.py, scripts/bench_ros.py, scripts/bench_smc.py, each a
+``bench() -> dict``).
 """
 from __future__ import annotations
 
@@ -49,7 +50,7 @@ def bench_headless() -> dict:
 
 
 SECTIONS = {"headless": bench_headless}
-OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros"}
+OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros", "smc": "bench_smc"}
 
 
 def main(argv=None) -> int:

@@ -361,9 +361,8 @@ class SmcLaw:
             self._st[4 + j] = 0.0
 
     def step(self, obs: Observation) -> np.ndarray:
-        q, dq, e = obs.q, obs.dq, obs.e
-        t1, t2 = self._kernel(self._p, self._g, self._st, q[0], q[1], dq[0], dq[1], obs.qb, -e[0], -e[1],
-                              obs.Ts, self.phi)
+        (q1, q2), (dq1, dq2), (e1, e2) = obs.q.tolist(), obs.dq.tolist(), obs.e.tolist()   # floats unbox fastest
+        t1, t2 = self._kernel(self._p, self._g, self._st, q1, q2, dq1, dq2, obs.qb, -e1, -e2, obs.Ts, self.phi)
         return np.array((t1, t2))
 
 
