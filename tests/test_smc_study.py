@@ -84,3 +84,16 @@ def test_study_cli_bad_table():
     p = subprocess.run([sys.executable, str(ROOT / "scripts" / "smc_study.py"), "--table", "6.4"],
                        capture_output=True, text=True)
     assert p.returncode == 2 and p.stderr.strip() == "error: --table '6.4' is unknown; allowed: 6.3"
+
+
+def test_run_rig_scenario_overrides_file():
+    from obm_control.scenario import load_scenario
+    from run_rig import scenario_with_overrides
+    assert scenario_with_overrides("attitude_local_double", None, None) == ("attitude_local_double", None)
+    path, tmp = scenario_with_overrides("attitude_local_double", 0.001, 5.0)
+    try:
+        sc = load_scenario(path)
+        assert (sc.name, sc.Ts, sc.torque_limit_scale, sc.problem) == ("attitude_local_double", 0.001, 5.0,
+                                                                        "attitude_local")
+    finally:
+        tmp.unlink()
