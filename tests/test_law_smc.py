@@ -267,3 +267,10 @@ def test_1khz_closed_loops_fine_encoders_all_nominal_scenarios():
         else:
             assert 1e-4 < m["rmse"] < 0.1, (sc.name, m["rmse"])          # mm: ~0.1 m arm × 1e-4 rad
         assert m["saturated_fraction_any"] < 0.03, sc.name               # the reference steps only
+
+
+def test_set_controller_request_for_smc():
+    from set_controller import request_for
+    assert request_for("SMC-RSSI-robust", None, None) == {"controller.type": "smc", "controller.design": "SMC-RSSI-robust"}
+    assert request_for("smc", "SMC-I", None, 0.02) == {"controller.type": "smc", "controller.design": "SMC-I",
+                                                       "controller.boundary_layer": 0.02}
