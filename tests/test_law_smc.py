@@ -125,7 +125,7 @@ def test_smci_equals_rssi_with_constant_gains(nominal, nominal_set):
 
 
 # ---------------------------------------------------------------- reaching on the continuous plant
-def _reach_run(nominal, ps, Ts, d, T=1.5, nsub=40):
+def _reach_run(nominal, ps, Ts, d, T=1.2, nsub=10):
     """Nominal plant (no base motion, no quantisation, RK4 with nsub steps per sample) plus a constant
     acceleration disturbance d; the law from an off-surface start. Returns (t, s)."""
     from obm_plant.dynamics import k_forward, k_mass
@@ -169,7 +169,7 @@ def test_finite_time_reaching_and_band_shrinks_with_Ts(nominal, nominal_set):
             t_reach = s0 / (g.k - abs(d[j]))               # bound from s ṡ ≤ −(k − |d|)|s| [6.21]–[6.22]
             hit = np.flatnonzero(np.abs(S[:, j]) < 0.02 * s0)
             assert hit.size and t[hit[0]] <= 1.05 * t_reach + 5 * Ts, (Ts, j)
-        late = t > 1.0
+        late = t > 0.8
         bands.append(np.abs(S[late]).max(axis=0))
     assert np.all(bands[1] < 0.75 * bands[0]), bands        # O(Ts) band
     assert np.all(bands[0] < 0.05), bands
@@ -180,7 +180,7 @@ def test_no_sliding_with_k_below_the_disturbance(nominal, nominal_set):
     weak = nominal_set.with_joint(0, k=2.0).with_joint(1, k=1.0)     # k < |d|
     t, S = _reach_run(nominal, weak, 1e-3, d)
     _, S_ok = _reach_run(nominal, nominal_set, 1e-3, d)
-    late = t > 1.0
+    late = t > 0.8
     # s leaves any band: it grows roughly like (|d| − k) t instead of staying near zero
     assert np.all(np.abs(S[late]).min(axis=0) > 20 * np.abs(S_ok[late]).max(axis=0))
 

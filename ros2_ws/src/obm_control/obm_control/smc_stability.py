@@ -102,6 +102,14 @@ def energy_phi(g: JointGains, e: float) -> float:
     return quad(lambda x: x / float(g.b(x)), 0.0, e, limit=200)[0]
 
 
+def energy_phi_fn(g: JointGains, e_max: float = 1.5 * E_MAX, n: int = 4001):
+    """Φ as a vectorised function: the antiderivative of a cubic spline of σ/b(σ) on [0, e_max] (Φ is even)."""
+    from scipy.interpolate import CubicSpline
+    x = np.linspace(0.0, e_max, n)
+    P = CubicSpline(x, x / g.b(x)).antiderivative()
+    return lambda e: P(np.abs(np.asarray(e, dtype=float)))
+
+
 def surface_rhs(g: JointGains):
     return lambda t, x: [x[1], -float(g.b(x[1])) * x[0] - float(g.a(x[1])) * x[1]]
 
@@ -112,10 +120,11 @@ def energy_check(g: JointGains, n: int = 81, z_max: float | None = None) -> dict
     Z, E = np.meshgrid(np.linspace(-z_max, z_max, n), np.linspace(-E_MAX, E_MAX, n))
     closed = -g.a(E) * E * E / g.b(E)
     h = 1e-7
-    W = lambda z, e: 0.5 * z * z + np.vectorize(lambda x: energy_phi(g, x))(e)   # noqa: E731
+    phi = energy_phi_fn(g)
+    W = lambda z, e: 0.5 * z * z + phi(e)        # noqa: E731
     rhs_z, rhs_e = E, -g.b(E) * Z - g.a(E) * E
     fd = (W(Z + h * rhs_z, E + h * rhs_e) - W(Z - h * rhs_z, E - h * rhs_e)) / (2 * h)
-    return {"wdot_max": float(closed.max()), "wdot_fd_max_abs_error": float(np.abs(fd - closed).max()),
+    return {"wdot_max": float(closed.max()) + 0.0, "wdot_fd_max_abs_error": float(np.abs(fd - closed).max()),
             "grid": [n, n], "z_range": [-z_max, z_max], "e_range": [-E_MAX, E_MAX]}
 
 
@@ -127,7 +136,7 @@ def surface_trajectory(g: JointGains, x0=(0.0, E_MAX), T: float = 20.0, n: int =
     Si = np.linalg.inv(reference_transform(g)[0])
     y = x @ Si.T
     V = (y * y).sum(axis=1)
-    W = 0.5 * x[:, 0] ** 2 + np.array([energy_phi(g, e) for e in x[:, 1]])
+    W = 0.5 * x[:, 0] ** 2 + energy_phi_fn(g)(x[:, 1])
     return t, x, V, W
 
 
@@ -207,7 +216,7 @@ def plot_stability(params: SmcParameters, result: dict, directory) -> list:
         en = result["joints"][j]["energy"]
         zb = 1.2 * en["z_bound"]
         Z, E = np.meshgrid(np.linspace(-zb, zb, 121), np.linspace(-1.2 * E_MAX, 1.2 * E_MAX, 121))
-        W = 0.5 * Z * Z + np.vectorize(lambda x: energy_phi(g, x))(E)
+        W = 0.5 * Z * Z + energy_phi_fn(g)(E)
         axes[j].contour(Z, E, W, levels=[en["level"]], colors="C2")
         axes[j].contourf(Z, E, W, levels=[0, en["level"]], colors=["C2"], alpha=0.15)
         _, x, _, _ = surface_trajectory(g)
