@@ -5,7 +5,7 @@
 
 Keys: ``smc_law_step_us`` (one SMC-RSSI sample, mean of 20000, best of 5), ``smc_1khz_real_time_factor``
 (the 20 s default scenario with SMC-RSSI at Ts = 1 ms headless, median of 5 after a warm run; with
-``_min``/``_max``), ``smc_table_6_3_wall_s`` (scripts/smc_study.py --table 6.3 in a fresh process, the
+``_min``/``_max``; ``smc_1khz_cpu_real_time_factor`` the same on process CPU time), ``smc_table_6_3_wall_s`` (scripts/smc_study.py --table 6.3 in a fresh process, the
 study call only), and from fresh ``scripts/run_rig.py`` processes the 1 kHz graph figures
 ``smc_1khz_lockstep_real_time_factor`` (10 s) and the 1 kHz realtime run's deadline misses and latency
 (``smc_1khz_realtime_*``, 10 s).
@@ -45,12 +45,19 @@ def law_step_us(n_steps: int = 20000, repeats: int = 5) -> float:
     return best
 
 
-def headless_rtf(repeats: int = 5) -> list[float]:
+def headless_rtf(repeats: int = 5) -> tuple[list[float], list[float]]:
+    """Wall-clock real-time factors (the runner's) and CPU-time ones (simulated s / process CPU s of the
+    whole simulate call: what an unloaded core gives on a shared machine)."""
     from obm_control.runner import simulate
     from obm_control.scenario import load_scenario
     sc = load_scenario(None, controller="SMC-RSSI", Ts=0.001)
     simulate(scenario=sc)
-    return [simulate(scenario=sc).metrics["real_time_factor"] for _ in range(repeats)]
+    wall, cpu = [], []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        wall.append(simulate(scenario=sc).metrics["real_time_factor"])
+        cpu.append(sc.duration / (time.process_time() - c0))
+    return wall, cpu
 
 
 def table_wall_s() -> float:
@@ -70,10 +77,11 @@ def _rig(tmp: Path, name: str, *args: str) -> dict:
 
 
 def bench(ros: bool = True) -> dict:
-    rtf = headless_rtf()
+    rtf, cpu = headless_rtf()
     out = {"smc_law_step_us": law_step_us(),
            "smc_1khz_real_time_factor": statistics.median(rtf),
            "smc_1khz_real_time_factor_min": min(rtf), "smc_1khz_real_time_factor_max": max(rtf),
+           "smc_1khz_cpu_real_time_factor": statistics.median(cpu),
            "smc_table_6_3_wall_s": table_wall_s()}
     if ros:
         with tempfile.TemporaryDirectory() as d:
