@@ -3,7 +3,7 @@
 
     scripts/bench_smc.py [--json] [--no-ros]
 
-Keys: ``smc_law_step_us`` (one SMC-RSSI sample, mean of 20000, best of 5), ``smc_1khz_real_time_factor``
+Keys: ``smc_law_step_us`` (one SMC-RSSI sample, process CPU time, mean of 20000, best of 5), ``smc_1khz_real_time_factor``
 (the 20 s default scenario with SMC-RSSI at Ts = 1 ms headless, median of 5 after a warm run; with
 ``_min``/``_max``; ``smc_1khz_cpu_real_time_factor`` the same on process CPU time), ``smc_table_6_3_wall_s`` (scripts/smc_study.py --table 6.3 in a fresh process, the
 study call only), and from fresh ``scripts/run_rig.py`` processes the 1 kHz graph figures
@@ -38,10 +38,10 @@ def law_step_us(n_steps: int = 20000, repeats: int = 5) -> float:
     law.step(obs)                                        # JIT cache load
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()          # CPU time: on a shared machine wall time counts the other jobs
         for _ in range(n_steps):
             law.step(obs)
-        best = min(best, (time.perf_counter() - t0) / n_steps * 1e6)
+        best = min(best, (time.process_time() - t0) / n_steps * 1e6)
     return best
 
 
