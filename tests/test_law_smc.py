@@ -160,29 +160,35 @@ def _reach_run(nominal, ps, Ts, d, T=1.2, nsub=10):
 
 
 def test_finite_time_reaching_and_band_shrinks_with_Ts(nominal, nominal_set):
-    d = np.array([3.0, 2.0])                               # below k = (6, 4)
+    d = np.array([-3.0, -2.0])                             # |d| below k = (6, 4), opposing the reaching (s0 < 0)
     bands = []
     for Ts in (1e-3, 5e-4):
-        t, S = _reach_run(nominal, nominal_set, Ts, d)
+        t, S = _reach_run(nominal, nominal_set, Ts, d, T=1.5)
         for j, g in enumerate(nominal_set.joints):
             s0 = abs(S[0, j])
             t_reach = s0 / (g.k - abs(d[j]))               # bound from s ṡ ≤ −(k − |d|)|s| [6.21]–[6.22]
             hit = np.flatnonzero(np.abs(S[:, j]) < 0.02 * s0)
-            assert hit.size and t[hit[0]] <= 1.05 * t_reach + 5 * Ts, (Ts, j)
-        late = t > 0.8
+            assert hit.size and 0.8 * t_reach <= t[hit[0]] <= 1.05 * t_reach + 5 * Ts, (Ts, j, t_reach)
+        late = t > 1.1
         bands.append(np.abs(S[late]).max(axis=0))
     assert np.all(bands[1] < 0.75 * bands[0]), bands        # O(Ts) band
     assert np.all(bands[0] < 0.05), bands
 
 
-def test_no_sliding_with_k_below_the_disturbance(nominal, nominal_set):
-    d = np.array([3.0, 2.0])
-    weak = nominal_set.with_joint(0, k=2.0).with_joint(1, k=1.0)     # k < |d|
-    t, S = _reach_run(nominal, weak, 1e-3, d)
-    _, S_ok = _reach_run(nominal, nominal_set, 1e-3, d)
-    late = t > 0.8
-    # s leaves any band: it grows roughly like (|d| − k) t instead of staying near zero
-    assert np.all(np.abs(S[late]).min(axis=0) > 20 * np.abs(S_ok[late]).max(axis=0))
+@pytest.mark.parametrize("margin", [1.2, 0.8])
+def test_sliding_condition_is_the_boundary(nominal, nominal_set, margin):
+    """k = 1.2 |d| reaches the surface within s0/(k − |d|); k = 0.8 |d| never does, s runs away."""
+    d = np.array([-3.0, -2.0])
+    ps = nominal_set.with_joint(0, k=margin * 3.0).with_joint(1, k=margin * 2.0)
+    t, S = _reach_run(nominal, ps, 1e-3, d, T=4.5)
+    for j in range(2):
+        s0, k = abs(S[0, j]), margin * abs(d[j])
+        if margin > 1:
+            hit = np.flatnonzero(np.abs(S[:, j]) < 0.02 * s0)
+            assert hit.size and t[hit[0]] <= 1.05 * s0 / (k - abs(d[j])) + 5e-3, j
+            assert np.abs(S[t > 4.0, j]).max() < 0.02
+        else:
+            assert np.all(S[:, j] < 0) and abs(S[-1, j]) > s0 + 0.5 * (abs(d[j]) - k) * t[-1], j
 
 
 # ---------------------------------------------------------------- sampling period, bad input
