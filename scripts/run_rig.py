@@ -17,6 +17,8 @@ import sys
 def rig_main(argv=None) -> int:
     from obm_control.cli import dumps
     from obm_control.graph import EXECUTORS, LAYOUTS, MODES, GraphOptions, RigGraph
+    from obm_control.node_params import check_parameter_file
+    from obm_plant.paths import config_dir
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
@@ -31,6 +33,7 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
+    check_parameter_file(args.params or config_dir() / "nodes" / "rig.yaml")
     graph = RigGraph(GraphOptions(scenario=args.scenario, mode=args.mode, duration=args.duration,
                                   controller=args.controller, base_source=args.base_source,
                                   bag=args.bag, layout=args.layout,

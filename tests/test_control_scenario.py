@@ -19,23 +19,91 @@ def test_default_is_attitude_global_double():
     assert sc.onset == 4.0 and sc.n_steps == 2000
 
 
-@pytest.mark.parametrize("change,match", [
-    ({"problem": "hover"}, "'problem'.*allowed: attitude_local, attitude_global, position_global"),
-    ({"problem": None}, "'problem'"),
-    ({"oscillation": {"model": "tsunami"}}, "'oscillation.model'.*allowed: none, single"),
-    ({"payload_width_mm": 12}, "'payload_width_mm'.*0–10"),
-    ({"Ts": 0.0}, "'Ts'.*positive"),
-    ({"Ts": -0.01}, "'Ts'.*positive"),
-    ({"duration": "long"}, "'duration'.*number"),
-    ({"base_source": "magic"}, "'base_source'.*allowed: encoder, estimator"),
-    ({"colour": "red"}, "'colour' is unknown"),
-    ({"sensors": {"encoder_resolution_deg": 0.18, "lidar": 1}}, "'sensors.lidar' is unknown"),
-])
-def test_bad_keys(change, match):
+TOP = ("name, description, problem, duration, Ts, payload_width_mm, oscillation, sensors, controller, "
+       "base_source, estimator, integrator, torque_limit_scale, rmse_window")
+
+# (change to the default scenario, the whole one-line message)
+BAD = [
+    ({"problem": "hover"},
+     "scenario key 'problem' = 'hover' is unknown; allowed: attitude_local, attitude_global, position_global"),
+    ({"problem": None}, "scenario key 'problem' is missing; allowed: attitude_local, attitude_global, position_global"),
+    ({"oscillation": {"model": "tsunami"}},
+     "scenario key 'oscillation.model' = 'tsunami' is unknown; allowed: none, single, double, bretschneider, ship_roll"),
+    ({"oscillation": {"seed": 3}},
+     "scenario key 'oscillation.model' is missing; allowed: none, single, double, bretschneider, ship_roll"),
+    ({"oscillation": {"model": "single", "amplitude_deg": 3}},
+     "scenario key 'oscillation.amplitude_deg' is unknown; allowed: model, seed, onset"),
+    ({"oscillation": {"model": "ship_roll", "amplitude_deg": 3}},
+     "scenario key 'oscillation.amplitude_deg' is unknown; allowed: model, seed, onset, case, freq_profile, grid_dt"),
+    ({"oscillation": {"model": "ship_roll", "case": "D1"}},
+     "scenario key 'oscillation.case' = 'D1' is unknown; allowed: A1, A2, B1, B2, C1, C2"),
+    ({"oscillation": {"model": "ship_roll", "freq_profile": [[0, 1], [0, 2]]}},
+     "scenario key 'oscillation.freq_profile': the times of the [t, multiplier] pairs must be strictly increasing"),
+    ({"oscillation": {"model": "double", "onset": -1}},
+     "scenario key 'oscillation.onset' = -1 is not allowed (input should be greater than or equal to 0); "
+     "allowed: a number ≥ 0 and ≤ 1e+06 (or null)"),
+    ({"payload_width_mm": 12}, "scenario key 'payload_width_mm' = 12 is not allowed "
+     "(input should be less than or equal to 10); allowed: a number ≥ 0 and ≤ 10"),
+    ({"Ts": 0.0}, "scenario key 'Ts' = 0.0 is not allowed (input should be greater than or equal to 0.001); "
+     "allowed: a number ≥ 0.001 and ≤ 1"),
+    ({"Ts": 0.5, "duration": 0.2}, "scenario: 'Ts' = 0.5 s must not exceed 'duration' = 0.2 s"),
+    ({"duration": "long"}, "scenario key 'duration' = 'long' is not allowed (input should be a valid number); "
+     "allowed: a number > 0 and ≤ 1e+06"),
+    ({"duration": float("nan")}, "scenario key 'duration' = nan is not allowed (input should be a finite number); "
+     "allowed: a number > 0 and ≤ 1e+06"),
+    ({"torque_limit_scale": True}, "scenario key 'torque_limit_scale' = True is not allowed "
+     "(input should be a valid number); allowed: a number > 0 and ≤ 1000"),
+    ({"integrator": {"substeps": 1.5}}, "scenario key 'integrator.substeps' = 1.5 is not allowed "
+     "(input should be a valid integer); allowed: an integer ≥ 1 and ≤ 10000"),
+    ({"base_source": "magic"}, "scenario key 'base_source' = 'magic' is unknown; allowed: encoder, estimator"),
+    ({"colour": "red"}, f"scenario key 'colour' is unknown; allowed: {TOP}"),
+    ({"sensors": {"encoder_resolution_deg": 0.18, "lidar": 1}},
+     "scenario key 'sensors.lidar' is unknown; allowed: encoder_resolution_deg, gyro"),
+    ({"sensors": {"gyro": {"sigma": 1}}},
+     "scenario key 'sensors.gyro.sigma' is unknown; allowed: sigma_deg_s, bias_deg_s, drift_deg_s_sqrt_s, seed"),
+    ({"estimator": {"nmodes": 3}}, "scenario key 'estimator.nmodes' is unknown; "
+     "allowed: method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s"),
+    ({"estimator": {"n_modes": 0}}, "scenario key 'estimator.n_modes' = 0 is not allowed "
+     "(input should be greater than or equal to 1); allowed: an integer ≥ 1 and ≤ 1000"),
+    ({"estimator": {"detect_pfa": 1.0}}, "scenario key 'estimator.detect_pfa' = 1.0 is not allowed "
+     "(input should be less than 1); allowed: a number > 0 and < 1"),
+    ({"controller": {"name": "PID", "gains": {"FX": [1, 2]}}}, "scenario key 'controller.gains.FX' is unknown; "
+     "allowed: FP, FD, FI"),
+    ({"controller": {"name": "PID", "boundary_layer": -1}}, "scenario key 'controller.boundary_layer' = -1 is "
+     "not allowed (input should be greater than or equal to 0); allowed: a number ≥ 0 and ≤ 1e+06"),
+    ({"controller": {}}, "scenario key 'controller.name' is missing; allowed: a string"),
+    ({"rmse_window": [5, 2]}, "scenario key 'rmse_window': must be [t0, t1] with 0 ≤ t0 < t1 s, got [5.0, 2.0]"),
+    ({"rmse_window": [1]}, "scenario key 'rmse_window' = [1] is not allowed (list should have at least 2 items "
+     "after validation, not 1); allowed: a list of 2 × (a number) (or null)"),
+]
+
+
+@pytest.mark.parametrize("change,message", BAD)
+def test_bad_keys(change, message):
     data = {**BASE, **change}
     data = {k: v for k, v in data.items() if v is not None}
-    with pytest.raises(ScenarioError, match=match):
+    with pytest.raises(ScenarioError) as err:
         parse_scenario(data)
+    assert str(err.value) == message
+
+
+def test_new_keys_keep_todays_behaviour():
+    """Optional keys added for other work (rmse_window, estimator.method, controller.boundary_layer,
+    Ts down to 1 ms) are accepted; absent, the scenario is what it was."""
+    sc = parse_scenario({**BASE, "rmse_window": [16, 20], "Ts": 0.001,
+                         "controller": {"name": "PID", "boundary_layer": 0.01}, "estimator": {"method": "proposed"}})
+    assert sc.rmse_window == (16.0, 20.0) and sc.Ts == 0.001
+    assert sc.controller == {"name": "PID", "boundary_layer": 0.01} and sc.estimator == {"method": "proposed"}
+    plain = parse_scenario(BASE)
+    assert plain.rmse_window is None and plain.controller == {"name": "PID"} and plain.estimator == {}
+
+
+def test_estimator_cross_check_is_a_scenario_error(tmp_path):
+    """t_fft too short for n_modes at this Ts: obm_estimation's check, reported as a ScenarioError."""
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({**BASE, "base_source": "estimator", "estimator": {"t_fft": 0.05, "n_modes": 5}}))
+    with pytest.raises(ScenarioError, match=r"^scenario key 'estimator': estimator.t_fft = 0.05 s gives 5 samples"):
+        load_scenario(f)
 
 
 def test_not_a_mapping():
@@ -84,3 +152,18 @@ def test_cli_json(tmp_path):
         assert k in m
     assert m["sim_time_s"] == pytest.approx(12.0)
     assert all((tmp_path / f).stat().st_size > 1000 for f in ("angles.png", "errors.png", "torques.png"))
+
+
+@pytest.mark.parametrize("change,message", [
+    ({"oscillation": {"model": "ship_roll", "amplitude_deg": 3}},
+     "scenario key 'oscillation.amplitude_deg' is unknown; allowed: model, seed, onset, case, freq_profile, grid_dt"),
+    ({"estimator": {"n_hinf": 99}}, "scenario key 'estimator.n_hinf' = 99 is not allowed (input should be less "
+     "than or equal to 61); allowed: an integer ≥ 1 and ≤ 61"),
+    ({"base_source": "estimator", "estimator": {"t_fft": 0.05}}, "scenario key 'estimator': estimator.t_fft = 0.05 s"),
+])
+def test_cli_reports_bad_blocks_in_one_line(tmp_path, change, message):
+    """The issue's cases through scripts/simulate.py: one line on stderr, status 2, no traceback."""
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({**BASE, **change}))
+    p = subprocess.run([sys.executable, str(ROOT / "scripts/simulate.py"), str(f)], capture_output=True, text=True)
+    assert p.returncode == 2 and p.stderr.startswith(f"error: {message}") and p.stderr.count("\n") == 1

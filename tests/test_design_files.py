@@ -80,15 +80,17 @@ def test_missing_and_unreadable(tmp_path, good_file):
 
 
 @pytest.mark.parametrize("mutate,msg", [
-    (lambda d: d.pop("discrete"), "missing key 'discrete'"),
+    (lambda d: d.pop("discrete"), "key 'discrete' is missing; allowed: a mapping with keys: A, B, C, D, dt$"),
     (lambda d: d["discrete"].pop("B"), "discrete.B"),
     (lambda d: d["discrete"].__setitem__("C", [[1.0, 2.0]]), r"shape \(1, 2\), expected \(1, 7\)"),
     (lambda d: d["continuous"].__setitem__("A", [[0.0]]), r"continuous.A' has shape"),
-    (lambda d: d["discrete"]["A"][0].__setitem__(0, "x"), "not a numeric matrix"),
-    (lambda d: d["discrete"]["D"][0].__setitem__(0, float("nan")), "non-finite"),
+    (lambda d: d["discrete"]["A"][0].__setitem__(0, "x"), r"key 'discrete.A\[0\]\[0\]' = 'x' is not allowed \(input should be a valid number\); allowed: a number$"),
+    (lambda d: d["discrete"]["D"][0].__setitem__(0, float("nan")), r"key 'discrete.D\[0\]\[0\]' = nan is not allowed \(input should be a finite number\)"),
     (lambda d: d.__setitem__("Ts", 0.001), "must be > 0 and equal discrete.dt"),
-    (lambda d: d.__setitem__("version", 99), "unsupported version"),
-    (lambda d: d.__setitem__("F", [66.0]), "'F' must be"),
+    (lambda d: d.__setitem__("version", 99), "key 'version' = 99 is unknown; allowed: 1$"),
+        (lambda d: d.__setitem__("colour", 1), "key 'colour' is unknown; allowed: format, version, name, "),
+        (lambda d: d["discrete"].__setitem__("E", [[1.0]]), "key 'discrete.E' is unknown; allowed: A, B, C, D, dt$"),
+    (lambda d: d.__setitem__("F", [66.0]), r"key 'F' = \[66.0\] is not allowed .*allowed: a list of 2 × \(a number\)"),
     (lambda d: d["discrete"].__setitem__("A", (2.0 * np.eye(7)).tolist()), "unstable"),
 ])
 def test_validation_errors(good_file, mutate, msg):

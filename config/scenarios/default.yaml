@@ -1,22 +1,45 @@
 # The embedded default scenario (used when no scenario is given): attitude_global_double.
 # attitude_global_double: attitude control in global coordinates: rg1 0->30 deg, rg2 0->90 deg at 10 s;
 # base: 5 deg at pi and 5 deg at 2*pi rad/s (OBM_SPEC §4, §6). Nominal study of the monograph.
-name: attitude_global_double
+#
+# This file documents EVERY scenario key (schema: ros2_ws/src/obm_plant/obm_plant/schema.py; a test
+# checks that the two agree). Lines starting with '#~' are optional keys shown with their default or
+# an example value; remove the '#~' to use one. Unknown keys are errors.
+name: attitude_global_double          # default: the file name
+#~ description: ""                    # free text
 problem: attitude_global              # attitude_local | attitude_global | position_global
-duration: 20.0            # s
-Ts: 0.01                  # s, control and measurement sampling period
+duration: 20.0            # s, > 0
+Ts: 0.01                  # s, control and measurement sampling period, 0.001 (1 kHz) .. 1
 payload_width_mm: 5       # 0..10 (5 nominal)
 oscillation:
-  model: double          # none | single | double | bretschneider | ship_roll
-  seed: 0                 # phases of the Bretschneider components
-  onset: 4.0             # s, base at rest before
+  model: double           # none | single | double | bretschneider | ship_roll
+  seed: 0                 # phases of the Bretschneider components (bretschneider, ship_roll), 0..2^32-1
+  onset: 4.0              # s, base at rest before (default 4 s for attitude, 10 s for position_global)
+  #~ case: A1             # ship_roll only: A1 A2 B1 B2 C1 C2 (ship model A/B/C, wave model 1/2) [7.28]-[7.29]
+  #~ freq_profile: [[0, 1], [40, 1], [60, 2], [100, 2], [120, 1], [160, 1]]   # ship_roll only: [t s, multiplier > 0]
+  #~ grid_dt: 0.005       # ship_roll only: s, RK4/interpolation grid step, (0, 0.1]
 sensors:
-  encoder_resolution_deg: 0.18
-  gyro: {sigma_deg_s: 8.0, bias_deg_s: 0.0, drift_deg_s_sqrt_s: 0.0, seed: 1}
+  encoder_resolution_deg: 0.18        # 0..90
+  gyro:                               # rate gyro used by base_source: estimator
+    sigma_deg_s: 8.0                  # white-noise standard deviation, deg/s, >= 0
+    bias_deg_s: 0.0                   # constant bias, deg/s
+    drift_deg_s_sqrt_s: 0.0           # random-walk drift, deg/s/sqrt(s), >= 0
+    seed: 1
 controller:
   name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/)
+  #~ gains: {FP: [2.3, 0.32], FD: [0.05, 0.01], FI: [2.9, 0.19]}   # PID only: [joint 1, joint 2] [5.1]
+  #~ design: controllers/K22_alt.json   # H-infinity only: another design file (absolute, or under config/)
+  #~ boundary_layer: 0.0  # sliding-mode laws only: boundary-layer width, >= 0 (0 = sign function)
 base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
-# estimator: {t_fft: 11.2, dt_fft: 22.4, n_modes: 5, n_hinf: 10, comp_fade_s: 3.0}   # docs/estimation.md
+#~ estimator:             # obm_estimation (docs/estimation.md, Table 7.3); used with base_source: estimator
+#~   method: proposed     # estimator name in obm_estimation
+#~   t_fft: 11.2          # s, FFT window T_FFT, > 0
+#~   dt_fft: 22.4         # s, model rebuild period, > 0
+#~   n_modes: 5           # dominant modes n, >= 1
+#~   n_hinf: 10           # H-infinity filters N, 1..61
+#~   detect_pfa: 0.05     # false-detection probability of the FFT threshold, (0, 1)
+#~   comp_fade_s: 0.0     # s, fade-in of the drift compensation, >= 0 (3 s advisable in closed loop)
 integrator:
-  substeps: 2             # RK4 steps per control period (docs/integrator.md)
-torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2
+  substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
+torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2, > 0
+#~ rmse_window: [16.0, 20.0]   # s, [t0, t1] of the steady-state RMSE, 0 <= t0 < t1 (default: the metric's window)

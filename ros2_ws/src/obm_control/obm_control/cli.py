@@ -16,9 +16,13 @@ def run_main(main, argv=None) -> int:
     from obm_plant.params import ParamError
     from obm_plant.scenario import ScenarioError
 
+    from obm_msgs_py.validation import FileFormatError
+
+    from .design.designfile import DesignFileError
     from .laws import LawError
     from .runner import SimulationError
-    expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError]
+    expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError,
+                FileFormatError, DesignFileError]
     try:
         from obm_msgs_py.nodeutil import ParameterFileError
         from rclpy.exceptions import InvalidParameterValueException, ParameterException

@@ -38,7 +38,19 @@ def load_scenario(spec=None, *, controller: str | None = None, payload_width_mm:
     name = sc.controller["name"]
     if not any(name == n or (n.endswith("*") and name.startswith(n[:-1])) for n in law_names()):
         raise ScenarioError(f"controller {name!r} is unknown; allowed: {', '.join(law_names())}")
+    check_estimator(sc)
     return sc
 
 
-__all__ = ["PROBLEMS", "Scenario", "ScenarioError", "LawError", "load_scenario", "parse_scenario"]
+def check_estimator(sc: Scenario) -> None:
+    """The estimator's own cross-checks (FFT window against Ts, ...) as a :class:`ScenarioError`."""
+    if not sc.estimator and sc.base_source != "estimator":
+        return
+    from obm_estimation.config import EstimatorConfig
+    try:
+        EstimatorConfig.from_dict(sc.estimator).samples(sc.Ts)
+    except ValueError as exc:
+        raise ScenarioError(f"scenario key 'estimator': {exc}") from None
+
+
+__all__ = ["PROBLEMS", "Scenario", "ScenarioError", "LawError", "check_estimator", "load_scenario", "parse_scenario"]

@@ -13,7 +13,7 @@ import numpy as np
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, run_node
+from obm_msgs_py.nodeutil import Param, declare, read_only, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import read_scenario
 
@@ -23,6 +23,7 @@ PARAMS = (
     Param("scenario", "", "scenario YAML path or name (its estimator: block and Ts are used)"),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
 )
+PARAMS = read_only(PARAMS)   # read once at start-up: runtime changes would be ignored
 
 
 def _warm_up(cfg: dict, dt: float) -> None:

@@ -6,6 +6,7 @@ choices) so every node documents its parameters the same way. Parameter files us
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -40,8 +41,21 @@ class Param:
         return d
 
 
+def read_only(params: Sequence[Param], *, writable: Sequence[str] = ()) -> tuple:
+    """The table with every parameter except ``writable`` declared read-only (for nodes that read
+    their parameters once, at start-up: a runtime change would be accepted and then ignored)."""
+    return tuple(p if p.name in writable else dataclasses.replace(p, read_only=True) for p in params)
+
+
 def declare(node, params: Sequence[Param]) -> dict:
-    """Declare every parameter on ``node``; returns {name: value}. Choices are checked here."""
+    """Declare every parameter on ``node``; returns {name: value}. Choices are checked here, and an
+    override (parameter file, ``--ros-args -p``) naming no parameter of the table is an error
+    instead of being ignored."""
+    known = {p.name for p in params} | {"use_sim_time", "start_type_description_service"}
+    unknown = sorted(set(getattr(node, "_parameter_overrides", {}) or {}) - known)
+    if unknown:
+        raise ParameterFileError(f"parameter {node.get_name()}.{unknown[0]} is unknown; allowed: "
+                                 + ", ".join(p.name for p in params))
     values = {}
     for p in params:
         value = node.declare_parameter(p.name, p.default, p.descriptor()).value
@@ -72,6 +86,82 @@ def load_parameter_file(path: str | Path, node_name: str) -> dict:
             raise ParameterFileError(f"parameter file {path}: '{key}' must contain a 'ros__parameters' mapping")
         out.update(_flatten(block["ros__parameters"]))
     return out
+
+
+def params_model(node_name: str, params: Sequence[Param]):
+    """A pydantic model of a node's ``ros__parameters`` block built from its :class:`Param` table
+    (types from the defaults, ranges from lo/hi, choices as a Literal); dotted names are nested
+    mappings in the file (``controller: {type: ...}``)."""
+    from typing import Annotated, Literal
+
+    from pydantic import BeforeValidator, Field, create_model
+
+    from .validation import StrictModel
+    tree: dict = {}
+    for p in params:
+        parts = p.name.split(".")
+        node = tree
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = p
+
+    def build(name, branch):
+        fields = {}
+        for key, item in branch.items():
+            if isinstance(item, dict):
+                sub = build(f"{name}_{key}", item)
+                fields[key] = (sub, sub())
+                continue
+            d = item.default
+            if item.choices:
+                ann = Literal[tuple(item.choices)]
+            elif isinstance(d, bool):
+                ann = bool
+            elif isinstance(d, int):
+                ann = Annotated[int, Field(ge=item.lo, le=item.hi)] if item.lo is not None else int
+            elif isinstance(d, float):     # ROS parameters are typed: 1 is an INTEGER, not a DOUBLE
+                ann = Annotated[float, BeforeValidator(_double), Field(ge=item.lo, le=item.hi)] \
+                    if item.lo is not None else Annotated[float, BeforeValidator(_double)]
+            elif isinstance(d, (list, tuple)):
+                ann = list[type(d[0]) if d else str]
+            else:
+                ann = str
+            fields[key] = (ann, d)
+        return create_model(name, __base__=StrictModel, **fields)
+
+    return build(f"{node_name}_parameters", tree)
+
+
+def _double(v):
+    if isinstance(v, int) and not isinstance(v, bool):
+        raise ValueError(f"{v} is an integer; write {v}.0 (ROS parameters are typed: this one is a double)")
+    return v
+
+
+def validate_parameter_file(path: str | Path, tables: dict) -> dict:
+    """Validate a whole ``ros__parameters`` file against the nodes' :class:`Param` tables
+    ({node_name: params}); returns the parsed file. Any problem is one :class:`ParameterFileError`
+    line naming the full key path and the allowed values."""
+    from pydantic import create_model
+
+    from .validation import FileFormatError, StrictModel, load_structured_text, read_text, validate
+    path = Path(path)
+    try:
+        data = load_structured_text(read_text(path, "parameter file"), f"parameter file {path}")
+    except FileFormatError as exc:
+        raise ParameterFileError(str(exc)) from None
+    every = [p for params in tables.values() for p in params]
+    common = {p.name: p for p in every if all(p.name in {q.name for q in t} for t in tables.values())}
+    blocks = {"/**": list(common.values())} | dict(tables)
+    fields = {}
+    for name, params in blocks.items():
+        block = create_model(f"{name.strip('/*') or 'all'}_block", __base__=StrictModel,
+                             ros__parameters=(params_model(name.strip("/*") or "all", params), ...))
+        fields[name] = (block | None, None)
+    model = create_model("ParameterFile", __base__=StrictModel, **fields)
+    validate(model, {k.lstrip("/") if k.lstrip("/") in tables else k: v for k, v in data.items()}
+             if isinstance(data, dict) else data, f"parameter file {path}", ParameterFileError)
+    return data
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:

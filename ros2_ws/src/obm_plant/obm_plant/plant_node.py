@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, run_node, steady_clock
+from obm_msgs_py.nodeutil import Param, declare, read_only, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
 from .integrator import base_stages
@@ -45,6 +45,7 @@ PARAMS = (
     Param("settle_time", 0.3, "wall-clock pause after the subscribers are seen, for discovery to settle [s]",
           lo=0.0, hi=60.0),
 )
+PARAMS = read_only(PARAMS, writable=("start",))   # read once at start-up; only start is read at runtime
 
 
 class PlantNode(Node):

@@ -135,20 +135,19 @@ def load_design(path, expected_Ts: float | None = None) -> ControllerDesign:
         raise DesignFileError(f"{where}: design file not found (run scripts/design_controllers.py)")
     try:
         data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DesignFileError(f"{where}: not a readable JSON design file ({exc})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DesignFileError(f"{where}: not a readable JSON design file ({reason})") from None
     return design_from_dict(data, where, expected_Ts)
 
 
 def design_from_dict(data, where: str = "<design>", expected_Ts: float | None = None) -> ControllerDesign:
     """Validate a design dictionary (the parsed file, or :func:`design_to_dict` output) and load it."""
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise DesignFileError(f"{where}: 'format' must be '{FORMAT}'")
-    if data.get("version") != VERSION:
-        raise DesignFileError(f"{where}: unsupported version {data.get('version')!r} (expected {VERSION})")
-    for key in ("name", "Ts", "discretisation", "gamma", "F", "continuous", "discrete"):
-        if key not in data:
-            raise DesignFileError(f"{where}: missing key '{key}'")
+    from obm_msgs_py.validation import validate
+
+    from ..cli import to_jsonable
+    from .file_schema import DesignFile
+    validate(DesignFile, to_jsonable(data), f"design file {where}", DesignFileError)
     try:
         Ts = float(data["Ts"])
         dt = float(data["discrete"]["dt"])
