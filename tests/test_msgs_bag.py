@@ -347,7 +347,7 @@ def test_truncated_at_every_cut_yields_a_prefix(tmp_path):
         cut_path.write_bytes(data[:cut])
         try:
             r = bag.BagReader(cut_path)
-        except McapError:
+        except bag.BagFileError:
             assert cut < 200         # only when not even the header survived
             continue
         with r:

@@ -197,6 +197,14 @@ def qos_profiles_from_yaml(text: str) -> list[QoSProfile]:
 
 # ---- a tiny yaml-cpp-like emitter --------------------------------------------------------------
 
+def _needs_escape(ch: str) -> bool:
+    """Characters YAML does not allow (or reads as line breaks) inside a scalar: C0/C1 controls,
+    DEL, NEL U+0085, U+2028/U+2029, BOM, surrogates, U+FFFE/U+FFFF."""
+    o = ord(ch)
+    return (o < 0x20 and ch not in "\t") or 0x7F <= o <= 0x9F or o in (0x2028, 0x2029, 0xFEFF, 0xFFFE, 0xFFFF) \
+        or 0xD800 <= o <= 0xDFFF
+
+
 def _scalar(value: Any) -> str:
     if value is None:
         return "~"
@@ -209,8 +217,8 @@ def _scalar(value: Any) -> str:
     s = str(value)
     # plain scalar when it reads back as the same string, needs no escaping and is one line
     plain_ok = (
-        s != "" and s == s.strip() and "\n" not in s and ": " not in s and " #" not in s
-        and s[0] not in "!&*-?{}[],#|>@`\"'%:" and not s.endswith(":")
+        s != "" and s == s.strip() and not any(_needs_escape(ch) for ch in s) and "\n" not in s
+        and ": " not in s and " #" not in s and s[0] not in "!&*-?{}[],#|>@`\"'%:" and not s.endswith(":")
     )
     if plain_ok:
         try:
@@ -232,8 +240,9 @@ def _scalar(value: Any) -> str:
             out.append("\\t")
         elif ch == "\r":
             out.append("\\r")
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\x{ord(ch):02x}")
+        elif _needs_escape(ch):
+            out.append(f"\\x{ord(ch):02x}" if ord(ch) <= 0xFF else f"\\u{ord(ch):04x}" if ord(ch) <= 0xFFFF
+                       else f"\\U{ord(ch):08x}")
         else:
             out.append(ch)
     out.append('"')

@@ -16,7 +16,7 @@ from pathlib import Path
 from obm_msgs_py.validation import FileFormatError, load_structured_text, read_text, validate
 
 from .paths import config_dir
-from .schema import BASE_SOURCES, PROBLEMS, ScenarioFile
+from .schema import BASE_SOURCES, PROBLEMS, ScenarioFile  # noqa: F401  (PROBLEMS, BASE_SOURCES re-exported)
 
 DEFAULT_ONSET = {"attitude_local": 4.0, "attitude_global": 4.0, "position_global": 10.0}   # §4
 TOP_KEYS = tuple(ScenarioFile.model_fields)

@@ -1,0 +1,170 @@
+"""Record ROS topics into a bag: raw (serialized) subscriptions on a node feeding a BagWriter."""
+from __future__ import annotations
+
+import collections
+import functools
+import threading
+from typing import Any, Callable, Iterable, Mapping
+
+from ..convert import CdrCanonicalizer, cdr_stamp_ns, has_leading_stamp
+from ..qos import recorder_qos
+from ..topics import TOPICS, TopicSpec, message_class
+from .writer import BagWriter
+
+__all__ = ["BagRecorder"]
+
+
+class BagRecorder:
+    """Subscribe raw (serialized) to topics on ``node`` and write every message to ``writer``.
+
+    :param topics: OBM topic names, :class:`TopicSpec` objects or ``(name, type)`` pairs.
+    :param writer: an open :class:`BagWriter` (the recorder does not close it).
+    :param clock: clock for ``log_time='clock'`` and for types without a leading stamp;
+        default ``node.get_clock()`` (sim time when the node has ``use_sim_time``).
+    :param log_time: ``'header'`` — the message's own stamp (header.stamp / Clock.clock), read
+        from the CDR bytes; deterministic in lockstep.  ``'clock'`` — receive time on ``clock``
+        (what ``ros2 bag record`` does).
+    :param publish_time: ``'log'`` — same as the log time (deterministic); ``'source'`` — the
+        middleware source timestamp of the sample (what rosbag2 stores as send time).
+    :param qos: subscription QoS: None (:func:`recorder_qos`), a QoSProfile, or a callable
+        ``name -> QoSProfile``.
+    :param offered_qos: what the bag records as ``offered_qos_profiles``: None (the nominal
+        publisher profile for OBM topics, ``[]`` for others) or a callable ``name -> QoS arg``.
+    :param canonicalize: zero the CDR padding of received bytes before writing
+        (:class:`.convert.CdrCanonicalizer`), so that equal messages give equal bags even when
+        the publisher's serializer leaves garbage in the padding.  Off by default: bytes are
+        written as received, like rosbag2.
+    :param deferred: with ``publish_time='log'``, callbacks only queue the bytes and
+        :meth:`drain` (called by the owner, e.g. from an idle-time timer) writes them, in arrival
+        order; this keeps canonicalisation and writing off a control loop's critical path.
+        With ``log_time='clock'`` the log time is still taken on arrival.
+    """
+
+    def __init__(self, node: Any, topics: Iterable[str | TopicSpec | tuple[str, str]],
+                 writer: BagWriter, *, clock: Any = None, log_time: str = "header",
+                 publish_time: str = "log", qos: Any = None,
+                 offered_qos: Callable[[str], Any] | None = None,
+                 canonicalize: bool = False, callback_group: Any = None, deferred: bool = False) -> None:
+        if deferred and publish_time != "log":
+            raise ValueError("deferred recording needs publish_time='log'")
+        self._deferred = deferred
+        self._queue: collections.deque = collections.deque()
+        if log_time not in ("header", "clock"):
+            raise ValueError("log_time must be 'header' or 'clock'")
+        if publish_time not in ("log", "source"):
+            raise ValueError("publish_time must be 'log' or 'source'")
+        self._node = node
+        self._writer = writer
+        self._clock = clock if clock is not None else node.get_clock()
+        self._log_time = log_time
+        self._publish_time = publish_time
+        self._lock = threading.Lock()
+        self._counts: dict[str, int] = {}
+        self._errors: dict[str, int] = {}
+        self._use_stamp: dict[str, bool] = {}
+        self._classes: dict[str, type] = {}
+        self._canon = CdrCanonicalizer() if canonicalize else None
+        self._subs: list[Any] = []
+        self._sub_by_topic: dict[str, Any] = {}
+        for item in topics:
+            if isinstance(item, TopicSpec):
+                name, type_str = item.name, item.type
+            elif isinstance(item, str):
+                spec = TOPICS.get(item)
+                if spec is None:
+                    raise KeyError(f"{item!r} is not an OBM topic; pass (name, type)")
+                name, type_str = spec.name, spec.type
+            else:
+                name, type_str = item
+            if name in self._counts:
+                continue
+            cls = message_class(type_str)
+            writer.add_topic(name, type_str, offered_qos(name) if offered_qos else None)
+            if qos is None:
+                profile = recorder_qos(name)
+            elif callable(qos):
+                profile = qos(name)
+            else:
+                profile = qos
+            self._counts[name] = 0
+            self._errors[name] = 0
+            self._use_stamp[name] = log_time == "header" and has_leading_stamp(cls)
+            self._classes[name] = cls
+            # rclpy's EventsExecutor fails ("null argument to internal routine") on callbacks that
+            # take the message info, so the info is only asked for when the source time is wanted
+            cb = functools.partial(self._on_message, name) if publish_time == "source" \
+                else functools.partial(self._on_data, name)
+            sub = node.create_subscription(cls, name, cb,
+                                           profile, raw=True, callback_group=callback_group)
+            self._subs.append(sub)
+            self._sub_by_topic[name] = sub
+
+    def _on_data(self, topic: str, data: bytes) -> None:
+        if self._deferred:
+            stamp = None if self._use_stamp[topic] else {"clock_ns": self._clock.now().nanoseconds}
+            self._queue.append((topic, data, stamp))
+            return
+        self._on_message(topic, data, None)
+
+    def drain(self) -> int:
+        """Write the queued messages (deferred mode); returns how many were taken."""
+        n = 0
+        while self._queue:
+            topic, data, stamp = self._queue.popleft()
+            self._on_message(topic, data, stamp)
+            n += 1
+        return n
+
+    def _on_message(self, topic: str, data: bytes, info: Any) -> None:
+        try:
+            if self._canon is not None:
+                data = self._canon.canonicalize(data, self._classes[topic])
+            if self._use_stamp[topic]:
+                log_ns = cdr_stamp_ns(data)
+            else:
+                log_ns = info["clock_ns"] if isinstance(info, Mapping) and "clock_ns" in info \
+                    else self._clock.now().nanoseconds
+            if self._publish_time == "source" and isinstance(info, Mapping) \
+                    and info.get("source_timestamp"):
+                pub_ns = int(info["source_timestamp"])
+            else:
+                pub_ns = log_ns
+            ok = self._writer.write(topic, data, max(log_ns, 0), max(pub_ns, 0))
+        except Exception:  # noqa: BLE001 - a bad message must never take the executor down
+            with self._lock:
+                self._errors[topic] += 1
+            return
+        if ok:
+            with self._lock:
+                self._counts[topic] += 1
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        with self._lock:
+            return dict(self._counts)
+
+    @property
+    def errors(self) -> dict[str, int]:
+        """Messages that could not be written (bad bytes, I/O error) per topic."""
+        with self._lock:
+            return dict(self._errors)
+
+    @property
+    def total(self) -> int:
+        with self._lock:
+            return sum(self._counts.values())
+
+    def publisher_counts(self) -> dict[str, int]:
+        """Publishers matched by each recording subscription (the recorder is ready when all are)."""
+        return {name: sub.get_publisher_count() for name, sub in self._sub_by_topic.items()}
+
+    def stop(self) -> None:
+        """Destroy the subscriptions (idempotent); the writer stays open."""
+        subs, self._subs = self._subs, []
+        self._sub_by_topic = {}
+        for sub in subs:
+            try:
+                self._node.destroy_subscription(sub)
+            except Exception:  # noqa: BLE001 - node/context may already be gone at shutdown
+                pass
