@@ -377,6 +377,7 @@ class _FakeNode:
         self.subs = {}
         self.clock = _FakeClock()
         self.destroyed = []
+        self.warnings = []
 
     def get_clock(self):
         return self.clock
@@ -388,6 +389,14 @@ class _FakeNode:
 
     def destroy_subscription(self, sub):
         self.destroyed.append(sub)
+
+    def get_logger(self):
+        node = self
+
+        class _Log:
+            def warning(self, text):
+                node.warnings.append(text)
+        return _Log()
 
 
 def test_recorder_callbacks_times_errors_and_canonicalization(tmp_path):
@@ -405,6 +414,10 @@ def test_recorder_callbacks_times_errors_and_canonicalization(tmp_path):
     node.subs[topics.CLOCK][1](serialize_message(cv.make_clock(4 * PERIOD)), {})
     assert rec.counts == {topics.JOINT_STATES: 1, topics.CLOCK: 1} and rec.total == 2
     assert rec.errors == {topics.JOINT_STATES: 1, topics.CLOCK: 0}
+    # the short message is reported twice: its padding cannot be walked, and it has no stamp
+    assert rec.not_canonical == {topics.JOINT_STATES: 1}
+    assert rec.error_reasons[topics.JOINT_STATES].startswith("not recorded: ")
+    assert [w.split(":")[0] for w in node.warnings] == [f"bag recorder, {topics.JOINT_STATES}"] * 2
     rec.stop()
     rec.stop()
     assert sorted(node.destroyed) == sorted([topics.JOINT_STATES, topics.CLOCK])

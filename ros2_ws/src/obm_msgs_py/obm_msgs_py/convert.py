@@ -514,6 +514,8 @@ class CdrCanonicalizer:
         self._plans: dict[tuple[type, int], tuple] = {}
         self._pads: list = []
         self._reads: list = []
+        self.failures = 0                       # lenient calls that returned the bytes unchanged
+        self.last_failure: str | None = None
 
     def _nested_class(self, t: Any) -> type:
         key = tuple(t.namespaces) + (t.name,)
@@ -525,8 +527,9 @@ class CdrCanonicalizer:
 
     def canonicalize(self, data: bytes | bytearray | memoryview, msg_class: type, *,
                      strict: bool = False) -> bytes:
-        """Copy of ``data`` with padding zeroed.  If the bytes do not walk cleanly, return them
-        unchanged (or raise :class:`CdrLayoutError` when ``strict``)."""
+        """Copy of ``data`` with padding zeroed.  If the bytes do not walk cleanly, raise
+        :class:`CdrLayoutError` when ``strict``; otherwise return them unchanged, counted in
+        ``failures`` with the reason in ``last_failure``."""
         buf = bytearray(data)
         key = (msg_class, len(buf), bytes(buf[:2]))
         plan = self._plans.get(key)
@@ -545,6 +548,8 @@ class CdrCanonicalizer:
         except (CdrLayoutError, struct.error, IndexError, ImportError, AttributeError) as exc:
             if strict:
                 raise CdrLayoutError(str(exc)) from exc
+            self.failures += 1
+            self.last_failure = f"{msg_class.__name__}: {type(exc).__name__}: {exc}"
             return bytes(data)
         if len(self._plans) < 4096:             # bounded cache
             self._plans[key] = (tuple(self._pads), tuple(self._reads), end, order)

@@ -47,7 +47,7 @@ def _candidate_share_dirs(package: str) -> Iterable[Path]:
     try:
         from ament_index_python.packages import get_package_share_directory
         yield Path(get_package_share_directory(package))
-    except Exception:  # noqa: BLE001 - LookupError, OSError (no AMENT_PREFIX_PATH), ImportError
+    except (LookupError, OSError, ImportError, ValueError):   # not in the ament index: next candidates
         pass
     # 2. AMENT_PREFIX_PATH entries directly (in case ament_index_python is not importable)
     for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):

@@ -6,7 +6,7 @@ import functools
 import threading
 from typing import Any, Callable, Iterable, Mapping
 
-from ..convert import CdrCanonicalizer, cdr_stamp_ns, has_leading_stamp
+from ..convert import CdrCanonicalizer, CdrLayoutError, cdr_stamp_ns, has_leading_stamp
 from ..qos import recorder_qos
 from ..topics import TOPICS, TopicSpec, message_class
 from .writer import BagWriter
@@ -61,10 +61,13 @@ class BagRecorder:
         self._lock = threading.Lock()
         self._counts: dict[str, int] = {}
         self._errors: dict[str, int] = {}
+        self._not_canonical: dict[str, int] = {}
+        self._reasons: dict[str, str] = {}
         self._use_stamp: dict[str, bool] = {}
         self._classes: dict[str, type] = {}
         self._canon = CdrCanonicalizer() if canonicalize else None
         self._subs: list[Any] = []
+        self.stop_errors: list[str] = []          # subscriptions that could not be destroyed, and why
         self._sub_by_topic: dict[str, Any] = {}
         for item in topics:
             if isinstance(item, TopicSpec):
@@ -118,7 +121,10 @@ class BagRecorder:
     def _on_message(self, topic: str, data: bytes, info: Any) -> None:
         try:
             if self._canon is not None:
-                data = self._canon.canonicalize(data, self._classes[topic])
+                try:
+                    data = self._canon.canonicalize(data, self._classes[topic], strict=True)
+                except CdrLayoutError as exc:     # written as received, like rosbag2; reported
+                    self._report(self._not_canonical, topic, f"padding not zeroed ({exc})")
             if self._use_stamp[topic]:
                 log_ns = cdr_stamp_ns(data)
             else:
@@ -130,13 +136,37 @@ class BagRecorder:
             else:
                 pub_ns = log_ns
             ok = self._writer.write(topic, data, max(log_ns, 0), max(pub_ns, 0))
-        except Exception:  # noqa: BLE001 - a bad message must never take the executor down
-            with self._lock:
-                self._errors[topic] += 1
+        except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
+            self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
             return
         if ok:
             with self._lock:
                 self._counts[topic] += 1
+
+    def _report(self, counter: dict, topic: str, reason: str) -> None:
+        """Count a problem per topic, keep its last reason and log it (first time per topic and
+        reason kind, then every 1000th, so a flood cannot stall the executor)."""
+        with self._lock:
+            counter[topic] = counter.get(topic, 0) + 1
+            n = counter[topic]
+            self._reasons[topic] = reason
+        if n == 1 or n % 1000 == 0:
+            try:
+                self._node.get_logger().warning(f"bag recorder, {topic}: {reason} ({n} so far)")
+            except Exception:  # noqa: BLE001 - logging must not turn a counted problem into a crash
+                pass
+
+    @property
+    def error_reasons(self) -> dict[str, str]:
+        """The last reason per topic for a message not recorded or not canonicalised."""
+        with self._lock:
+            return dict(self._reasons)
+
+    @property
+    def not_canonical(self) -> dict[str, int]:
+        """Messages written as received because their CDR padding could not be walked (canonicalize)."""
+        with self._lock:
+            return dict(self._not_canonical)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -166,5 +196,5 @@ class BagRecorder:
         for sub in subs:
             try:
                 self._node.destroy_subscription(sub)
-            except Exception:  # noqa: BLE001 - node/context may already be gone at shutdown
-                pass
+            except Exception as exc:  # noqa: BLE001 - node/context may already be gone at shutdown
+                self.stop_errors.append(f"{type(exc).__name__}: {exc}")
