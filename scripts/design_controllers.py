@@ -80,16 +80,23 @@ def search_F(F1_values, F2_values, name: str = "K22", scenario: str = "attitude_
     sc = load_scenario(scenario, controller=name)
     params = load_rig_params()
     cost = np.full((len(F1_values), len(F2_values)), np.nan)
+    failed: list[dict] = []
     for i, F1 in enumerate(F1_values):
         for j, F2 in enumerate(F2_values):
             try:
                 d = design_siso(name, margin=margin, Ts=sc.Ts, F=(F1, F2))
-            except Exception:                       # no admissible controller for this F
+            except (RuntimeError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:   # slycot, unstable
+                failed.append({"F": [F1, F2], "reason": f"{type(exc).__name__}: {exc}"})     # no controller here
                 continue
             law = HinfLaw(design_from_dict(design_to_dict(d)), params, local=(sc.problem == "attitude_local"))
             cost[i, j] = simulate(scenario=sc, law=law).metrics["rmse"] * np.sqrt(802)
+    if failed:
+        print(f"note: no admissible controller for {len(failed)} of {cost.size} F values "
+              f"(first: F = {failed[0]['F']}, {failed[0]['reason']})", file=sys.stderr)
+    if np.all(np.isnan(cost)):
+        raise SystemExit(f"no admissible controller anywhere on the F grid ({failed[0]['reason']})")
     i, j = np.unravel_index(np.nanargmin(cost), cost.shape)
-    return {"controller": name, "scenario": scenario, "F_best": [F1_values[i], F2_values[j]],
+    return {"controller": name, "scenario": scenario, "F_best": [F1_values[i], F2_values[j]], "no_controller": failed,
             "cost_best": float(cost[i, j]), "cost_unit": "deg (Frobenius norm of the 802 steady-state errors)",
             "F1": list(F1_values), "F2": list(F2_values), "cost": cost.tolist()}
 

@@ -38,7 +38,11 @@ def read_run(path) -> dict:
         meta = bag.metadata(SCENARIO_RECORD)
         if meta is None:
             raise BagError(f"{path}: no '{SCENARIO_RECORD}' metadata record (not written by run_rig.py?)")
-        scenario = parse_scenario(yaml.safe_load(meta["yaml"]), source=meta.get("source", ""))
+        try:
+            scenario = parse_scenario(yaml.safe_load(meta.get("yaml", "")), source=meta.get("source", ""))
+        except (yaml.YAMLError, ValueError) as exc:
+            raise BagError(f"{path}: the '{SCENARIO_RECORD}' record does not hold a valid scenario "
+                           f"({str(exc).splitlines()[0]})") from None
         run = bag.metadata(RUN_RECORD) or {}
         rig = bag.attachment(RIG_ATTACHMENT)
         if rig is not None:
@@ -58,11 +62,16 @@ def read_run(path) -> dict:
         diagnostics: dict[str, list] = {}
         counts = bag.message_counts
         for rec in bag.messages():
-            if rec.topic in parsers:
-                parsed = parsers[rec.topic](rec.message)
-                rows[rec.topic][parsed.t_ns] = parsed
-            elif rec.topic == topics.DIAGNOSTICS:
-                t_ns, statuses = convert.parse_diagnostics(rec.message)
+            try:
+                if rec.topic in parsers:
+                    parsed = parsers[rec.topic](rec.message)
+                    rows[rec.topic][parsed.t_ns] = parsed
+                elif rec.topic == topics.DIAGNOSTICS:
+                    t_ns, statuses = convert.parse_diagnostics(rec.message)
+            except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
+                raise BagError(f"{path}: message {rec.sequence} on {rec.topic} is not a valid OBM message "
+                               f"({type(exc).__name__}: {exc})") from None
+            if rec.topic == topics.DIAGNOSTICS:
                 for st in statuses:
                     diagnostics.setdefault(st.name, []).append((t_ns, st))
         finalized = bag.finalized

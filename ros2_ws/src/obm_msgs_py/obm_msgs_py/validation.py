@@ -294,7 +294,12 @@ def load_structured_text(text: str, what: str, *, fmt: str = "yaml"):
     try:
         if fmt == "json":
             return json.loads(text)
-        return yaml.safe_load(text)
+        data = yaml.safe_load(text)
+        if data is None:
+            raise FileFormatError(f"{what} holds no YAML document (only comments or null)")
+        return data
+    except FileFormatError:
+        raise
     except (ValueError, RecursionError) as exc:      # JSONDecodeError; YAML's bad timestamps
         kind = "JSON" if fmt == "json" else "YAML"
         raise FileFormatError(f"{what} is not valid {kind}: {(str(exc).splitlines() or ['?'])[0]}") from None

@@ -98,8 +98,13 @@ class RigParams:
 
 
 def _read_yaml(path: Path) -> dict:
-    with open(path) as fh:
-        data = yaml.safe_load(fh)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    except OSError as exc:
+        raise ParamError(f"rig parameter file {path} cannot be read: {exc.strerror}") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ParamError(f"rig parameter file {path} is not valid YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(data, dict):
         raise ParamError(f"{path}: expected a mapping at top level")
     return data
@@ -128,6 +133,8 @@ def load_rig_params(path: str | Path | None = None) -> RigParams:
         rho = float(cfg["payload"]["rho"])
     except KeyError as exc:
         raise ParamError(f"rig parameter file is missing key {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ParamError(f"rig parameter file has a malformed value ({exc})") from None
     return RigParams(**kwargs, tau_max=tau_max, encoder_res=res, Ts=Ts, payload_width_mm=width, rho=rho)
 
 

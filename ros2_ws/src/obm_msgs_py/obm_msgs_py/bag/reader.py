@@ -24,6 +24,9 @@ from .metadata import ROSBAG2_METADATA_NAME, load_metadata_yaml
 __all__ = ["BagFileError", "BagMessage", "BagReader", "BagRecord", "TopicInfo"]
 
 
+_MAGIC = b"\x89MCAP0\r\n"         # MCAP magic, format version '0'
+
+
 class BagFileError(McapError, ValueError):
     """A file that cannot be read as a bag (missing, empty, not MCAP, corrupt); one-line message."""
 
@@ -95,12 +98,20 @@ class BagReader:
     def _open(self) -> None:
         if os.fstat(self._stream.fileno()).st_size == 0:
             raise BagFileError(f"bag {self._path} is empty")
+        magic = self._stream.read(8)
+        self._stream.seek(0)
+        if magic[:5] != _MAGIC[:5] or magic[6:] != _MAGIC[6:]:
+            raise BagFileError(f"bag {self._path} is not an MCAP file (starts with {magic!r}, "
+                               f"not the MCAP magic {_MAGIC!r})")
+        if magic[5:6] != _MAGIC[5:6]:
+            raise BagFileError(f"bag {self._path}: MCAP format version {magic[5:6].decode('latin-1')!r} is not "
+                               f"supported (allowed: 0)")
         self._seeking: SeekingReader | None = None
         self.truncated = False
         self.tail_error: str | None = None         # why the linear scan stopped (unfinalised files)
         self.summary_error: str | None = None      # why the summary could not be used
         try:
-            reader = SeekingReader(self._stream, decoder_factories=[DecoderFactory()])
+            reader = SeekingReader(self._stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
             summary = reader.get_summary()
             header = reader.get_header()
             if summary is None:
@@ -131,7 +142,7 @@ class BagReader:
     def _records(self) -> Iterator[Any]:
         """Records in file order up to the first incomplete one (chunks are expanded)."""
         with open(self._path, "rb") as f:
-            it = iter(StreamReader(f).records)
+            it = iter(StreamReader(f, validate_crcs=True).records)
             while True:
                 try:
                     rec = next(it)
