@@ -79,6 +79,40 @@ def test_bank_matches_printed_hinf_recursion(beta_index):
     assert np.max(np.abs(Ps_b[:, beta_index] - Ps_h)) < 1e-10 * np.abs(Ps_h).max()
 
 
+def _information_form(Abar, C, x0, P0, R, beta, ys):
+    """Independent oracle for β ≤ 1: the H∞ recursion [7.18]–[7.21] in information form,
+    Y = P⁻¹:  Y⁺ = Āᵀ⁻¹ (Y + (β/R) CᵀC) Ā⁻¹  (because P Ψ⁻¹ = (P⁻¹ + (β/R) CᵀC)⁻¹),
+    gain (Y + CᵀC/R)⁻¹ Cᵀ/R  (matrix inversion lemma form of P Cᵀ (C P Cᵀ + R)⁻¹); linear
+    systems solved by scipy, no explicit inverse."""
+    from scipy.linalg import solve
+    C = C.reshape(1, -1)
+    Y, x = solve(P0, np.eye(len(x0)), assume_a="pos"), np.array(x0, float)
+    rates, Ps = [], [P0]
+    for y in ys:
+        gain = solve(Y + C.T @ C / R, C.T / R).ravel()
+        x = x + gain * (y - (C @ x).item())
+        rates.append((C @ x).item())
+        Z = Y + (beta / R) * C.T @ C
+        Y = solve(Abar.T, solve(Abar.T, Z.T).T)              # Āᵀ⁻¹ Z Ā⁻¹ (Z symmetric)
+        Y = 0.5 * (Y + Y.T)
+        x = Abar @ x
+        Ps.append(np.linalg.inv(Y))
+    return np.array(rates), np.array(Ps)
+
+
+@pytest.mark.parametrize("beta_index", [0, 2, 5, 8])
+def test_bank_below_beta_one_matches_independent_information_form(beta_index):
+    m, y, x0, P0, R = _setup(seed=4, mismatch=1.03)
+    rate_b, Ps_b, bank = _run_bank(m, y, x0, P0, R)
+    beta = bank.beta[beta_index]
+    assert beta < 1.0
+    rate_i, Ps_i = _information_form(m.transition(DT), m.C(), x0, P0, R, beta, y)
+    assert np.max(np.abs(rate_b[:, beta_index] - rate_i)) < 1e-8 * np.abs(rate_i).max()
+    assert np.max(np.abs(Ps_b[:, beta_index] - Ps_i)) < 1e-8 * np.abs(Ps_i).max()
+    # and β < 1 really differs from the Kalman filter (β = 1) on this mismatched data
+    assert np.max(np.abs(rate_b[:, beta_index] - rate_b[:, -1])) > 1e-4 * np.abs(rate_i).max()
+
+
 def test_beta_below_one_covariances_stay_positive_definite():
     m, y, x0, P0, R = _setup(seed=3, mismatch=1.05, K=1500)
     rate_b, Ps_b, bank = _run_bank(m, y, x0, P0, R)

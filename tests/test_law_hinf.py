@@ -89,14 +89,18 @@ def rmse():
     from obm_control.runner import simulate
     from obm_control.scenario import load_scenario
 
-    def run(name, controller):
-        return simulate(scenario=load_scenario(name, controller=controller)).metrics["rmse"]
+    def run(name, controller, resolution_deg=None):
+        sc = load_scenario(name, controller=controller, resolution_deg=resolution_deg)
+        return simulate(scenario=sc).metrics["rmse"]
     return run
 
 
-def test_closed_loop_k22_beats_pid(rmse):
-    """K22, attitude-global double (default): ≈0.10–0.12° steady-state RMSE; PID attitude-local ≈0.33°."""
-    k22 = rmse("attitude_global_double", "K22")
-    pid_local = rmse("attitude_local_double", "PID")
-    assert k22 < 0.25
-    assert k22 < 0.6 * pid_local
+def test_closed_loop_k22_against_pid_on_the_same_problem(rmse):
+    """Both laws on attitude-global double (the problem K22 is designed for): with the 0.18° encoders
+    of the rig the H∞ loop is quantisation-limited and PID wins (docs/findings.md: 0.080° vs 0.102°);
+    with 0.0018° encoders K22 wins (0.032° vs 0.044°)."""
+    coarse = {law: rmse("attitude_global_double", law) for law in ("K22", "PID")}
+    fine = {law: rmse("attitude_global_double", law, 0.0018) for law in ("K22", "PID")}
+    assert coarse["PID"] < coarse["K22"] < 0.25
+    assert fine["K22"] < 0.85 * fine["PID"]
+    assert fine["K22"] < 0.5 * coarse["K22"]          # the H∞ loop gains most from a finer encoder

@@ -141,4 +141,5 @@ def test_schema_text_differs_when_definition_differs():
                                                      encoding="ros2msg", data=text.encode()))
     out = dec(serialize_message(SAMPLES[topics.JOINT_STATES]))
     assert not hasattr(out, "position")
-    assert isinstance(Path(schema.find_share_dir("rosgraph_msgs")), Path)
+    share = Path(schema.find_share_dir("rosgraph_msgs"))
+    assert (share / "msg" / "Clock.msg").read_text().strip().endswith("builtin_interfaces/Time clock")

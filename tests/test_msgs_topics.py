@@ -35,8 +35,9 @@ def test_table_names_types_and_classes():
 def test_table_is_read_only_and_lookup_errors():
     with pytest.raises(TypeError):
         topics.TOPICS["/x"] = topics.TOPICS["/clock"]  # type: ignore[index]
-    with pytest.raises(Exception):
-        topics.TOPICS["/clock"].name = "/y"  # frozen dataclass
+    import dataclasses
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        topics.TOPICS["/clock"].name = "/y"
     with pytest.raises(KeyError, match="unknown OBM topic"):
         topics.topic("/obm/nope")
     assert topics.topic("/obm/gyro").type == "sensor_msgs/msg/Imu"
@@ -62,13 +63,19 @@ def test_message_class_unknown():
         topics.message_class("sensor_msgs/msg/NoSuchType")
 
 
-def test_layout_name_tuples():
-    assert topics.JOINT_STATE_NAMES == ("qb", "q1", "q2")
-    assert topics.GROUND_TRUTH_NAMES == ("q1", "q2", "qb")
-    assert topics.COMMAND_NAMES == ("q1", "q2")
-    assert topics.BASE_ESTIMATE_NAMES == ("qb",)
-    assert topics.REFERENCE_JOINT_NAMES == ("r1", "r2")
-    assert topics.CONTROLLER_STATE_NAMES == ("q1", "q2", "qb")
+def test_layout_names_are_what_the_messages_carry():
+    """The converters put each value in the slot its layout name says (distinct values per slot)."""
+    from obm_msgs_py import convert as cv
+    js = cv.make_joint_states(5, qb=0.1, q1=0.2, q2=0.3)
+    assert dict(zip(js.name, js.position)) == {"qb": 0.1, "q1": 0.2, "q2": 0.3}
+    assert tuple(js.name) == topics.JOINT_STATE_NAMES
+    gt = cv.make_ground_truth(5, (0.2, 0.3), (2.0, 3.0), 0.1, 1.0, 0.5)
+    assert dict(zip(gt.name, gt.position)) == {"q1": 0.2, "q2": 0.3, "qb": 0.1}
+    assert tuple(gt.name) == topics.GROUND_TRUTH_NAMES
+    cmd = cv.make_command(5, (0.01, 0.02))
+    assert dict(zip(cmd.name, cmd.effort)) == {"q1": 0.01, "q2": 0.02} and tuple(cmd.name) == topics.COMMAND_NAMES
+    be = cv.make_base_estimate(5, 0.1, 1.0)
+    assert dict(zip(be.name, be.position)) == {"qb": 0.1} and tuple(be.name) == topics.BASE_ESTIMATE_NAMES
 
 
 # ---- QoS ----------------------------------------------------------------------------------------

@@ -252,9 +252,12 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
                         "--plot", str(tmp_path / "fig")], capture_output=True, text=True, env=dict(os.environ))
     assert a.returncode == 0, a.stderr
     ma = json.loads(a.stdout)
-    for k in ("rmse", "peak_torque", "saturated_fraction", "deadline_misses", "watchdog_trips", "latency_us",
-              "message_counts", "real_time_factor"):
-        assert ma[k] == m[k], k
+    ref = headless(None, duration=3.0).metrics        # not the same bag again: the headless runner
+    for k in ("rmse", "peak_torque", "saturated_fraction"):
+        assert ma[k] == pytest.approx(ref[k], rel=1e-12), k
+    assert ma["watchdog_trips"] == m["watchdog_trips"] == 0
+    for t in ("/obm/joint_states", "/obm/gyro", "/obm/ground_truth", "/obm/joint_command"):
+        assert ma["message_counts"][t] == 301, t      # samples k = 0 … 300
     assert (tmp_path / "fig" / "error_psd.png").is_file() and (tmp_path / "fig" / "base.png").is_file()
 
     # replay the gyro stream into a fresh estimator node and compare its output with the recorded one

@@ -159,9 +159,26 @@ def validate_parameter_file(path: str | Path, tables: dict) -> dict:
                              ros__parameters=(params_model(name.strip("/*") or "all", params), ...))
         fields[name] = (block | None, None)
     model = create_model("ParameterFile", __base__=StrictModel, **fields)
-    validate(model, {k.lstrip("/") if k.lstrip("/") in tables else k: v for k, v in data.items()}
-             if isinstance(data, dict) else data, f"parameter file {path}", ParameterFileError)
+    if isinstance(data, dict):
+        data = {k.lstrip("/") if k.lstrip("/") in tables else k: _nested_parameters(v) for k, v in data.items()}
+    validate(model, data, f"parameter file {path}", ParameterFileError)
     return data
+
+
+def _nested_parameters(block):
+    """``controller.type: x`` and ``controller: {type: x}`` are the same ROS parameter: nest the
+    dotted names of a ``ros__parameters`` block so the schema sees one layout."""
+    if not isinstance(block, dict) or not isinstance(block.get("ros__parameters"), dict):
+        return block
+    nested: dict = {}
+    for name, value in _flatten(block["ros__parameters"]).items():
+        node = nested
+        *parents, leaf = str(name).split(".")
+        for part in parents:
+            nxt = node.setdefault(part, {})
+            node = nxt if isinstance(nxt, dict) else {}
+        node[leaf] = value
+    return {**block, "ros__parameters": nested}
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
