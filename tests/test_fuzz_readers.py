@@ -90,7 +90,7 @@ def run_bag(tmp_path_factory):
     return path.read_bytes(), original
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.data())
 def test_bag_reader_and_run_log(tmp_path, run_bag, data):
     from obm_control.baglog import read_run

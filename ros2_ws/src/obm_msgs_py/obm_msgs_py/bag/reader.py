@@ -234,7 +234,10 @@ class BagReader:
     def metadata_records(self) -> list[tuple[str, dict[str, str]]]:
         """All metadata records in file order as (name, key/value dict)."""
         if self._seeking is not None:
-            return [(m.name, dict(m.metadata)) for m in self._seeking.iter_metadata()]
+            try:
+                return [(m.name, dict(m.metadata)) for m in self._seeking.iter_metadata()]
+            except _TAIL_ERRORS as exc:
+                raise BagFileError(f"bag {self._path}: corrupt metadata record ({_reason(exc)})") from None
         return [(r.name, dict(r.metadata)) for r in self._scan_records if isinstance(r, Metadata)]
 
     def metadata(self, name: str) -> dict[str, str] | None:
@@ -262,7 +265,10 @@ class BagReader:
 
     def attachments(self) -> list[Attachment]:
         if self._seeking is not None:
-            return list(self._seeking.iter_attachments())
+            try:
+                return list(self._seeking.iter_attachments())
+            except _TAIL_ERRORS as exc:
+                raise BagFileError(f"bag {self._path}: corrupt attachment ({_reason(exc)})") from None
         return [r for r in self._scan_records if isinstance(r, Attachment)]
 
     def attachment(self, name: str) -> Attachment | None:
