@@ -1,25 +1,34 @@
 # obm: one-command setup, run, test and benchmark.
 PY      := .venv/bin/python
 STAMP   := .venv/.setup-stamp
+LOG     := .venv/setup.log
 PKGS    := ros2_ws/src/obm_msgs_py ros2_ws/src/obm_plant ros2_ws/src/obm_estimation ros2_ws/src/obm_control
+EDITABLE := $(foreach p,$(PKGS),-e $(p))
 SCENARIO ?= config/scenarios/default.yaml
+
+# $(call step,what,command): one line on the terminal, the command's output in $(LOG); on failure
+# the last lines of the log and a non-zero exit status.
+step = @printf 'setup: %s\n' "$(1)"; ( $(2) ) >>$(LOG) 2>&1 || { \
+	printf 'setup: FAILED: %s; last lines of %s:\n' "$(1)" "$(LOG)"; tail -n 40 $(LOG); exit 1; }
 
 .PHONY: setup run run-headless test bench designs clean
 
 setup: $(STAMP)
 
 $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
-	@test -x $(PY) || python3 -m venv .venv
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -r requirements.txt
-	$(PY) -m pip install -q --no-deps --no-build-isolation $(foreach p,$(PKGS),-e $(p))
+	@mkdir -p .venv && : > $(LOG)
+	$(call step,virtual environment .venv,test -x $(PY) || python3 -m venv .venv)
+	$(call step,pip,$(PY) -m pip install -q --upgrade pip)
+	$(call step,dependencies (requirements.txt),$(PY) -m pip install -q -r requirements.txt)
+	$(call step,project packages (editable),$(PY) -m pip install -q --no-deps --no-build-isolation $(EDITABLE))
 	@touch $(STAMP)
+	@echo "setup: done (details in $(LOG))"
 
 run: setup
 	$(PY) scripts/run_rig.py $(SCENARIO)
 
 run-headless: setup
-	$(PY) scripts/run_rig.py $(SCENARIO)
+	$(PY) scripts/simulate.py $(SCENARIO)
 
 test: setup
 	$(PY) -m pytest -q tests

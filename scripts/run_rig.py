@@ -56,7 +56,8 @@ def print_summary(m: dict) -> None:
     rtf = m.get("real_time_factor")
     print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.2f} s"
           + (f" ({rtf:.1f}x real time)" if rtf else ""))
-    print(f"latency     p50 {lat['p50']} us, p99 {lat['p99']} us, max {lat['max']} us;  deadline misses "
+    us = {q: "n/a" if lat.get(q) is None else f"{lat[q]:.0f}" for q in ("p50", "p99", "max")}   # whole µs
+    print(f"latency     p50 {us['p50']} us, p99 {us['p99']} us, max {us['max']} us;  deadline misses "
           f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}")
     print("messages    " + ", ".join(f"{k} {v}" for k, v in m["message_counts"].items()))
     if m.get("interrupted"):
