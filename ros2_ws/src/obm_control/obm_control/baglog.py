@@ -13,6 +13,7 @@ import yaml
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.bag import BagReader
+from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params, with_payload
 from obm_plant.scenario import parse_scenario
 
@@ -124,7 +125,7 @@ def _num(v):
 def run_metrics(run: dict) -> dict:
     """The metrics ``run_rig.py`` prints, recomputed from :func:`read_run`'s result."""
     sc, log = run["scenario"], run["log"]
-    tau_max = np.asarray(run["nominal"].tau_max) * sc.torque_limit_scale
+    tau_max = torque_limits(run["nominal"], sc.torque_limit_scale)
     m = compute_metrics(sc.problem, run["true_params"], log, tau_max)
     plant = last_status(run["diagnostics"], "plant_node")
     ctrl = last_status(run["diagnostics"], "controller_node")

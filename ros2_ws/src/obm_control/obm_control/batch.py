@@ -10,8 +10,7 @@ import multiprocessing as mp
 import os
 
 from .runner import simulate
-
-WARMUP_SAMPLES = 10
+from .warmup import warm_up
 
 
 def _run(scenario):
@@ -25,7 +24,7 @@ def _warm_up(scenarios) -> None:
         key = (s.controller.get("name"), s.base_source)
         if key not in seen:
             seen.add(key)
-            simulate(scenario=s.replace(duration=WARMUP_SAMPLES * s.Ts))
+            warm_up(s)
 
 
 def run_batch(scenarios, processes: int | None = None) -> list[dict]:

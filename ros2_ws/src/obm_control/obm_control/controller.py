@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from obm_plant.actuators import saturate
 from obm_plant.params import RigParams
 from obm_plant.sensors import BackwardDifference
 
@@ -51,6 +52,7 @@ class ControllerStep:
         self.Ts = scenario.Ts
         self.problem = scenario.problem
         self.tau_max = np.asarray(tau_max, dtype=float)
+        self._limits = tuple(self.tau_max.tolist())
         self.reference = Reference(scenario.problem, params)
         self.law = law if law is not None else make_law(scenario.controller["name"], scenario, params)
         self.enc_diff = BackwardDifference(3, self.Ts)      # velocities [q̇b, q̇1, q̇2] of the encoder readings
@@ -89,8 +91,6 @@ class ControllerStep:
         u = tau_raw.tolist()
         if tau_raw.shape != (2,) or not math.isfinite(u[0] + u[1]):
             raise FloatingPointError(f"law {self.law.name} returned a non-finite torque {tau_raw} at t = {t:.3f} s")
-        # saturation on floats: equals np.minimum(np.maximum(tau_raw, -tau_max), tau_max) for finite values
-        (u1, u2), (m1, m2) = u, self.tau_max.tolist()
-        tau = np.array((min(max(u1, -m1), m1), min(max(u2, -m2), m2)))
+        tau = np.array(saturate(u, self._limits))
         self.tau_prev = tau
         return ControlOutput(tau, tau_raw, obs.r, goal, obs)

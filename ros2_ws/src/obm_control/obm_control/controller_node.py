@@ -22,12 +22,14 @@ from rclpy.node import Node
 from obm_msgs_py import convert, topics
 from obm_msgs_py.nodeutil import Param, declare, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
+from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
 from obm_plant.scenario import BASE_SOURCES
 
 from .controller import ControllerStep
 from .laws import LawError, law_from_parameters, law_parameters
 from .scenario import load_scenario
+from .warmup import warm_up_law
 
 CONTROLLER_TYPES = ("pid", "hinf")
 
@@ -54,7 +56,7 @@ class ControllerNode(Node):
         law = law_from_parameters(ctype, design, self.scenario, self.nominal)
         self._warm_up(ctype, design)
         self.active = {"controller.type": ctype, "controller.design": design}
-        tau_max = np.asarray(self.nominal.tau_max) * self.scenario.torque_limit_scale
+        tau_max = torque_limits(self.nominal, self.scenario.torque_limit_scale)
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
         self.Ts_ns = convert.s_to_ns(self.scenario.Ts)
         self.pending_law = None
@@ -81,9 +83,7 @@ class ControllerNode(Node):
     def _warm_up(self, ctype, design) -> None:
         """Run one step of a throwaway copy of the law, so compiled kernels load before the first
         sample (a lockstep command must not miss its deadline on a JIT cache load)."""
-        law = law_from_parameters(ctype, design, self.scenario, self.nominal)
-        step = ControllerStep(self.scenario, self.nominal, np.asarray(self.nominal.tau_max), law=law)
-        step(0.0, (0.0, 0.0, 0.0), None)
+        warm_up_law(law_from_parameters(ctype, design, self.scenario, self.nominal), self.scenario, self.nominal)
 
     def _pub(self, name):
         return self.create_publisher(topics.TOPICS[name].msg_class, name, publisher_qos(name))

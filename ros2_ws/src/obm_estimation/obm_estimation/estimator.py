@@ -264,6 +264,16 @@ class BaseEstimator:
         return rec
 
 
+def warm_up_estimator(cfg: dict | None, dt: float) -> None:
+    """Run a throwaway estimator through start-up, a model build and filtering on a synthetic roll,
+    so every compiled kernel is loaded (or compiled, on a fresh checkout) before the first real
+    sample: in a single-process lockstep graph a kernel compiled mid-run would stall the executor
+    past the plant's command timeout."""
+    est = make_estimator(cfg, dt)
+    t = np.arange(est.Nw + 1000) * dt
+    est.run(0.2 * np.cos(2.0 * t) + 0.01 * np.sin(7.0 * t))
+
+
 def make_estimator(cfg: dict | None, dt: float) -> BaseEstimator:
     """Estimator from a scenario's ``estimator:`` block (keys of :class:`EstimatorConfig`) at gyro period dt [s]."""
     return BaseEstimator(EstimatorConfig.from_dict(cfg), dt)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
@@ -17,7 +16,7 @@ from obm_msgs_py.nodeutil import Param, declare, read_only, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import read_scenario
 
-from . import make_estimator
+from . import make_estimator, warm_up_estimator
 
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name (its estimator: block and Ts are used)"),
@@ -26,23 +25,13 @@ PARAMS = (
 PARAMS = read_only(PARAMS)   # read once at start-up: runtime changes would be ignored
 
 
-def _warm_up(cfg: dict, dt: float) -> None:
-    """Run a throwaway estimator through start-up, a model build and filtering on a synthetic roll, so
-    every compiled kernel is loaded (or compiled, on a fresh checkout) before the first sample: in a
-    single-process lockstep graph a kernel compiled mid-run would stall the executor past the
-    plant's command timeout."""
-    est = make_estimator(cfg, dt)
-    t = np.arange(est.Nw + 1000) * dt
-    est.run(0.2 * np.cos(2.0 * t) + 0.01 * np.sin(7.0 * t))
-
-
 class EstimatorNode(Node):
     def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "estimator_node"):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
         self.cfg = declare(self, PARAMS)
         sc = read_scenario(self.cfg["scenario"] or None)
         self.estimator = make_estimator(sc.estimator, sc.Ts)
-        _warm_up(sc.estimator, sc.Ts)
+        warm_up_estimator(sc.estimator, sc.Ts)
         self.samples = 0
         self.bad_inputs = 0
         self.last = None

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from .actuators import saturate
 from .integrator import base_stages, k_rk4_interval
 from .params import RigParams
 from .sensors import quantize
@@ -58,8 +59,8 @@ class Plant:
         return self.base_motion.profile(self.t if t is None else t)
 
     def saturate(self, tau) -> np.ndarray:
-        """Clip the torque command to the actuator limits (Table 3.2)."""
-        return np.clip(np.asarray(tau, dtype=float), -self.tau_max, self.tau_max)
+        """Clip the torque command to the actuator limits (Table 3.2, :func:`obm_plant.actuators.saturate`)."""
+        return np.array(saturate(np.asarray(tau, dtype=float).tolist(), self.tau_max.tolist()))
 
     def advance(self, tau, dt: float, stages=None, nsub: int | None = None) -> None:
         """Integrate over ``dt`` [s] holding the (already saturated) torque ``tau`` [N m].
