@@ -33,7 +33,9 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    check_parameter_file(args.params or config_dir() / "nodes" / "rig.yaml")
+    params_file = args.params or config_dir() / "nodes" / "rig.yaml"
+    if args.params or params_file.is_file():          # (the graph runs without the default file too)
+        check_parameter_file(params_file)
     graph = RigGraph(GraphOptions(scenario=args.scenario, mode=args.mode, duration=args.duration,
                                   controller=args.controller, base_source=args.base_source,
                                   bag=args.bag, layout=args.layout,
