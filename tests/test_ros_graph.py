@@ -277,7 +277,9 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     th.start()
     try:
         counts = replay(tmp_path / "r.mcap", rate=20.0, topic_names=[topics.GYRO], context=ctx)
-        time.sleep(0.5)
+        deadline = time.monotonic() + 60.0                 # until every estimate is out (a loaded machine)
+        while len(got) < counts[topics.GYRO] and time.monotonic() < deadline:
+            time.sleep(0.05)
     finally:
         stop.set()
         th.join()

@@ -13,16 +13,17 @@ class CliError(Exception):
 
 def run_main(main, argv=None) -> int:
     """Call ``main(argv)``; expected errors become ``error: …`` on stderr and exit status 2."""
+    from obm_msgs_py.bag.reader import BagFileError
+    from obm_msgs_py.validation import FileFormatError
     from obm_plant.params import ParamError
     from obm_plant.scenario import ScenarioError
 
-    from obm_msgs_py.validation import FileFormatError
-
+    from .baglog import BagError
     from .design.designfile import DesignFileError
     from .laws import LawError
     from .runner import SimulationError
     expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError,
-                FileFormatError, DesignFileError]
+                FileFormatError, DesignFileError, BagFileError, BagError]
     try:
         from obm_msgs_py.nodeutil import ParameterFileError
         from rclpy.exceptions import InvalidParameterValueException, ParameterException
