@@ -18,6 +18,8 @@ import sys
 def rig_main(argv=None) -> int:
     from obm_control.cli import dumps
     from obm_control.graph import EXECUTORS, LAYOUTS, MODES, GraphOptions, RigGraph
+    from obm_control.node_params import check_parameter_file
+    from obm_plant.paths import config_dir
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
@@ -34,6 +36,9 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--torque-limit-scale", type=float, metavar="X", help="multiply the motor torque limits (study setting)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
+    params_file = args.params or config_dir() / "nodes" / "rig.yaml"
+    if args.params or params_file.is_file():          # (the graph runs without the default file too)
+        check_parameter_file(params_file)
     scenario, tmp = scenario_with_overrides(args.scenario, args.sampling_period, args.torque_limit_scale)
     graph = RigGraph(GraphOptions(scenario=scenario, mode=args.mode, duration=args.duration,
                                   controller=args.controller, base_source=args.base_source,
@@ -81,7 +86,8 @@ def print_summary(m: dict) -> None:
     rtf = m.get("real_time_factor")
     print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.2f} s"
           + (f" ({rtf:.1f}x real time)" if rtf else ""))
-    print(f"latency     p50 {lat['p50']} us, p99 {lat['p99']} us, max {lat['max']} us;  deadline misses "
+    us = {q: "n/a" if lat.get(q) is None else f"{lat[q]:.0f}" for q in ("p50", "p99", "max")}   # whole µs
+    print(f"latency     p50 {us['p50']} us, p99 {us['p99']} us, max {us['max']} us;  deadline misses "
           f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}")
     print("messages    " + ", ".join(f"{k} {v}" for k, v in m["message_counts"].items()))
     if m.get("interrupted"):
