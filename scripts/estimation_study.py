@@ -10,7 +10,16 @@ combination), and the drift-compensated integral of the raw gyro (no filter). Th
 the samples from the first one with drift compensation active (j ≥ T_FFT/Δt + n_m − 1); earlier
 samples are start-up (see docs/estimation.md).
 
-Usage: scripts/estimation_study.py [--case A1|…|C2|all] [--seed N] [--json] [--plot DIR]
+Other methods (``--method resonant`` or ``all``, the default) run on the same gyro samples and are
+scored on the same samples as the proposed one; each gets a key of its name with the same layout
+as ``proposed`` (RMSE per period 1–5 and whole run, deg) and ``<name>_ratio`` = proposed / it per
+column.
+
+Usage: scripts/estimation_study.py [--case A1|…|C2|all] [--seed N] [--seeds N] [--method M|all]
+                                   [--json] [--plot DIR]
+With ``--seeds N`` the seeds seed … seed + N − 1 are run and a summary per case and method is added
+(mean, std (ddof 1), min and max of each column over the seeds; JSON: ``{"runs": [...],
+"summary": {case: {method: {"mean", "std", "min", "max"}}}}``).
 With ``--json`` one JSON object per case (a list for ``all``) with keys ``case``, ``periods``,
 ``proposed``, ``best_single``, ``worst_single``, ``integral_only`` (lists of 6, deg),
 ``best_single_filter``, ``worst_single_filter`` (filter index m per column, β_m = (m/N)²),
@@ -25,7 +34,7 @@ import time
 
 import numpy as np
 
-from obm_estimation import STATUSES, make_estimator
+from obm_estimation import METHODS, STATUSES, make_estimator
 from obm_plant.sensors import RateGyro
 from obm_plant.ship_roll import CASES, PERIOD_EDGES, make_ship_roll
 
@@ -48,8 +57,11 @@ def _rmse_columns(err, t, mask):
 
 
 def run_case(case: str, seed: int = 0, *, dt: float = DT, duration: float = DURATION,
-             estimator_cfg: dict | None = None, keep_traces: bool = False) -> dict:
-    """Run one study case; returns the result dictionary (see module docstring)."""
+             estimator_cfg: dict | None = None, keep_traces: bool = False, methods=()) -> dict:
+    """Run one study case; returns the result dictionary (see module docstring).
+
+    ``methods``: further estimator methods (besides ``proposed``) run on the same gyro samples.
+    """
     motion = make_ship_roll(case, duration=duration, seed=seed)
     t = np.arange(int(round(duration / dt)) + 1) * dt
     qb, dqb, _ = motion.profile(t)
@@ -78,9 +90,34 @@ def run_case(case: str, seed: int = 0, *, dt: float = DT, duration: float = DURA
         "status_counts": {s: int(np.sum(rec["status"] == i)) for i, s in enumerate(STATUSES)},
         "seed": seed,
     }
+    others = {}
+    for m in methods:
+        if m == "proposed":
+            continue
+        w0 = time.perf_counter()
+        other = make_estimator({"method": m}, dt).run(y)
+        res[f"{m}_wall_s"] = round(time.perf_counter() - w0, 4)
+        rm = _rmse_columns(other["qb"] - qb, t, mask)
+        res[m] = rm.round(4).tolist()
+        res[f"{m}_ratio"] = (prop / rm).round(3).tolist()
+        others[m] = other
     if keep_traces:
-        res["_traces"] = {"t": t, "qb": qb, "est": rec, "single_rmse": single}
+        res["_traces"] = {"t": t, "qb": qb, "est": rec, "single_rmse": single, "others": others}
     return res
+
+
+def summarize(results, methods) -> dict:
+    """Mean, std (ddof 1; 0 for one run), min and max per column over the runs, per case and method."""
+    out = {}
+    for c in dict.fromkeys(r["case"] for r in results):
+        rows = [r for r in results if r["case"] == c]
+        out[c] = {}
+        for m in ("proposed", *[m for m in methods if m != "proposed"]):
+            a = np.array([r[m] for r in rows])
+            out[c][m] = {"mean": a.mean(0).round(4).tolist(),
+                         "std": (a.std(0, ddof=1) if len(a) > 1 else np.zeros(a.shape[1])).round(4).tolist(),
+                         "min": a.min(0).round(4).tolist(), "max": a.max(0).round(4).tolist()}
+    return out
 
 
 def _plot(results, outdir):
@@ -99,6 +136,9 @@ def _plot(results, outdir):
         fig, ax = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
         ax[0].plot(t, d(tr["qb"]), "k", lw=1.2, label="true $q_b$")
         ax[0].plot(t, d(tr["est"]["qb"]), "C0", lw=0.9, label="proposed")
+        for i, (m, o) in enumerate(tr["others"].items()):
+            ax[0].plot(t, d(o["qb"]), f"C{4 + i}", lw=0.9, label=m)
+            ax[1].plot(t, d(o["qb"] - tr["qb"]), f"C{4 + i}", lw=0.8, label=f"{m} error")
         ax[0].plot(t, d(tr["est"]["qb_raw"]), "C3", lw=0.6, alpha=0.7, label="raw integral")
         ax[0].plot(t, d(tr["est"]["qb_single"][:, best]), "C2", lw=0.6, alpha=0.7,
                    label=f"best single (m={best})")
@@ -120,9 +160,11 @@ def _plot(results, outdir):
         paths.append(p)
         fig, ax = plt.subplots(figsize=(8, 4))
         x = np.arange(len(PERIODS))
-        for i, (k, lab) in enumerate((("proposed", "proposed"), ("best_single", "best single"),
-                                      ("worst_single", "worst single"), ("integral_only", "raw integral"))):
-            ax.bar(x + (i - 1.5) * 0.2, r[k], 0.2, label=lab)
+        bars = [("proposed", "proposed"), ("best_single", "best single"), ("worst_single", "worst single"),
+                ("integral_only", "raw integral")] + [(m, m) for m in tr["others"]]
+        wbar = 0.8 / len(bars)
+        for i, (k, lab) in enumerate(bars):
+            ax.bar(x + (i - (len(bars) - 1) / 2) * wbar, r[k], wbar, label=lab)
         ax.set_xticks(x, PERIODS)
         ax.set_ylabel("RMSE of $\\hat q_b$ [deg]")
         ax.set_title(f"Case {r['case']}: RMSE per period")
@@ -138,20 +180,32 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--case", default="all", choices=list(CASES) + ["all"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, default=1, help="number of seeds from --seed (summary: mean, spread)")
+    ap.add_argument("--method", default="all", choices=list(METHODS) + ["all"],
+                    help="estimator method(s) reported beside the proposed one (default all)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of tables")
     ap.add_argument("--plot", metavar="DIR", help="write angle traces and RMSE charts (PNG) into DIR")
     a = ap.parse_args(argv)
+    if a.seeds < 1:
+        ap.error("--seeds must be >= 1")
     cases = CASES if a.case == "all" else (a.case,)
+    methods = METHODS if a.method == "all" else ("proposed", a.method)
+    others = [m for m in methods if m != "proposed"]
     results = []
-    for c in cases:
-        t0 = time.perf_counter()
-        r = run_case(c, a.seed, keep_traces=bool(a.plot))
-        r["wall_s"] = round(time.perf_counter() - t0, 3)
-        results.append(r)
-    paths = _plot(results, a.plot) if a.plot else []
+    for seed in range(a.seed, a.seed + a.seeds):
+        for c in cases:
+            t0 = time.perf_counter()
+            r = run_case(c, seed, keep_traces=bool(a.plot) and seed == a.seed, methods=methods)
+            r["wall_s"] = round(time.perf_counter() - t0, 3)
+            results.append(r)
+    paths = _plot([r for r in results if "_traces" in r], a.plot) if a.plot else []
+    summary = summarize(results, methods) if a.seeds > 1 else None
     if a.json:
         clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
-        print(json.dumps(clean if a.case == "all" else clean[0], indent=1))
+        if summary is not None:
+            print(json.dumps({"runs": clean, "summary": summary}, indent=1))
+        else:
+            print(json.dumps(clean if a.case == "all" else clean[0], indent=1))
     else:
         hdr = "  ".join(f"{p:>6}" for p in PERIODS)
         for r in results:
@@ -159,10 +213,16 @@ def main(argv=None) -> int:
                   f"  wall {r['wall_s']:.2f} s")
             print(f"  {'':14}{hdr}")
             for k, lab in (("proposed", "proposed"), ("best_single", "best single"),
-                           ("worst_single", "worst single"), ("integral_only", "raw integral")):
+                           ("worst_single", "worst single"), ("integral_only", "raw integral"),
+                           *[(m, m) for m in others], *[(f"{m}_ratio", f"prop/{m}") for m in others]):
                 print(f"  {lab:14}" + "  ".join(f"{v:6.2f}" for v in r[k]))
             print("  best filter m " + "  ".join(f"{v:6d}" for v in r["best_single_filter"]))
             print("  selected frac " + " ".join(f"{v:.2f}" for v in r["selected_fraction"]))
+        if summary is not None:
+            print(f"summary over seeds {a.seed}…{a.seed + a.seeds - 1}: whole-run RMSE [deg] mean (min–max)")
+            for c, d in summary.items():
+                print(f"  {c}  " + "   ".join(f"{m} {v['mean'][-1]:.2f} ({v['min'][-1]:.2f}–{v['max'][-1]:.2f})"
+                                           for m, v in d.items()))
         for p in paths:
             print("wrote", p)
     return 0

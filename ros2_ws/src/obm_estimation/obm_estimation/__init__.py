@@ -4,6 +4,6 @@ ROS-free core (OBM_SPEC §10): :class:`BaseEstimator` (streaming, ``push(y) -> E
 :func:`make_estimator` (from a scenario's ``estimator:`` block). See docs/estimation.md.
 """
 from .config import EstimatorConfig
-from .estimator import STATUSES, BaseEstimator, EstimatorOutput, make_estimator
+from .estimator import METHODS, STATUSES, BaseEstimator, EstimatorOutput, make_estimator
 
-__all__ = ["EstimatorConfig", "BaseEstimator", "EstimatorOutput", "STATUSES", "make_estimator"]
+__all__ = ["EstimatorConfig", "BaseEstimator", "EstimatorOutput", "STATUSES", "METHODS", "make_estimator"]

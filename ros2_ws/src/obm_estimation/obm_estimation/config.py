@@ -19,6 +19,9 @@ comp_fade_s     0.0     (not in the monograph) when the drift compensation first
 =============== ======= =========================================================================
 
 The sampling period Δt is not a key: it is the gyro rate given to :func:`make_estimator`.
+The block may also carry ``method: proposed`` (this method, the default) or ``method: resonant``
+(:mod:`obm_estimation.resonant`, whose own keys are in :class:`~obm_estimation.resonant.ResonantConfig`);
+``make_estimator`` strips ``method`` before building this config.
 """
 from __future__ import annotations
 

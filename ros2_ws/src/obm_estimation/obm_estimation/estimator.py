@@ -264,6 +264,23 @@ class BaseEstimator:
         return rec
 
 
-def make_estimator(cfg: dict | None, dt: float) -> BaseEstimator:
-    """Estimator from a scenario's ``estimator:`` block (keys of :class:`EstimatorConfig`) at gyro period dt [s]."""
-    return BaseEstimator(EstimatorConfig.from_dict(cfg), dt)
+METHODS = ("proposed", "resonant")
+
+
+def make_estimator(cfg: dict | None, dt: float):
+    """Estimator from a scenario's ``estimator:`` block at gyro period dt [s].
+
+    ``method`` selects it: ``proposed`` (default; §10, keys of :class:`EstimatorConfig`) or
+    ``resonant`` (:class:`~obm_estimation.resonant.ResonantEstimator`, keys of
+    :class:`~obm_estimation.resonant.ResonantConfig`).
+    """
+    cfg = {} if cfg is None else cfg
+    if not isinstance(cfg, dict):
+        raise ValueError(f"estimator block must be a mapping (got {type(cfg).__name__})")
+    method = cfg.get("method", "proposed")
+    if method == "proposed":
+        return BaseEstimator(EstimatorConfig.from_dict({k: v for k, v in cfg.items() if k != "method"}), dt)
+    if method == "resonant":
+        from .resonant import ResonantConfig, ResonantEstimator
+        return ResonantEstimator(ResonantConfig.from_dict(cfg), dt)
+    raise ValueError(f"estimator.method must be one of {', '.join(METHODS)} (got {method!r})")

@@ -22,6 +22,8 @@ from . import make_estimator
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name (its estimator: block and Ts are used)"),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
+    Param("method", "", "estimator method overriding the scenario's estimator.method: '' (scenario), "
+                        "proposed or resonant"),
 )
 
 
@@ -31,7 +33,7 @@ def _warm_up(cfg: dict, dt: float) -> None:
     single-process lockstep graph a kernel compiled mid-run would stall the executor past the
     plant's command timeout."""
     est = make_estimator(cfg, dt)
-    t = np.arange(est.Nw + 1000) * dt
+    t = np.arange(getattr(est, "Nw", 0) + 1000) * dt
     est.run(0.2 * np.cos(2.0 * t) + 0.01 * np.sin(7.0 * t))
 
 
@@ -40,8 +42,11 @@ class EstimatorNode(Node):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
         self.cfg = declare(self, PARAMS)
         sc = read_scenario(self.cfg["scenario"] or None)
-        self.estimator = make_estimator(sc.estimator, sc.Ts)
-        _warm_up(sc.estimator, sc.Ts)
+        est_cfg = dict(sc.estimator)
+        if self.cfg["method"]:
+            est_cfg["method"] = self.cfg["method"]
+        self.estimator = make_estimator(est_cfg, sc.Ts)
+        _warm_up(est_cfg, sc.Ts)
         self.samples = 0
         self.bad_inputs = 0
         self.last = None
@@ -70,7 +75,8 @@ class EstimatorNode(Node):
                 g.t_ns, self.get_name(), "OK" if out.status in ("ok", "startup", "warmup") else "WARN", out.status,
                 {"samples": self.samples, "selected": " ".join(map(str, out.selected)), "status": out.status,
                  "skipped_samples": out.n_skipped, "dropped_filters": out.n_dropped, "models": out.n_models,
-                 "bad_inputs": self.bad_inputs}))
+                 "bad_inputs": self.bad_inputs,
+                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb") if hasattr(out, k)}}))
 
 
 def main(argv=None) -> int:
