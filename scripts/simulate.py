@@ -2,7 +2,8 @@
 """Run a scenario headless and print its metrics.
 
     scripts/simulate.py [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG]
-                        [--duration S] [--base-source encoder|estimator] [--json] [--plot DIR]
+                        [--duration S] [--base-source encoder|estimator]
+                        [--estimator-method proposed|resonant] [--json] [--plot DIR]
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
 attitude_global_double).
@@ -25,11 +26,15 @@ def simulate_main(argv=None) -> int:
     ap.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg]")
     ap.add_argument("--duration", type=float, metavar="S", help="run length [s]")
     ap.add_argument("--base-source", choices=("encoder", "estimator"), help="base angle from the encoder or the gyro estimator")
+    ap.add_argument("--estimator-method", choices=("proposed", "resonant"),
+                    help="base estimator method (keeps the scenario's estimator block if it names the same method)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
                        resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source)
+    if args.estimator_method is not None and args.estimator_method != sc.estimator.get("method", "proposed"):
+        sc = sc.replace(estimator={"method": args.estimator_method})
     res = simulate(scenario=sc)
     m = dict(res.metrics)
     if args.plot:
@@ -44,6 +49,10 @@ def simulate_main(argv=None) -> int:
               f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s)")
         print(f"controller  {m['controller']}")
         print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+        if "rmse_window" in m:
+            w = m["rmse_window"]
+            print(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle error "
+                  f"{w.get('base_rmse_deg', float('nan')):.3f} deg)")
         print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m")
         print(f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of samples")
         print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.3f} s "

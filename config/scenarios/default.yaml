@@ -17,6 +17,11 @@ controller:
   name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/)
 base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 # estimator: {t_fft: 11.2, dt_fft: 22.4, n_modes: 5, n_hinf: 10, comp_fade_s: 3.0}   # docs/estimation.md
+# estimator: {method: resonant}   # method: proposed (default, §10, keys above) | resonant (adaptive
+#                                 # multi-resonator Kalman bank; keys omega_lo, omega_hi, n_res, zeta, t_psd,
+#                                 # t_avg, t_update, t_lik, bias_bw_ratio, t_first: docs/estimation.md)
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md)
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2
+# rmse_window: [40.0, 160.0]   # s, optional: extra metric rmse_window {t0, t1, rmse, samples, base_rmse_deg}
+#                              # over t0 <= t <= t1 (default: none; rmse stays the last-4-s steady state)

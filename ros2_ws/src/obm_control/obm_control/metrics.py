@@ -36,8 +36,28 @@ def steady_state_slice(t: np.ndarray) -> slice:
     return slice(k0, len(t))
 
 
-def compute_metrics(problem: str, params, log, tau_max) -> dict:
-    """Metrics of a run log (dict of arrays with keys t, q, qb, goal, tau, tau_raw)."""
+def window_metrics(problem: str, params, log, window) -> dict:
+    """The ``rmse_window`` metric: ē (as ``rmse``, same unit) over t0 <= t <= t1, and the rms error of the
+    base angle the controller used (``qb_ctrl`` − ``qb``, deg; the estimate's error with
+    ``base_source: estimator``, 0 with the encoder's exact qb) over the same samples."""
+    t0, t1 = window
+    t = log["t"]
+    s = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    if problem == "position_global":
+        e = tracking_error(problem, params, {k: log[k][s] for k in ("q", "qb")} | {"goal": log["goal"]})
+        rmse = float(np.linalg.norm(e) / np.sqrt(e.size)) * 1e3
+    else:
+        e = tracking_error(problem, params, {k: log[k][s] for k in ("q", "qb", "goal")})
+        rmse = float(np.rad2deg(np.linalg.norm(e) / np.sqrt(e.size)))
+    out = {"t0": float(t0), "t1": float(t1), "rmse": rmse, "samples": int(s.sum())}
+    if "qb_ctrl" in log:
+        out["base_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean((log["qb_ctrl"][s] - log["qb"][s]) ** 2))))
+    return out
+
+
+def compute_metrics(problem: str, params, log, tau_max, rmse_window=None) -> dict:
+    """Metrics of a run log (dict of arrays with keys t, q, qb, goal, tau, tau_raw); with
+    ``rmse_window = (t0, t1)`` [s] also ``rmse_window`` (:func:`window_metrics`)."""
     sl = steady_state_slice(log["t"])
     if problem == "position_global":
         e = tracking_error(problem, params, {k: log[k][sl] for k in ("q", "qb")} | {"goal": log["goal"]})
@@ -47,7 +67,7 @@ def compute_metrics(problem: str, params, log, tau_max) -> dict:
         rmse, unit = float(np.rad2deg(np.linalg.norm(e) / np.sqrt(e.size))), "deg"
     tau, tau_raw = log["tau"], log["tau_raw"]
     sat = np.abs(tau_raw) > np.asarray(tau_max) * (1 + 1e-12)
-    return {
+    out = {
         "rmse": rmse,
         "rmse_unit": unit,
         "peak_torque": np.abs(tau).max(axis=0).tolist(),
@@ -55,3 +75,6 @@ def compute_metrics(problem: str, params, log, tau_max) -> dict:
         "saturated_fraction_any": float(sat.any(axis=1).mean()),
         "steady_state_samples": int(len(log["t"][sl])),
     }
+    if rmse_window is not None:
+        out["rmse_window"] = window_metrics(problem, params, log, rmse_window)
+    return out

@@ -107,7 +107,8 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
         raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
     log = _log_from_record(rec)
     wall = time.perf_counter() - wall0
-    metrics = compute_metrics(scenario.problem, true_params, log, tau_max)
+    metrics = compute_metrics(scenario.problem, true_params, log, tau_max,
+                              rmse_window=getattr(scenario, "rmse_window", None))
     metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
                    controller=ctrl.law.name, scenario=scenario.name)
     return SimResult(scenario=scenario, log=log, metrics=metrics)

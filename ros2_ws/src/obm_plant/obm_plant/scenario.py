@@ -21,7 +21,7 @@ PROBLEMS = ("attitude_local", "attitude_global", "position_global")
 BASE_SOURCES = ("encoder", "estimator")
 DEFAULT_ONSET = {"attitude_local": 4.0, "attitude_global": 4.0, "position_global": 10.0}   # §4
 TOP_KEYS = ("name", "description", "problem", "duration", "Ts", "payload_width_mm", "oscillation", "sensors",
-            "controller", "base_source", "estimator", "integrator", "torque_limit_scale")
+            "controller", "base_source", "estimator", "integrator", "torque_limit_scale", "rmse_window")
 
 
 class ScenarioError(ValueError):
@@ -47,6 +47,7 @@ class Scenario:
     torque_limit_scale: float = 1.0
     description: str = ""
     source: str = ""            # YAML text the scenario was read from (recorded into bags)
+    rmse_window: tuple | None = None   # (t0, t1) [s]: extra metric over this window (None: none)
 
     @property
     def onset(self) -> float:
@@ -73,7 +74,8 @@ class Scenario:
                 "sensors": {"encoder_resolution_deg": self.encoder_resolution_deg, "gyro": dict(self.gyro)},
                 "controller": dict(self.controller), "base_source": self.base_source,
                 "estimator": dict(self.estimator), "integrator": {"substeps": self.substeps},
-                "torque_limit_scale": self.torque_limit_scale}
+                "torque_limit_scale": self.torque_limit_scale,
+                **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {})}
 
 
 def _num(d: dict, key: str, where: str, default=None, *, positive=False, lo=None, hi=None, integer=False):
@@ -158,10 +160,23 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         torque_limit_scale=_num(data, "torque_limit_scale", "", 1.0, positive=True),
         description=str(data.get("description", "")),
         source=source,
+        rmse_window=_window(data.get("rmse_window"), data.get("duration", 20.0)),
     )
     if sc.Ts > sc.duration:
         raise ScenarioError(f"scenario key 'Ts' = {sc.Ts} must not exceed 'duration' = {sc.duration}")
     return sc
+
+
+def _window(val, duration) -> tuple | None:
+    """``rmse_window: [t0, t1]`` [s], 0 <= t0 < t1 <= duration (None when absent)."""
+    if val is None:
+        return None
+    ok = isinstance(val, (list, tuple)) and len(val) == 2 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in val)
+    if not ok or not (0.0 <= val[0] < val[1] <= float(duration) + 1e-9):
+        raise ScenarioError(f"scenario key 'rmse_window' must be [t0, t1] in seconds with 0 <= t0 < t1 <= "
+                            f"duration ({duration}); got {val!r}")
+    return (float(val[0]), float(val[1]))
 
 
 def resolve_scenario_path(spec: str | Path | None) -> Path:
