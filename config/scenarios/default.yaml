@@ -23,5 +23,5 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md)
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2
-# rmse_window: [40.0, 160.0]   # s, optional: extra metric rmse_window {t0, t1, rmse, samples, base_rmse_deg}
-#                              # over t0 <= t <= t1 (default: none; rmse stays the last-4-s steady state)
+# rmse_window: [40.0, 160.0]   # s, optional: extra metric rmse_window {t0, t1, samples, rmse, base_rmse_deg}
+#                              # over t0 <= t <= t1 clipped to the run (default none; rmse stays the last 4 s)

@@ -37,19 +37,24 @@ def steady_state_slice(t: np.ndarray) -> slice:
 
 
 def window_metrics(problem: str, params, log, window) -> dict:
-    """The ``rmse_window`` metric: ē (as ``rmse``, same unit) over t0 <= t <= t1, and the rms error of the
-    base angle the controller used (``qb_ctrl`` − ``qb``, deg; the estimate's error with
-    ``base_source: estimator``, 0 with the encoder's exact qb) over the same samples."""
-    t0, t1 = window
+    """The ``rmse_window`` metric over t0 <= t <= t1 [s], clipped to the run.
+
+    Keys: ``t0``, ``t1`` (the bounds used), ``samples``, ``rmse`` (ē as the ``rmse`` key, same unit;
+    None when the window holds no sample) and ``base_rmse_deg``: rms of ``qb_ctrl`` − ``qb``, the error
+    of the base angle the controller used (the estimate's with ``base_source: estimator``).
+    """
     t = log["t"]
+    t0, t1 = max(float(window[0]), float(t[0])), min(float(window[1]), float(t[-1]))
     s = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    out = {"t0": t0, "t1": t1, "samples": int(s.sum()), "rmse": None}
+    if not s.any():
+        return out
     if problem == "position_global":
         e = tracking_error(problem, params, {k: log[k][s] for k in ("q", "qb")} | {"goal": log["goal"]})
-        rmse = float(np.linalg.norm(e) / np.sqrt(e.size)) * 1e3
+        out["rmse"] = float(np.linalg.norm(e) / np.sqrt(e.size)) * 1e3
     else:
         e = tracking_error(problem, params, {k: log[k][s] for k in ("q", "qb", "goal")})
-        rmse = float(np.rad2deg(np.linalg.norm(e) / np.sqrt(e.size)))
-    out = {"t0": float(t0), "t1": float(t1), "rmse": rmse, "samples": int(s.sum())}
+        out["rmse"] = float(np.rad2deg(np.linalg.norm(e) / np.sqrt(e.size)))
     if "qb_ctrl" in log:
         out["base_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean((log["qb_ctrl"][s] - log["qb"][s]) ** 2))))
     return out

@@ -25,9 +25,9 @@ white-noise floor R Δt is one more column). The Kalman filter keeps running thr
 error covariance of the current model at every sample. The bias intensity follows the rule
 s_b = R Δt ω_b² (bias tracking bandwidth ω_b = ``bias_bw_ratio`` · ω_lo, far below the roll band).
 
-Frequency tracker: ω̂ = the peak of the fitted angle spectrum Σ_i s_i G_i(ω)/ω² on a fine log grid
-(parabolic refinement in log ω); it is reported (diagnostics, tests) and follows ×1 ↔ ×2 changes of
-the encounter frequency with the settling time of the spectrum average (≈ t_psd/2 + 2 t_avg).
+Frequency tracker: ω̂ = the largest line of the averaged gyro periodogram with the longest window and
+the fastest average (log-parabolic interpolation between bins); it is reported (output, diagnostics,
+tests) and follows ×1 ↔ ×2 changes of the encounter frequency within about one window t_psd.
 
 Robustness: NaN/inf gyro samples → time update only (``skipped-sample``); a non-finite or
 non-positive innovation variance resets the filter to the model's stationary covariance
@@ -357,8 +357,6 @@ class SpectrumTracker:
         self.wbins = f[self.sel]
         G = rate_psd_basis(Phi, Q1, dt, self.wbins)
         self.G = np.column_stack((G, np.full(self.sel.size, dt)))   # last column: white noise, S = R Δt
-        self.wfine = np.geomspace(omega[0], omega[-1], 8 * omega.size)
-        self.Gfine = rate_psd_basis(Phi, Q1, dt, self.wfine) / self.wfine[:, None] ** 2   # angle PSD
         self.buf = np.zeros(self.N)
         self.irls = 3
         self.reset()
@@ -401,19 +399,23 @@ class SpectrumTracker:
             self.pbar += self.lam[:, None] * (p - self.pbar)
         return [self.fit_spectrum(pb) for pb in self.pbar]
 
-    def peak_frequency(self, s) -> float:
-        """Frequency tracker: peak of the fitted angle spectrum Σ s_i G_i(ω)/ω² [rad/s] (log-parabolic)."""
-        Sa = self.Gfine @ s
-        k = int(np.argmax(Sa))
-        if not Sa[k] > 0.0:
+    def peak_frequency(self, which: int = 0) -> float:
+        """Frequency tracker: the largest line of averaged periodogram ``which`` [rad/s].
+
+        The peak bin of P̄ over the fit band, refined by the parabola through the log powers of it and
+        its two neighbours (exact for a Gaussian-shaped peak; a Hann-windowed line is within ~2 % of a
+        bin spacing). NaN before the first update.
+        """
+        if self.pbar is None:
             return math.nan
-        if 0 < k < Sa.size - 1:
-            l0, l1, l2 = np.log(np.maximum(Sa[k - 1:k + 2], 1e-300))
+        p = self.pbar[which]
+        k = int(np.argmax(p))
+        if 0 < k < p.size - 1 and np.all(p[k - 1:k + 2] > 0.0):
+            l0, l1, l2 = np.log(p[k - 1:k + 2])
             den = l0 - 2.0 * l1 + l2
             d = 0.5 * (l0 - l2) / den if den < 0.0 else 0.0
-            lw = np.log(self.wfine)
-            return float(np.exp(lw[k] + d * (lw[k + 1] - lw[k])))
-        return float(self.wfine[k])
+            return float(self.wbins[k] + d * (self.wbins[k + 1] - self.wbins[k]))
+        return float(self.wbins[k])
 
 
 class ResonantKF:
@@ -581,14 +583,13 @@ class ResonantEstimator:
 
     def _update_models(self) -> None:
         nA = len(self.config.t_avg)
-        best = int(np.argmax(self.weights))
         for it, tr in enumerate(self.trackers):
             for ia, (s, R) in enumerate(tr.update()):
                 if np.all(np.isfinite(s)) and math.isfinite(R) and R > 0.0:
-                    m = it * nA + ia
-                    self.members[m].set_model(s, R)
-                    if m == best:
-                        self.omega_hat = tr.peak_frequency(s)
+                    self.members[it * nA + ia].set_model(s, R)
+        # tracker: the finest frequency resolution (longest window) with the fastest average
+        it = int(np.argmax(self.config.t_psd))
+        self.omega_hat = self.trackers[it].peak_frequency(int(np.argmin(self.config.t_avg)))
         self.n_models += 1
 
     # --------------------------------------------------------------------------------------------

@@ -160,22 +160,21 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         torque_limit_scale=_num(data, "torque_limit_scale", "", 1.0, positive=True),
         description=str(data.get("description", "")),
         source=source,
-        rmse_window=_window(data.get("rmse_window"), data.get("duration", 20.0)),
+        rmse_window=_window(data.get("rmse_window")),
     )
     if sc.Ts > sc.duration:
         raise ScenarioError(f"scenario key 'Ts' = {sc.Ts} must not exceed 'duration' = {sc.duration}")
     return sc
 
 
-def _window(val, duration) -> tuple | None:
-    """``rmse_window: [t0, t1]`` [s], 0 <= t0 < t1 <= duration (None when absent)."""
+def _window(val) -> tuple | None:
+    """``rmse_window: [t0, t1]`` [s], finite, 0 <= t0 < t1 (None when absent; the metric clips it to the run)."""
     if val is None:
         return None
     ok = isinstance(val, (list, tuple)) and len(val) == 2 and all(
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in val)
-    if not ok or not (0.0 <= val[0] < val[1] <= float(duration) + 1e-9):
-        raise ScenarioError(f"scenario key 'rmse_window' must be [t0, t1] in seconds with 0 <= t0 < t1 <= "
-                            f"duration ({duration}); got {val!r}")
+    if not ok or not (0.0 <= val[0] < val[1]):
+        raise ScenarioError(f"scenario key 'rmse_window' must be [t0, t1] in seconds with 0 <= t0 < t1; got {val!r}")
     return (float(val[0]), float(val[1]))
 
 
