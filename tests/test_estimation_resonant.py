@@ -239,3 +239,17 @@ def test_grid_rule_and_nyquist_clip():
     assert z == pytest.approx(0.5 * (r - 1.0))
     w2, _ = ResonantConfig(omega_hi=100.0).grid(DT)
     assert w2[-1] == pytest.approx(0.45 * np.pi / DT)
+
+
+def test_nnls_matches_scipy():
+    from scipy.optimize import nnls
+
+    from obm_estimation.resonant import nnls_normal
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        A = np.abs(rng.standard_normal((60, 12))) + 0.1 * rng.standard_normal((60, 12))
+        b = A @ np.where(rng.random(12) < 0.5, 0.0, rng.random(12)) + 0.05 * rng.standard_normal(60)
+        x_ref, _ = nnls(A, b)
+        x = nnls_normal(A.T @ A, A.T @ b)
+        assert np.all(x >= 0.0)
+        assert np.allclose(x, x_ref, atol=1e-8 * max(1.0, np.abs(x_ref).max()))

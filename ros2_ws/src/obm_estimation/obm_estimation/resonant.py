@@ -43,10 +43,10 @@ from numbers import Integral, Real
 import numba as nb
 import numpy as np
 from scipy.linalg import expm
-from scipy.optimize import nnls
 
 RESONANT_STATUSES = ("startup", "ok", "skipped-sample", "reset")
 _RS = {s: i for i, s in enumerate(RESONANT_STATUSES)}
+IRLS_PASSES = 3      # reweighted NNLS passes per spectrum fit
 
 
 # ------------------------------------------------------------------------------------------------
@@ -196,6 +196,87 @@ def stationary_cov(Phi, Q) -> np.ndarray:
     return X
 
 
+@nb.njit(cache=True)
+def nnls_normal(AtA, Atb, tol=1e-12, maxiter=200):
+    """Non-negative least squares min ‖Ax − b‖, x ≥ 0, from the normal equations AᵀA, Aᵀb
+    (Lawson–Hanson active set in the form of Bro & de Jong's FNNLS; n ≤ ~30 unknowns).
+
+    Returns x (n,). Checked against ``scipy.optimize.nnls`` in the tests.
+    """
+    n = Atb.size
+    x = np.zeros(n)
+    passive = np.zeros(n, dtype=np.bool_)
+    w = Atb - AtA @ x
+    scale = np.abs(Atb).max() + 1e-300
+    it = 0
+    while it < maxiter:
+        j, wmax = -1, tol * scale
+        for i in range(n):
+            if not passive[i] and w[i] > wmax:
+                j, wmax = i, w[i]
+        if j < 0:
+            break
+        passive[j] = True
+        while True:
+            it += 1
+            idx = np.nonzero(passive)[0]
+            z = np.zeros(n)
+            sub = np.linalg.solve(AtA[idx][:, idx], Atb[idx])
+            z[idx] = sub
+            if sub.min() > 0.0 or it >= maxiter:
+                break
+            alpha = 1.0
+            for i in idx:
+                if z[i] <= 0.0:
+                    a = x[i] / (x[i] - z[i])
+                    if a < alpha:
+                        alpha = a
+            for i in range(n):
+                x[i] += alpha * (z[i] - x[i])
+                if passive[i] and x[i] <= tol * (np.abs(x).max() + 1e-300):
+                    passive[i] = False
+                    x[i] = 0.0
+        x[:] = z
+        w = Atb - AtA @ x
+    for i in range(n):
+        if x[i] < 0.0:
+            x[i] = 0.0
+    return x
+
+
+@nb.njit(cache=True)
+def _fit_irls(G, pb, iters):
+    """min Σ_j w_j² (pb_j − (G x)_j)², x ≥ 0, with w = 1/S: first S = 5-bin moving mean of pb, then
+    S = G x of the previous pass (iteratively reweighted; floor 1e-3 mean(pb))."""
+    m, n = G.shape
+    wgt = np.empty(m)
+    for j in range(m):
+        a, c = max(0, j - 2), min(m, j + 3)
+        wgt[j] = 1.0 / max(pb[a:c].sum() / 5.0, 1e-300)
+    floor = 1e-3 * pb.mean()
+    x = np.zeros(n)
+    for _ in range(iters):
+        AtA = np.zeros((n, n))
+        Atb = np.zeros(n)
+        for j in range(m):
+            w2 = wgt[j] * wgt[j]
+            for a in range(n):
+                ga = G[j, a] * w2
+                Atb[a] += ga * pb[j]
+                for c in range(a, n):
+                    AtA[a, c] += ga * G[j, c]
+        for a in range(n):
+            for c in range(a):
+                AtA[a, c] = AtA[c, a]
+        x = nnls_normal(AtA, Atb)
+        for j in range(m):
+            v = 0.0
+            for a in range(n):
+                v += G[j, a] * x[a]
+            wgt[j] = 1.0 / max(v, floor)
+    return x
+
+
 # ------------------------------------------------------------------------------------------------
 @nb.njit(cache=True)
 def _kf_step(y, x, P, Phi, Qb, qbias, R, have_y):
@@ -271,6 +352,67 @@ def _kf_step(y, x, P, Phi, Qb, qbias, R, have_y):
         qa += x[2 * i]
         qd += x[2 * i + 1]
     return nu, S, yp, qa, qd
+
+
+@nb.njit(cache=True)
+def _bank_step(y, have_y, X, P, Phi, Qb, qbias, R, L, a_lik, w, out):
+    """One sample for every bank member (:func:`_kf_step`) and their likelihood-weighted combination.
+
+    X (M, n), P (M, n, n), Qb (M, K, 2, 2), qbias (M,), R (M,) per member; L (M,) running log
+    likelihoods (updated: L ← (1 − a) L − ½(ν²/S + ln S)), w (M,) receives the weights. ``out`` (8,)
+    receives q̂b, q̂̇b, predicted measurement, b̂, σ²(q̂b), weighted ν²/S, and per member failure bits
+    (out[6], as a float bitmask), out[7] the index of the largest weight. A member whose innovation
+    variance or state is not finite is flagged and left for the caller to restart.
+    """
+    M = X.shape[0]
+    K = Phi.shape[0]
+    fail = 0
+    nis = np.empty(M)
+    qa = np.empty(M)
+    qd = np.empty(M)
+    yp = np.empty(M)
+    for m in range(M):
+        nu, S, ypm, a, d = _kf_step(y, X[m], P[m], Phi, Qb[m], qbias[m], R[m], have_y)
+        yp[m] = ypm
+        if have_y:
+            if S > 0.0 and np.isfinite(S) and np.isfinite(a) and np.isfinite(d):
+                nis[m] = nu * nu / S
+                L[m] = (1.0 - a_lik) * L[m] - 0.5 * (nis[m] + np.log(S))
+            else:
+                fail |= 1 << m
+                nis[m] = 0.0
+                a, d = 0.0, 0.0
+        else:
+            nis[m] = np.nan
+            L[m] = (1.0 - a_lik) * L[m]
+        qa[m], qd[m] = a, d
+    lmax = L[0]
+    for m in range(1, M):
+        if L[m] > lmax:
+            lmax = L[m]
+    tot = 0.0
+    for m in range(M):
+        w[m] = np.exp(L[m] - lmax)
+        tot += w[m]
+    best = 0
+    for m in range(M):
+        w[m] /= tot
+        if w[m] > w[best]:
+            best = m
+    q = dq = ypc = b = var = ni = 0.0
+    n = 2 * K + 1
+    for m in range(M):
+        q += w[m] * qa[m]
+        dq += w[m] * qd[m]
+        ypc += w[m] * yp[m]
+        b += w[m] * X[m, n - 1]
+        ni += w[m] * nis[m]
+        v = 0.0
+        for i in range(K):
+            for j in range(K):
+                v += P[m, 2 * i, 2 * j]
+        var += w[m] * v
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = q, dq, ypc, b, var, ni, fail, best
 
 
 # ------------------------------------------------------------------------------------------------
@@ -358,7 +500,7 @@ class SpectrumTracker:
         G = rate_psd_basis(Phi, Q1, dt, self.wbins)
         self.G = np.column_stack((G, np.full(self.sel.size, dt)))   # last column: white noise, S = R Δt
         self.buf = np.zeros(self.N)
-        self.irls = 3
+        self.irls = IRLS_PASSES
         self.reset()
 
     def reset(self) -> None:
@@ -383,11 +525,7 @@ class SpectrumTracker:
 
     def fit_spectrum(self, pb) -> tuple[np.ndarray, float]:
         """Non-negative fit S ≈ Σ s_i G_i + R Δt of a periodogram pb, weights 1/S by IRLS (≈ Whittle)."""
-        wgt = 1.0 / np.maximum(np.convolve(pb, np.ones(5) / 5.0, mode="same"), 1e-300)
-        floor = 1e-3 * pb.mean()
-        for _ in range(self.irls):
-            sol, _ = nnls(self.G * wgt[:, None], pb * wgt, maxiter=50 * self.G.shape[1])
-            wgt = 1.0 / np.maximum(self.G @ sol, floor)
+        sol = _fit_irls(self.G, pb, self.irls)
         return sol[:-1], float(sol[-1])
 
     def update(self) -> list[tuple[np.ndarray, float]]:
@@ -418,6 +556,18 @@ class SpectrumTracker:
         return float(self.wbins[k])
 
 
+class _Stack:
+    """Stacked per-member arrays of a bank (contiguous, for :func:`_bank_step`)."""
+
+    def __init__(self, M: int, K: int):
+        n = 2 * K + 1
+        self.X = np.zeros((M, n))
+        self.P = np.zeros((M, n, n))
+        self.Qb = np.zeros((M, K, 2, 2))
+        self.qbias = np.zeros(M)
+        self.R = np.ones(M)
+
+
 class ResonantKF:
     """One multi-resonator Kalman filter with its current model (s, R) (a bank member).
 
@@ -429,17 +579,30 @@ class ResonantKF:
         Sampling period [s].
     wb : float
         Bias tracking bandwidth ω_b [rad/s] (bias intensity s_b = R Δt ω_b²).
+    stack, m : _Stack, int, optional
+        Member m of a bank's stacked arrays (default: a private stack of one).
     """
 
-    def __init__(self, Phi, Q1, dt: float, wb: float):
+    def __init__(self, Phi, Q1, dt: float, wb: float, stack: _Stack | None = None, m: int = 0):
         self.Phi, self.Q1, self.dt, self.wb = Phi, Q1, dt, wb
         self.K = Phi.shape[0]
         self.n = 2 * self.K + 1
-        self.x = np.zeros(self.n)
-        self.P = np.zeros((self.n, self.n))
+        self.stack = stack if stack is not None else _Stack(1, self.K)
+        self.m = m
+        self.x = self.stack.X[m]          # views: the bank kernel updates them in place
+        self.P = self.stack.P[m]
+        self.Qb = self.stack.Qb[m]
         var1 = stationary_cov(Phi, Q1)[:, 1, 1]
         self.s_prior = (np.deg2rad(10.0) ** 2 / self.K) / var1
         self.reset()
+
+    @property
+    def R(self) -> float:
+        return float(self.stack.R[self.m])
+
+    @property
+    def qbias(self) -> float:
+        return float(self.stack.qbias[self.m])
 
     def reset(self) -> None:
         """x̂ = 0, P = 0 for the roll (base at rest), bias σ = 1 °/s; start-up prior model: flat rate
@@ -451,27 +614,27 @@ class ResonantKF:
         self.n_resets = 0
         self.qb = self.dqb = 0.0
         self.nis = self.S = math.nan
-        self.ll = 0.0
 
     def set_model(self, s, R) -> None:
+        """Process-noise intensities s_i (K,) and gyro noise variance R [(rad/s)²]."""
         self.s = np.asarray(s, dtype=float)
-        self.R = max(float(R), 1e-12)
-        self.Qb = self.Q1 * self.s[:, None, None]
-        self.qbias = self.R * self.dt * self.wb ** 2 * self.dt     # s_b Δt
+        R = max(float(R), 1e-12)
+        self.Qb[:] = self.Q1 * self.s[:, None, None]
+        self.stack.R[self.m] = R
+        self.stack.qbias[self.m] = R * self.dt * self.wb ** 2 * self.dt     # s_b Δt
 
-    def step(self, y: float, finite: bool) -> bool:
+    def step(self, y: float, finite: bool = True) -> bool:
         """One sample (y ignored when not finite); False if the filter had to be restarted."""
         nu, S, yp, qa, qd = _kf_step(y if finite else 0.0, self.x, self.P, self.Phi, self.Qb, self.qbias,
                                      self.R, finite)
         self.yp, self.S = yp, S
         if not finite:
-            self.nis, self.ll = math.nan, 0.0
+            self.nis = math.nan
         elif not (S > 0.0 and math.isfinite(S) and math.isfinite(qa) and math.isfinite(qd)):
             self.restart()
             return False
         else:
             self.nis = nu * nu / S
-            self.ll = -0.5 * (self.nis + math.log(S))       # log predictive likelihood (+ const)
         self.qb, self.dqb = qa, qd
         return True
 
@@ -485,7 +648,7 @@ class ResonantKF:
             self.P[2 * i:2 * i + 2, 2 * i:2 * i + 2] = X[i]
         self.P[-1, -1] = np.deg2rad(1.0) ** 2
         self.qb = self.dqb = 0.0
-        self.nis, self.ll = math.nan, 0.0
+        self.nis = math.nan
 
     def sigma_qb(self) -> float:
         """√(C_a P C_aᵀ), C_a = Σ of the angle states: the filter's own q̂b standard deviation [rad]."""
@@ -518,8 +681,11 @@ class ResonantEstimator:
         self.trackers = [SpectrumTracker(self.omega, self.Phi, self.Q1, self.dt, tp, config.t_avg, config.t_update)
                          for tp in config.t_psd]
         self.wb = config.bias_bw_ratio * self.omega[0]
-        self.members = [ResonantKF(self.Phi, self.Q1, self.dt, self.wb) for _ in config.members()]
-        self.n_members = len(self.members)
+        M = len(config.members())
+        self.stack = _Stack(M, self.K)
+        self.members = [ResonantKF(self.Phi, self.Q1, self.dt, self.wb, self.stack, m) for m in range(M)]
+        self.n_members = M
+        self._out = np.zeros(8)
         self.first = max(2, int(round(config.t_first / self.dt)))
         self.U = max(1, int(round(config.t_update / self.dt)))
         self.a_lik = min(1.0, self.dt / config.t_lik)
@@ -548,33 +714,29 @@ class ResonantEstimator:
 
     @property
     def R(self) -> float:
-        return float(self.weights @ np.array([m.R for m in self.members]))
+        """Likelihood-weighted identified gyro noise variance [(rad/s)²]."""
+        return float(self.weights @ self.stack.R)
 
     def _step(self, y: float) -> None:
         finite = math.isfinite(y)
         if not finite:
             self.n_skipped += 1
-        ok = True
-        L, a = self.L, self.a_lik
-        qb = dqb = yp = 0.0
-        for i, m in enumerate(self.members):
-            ok &= m.step(y, finite)
-            L[i] = (1.0 - a) * L[i] + m.ll
-        w = np.exp(L - L.max())
-        w /= w.sum()
-        self.weights = w
-        for i, m in enumerate(self.members):
-            qb += w[i] * m.qb
-            dqb += w[i] * m.dqb
-            yp += w[i] * m.yp
-        self._qb, self._dqb = qb, dqb
+        st, out = self.stack, self._out
+        _bank_step(y if finite else 0.0, finite, st.X, st.P, self.Phi, st.Qb, st.qbias, st.R, self.L,
+                   self.a_lik, self.weights, out)
+        fail = int(out[6])
+        if fail:
+            for m in range(self.n_members):
+                if fail >> m & 1:
+                    self.members[m].restart()
+        self._qb, self._dqb = float(out[0]), float(out[1])
         if not finite:
             self._status = _RS["skipped-sample"]
-        elif not ok:
+        elif fail:
             self._status = _RS["reset"]
         else:
             self._status = _RS["ok"] if self.n_models > 0 else _RS["startup"]
-        v = y if finite else yp                   # the spectrum window gets the prediction for a gap
+        v = y if finite else float(out[2])        # the spectrum window gets the prediction for a gap
         for tr in self.trackers:
             tr.push(v)
         self.j += 1
@@ -597,13 +759,10 @@ class ResonantEstimator:
         """Process one gyro sample y [rad/s] (NaN/inf are skipped and counted)."""
         t = self.j * self.dt
         self._step(float(y))
-        w = self.weights
-        bias = float(sum(w[i] * m.x[-1] for i, m in enumerate(self.members)))
-        nis = float(sum(w[i] * m.nis for i, m in enumerate(self.members)))
-        sig = float(sum(w[i] * m.sigma_qb() for i, m in enumerate(self.members)))
+        out = self._out
         return ResonantOutput(t, self._qb, self._dqb, RESONANT_STATUSES[self._status], self.n_skipped,
-                              self.n_resets, self.n_models, self.omega_hat, self.R, bias, sig, nis,
-                              selected_mask=int(np.argmax(w)))
+                              self.n_resets, self.n_models, self.omega_hat, self.R, float(out[3]),
+                              math.sqrt(max(float(out[4]), 0.0)), float(out[5]), selected_mask=1 << int(out[7]))
 
     def run(self, ys) -> dict:
         """Push every sample (same code path as :meth:`push`) and record arrays ``t``, ``qb`` [rad],
@@ -618,6 +777,6 @@ class ResonantEstimator:
             self._step(float(ys[k]))
             rec["qb"][k], rec["dqb"][k], rec["status"][k] = self._qb, self._dqb, self._status
             rec["omega"][k] = self.omega_hat
-            rec["bias"][k] = float(self.weights @ np.array([m.x[-1] for m in self.members]))
+            rec["bias"][k] = self._out[3]
             rec["weights"][k] = self.weights
         return rec
