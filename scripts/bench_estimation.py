@@ -8,7 +8,11 @@
 * ``estimator_us_per_sample_max_rebuild``: the slowest single push (a model rebuild) [µs];
 * ``estimation_case_wall_s``: wall time of one 160 s study case (A1: ship roll, gyro, estimator,
   RMSE) [s].
-Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case.
+* ``estimator_model_us_per_sample``: the same for ``method: resonant`` (issue 15; the adaptive
+  multi-resonator Kalman bank, spectrum refits included) [µs];
+* ``estimation_study_wall_s``: wall time of the six-case study (A1…C2, seed 0) with every method
+  (``scripts/estimation_study.py``: ship roll, gyro, all estimators, RMSE) [s].
+Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s.
 """
 from __future__ import annotations
 
@@ -24,6 +28,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from obm_estimation import make_estimator  # noqa: E402
 
 
+def _us_per_sample(cfg: dict, y, dt: float) -> float:
+    """Mean wall time of one ``push`` [µs] over ``y`` after a warm-up on its first 400 samples."""
+    warm = make_estimator(cfg, dt)
+    for v in y[:400]:
+        warm.push(v)
+    est = make_estimator(cfg, dt)
+    push = est.push
+    t0 = time.perf_counter()
+    for v in y:
+        push(v)
+    return (time.perf_counter() - t0) / len(y) * 1e6
+
+
 def bench() -> dict:
     import estimation_study
 
@@ -31,6 +48,7 @@ def bench() -> dict:
     rng = np.random.default_rng(0)
     t = np.arange(4800) * dt
     y = 0.3 * np.cos(2.2 * t) + 0.1 * np.cos(3.1 * t + 1.0) + np.deg2rad(8.0) * rng.standard_normal(t.size)
+    model_us = _us_per_sample({"method": "resonant"}, y, dt)
     warm = make_estimator({}, dt)
     for v in y[:400]:
         warm.push(v)
@@ -47,9 +65,15 @@ def bench() -> dict:
     c0 = time.perf_counter()
     estimation_study.run_case("A1", seed=0)
     case = time.perf_counter() - c0
+    s0 = time.perf_counter()
+    for c in estimation_study.CASES:
+        estimation_study.run_case(c, seed=0, methods=estimation_study.METHODS)
+    study = time.perf_counter() - s0
     return {"estimator_us_per_sample": round(total / y.size * 1e6, 2),
             "estimator_us_per_sample_max_rebuild": round(worst * 1e6, 1),
-            "estimation_case_wall_s": round(case, 3)}
+            "estimation_case_wall_s": round(case, 3),
+            "estimator_model_us_per_sample": round(model_us, 2),
+            "estimation_study_wall_s": round(study, 3)}
 
 
 if __name__ == "__main__":

@@ -616,8 +616,14 @@ class ResonantKF:
         self.nis = self.S = math.nan
 
     def set_model(self, s, R) -> None:
-        """Process-noise intensities s_i (K,) and gyro noise variance R [(rad/s)²]."""
-        self.s = np.asarray(s, dtype=float)
+        """Process-noise intensities s_i (K,) and gyro noise variance R [(rad/s)²].
+
+        s_i is floored at 1e-9 max(s) + 1e-20: a resonator with s_i = 0 would let its covariance block
+        decay geometrically into subnormal numbers (a 10–20× slowdown of the arithmetic); the floor
+        is far below any fitted intensity and does not change the estimates measurably.
+        """
+        s = np.asarray(s, dtype=float)
+        self.s = np.maximum(s, 1e-9 * s.max() + 1e-20)
         R = max(float(R), 1e-12)
         self.Qb[:] = self.Q1 * self.s[:, None, None]
         self.stack.R[self.m] = R
