@@ -51,8 +51,11 @@ def simulate_main(argv=None) -> int:
         print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
         if "rmse_window" in m:
             w = m["rmse_window"]
-            print(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle error "
-                  f"{w.get('base_rmse_deg', float('nan')):.3f} deg)")
+            if w["rmse"] is None:
+                print(f"RMSE window none (no sample in {w['t0']:g}–{w['t1']:g} s)")
+            else:
+                print(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle error "
+                      f"{w.get('base_rmse_deg', float('nan')):.3f} deg)")
         print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m")
         print(f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of samples")
         print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.3f} s "

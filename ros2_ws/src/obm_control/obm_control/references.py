@@ -39,6 +39,18 @@ def filtered_steps(t: float, initial: float, steps, T: float = T_FILTER):
     return y, dy, ddy
 
 
+def _reachable(p: RigParams, x: float, y: float, qb: float) -> tuple[float, float]:
+    """(x, y) moved along the ray from the shoulder at base angle qb into the annulus
+    |l1 − l2| ≤ d ≤ l1 + l2 (shrunk by 1e-9 relative) that [5.4]–[5.5] can reach."""
+    L, beta = math.hypot(p.Lx, p.Ly), math.atan2(p.Ly, p.Lx)
+    bx, by = L * math.cos(qb + beta), L * math.sin(qb + beta)
+    dx, dy = x - bx, y - by
+    d = math.hypot(dx, dy)
+    lo, hi = abs(p.l1 - p.l2) * (1 + 1e-9), (p.l1 + p.l2) * (1 - 1e-9)
+    k = min(max(d, lo), hi) / d if d > 0.0 else 1.0
+    return bx + k * dx, by + k * dy
+
+
 class Reference:
     """Reference generator of one problem (§6).
 
@@ -73,5 +85,11 @@ class Reference:
             return (g1, g2), (dg1, dg2), (ddg1, ddg2)
         if self.problem == "attitude_global":
             return (g1 - qb, g2 - qb - q1), (dg1 - dqb, dg2 - dqb - dq1), (ddg1, ddg2)
-        r1, r2 = inverse_kinematics(self.params, g1, g2, qb)
+        try:
+            r1, r2 = inverse_kinematics(self.params, g1, g2, qb)
+        except ValueError:
+            # out of reach from the controller's view of qb (an estimated base angle while the target
+            # is the straight-arm pose on the workspace boundary): aim at the reachable point on the
+            # ray from the shoulder through the target
+            r1, r2 = inverse_kinematics(self.params, *_reachable(self.params, g1, g2, qb), qb)
         return (r1, r2), (0.0, 0.0), (0.0, 0.0)
