@@ -5,8 +5,9 @@ On the study's data (scripts/estimation_study.py: ship roll, gyro σ = 8 °/s at
 RMSE over the same samples as the proposed method) this prints, per case, the whole-run RMSE [deg] of
 
 * ``fixed_resonator``: one damped oscillator (2 states + gyro bias, the ``resonant`` filter with K = 1)
-  with ω, ζ and the noise intensity tuned *offline per case* on the truth (grid ω ∈ {1.8 … 3.0} rad/s,
-  ζ ∈ {0.02 … 0.2}, s ∈ {1e-3 … 3e-2}), R the true gyro variance;
+  with ω, ζ and the noise intensity tuned *offline per case* on the truth (96 triples: ω ∈ {1.8 … 3.0}
+  rad/s, ζ ∈ {0.02 … 0.2}, s ∈ {1e-3 … 3e-2}), R the true gyro variance; also re-tuned and scored on
+  t ≥ 20 s only (``fixed_resonator_after_20s``, the issue's window);
 * ``exact_model`` (ship A only, linear): a Kalman filter on the true model — the ship ODE [7.29], the
   ten wave-force lines with their true frequencies G_w ω_i m(t) and amplitude priors G_A A_i (phases
   unknown), the ship at rest at t = 0 — i.e. what an estimator could reach knowing the ship and the
@@ -42,7 +43,7 @@ def _data(case, seed):
 
 
 def fixed_resonator(y, qb, mask):
-    """Best single resonator over the offline grid: (RMSE [deg], ω, ζ, s)."""
+    """Best single resonator over the offline grid: (RMSE [deg], ω, ζ, s), chosen on ``mask``."""
     best = (np.inf, None, None, None)
     R = es.GYRO_SIGMA ** 2
     for w, z, s in itertools.product((1.8, 2.0, 2.236, 2.5, 2.8, 3.0), (0.02, 0.05, 0.1, 0.2),
@@ -106,18 +107,21 @@ def main(argv=None) -> int:
         t, motion, qb, y = _data(case, a.seed)
         mask = t >= r["eval_start_s"] - 1e-9
         fr = fixed_resonator(y, qb, mask)
+        fr20 = fixed_resonator(y, qb, t >= 20.0)           # the issue's "after the first 20 s"
         out.append({"case": case, "seed": a.seed, "proposed": r["proposed"][-1], "resonant": r["resonant"][-1],
                     "fixed_resonator": round(fr[0], 4), "fixed_resonator_params": fr[1:],
+                    "fixed_resonator_after_20s": round(fr20[0], 4),
                     "exact_model": None if (e := exact_model(motion, case, y, qb, mask)) is None else round(e, 4)})
     if a.json:
         print(json.dumps(out, indent=1))
     else:
         print("whole-run RMSE of q̂b [deg] (same samples as the proposed method)")
-        print(f"{'case':6}{'proposed':>10}{'resonant':>10}{'fixed res.':>12}{'exact model':>13}   fixed (ω, ζ, s)")
+        print(f"{'case':6}{'proposed':>10}{'resonant':>10}{'fixed res.':>12}{'(t>=20 s)':>11}{'exact model':>13}"
+              "   fixed (ω, ζ, s)")
         for o in out:
             em = "-" if o["exact_model"] is None else f"{o['exact_model']:.2f}"
-            print(f"{o['case']:6}{o['proposed']:10.2f}{o['resonant']:10.2f}{o['fixed_resonator']:12.2f}{em:>13}   "
-                  f"{o['fixed_resonator_params']}")
+            print(f"{o['case']:6}{o['proposed']:10.2f}{o['resonant']:10.2f}{o['fixed_resonator']:12.2f}"
+                  f"{o['fixed_resonator_after_20s']:11.2f}{em:>13}   {o['fixed_resonator_params']}")
     return 0
 
 
