@@ -256,24 +256,13 @@ def _fit_irls(G, pb, iters):
     floor = 1e-3 * pb.mean()
     x = np.zeros(n)
     for _ in range(iters):
-        AtA = np.zeros((n, n))
-        Atb = np.zeros(n)
-        for j in range(m):
-            w2 = wgt[j] * wgt[j]
-            for a in range(n):
-                ga = G[j, a] * w2
-                Atb[a] += ga * pb[j]
-                for c in range(a, n):
-                    AtA[a, c] += ga * G[j, c]
-        for a in range(n):
-            for c in range(a):
-                AtA[a, c] = AtA[c, a]
+        Gw = G * wgt.reshape(m, 1)
+        AtA = Gw.T @ Gw
+        Atb = Gw.T @ (pb * wgt)
         x = nnls_normal(AtA, Atb)
+        v = G @ x
         for j in range(m):
-            v = 0.0
-            for a in range(n):
-                v += G[j, a] * x[a]
-            wgt[j] = 1.0 / max(v, floor)
+            wgt[j] = 1.0 / max(v[j], floor)
     return x
 
 
@@ -399,9 +388,10 @@ def _bank_step(y, have_y, X, P, Phi, Qb, qbias, R, L, a_lik, w, out):
         w[m] /= tot
         if w[m] > w[best]:
             best = m
-    q = dq = ypc = b = var = ni = 0.0
+    q = dq = ypc = b = var = ni = rr = 0.0
     n = 2 * K + 1
     for m in range(M):
+        rr += w[m] * R[m]
         q += w[m] * qa[m]
         dq += w[m] * qd[m]
         ypc += w[m] * yp[m]
@@ -412,7 +402,7 @@ def _bank_step(y, have_y, X, P, Phi, Qb, qbias, R, L, a_lik, w, out):
             for j in range(K):
                 v += P[m, 2 * i, 2 * j]
         var += w[m] * v
-    out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = q, dq, ypc, b, var, ni, fail, best
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8] = q, dq, ypc, b, var, ni, fail, best, rr
 
 
 # ------------------------------------------------------------------------------------------------
@@ -691,7 +681,7 @@ class ResonantEstimator:
         self.stack = _Stack(M, self.K)
         self.members = [ResonantKF(self.Phi, self.Q1, self.dt, self.wb, self.stack, m) for m in range(M)]
         self.n_members = M
-        self._out = np.zeros(8)
+        self._out = np.zeros(9)
         self.first = max(2, int(round(config.t_first / self.dt)))
         self.U = max(1, int(round(config.t_update / self.dt)))
         self.a_lik = min(1.0, self.dt / config.t_lik)
@@ -710,18 +700,19 @@ class ResonantEstimator:
         self.weights[:] = 1.0 / self.n_members
         self.n_skipped = 0
         self.n_models = 0
+        self._n_resets = 0
         self.omega_hat = math.nan
         self._qb = self._dqb = 0.0
         self._status = _RS["startup"]
 
     @property
     def n_resets(self) -> int:
-        return sum(m.n_resets for m in self.members)
+        return self._n_resets
 
     @property
     def R(self) -> float:
         """Likelihood-weighted identified gyro noise variance [(rad/s)²]."""
-        return float(self.weights @ self.stack.R)
+        return float(self._out[8])
 
     def _step(self, y: float) -> None:
         finite = math.isfinite(y)
@@ -735,6 +726,7 @@ class ResonantEstimator:
             for m in range(self.n_members):
                 if fail >> m & 1:
                     self.members[m].restart()
+                    self._n_resets += 1
         self._qb, self._dqb = float(out[0]), float(out[1])
         if not finite:
             self._status = _RS["skipped-sample"]
