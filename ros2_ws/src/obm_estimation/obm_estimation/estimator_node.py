@@ -3,7 +3,10 @@
 Each /obm/gyro sample is pushed into :class:`~obm_estimation.estimator.BaseEstimator` (the same
 object the headless runner uses with ``base_source: estimator``) and the estimate is published on
 /obm/base_estimate with the gyro sample's stamp. Non-finite readings are skipped and counted by the
-estimator itself; the selected filters and the estimator status go to /diagnostics.
+estimator itself; the selected filters and the estimator status go to /diagnostics. Parameter
+``method`` ('' = the scenario's ``estimator.method``; ``proposed`` or ``resonant``) selects the
+estimator; with ``resonant`` the diagnostics also carry ``omega`` (tracked roll frequency [rad/s]),
+``R`` (identified gyro noise variance), ``bias`` [rad/s] and ``sigma_qb`` [rad].
 """
 from __future__ import annotations
 
