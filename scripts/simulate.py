@@ -3,7 +3,7 @@
 
     scripts/simulate.py [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG]
                         [--duration S] [--base-source encoder|estimator] [--sampling-period S]
-                        [--torque-limit-scale X] [--json] [--plot DIR]
+                        [--torque-limit-scale X] [--estimator-method proposed|resonant] [--json] [--plot DIR]
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
 attitude_global_double).
@@ -28,12 +28,16 @@ def simulate_main(argv=None) -> int:
     ap.add_argument("--base-source", choices=("encoder", "estimator"), help="base angle from the encoder or the gyro estimator")
     ap.add_argument("--sampling-period", type=float, metavar="S", help="control/measurement period Ts [s] (e.g. 0.001)")
     ap.add_argument("--torque-limit-scale", type=float, metavar="X", help="multiply the motor torque limits (study setting)")
+    ap.add_argument("--estimator-method", choices=("proposed", "resonant"),
+                    help="base estimator method (keeps the scenario's estimator block if it names the same method)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
                        resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source,
                        Ts=args.sampling_period, torque_limit_scale=args.torque_limit_scale)
+    if args.estimator_method is not None and args.estimator_method != sc.estimator.get("method", "proposed"):
+        sc = sc.replace(estimator={"method": args.estimator_method})
     res = simulate(scenario=sc)
     m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
     if args.plot:
@@ -50,6 +54,13 @@ def simulate_main(argv=None) -> int:
         if sc.torque_limit_scale != 1.0:
             print(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
         print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+        if "rmse_window" in m:
+            w = m["rmse_window"]
+            if w["rmse"] is None:
+                print(f"RMSE window none (no sample in {w['t0']:g}–{w['t1']:g} s)")
+            else:
+                print(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle error "
+                      f"{w.get('base_rmse_deg', float('nan')):.3f} deg)")
         print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m")
         print(f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of samples")
         print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.3f} s "

@@ -62,7 +62,8 @@ BAD = [
     ({"sensors": {"gyro": {"sigma": 1}}},
      "scenario key 'sensors.gyro.sigma' is unknown; allowed: sigma_deg_s, bias_deg_s, drift_deg_s_sqrt_s, seed"),
     ({"estimator": {"nmodes": 3}}, "scenario key 'estimator.nmodes' is unknown; "
-     "allowed: method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s"),
+     "allowed: method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s, omega_lo, omega_hi, n_res, zeta, "
+     "t_psd, t_avg, t_update, t_lik, bias_bw_ratio, t_first"),
     ({"estimator": {"n_modes": 0}}, "scenario key 'estimator.n_modes' = 0 is not allowed "
      "(input should be greater than or equal to 1); allowed: an integer ≥ 1 and ≤ 1000"),
     ({"estimator": {"detect_pfa": 1.0}}, "scenario key 'estimator.detect_pfa' = 1.0 is not allowed "

@@ -33,14 +33,27 @@ controller:
   #~ parameters: nominal  # sliding-mode laws only: parameter set (nominal | robust | example) or a YAML file
 base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~ estimator:             # obm_estimation (docs/estimation.md, Table 7.3); used with base_source: estimator
-#~   method: proposed     # estimator name in obm_estimation
+#~   method: proposed     # proposed (§10, the keys below) | resonant (adaptive multi-resonator Kalman bank;
+#~                        #   its keys: omega_lo, omega_hi, n_res, zeta, t_psd, t_avg, t_update, t_lik,
+#~                        #   bias_bw_ratio, t_first: docs/estimation.md)
 #~   t_fft: 11.2          # s, FFT window T_FFT, > 0
 #~   dt_fft: 22.4         # s, model rebuild period, > 0
 #~   n_modes: 5           # dominant modes n, >= 1
 #~   n_hinf: 10           # H-infinity filters N, 1..61
 #~   detect_pfa: 0.05     # false-detection probability of the FFT threshold, (0, 1)
 #~   comp_fade_s: 0.0     # s, fade-in of the drift compensation, >= 0 (3 s advisable in closed loop)
+#~   omega_lo: 1.0        # resonant only: rad/s, lowest resonator frequency, > 0
+#~   omega_hi: 15.0       # resonant only: rad/s, highest resonator frequency, > omega_lo
+#~   n_res: 16            # resonant only: resonators on the log grid, 2..64
+#~   zeta: 0.0            # resonant only: damping ratio, 0 = grid rule, else 0 < zeta < 1
+#~   t_psd: [6.4, 12.8]   # resonant only: s, spectrum windows of the filters (a number or 1..4 numbers)
+#~   t_avg: [1.0, 4.0]    # resonant only: s, spectrum forgetting times (a number or 1..4 numbers)
+#~   t_update: 1.0        # resonant only: s, refit period of the noise levels
+#~   t_lik: 5.0           # resonant only: s, window of the predictive likelihood weights
+#~   bias_bw_ratio: 0.05  # resonant only: gyro-bias bandwidth relative to omega_lo
+#~   t_first: 3.0         # resonant only: s, first refit after start
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2, > 0
-#~ rmse_window: [16.0, 20.0]   # s, [t0, t1] of the steady-state RMSE, 0 <= t0 < t1 (default: the metric's window)
+#~ rmse_window: [40.0, 160.0]  # s, optional extra metric rmse_window {t0, t1, samples, rmse, base_rmse_deg} over
+#~                             # t0 <= t <= t1 clipped to the run, 0 <= t0 < t1 (default none; rmse stays the last 4 s)

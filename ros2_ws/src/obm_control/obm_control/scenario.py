@@ -51,9 +51,14 @@ def check_estimator(sc: Scenario) -> None:
     """The estimator's own cross-checks (FFT window against Ts, ...) as a :class:`ScenarioError`."""
     if not sc.estimator and sc.base_source != "estimator":
         return
+    from obm_estimation import make_estimator
     from obm_estimation.config import EstimatorConfig
+    cfg = dict(sc.estimator)
     try:
-        EstimatorConfig.from_dict(sc.estimator).samples(sc.Ts)
+        if cfg.pop("method", "proposed") == "proposed":
+            EstimatorConfig.from_dict(cfg).samples(sc.Ts)
+        else:
+            make_estimator(sc.estimator, sc.Ts)      # the method's own key and range checks
     except ValueError as exc:
         raise ScenarioError(f"scenario key 'estimator': {exc}") from None
 

@@ -270,10 +270,27 @@ def warm_up_estimator(cfg: dict | None, dt: float) -> None:
     sample: in a single-process lockstep graph a kernel compiled mid-run would stall the executor
     past the plant's command timeout."""
     est = make_estimator(cfg, dt)
-    t = np.arange(est.Nw + 1000) * dt
+    t = np.arange(getattr(est, "Nw", 0) + 1000) * dt
     est.run(0.2 * np.cos(2.0 * t) + 0.01 * np.sin(7.0 * t))
 
 
-def make_estimator(cfg: dict | None, dt: float) -> BaseEstimator:
-    """Estimator from a scenario's ``estimator:`` block (keys of :class:`EstimatorConfig`) at gyro period dt [s]."""
-    return BaseEstimator(EstimatorConfig.from_dict(cfg), dt)
+METHODS = ("proposed", "resonant")
+
+
+def make_estimator(cfg: dict | None, dt: float):
+    """Estimator from a scenario's ``estimator:`` block at gyro period dt [s].
+
+    ``method`` selects it: ``proposed`` (default; §10, keys of :class:`EstimatorConfig`) or
+    ``resonant`` (:class:`~obm_estimation.resonant.ResonantEstimator`, keys of
+    :class:`~obm_estimation.resonant.ResonantConfig`).
+    """
+    cfg = {} if cfg is None else cfg
+    if not isinstance(cfg, dict):
+        raise ValueError(f"estimator block must be a mapping (got {type(cfg).__name__})")
+    method = cfg.get("method", "proposed")
+    if method == "proposed":
+        return BaseEstimator(EstimatorConfig.from_dict({k: v for k, v in cfg.items() if k != "method"}), dt)
+    if method == "resonant":
+        from .resonant import ResonantConfig, ResonantEstimator
+        return ResonantEstimator(ResonantConfig.from_dict(cfg), dt)
+    raise ValueError(f"estimator.method must be one of {', '.join(METHODS)} (got {method!r})")

@@ -3,7 +3,10 @@
 Each /obm/gyro sample is pushed into :class:`~obm_estimation.estimator.BaseEstimator` (the same
 object the headless runner uses with ``base_source: estimator``) and the estimate is published on
 /obm/base_estimate with the gyro sample's stamp. Non-finite readings are skipped and counted by the
-estimator itself; the selected filters and the estimator status go to /diagnostics.
+estimator itself; the selected filters and the estimator status go to /diagnostics. Parameter
+``method`` ('' = the scenario's ``estimator.method``; ``proposed`` or ``resonant``) selects the
+estimator; with ``resonant`` the diagnostics also carry ``omega`` (tracked roll frequency [rad/s]),
+``R`` (identified gyro noise variance), ``bias`` [rad/s] and ``sigma_qb`` [rad].
 """
 from __future__ import annotations
 
@@ -21,6 +24,8 @@ from . import make_estimator, warm_up_estimator
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name (its estimator: block and Ts are used)"),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
+    Param("method", "", "estimator method overriding the scenario's estimator.method: '' (scenario), "
+                        "proposed or resonant"),
 )
 PARAMS = read_only(PARAMS)   # read once at start-up: runtime changes would be ignored
 
@@ -30,8 +35,11 @@ class EstimatorNode(Node):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
         self.cfg = declare(self, PARAMS)
         sc = read_scenario(self.cfg["scenario"] or None)
-        self.estimator = make_estimator(sc.estimator, sc.Ts)
-        warm_up_estimator(sc.estimator, sc.Ts)
+        est_cfg = dict(sc.estimator)
+        if self.cfg["method"]:
+            est_cfg["method"] = self.cfg["method"]
+        self.estimator = make_estimator(est_cfg, sc.Ts)
+        warm_up_estimator(est_cfg, sc.Ts)
         self.samples = 0
         self.bad_inputs = 0
         self.last = None
@@ -60,7 +68,8 @@ class EstimatorNode(Node):
                 g.t_ns, self.get_name(), "OK" if out.status in ("ok", "startup", "warmup") else "WARN", out.status,
                 {"samples": self.samples, "selected": " ".join(map(str, out.selected)), "status": out.status,
                  "skipped_samples": out.n_skipped, "dropped_filters": out.n_dropped, "models": out.n_models,
-                 "bad_inputs": self.bad_inputs}))
+                 "bad_inputs": self.bad_inputs,
+                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb") if hasattr(out, k)}}))
 
 
 def main(argv=None) -> int:

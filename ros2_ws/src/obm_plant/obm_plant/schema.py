@@ -124,6 +124,17 @@ class EstimatorBlock(StrictModel):
     n_hinf: Annotated[int, Field(ge=1, le=61)] = 10
     detect_pfa: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.05
     comp_fade_s: Annotated[float, Field(ge=0.0, le=1e5)] = 0.0
+    # method: resonant (obm_estimation.resonant.ResonantConfig checks the ranges and the combination)
+    omega_lo: Annotated[float, Field(gt=0.0, le=1e4)] = 1.0
+    omega_hi: Annotated[float, Field(gt=0.0, le=1e4)] = 15.0
+    n_res: Annotated[int, Field(ge=2, le=64)] = 16
+    zeta: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    t_psd: Annotated[float, Field(gt=0.0, le=1e5)] | Annotated[list[Annotated[float, Field(gt=0.0, le=1e5)]], Field(min_length=1, max_length=4)] = [6.4, 12.8]
+    t_avg: Annotated[float, Field(gt=0.0, le=1e5)] | Annotated[list[Annotated[float, Field(gt=0.0, le=1e5)]], Field(min_length=1, max_length=4)] = [1.0, 4.0]
+    t_update: Annotated[float, Field(gt=0.0, le=1e5)] = 1.0
+    t_lik: Annotated[float, Field(gt=0.0, le=1e5)] = 5.0
+    bias_bw_ratio: Annotated[float, Field(gt=0.0, le=1e3)] = 0.05
+    t_first: Annotated[float, Field(gt=0.0, le=1e5)] = 3.0
 
 
 class IntegratorBlock(StrictModel):
