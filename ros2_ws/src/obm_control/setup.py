@@ -18,7 +18,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "controller_node = obm_control.controller_node:main"
+            "controller_node = obm_control.controller_node:main",
+            "obm = obm_control.cli.main:main",
         ],
     },
 )

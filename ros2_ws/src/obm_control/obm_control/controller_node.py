@@ -20,7 +20,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, run_node
+from obm_msgs_py.nodeutil import Param, declare, log_final, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.params import load_rig_params
 from obm_plant.scenario import BASE_SOURCES
@@ -77,6 +77,10 @@ class ControllerNode(Node):
         self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
                                  self._on_estimate, subscription_qos(topics.BASE_ESTIMATE))
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f"law {self.step.law.name} (controller.type {ctype}, design {design or '-'}), base source "
+            f"{self.base_source}, {'lockstep' if self.cfg['lockstep'] else 'realtime'} at "
+            f"{1.0 / self.scenario.Ts:g} Hz, scenario {self.scenario.name}")
 
     def _warm_up(self, ctype, design) -> None:
         """Run one step of a throwaway copy of the law, so compiled kernels load before the first
@@ -114,6 +118,10 @@ class ControllerNode(Node):
         if law is not None:
             self.pending_law = law
             self.active = request
+            self.get_logger().info(f"accepted {law.name} ({', '.join(f'{k} {v}' for k, v in request.items())}): "
+                                   "takes over at the next sample")
+        if base_source != self.base_source:
+            self.get_logger().info(f"base source {self.base_source} -> {base_source}")
         self.base_source = base_source
         return SetParametersResult(successful=True)
 
@@ -189,6 +197,15 @@ class ControllerNode(Node):
                 "samples": self.samples, "switches": self.switches, "rejected_requests": self.rejected_requests,
                 "last_switch_torque_step": self.last_switch_torque_step, "bad_inputs": self.bad_inputs,
                 "errors": self.errors}
+
+    def summary(self) -> str:
+        return (f"{self.samples} samples, law {self.step.law.name}, base source {self.base_source}, "
+                f"{self.switches} switches, {self.rejected_requests} rejected requests, {self.errors} errors, "
+                f"{self.bad_inputs} bad inputs")
+
+    def destroy_node(self):
+        log_final(self)
+        super().destroy_node()
 
     def _diagnostics(self, t_ns: int) -> None:
         self.pub_diag.publish(convert.make_diagnostics(t_ns, self.get_name(), "ERROR" if self.errors else "OK",

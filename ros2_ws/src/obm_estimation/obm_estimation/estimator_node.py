@@ -13,7 +13,7 @@ import numpy as np
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, run_node
+from obm_msgs_py.nodeutil import Param, declare, log_final, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import read_scenario
 
@@ -53,6 +53,10 @@ class EstimatorNode(Node):
                                               publisher_qos(topics.DIAGNOSTICS))
         self.create_subscription(topics.TOPICS[topics.GYRO].msg_class, topics.GYRO, self._on_gyro,
                                  subscription_qos(topics.GYRO))
+        est = self.estimator
+        self.get_logger().info(
+            f"gyro at {1.0 / sc.Ts:g} Hz, FFT window {est.Nw} samples, model rebuilt every {est.M} samples, "
+            f"{est.n_filters} filters, scenario {sc.name}")
 
     def _on_gyro(self, msg) -> None:
         try:
@@ -61,6 +65,7 @@ class EstimatorNode(Node):
             self.bad_inputs += 1
             return
         out = self.estimator.push(g.rate)
+        self._log_changes(self.last, out, g.t_ns)
         self.last = out
         self.samples += 1
         self.pub.publish(convert.make_base_estimate(g.t_ns, out.qb, out.dqb))
@@ -71,6 +76,30 @@ class EstimatorNode(Node):
                 {"samples": self.samples, "selected": " ".join(map(str, out.selected)), "status": out.status,
                  "skipped_samples": out.n_skipped, "dropped_filters": out.n_dropped, "models": out.n_models,
                  "bad_inputs": self.bad_inputs}))
+
+    def _log_changes(self, prev, out, t_ns: int) -> None:
+        """Log the estimator's state changes: model rebuilt, filters dropped, status."""
+        log = self.get_logger()
+        t = f"t = {t_ns * 1e-9:.2f} s"
+        if prev is None or out.n_models != prev.n_models:
+            if out.n_models:
+                log.info(f"model rebuilt (#{out.n_models}) at {t}: window n_m {out.n_m} samples"
+                         + (", no dominant mode: previous model kept" if out.kept_model else ""))
+        if prev is not None and out.n_dropped > prev.n_dropped:
+            log.warning(f"filter dropped at {t} (dropped this model period: mask {out.dropped_mask:#x}, "
+                        f"{out.n_dropped} drops so far)")
+        if prev is None or out.status != prev.status:
+            log.debug(f"status {prev.status if prev else '-'} -> {out.status} at {t}")
+
+    def summary(self) -> str:
+        out = self.last
+        return (f"{self.samples} samples, status {out.status if out else '-'}, {out.n_models if out else 0} models, "
+                f"{out.n_dropped if out else 0} filter drops, {out.n_skipped if out else 0} skipped samples, "
+                f"{self.bad_inputs} bad inputs")
+
+    def destroy_node(self):
+        log_final(self)
+        super().destroy_node()
 
 
 def main(argv=None) -> int:

@@ -121,30 +121,58 @@ def spin_until(executor, done=None, period: float = 1.0) -> None:
         executor.spin_until_future_complete(fut, timeout_sec=period)
 
 
+def log_final(node, how: str = "finished") -> None:
+    """Log the node's last line once: ``<how>: <node.summary()>`` (samples, misses, ...) at INFO."""
+    if getattr(node, "_final_logged", False):
+        return
+    node._final_logged = True
+    summary = getattr(node, "summary", None)
+    node.get_logger().info(f"{how}: {summary()}" if summary else how)
+
+
 def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int:
     """The ``main()`` of a node: init, build, spin until ``finished(node)`` (a Future) completes or
-    the process is interrupted, then shut down cleanly.
+    SIGINT/SIGTERM arrives, then finish the work and shut down cleanly.
 
+    On a signal the node's ``on_stop(reason)`` runs (the plant publishes its final diagnostics), the
+    executor serves ``linger`` more seconds so the last messages go out, and the final log line
+    (:func:`log_final`) says why the node stopped; the exit status is 0, with no traceback. rclpy's
+    own signal handlers are not installed: they would shut the context down before that work.
     A bad scenario or parameter at start-up (ValueError, rclpy ParameterException) is reported in
     one line on stderr with exit status 2; ``node.exit_code`` (default 0) is returned otherwise.
     """
+    import signal
     import sys
 
     import rclpy
     from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
 
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    stop: dict = {}
+
+    def on_signal(signum, _frame):
+        stop.setdefault("reason", f"stopped by {signal.Signals(signum).name}")
+
+    rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = make_node()
         executor = make_executor("events", node.context)
         executor.add_node(node)
-        spin_until(executor, finished(node) if finished else None)
-        if linger > 0:                                   # let the last messages go out
+        done = finished(node) if finished else Future()
+        # finite waits: the Python signal handler runs between them
+        while node.context.ok() and not done.done() and not stop:
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
+        if stop and hasattr(node, "on_stop"):
+            node.on_stop(stop["reason"])
+        if linger > 0 and node.context.ok():            # let the last messages go out
             executor.spin_until_future_complete(Future(), timeout_sec=linger)
+        log_final(node, stop.get("reason", "finished"))
         return int(getattr(node, "exit_code", 0))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     except (ValueError, ParameterException) as exc:
         name = node.get_name() if node is not None else getattr(make_node, "__name__", "node")
@@ -154,3 +182,5 @@ def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, run_node, steady_clock
+from obm_msgs_py.nodeutil import Param, declare, log_final, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
 from .integrator import base_stages
@@ -94,6 +94,11 @@ class PlantNode(Node):
         self._answered = True
         period = 0.002 if self.lockstep else self.Ts
         self.timer = self.create_timer(period, self._on_timer, clock=steady_clock())
+        self.get_logger().info(
+            f"{self.cfg['mode']} at {1.0 / self.Ts:g} Hz for {sc.duration:g} s ({self.n} samples), scenario "
+            f"{sc.name}, controller {sc.controller.get('name', '?')}, base source {sc.base_source}; "
+            + ("waiting for 'start'" if not self.cfg["autostart"] else
+               "starting when " + ", ".join(self.cfg["require_subscribers"]) + " subscribe"))
 
     def _pub(self, name):
         return self.create_publisher(topics.TOPICS[name].msg_class, name, publisher_qos(name))
@@ -118,6 +123,7 @@ class PlantNode(Node):
         if self._ready_since is not None and now - self._ready_since >= self.cfg["settle_time"]:
             self.started = True
             self._t0_wall = time.monotonic()
+            self.get_logger().info(f"started ({self.cfg['mode']})")
             self._publish_sample(0)
 
     # ------------------------------------------------------------------ samples
@@ -166,6 +172,8 @@ class PlantNode(Node):
         if tau is None:
             self._missed()
         else:
+            if self.watchdog.tripped:
+                self.get_logger().info(f"watchdog recovered at sample {self.k}: valid command, torque restored")
             self.watchdog.command()
             if self.lockstep:
                 self.tau = tau
@@ -175,7 +183,11 @@ class PlantNode(Node):
             self._finish_period()
 
     def _missed(self) -> None:
+        was_tripped = self.watchdog.tripped
         if self.watchdog.miss():
+            if not was_tripped:
+                self.get_logger().warning(f"watchdog tripped at sample {self.k}: {self.watchdog.consecutive} "
+                                          "missed periods, zero torque")
             self.tau = np.zeros(2)
             if not self.lockstep:
                 self._arrivals.append((time.monotonic() - self._t0_wall, self.tau))
@@ -280,6 +292,22 @@ class PlantNode(Node):
             self.on_finished()
         if error:
             self.get_logger().error(error)
+        log_final(self, getattr(self, "_stop_reason", "finished"))
+
+    def on_stop(self, reason: str) -> None:
+        """SIGINT/SIGTERM (nodeutil.run_node): end the run here, with the final diagnostics."""
+        self._stop_reason = reason
+        if self.started and not self.done:
+            self._finish()
+
+    def summary(self) -> str:
+        s = self.status()
+        lat = s["latency_us"]
+        p99 = f"{lat['p99'] / 1e3:.2f} ms" if lat["p99"] is not None else "n/a"
+        return (f"{self.k} samples ({s['mode']}), {s['deadline_misses']} deadline misses, "
+                f"{s['missed_periods']} missed periods, {s['watchdog_trips']} watchdog trips, "
+                f"{s['stale_commands']} stale commands, command latency p99 {p99}"
+                + (f", error: {self.error}" if self.error else ""))
 
 
 def _finished(node: PlantNode) -> Future:

@@ -1,4 +1,5 @@
-"""Shared command-line plumbing: clear one-line errors instead of tracebacks."""
+"""The `obm` command (`obm_control.cli.main`) and the command-line plumbing the scripts share:
+clear one-line errors instead of tracebacks, JSON output of numpy values."""
 from __future__ import annotations
 
 import json
@@ -11,13 +12,13 @@ class CliError(Exception):
     """An error to report to the user as one line (exit status 2)."""
 
 
-def run_main(main, argv=None) -> int:
-    """Call ``main(argv)``; expected errors become ``error: …`` on stderr and exit status 2."""
+def expected_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that are the user's input errors (reported in one line, exit status 2)."""
     from obm_plant.params import ParamError
     from obm_plant.scenario import ScenarioError
 
-    from .laws import LawError
-    from .runner import SimulationError
+    from ..laws import LawError
+    from ..runner import SimulationError
     expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError]
     try:
         from obm_msgs_py.nodeutil import ParameterFileError
@@ -25,9 +26,15 @@ def run_main(main, argv=None) -> int:
         expected += [ParameterFileError, InvalidParameterValueException, ParameterException]
     except ImportError:      # pragma: no cover - headless use without ROS
         pass
+    return tuple(expected)
+
+
+def run_main(main, argv=None) -> int:
+    """Call ``main(argv)``; expected errors become ``error: …`` on stderr and exit status 2."""
+    expected = expected_errors()
     try:
         return main(argv) or 0
-    except tuple(expected) as exc:
+    except expected as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
