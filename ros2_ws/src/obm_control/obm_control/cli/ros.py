@@ -75,7 +75,9 @@ def settled(read, timeout: float, quiet: float = 0.5, period: float = 0.05):
     """Discovery handshake for graph listings: poll ``read()`` until it returns a non-empty value
     that has not changed for ``quiet`` seconds, or ``timeout`` passes; returns the last value.
 
-    DDS has no "discovery complete" event; ros2cli without its daemon spins a fixed time instead.
+    DDS has no "discovery complete" event (ros2cli without its daemon spins a fixed time instead).
+    Fast DDS participants announce themselves every 3 s and a busy process answers late, so on a
+    loaded machine a quiet period shorter than that can miss a process: ``--spin-time 4`` is thorough.
     """
     deadline = time.monotonic() + timeout
     last, since = read(), time.monotonic()

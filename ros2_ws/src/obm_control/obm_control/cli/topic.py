@@ -86,6 +86,9 @@ def echo_arguments(parser) -> None:
     parser.add_argument("--once", action="store_true", help="print the first message and exit")
     parser.add_argument("--field", metavar="PATH",
                         help="print only this field: dotted path, integers index arrays (position.1)")
+    parser.add_argument("--filter", metavar="EXPR", dest="filter_expr",
+                        help="Python expression of the message m; only messages where it is true are printed, "
+                             "e.g. \"m.status[0].name == 'plant_node'\" (as ros2 topic echo --filter)")
     parser.add_argument("--flow-style", action="store_true", help="print each message on one line")
     add_ros_arguments(parser)
 
@@ -94,6 +97,7 @@ def echo(args) -> int:
     topic = args.topic if args.topic.startswith("/") else "/" + args.topic
     with cli_node(args) as (node, executor):
         cls = _message_class(topic_type(node, topic, args.timeout))
+        keep = _filter(args.filter_expr)
         queue: collections.deque = collections.deque()
         node.create_subscription(cls, topic, lambda msg: queue.append(msg), matching_qos(node, topic))
         printed = 0
@@ -102,7 +106,10 @@ def echo(args) -> int:
             while True:
                 executor.spin_once(timeout_sec=0.05)
                 while queue:
-                    value = select(to_plain(queue.popleft()), args.field)
+                    msg = queue.popleft()
+                    if not keep(msg):
+                        continue
+                    value = select(to_plain(msg), args.field)
                     text = to_yaml(value) if not args.flow_style else _flow(value)
                     sys.stdout.write(text + ("" if text.endswith("\n") else "\n") + "---\n")
                     sys.stdout.flush()
@@ -113,6 +120,23 @@ def echo(args) -> int:
                     raise CliError(f"no message on {topic} within {args.timeout:g} s")
         except KeyboardInterrupt:
             return 0
+
+
+def _filter(expr: str | None):
+    """``m -> bool`` from a ``--filter`` expression (an expression that fails is false)."""
+    if not expr:
+        return lambda m: True
+    try:
+        code = compile(expr, "--filter", "eval")
+    except SyntaxError as exc:
+        raise CliError(f"--filter {expr!r} is not a Python expression: {exc.msg}") from None
+
+    def keep(m) -> bool:
+        try:
+            return bool(eval(code, {"__builtins__": __builtins__, "math": math}, {"m": m}))  # noqa: S307
+        except Exception:                 # noqa: BLE001 - e.g. an index out of range: not this message
+            return False
+    return keep
 
 
 def _flow(value) -> str:

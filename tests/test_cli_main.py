@@ -1,0 +1,151 @@
+"""The `obm` command without a running graph: dispatch, pass-through, error style, message fields."""
+from __future__ import annotations
+
+import array
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def obm(*args, env=None, timeout=120):
+    return subprocess.run([sys.executable, "-m", "obm_control.cli", *args], capture_output=True, text=True,
+                          env=dict(os.environ, **(env or {})), timeout=timeout)
+
+
+def one_line_error(p, code=None):
+    """The project's error style: non-zero exit, exactly one line on stderr, no traceback."""
+    assert p.returncode != 0 if code is None else p.returncode == code, (p.returncode, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+    return lines[0]
+
+
+def test_help_lists_every_offered_verb_and_hides_missing_scripts():
+    from obm_control.cli.registry import VERBS
+    p = obm("--help")
+    assert p.returncode == 0
+    for v in VERBS:
+        offered = v.handler is not None or (ROOT / "scripts" / v.script).is_file()
+        assert (f"  {v.name} " in p.stdout) is offered, v.name
+
+
+def test_script_help_is_the_scripts_own_plus_examples():
+    p = obm("simulate", "--help")
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("usage: obm simulate")
+    assert "--base-source" in p.stdout and "--payload-width" in p.stdout     # the script's own options
+    assert "examples:\n  obm simulate" in p.stdout
+
+
+def test_script_output_equals_running_the_script():
+    args = ["--duration", "3", "--controller", "K22", "--json"]
+    direct = subprocess.run([sys.executable, str(ROOT / "scripts/simulate.py"), *args], capture_output=True,
+                            text=True)
+    via = obm("simulate", *args)
+    assert via.returncode == direct.returncode == 0, via.stderr
+    a, b = yaml.safe_load(direct.stdout), yaml.safe_load(via.stdout)
+    for k in ("rmse", "peak_torque", "saturated_fraction", "controller"):
+        assert a[k] == b[k], k
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["simulate", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    (["simulate", "no_such_scenario"], "no_such_scenario"),
+    (["frobnicate"], "unknown command 'frobnicate'"),
+    (["bag", "frobnicate"], "allowed: info, analyze, play, convert"),
+    (["bag", "info", "/no/such/bag.mcap"], "does not exist"),
+    (["bag", "convert", "/no/such/bag.mcap", "--to", "xlsx", "out"], "invalid choice: 'xlsx'"),
+    (["topic", "echo"], "the following arguments are required: topic"),
+])
+def test_errors_are_one_line(args, needle):
+    assert needle in one_line_error(obm(*args))
+
+
+def test_new_script_verbs_appear_when_the_file_exists_and_get_argv_unchanged(tmp_path):
+    (tmp_path / "campaign.py").write_text(
+        "import argparse, json, sys\n"
+        "def main(argv=None):\n"
+        "    ap = argparse.ArgumentParser(description='fake campaign')\n"
+        "    ap.add_argument('--grid', nargs='+')\n"
+        "    ap.add_argument('--boom', action='store_true')\n"
+        "    a = ap.parse_args(argv)\n"
+        "    if a.boom:\n"
+        "        raise RuntimeError('kaboom\\nsecond line')\n"
+        "    print(json.dumps({'argv': sys.argv[1:], 'grid': a.grid}))\n"
+        "    return 3\n"
+        "if __name__ == '__main__':\n"
+        "    sys.exit(main())\n")
+    env = {"OBM_SCRIPTS_DIR": str(tmp_path)}
+    assert "  campaign " in obm("--help", env=env).stdout
+    assert "  smc study " not in obm("--help", env=env).stdout
+    p = obm("campaign", "--grid", "a b", "--", "x", env=env)   # an unknown '--' flows to the script too
+    assert p.returncode == 2 and "unrecognized arguments: -- x" in one_line_error(p)
+    p = obm("campaign", "--grid", "a b", "c", env=env)
+    assert p.returncode == 3, p.stderr                          # the script's exit status
+    assert yaml.safe_load(p.stdout) == {"argv": ["--grid", "a b", "c"], "grid": ["a b", "c"]}
+    assert one_line_error(obm("campaign", "--boom", env=env), 1) == "obm campaign: error: RuntimeError: kaboom"
+    assert "needs scripts/smc_study.py" in one_line_error(obm("smc", "study", env=env), 2)
+
+
+def test_message_to_yaml_and_flat_columns():
+    from sensor_msgs.msg import Imu, JointState
+
+    from obm_control.cli.fields import flatten, select, to_plain, to_yaml
+    js = JointState()
+    js.header.stamp.sec, js.header.stamp.nanosec = 12, 340000000
+    js.name = ["qb", "q1", "q2"]
+    js.position = [0.1, -2.5e-7, float("nan")]
+    plain = yaml.safe_load(to_yaml(to_plain(js)))
+    assert list(plain) == ["header", "name", "position", "velocity", "effort"]     # JointState field order
+    assert plain["header"] == {"stamp": {"sec": 12, "nanosec": 340000000}, "frame_id": ""}
+    assert plain["position"][:2] == [0.1, -2.5e-7] and math.isnan(plain["position"][2])
+    assert plain["velocity"] == [] and plain["name"] == ["qb", "q1", "q2"]
+    assert select(to_plain(js), "position.1") == -2.5e-7 and select(to_plain(js), "header.stamp.sec") == 12
+    imu = Imu()
+    imu.angular_velocity.z = 0.25
+    imu.orientation_covariance[0] = -1.0                         # fixed-size float64[9]: a NumPy array
+    cols = dict(flatten(to_plain(imu)))
+    assert cols["angular_velocity.z"] == 0.25 and cols["orientation_covariance[0]"] == -1.0
+    assert sum(k.startswith("orientation_covariance[") for k in cols) == 9
+    assert all(isinstance(v, (int, float, str)) for v in cols.values())
+    assert isinstance(to_plain(array.array("d", [1.5]))[0], float)
+
+
+def test_rate_statistics_match_numpy():
+    from obm_control.cli.topic import RateStats
+    rng = np.random.default_rng(3)
+    t = np.cumsum(0.01 + 0.001 * rng.standard_normal(500))
+    st = RateStats(window=200)
+    for x in t:
+        st.add(float(x))
+    s = st.summary()
+    d = np.diff(t[-200:])
+    assert s["window"] == 200
+    assert s["rate"] == pytest.approx(1 / d.mean(), rel=1e-12)
+    assert s["min"] == pytest.approx(d.min()) and s["max"] == pytest.approx(d.max())
+    assert s["std"] == pytest.approx(d.std(), rel=1e-9)
+
+
+def test_param_value_parsing_follows_the_parameter_type():
+    from obm_control.cli.param import parse_value
+    assert parse_value("5", 3) == 5.0 and isinstance(parse_value("5", 3), float)   # double parameter
+    assert parse_value("0012", 4) == "0012"                                          # string: text as given
+    assert parse_value("K22", 4) == "K22" and parse_value("true", 1) is True
+    assert parse_value("[1, 2]", 8) == [1.0, 2.0]
+
+
+def test_legacy_cli_module_still_importable():
+    from obm_control.cli import CliError, dumps, run_main, to_jsonable   # noqa: F401  (scripts use these)
+    assert dumps({"a": np.float64(1.5), "b": np.arange(2)}) == '{"a": 1.5, "b": [0, 1]}'
+
+    def bad(_argv):
+        raise CliError("key 'x' must be one of a, b")
+    assert run_main(bad) == 2
