@@ -238,7 +238,8 @@ def leaves(msg, prefix=""):
     """Leaf paths of a rosbags message (written independently of obm's flattener)."""
     if dataclasses.is_dataclass(msg):
         out = {}
-        for f in dataclasses.fields(msg):
+        # ROS field names are lower case; rosbags also lists __msgtype__ and the CONSTANTS as fields
+        for f in (f for f in dataclasses.fields(msg) if not f.name.startswith("__") and not f.name.isupper()):
             out.update(leaves(getattr(msg, f.name), f"{prefix}.{f.name}" if prefix else f.name))
         return out
     if isinstance(msg, (list, tuple, np.ndarray)):
