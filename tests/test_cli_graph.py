@@ -155,15 +155,48 @@ def test_topic_echo_once_prints_a_joint_state_as_yaml(hand_graph):
 
 
 def test_topic_hz_of_joint_states_is_100_hz_in_realtime(hand_graph):
+    """100 ± 2 Hz while the plant keeps its 100 Hz; the plant's own stamps are the reference, so a
+    plant starved by a loaded machine (ticks late, fewer samples) is not blamed on the tool."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from obm_msgs_py.qos import subscription_qos
     domain, _ = hand_graph
-    p = obm(domain, "topic", "hz", "/obm/joint_states", "--duration", "6", "--timeout", "30")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    stamps = []
+    try:
+        node = rclpy.create_node("_hz_reference", context=ctx)
+        node.create_subscription(JointState, "/obm/joint_states",
+                                 lambda m: stamps.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec),
+                                 subscription_qos("/obm/joint_states"))
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        stop = threading.Event()
+        th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+        th.start()
+        try:
+            p = obm(domain, "topic", "hz", "/obm/joint_states", "--duration", "8", "--timeout", "30")
+        finally:
+            stop.set()
+            th.join()
+            ex.shutdown()
+    finally:
+        ctx.try_shutdown()
     assert p.returncode == 0, p.stderr
     reports = re.findall(r"average rate: ([\d.]+)\n\tmin: ([\d.]+)s max: ([\d.]+)s std dev: ([\d.]+)s window: (\d+)",
                          p.stdout)
     assert reports, p.stdout
     rate, lo, hi, std, window = map(float, reports[-1])
-    assert rate == pytest.approx(100.0, abs=2.0)
-    assert lo <= 1.0 / rate <= hi and window > 300
+    assert lo <= 1.0 / rate <= hi and window > 400
+    # the plant's rate over the same stretch of samples (the last `window` of those both saw)
+    st = np.array(stamps)
+    assert len(st) >= window
+    ref = (window - 1) / (st[-1] - st[-int(window)]) if st[-1] > st[-int(window)] else 0.0
+    assert rate == pytest.approx(ref, abs=2.0)
+    if abs(ref - 100.0) < 0.5:                     # the plant kept time: the ros2-style figure is 100 Hz
+        assert rate == pytest.approx(100.0, abs=2.0)
 
 
 def test_param_list_and_get(hand_graph):

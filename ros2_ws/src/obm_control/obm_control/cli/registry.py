@@ -22,6 +22,7 @@ class Verb:
     script: str | None = None       # file name under scripts/ (script verb)
     handler: str | None = None      # "module:function" in obm_control.cli (native verb)
     examples: tuple[str, ...] = ()
+    loop: bool = False              # offer --loop (run the script again until Ctrl-C) if it has none
 
     @property
     def name(self) -> str:
@@ -80,7 +81,8 @@ VERBS: tuple[Verb, ...] = (
     Verb(("bag", "analyze"), "recompute a run's metrics from its bag, draw the figures", script="analyze_bag.py",
          examples=("obm bag analyze runs/run.mcap", "obm bag analyze runs/run.mcap --json --plot figs/")),
     Verb(("bag", "play"), "republish a bag's topics with their recorded timing", script="replay_bag.py",
-         examples=("obm bag play runs/run.mcap", "obm bag play runs/run.mcap --rate 5 --topics /obm/gyro")),
+         loop=True, examples=("obm bag play runs/run.mcap", "obm bag play runs/run.mcap --rate 5 --topics /obm/gyro",
+                              "obm bag play runs/run.mcap --loop")),
     Verb(("bag", "convert"), "one CSV or Parquet file per topic, flattened fields", handler="bag:convert",
          examples=("obm bag convert runs/run.mcap --to csv out/", "obm bag convert runs/run.mcap --to parquet out/")),
 )

@@ -77,13 +77,32 @@ def _exec_as_main(path: Path) -> None:
 
 
 def run_script(verb, argv) -> int:
-    """Run the verb's script with ``argv``; its exit status. ``--help`` also prints the examples."""
+    """Run the verb's script with ``argv``; its exit status. ``--help`` also prints the examples.
+
+    A verb with ``loop`` whose script has no ``--loop`` of its own takes ``--loop``: the script runs
+    again as long as it succeeds (until Ctrl-C).
+    """
     path = script_path(verb)
     prog = f"obm {verb.name}"
     if path is None:
         where = scripts_dir()
         raise CliError(f"'{prog}' needs scripts/{verb.script}, which is not in "
                        + (str(where) if where else "any scripts/ directory found (set OBM_SCRIPTS_DIR)"))
+    if verb.loop and "--loop" in argv and b"--loop" not in path.read_bytes():
+        rest = [a for a in argv if a != "--loop"]
+        while (code := _run_once(verb, path, prog, rest)) == 0:
+            pass
+        return 0 if code == 130 else code              # Ctrl-C is how a loop ends
+    code = _run_once(verb, path, prog, argv)
+    if code == 0 and any(a in ("-h", "--help") for a in argv):
+        if verb.loop and b"--loop" not in path.read_bytes():
+            sys.stdout.write("\nobm adds:\n  --loop                play again when the end is reached (until Ctrl-C)\n")
+        if verb.examples:
+            sys.stdout.write(examples_text(verb))
+    return code
+
+
+def _run_once(verb, path: Path, prog: str, argv) -> int:
     code = 0
     with _script_environment(path, prog, argv):
         try:
@@ -95,8 +114,6 @@ def run_script(verb, argv) -> int:
     elif not isinstance(code, int):
         print(code, file=sys.stderr)
         code = 1
-    if code == 0 and any(a in ("-h", "--help") for a in argv) and verb.examples:
-        sys.stdout.write(examples_text(verb))
     return code
 
 
