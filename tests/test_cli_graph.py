@@ -245,14 +245,15 @@ def test_nodes_stop_cleanly_on_signal_with_final_log_and_diagnostics(sig):
 
 def test_log_level_is_honoured():
     domain = new_domain()
-    p = Proc([sys.executable, "-m", "obm_estimation.estimator_node", "--ros-args", "--log-level", "warn"], domain)
-    q = Proc([sys.executable, "-m", "obm_estimation.estimator_node", "--ros-args", "-r", "__node:=est2"], domain)
-    q.wait_line(r"\[est2\]: gyro at", STARTUP)
-    assert p.p.poll() is None
-    p.stop(signal.SIGTERM)
-    q.stop(signal.SIGTERM)
-    assert p.p.returncode == 0 and "[INFO]" not in p.stderr, p.stderr
-    assert q.p.returncode == 0 and "[est2]: stopped by SIGTERM" in q.stderr
+    p = Proc([sys.executable, "-m", "obm_estimation.estimator_node", "--ros-args", "-r", "__node:=est_warn",
+              "--log-level", "warn"], domain)
+    try:
+        # handshake: the node is up (its parameter service answers); it has logged nothing at INFO
+        g = obm(domain, "param", "get", "est_warn", "diagnostics_period", "--timeout", str(STARTUP))
+        assert g.returncode == 0 and g.stdout.strip() == "Double value is: 1.0", g.stderr
+    finally:
+        code = p.stop(signal.SIGTERM)
+    assert code == 0 and p.stderr == "", p.stderr
 
 
 # ---------------------------------------------------------------------------------------------- rig + bags

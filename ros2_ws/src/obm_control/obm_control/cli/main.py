@@ -12,7 +12,7 @@ import importlib
 import os
 import sys
 
-from . import CliError, expected_errors
+from . import expected_errors
 from .registry import VERBS, Verb
 from .scripts import examples_text, run_script, script_path
 

@@ -118,7 +118,7 @@ def set_param(args) -> int:
         res = call(node, executor, SetParameters, f"{fq}/set_parameters",
                    SetParameters.Request(parameters=[msg]), args.timeout).results[0]
     if not res.successful:
-        print(f"obm param set: error: setting parameter failed" + (f": {res.reason}" if res.reason else ""),
+        print("obm param set: error: setting parameter failed" + (f": {res.reason}" if res.reason else ""),
               file=sys.stderr)
         return 1
     print("Set parameter successful" + (f": {res.reason}" if res.reason else ""))

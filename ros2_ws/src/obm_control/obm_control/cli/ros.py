@@ -105,7 +105,7 @@ def wait_for_node(node, name: str, timeout: float) -> str:
     if wait_for(lambda: fq in node.get_fully_qualified_node_names(), timeout):
         return fq
     seen = sorted(n for n in node.get_fully_qualified_node_names() if not n.split("/")[-1].startswith("_"))
-    raise CliError(f"node {fq} not found within {timeout:g} s (domain {os.environ.get('ROS_DOMAIN_ID', '0')}); "
+    raise CliError(f"node {fq} not found within {timeout:g} s (domain {node.context.get_domain_id()}); "
                    f"nodes seen: {', '.join(seen) if seen else 'none (is the rig running?)'}")
 
 

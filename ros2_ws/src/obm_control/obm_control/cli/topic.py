@@ -24,12 +24,14 @@ def list_topics_arguments(parser) -> None:
 
 def list_topics(args) -> int:
     with cli_node(args) as (node, _executor):
-        # our own node's /rosout and /parameter_events do not count as having discovered the graph
-        others = lambda: set(node.get_fully_qualified_node_names()) - {node.get_fully_qualified_name()}  # noqa: E731
-        topics = settled(lambda: sorted((n, tuple(t)) for n, t in node.get_topic_names_and_types()) if others()
-                         else [], args.timeout, args.spin_time)
-        if not topics:
-            topics = sorted((n, tuple(t)) for n, t in node.get_topic_names_and_types())
+        def read():
+            return sorted((n, tuple(t)) for n, t in node.get_topic_names_and_types())
+
+        def read_once_others_seen():
+            # our own node's /rosout and /parameter_events do not count as having discovered the graph
+            others = set(node.get_fully_qualified_node_names()) - {node.get_fully_qualified_name()}
+            return read() if others else []
+        topics = settled(read_once_others_seen, args.timeout, args.spin_time) or read()
     if args.count_topics:
         print(len(topics))
         return 0
