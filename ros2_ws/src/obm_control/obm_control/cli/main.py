@@ -109,6 +109,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:              # `obm ... | head`: the reader left; exit quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except SystemExit as exc:            # argparse --help / errors of native verbs
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except expected_errors() as exc:
