@@ -14,6 +14,7 @@ drifting gyro, a non-finite state or an unreachable position target) returns ``N
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 
@@ -166,6 +167,22 @@ def _gyro_samples(gyro, dqb: np.ndarray) -> np.ndarray:
 
 
 _EMPTY = np.zeros((1, 1))
+_STAGES: dict = {}
+
+
+def _stages(scenario, plant):
+    """base_stages() of the run, cached per base motion and sampling (cells of a campaign share them)."""
+    key = (json.dumps(scenario.oscillation, sort_keys=True), scenario.onset, scenario.duration, scenario.Ts,
+           scenario.n_steps, plant.nsub)
+    if key not in _STAGES:
+        if len(_STAGES) > 64:
+            _STAGES.clear()
+        n, Ts = scenario.n_steps, scenario.Ts
+        stages = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
+        for a in stages:
+            a.setflags(write=False)
+        _STAGES[key] = stages
+    return _STAGES[key]
 
 
 def supported(scenario, law) -> bool:
@@ -186,7 +203,7 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
     if not supported(scenario, law):
         return None
     Ts, n = scenario.Ts, scenario.n_steps
-    QB, DQB, DDQB = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
+    QB, DQB, DDQB = _stages(scenario, plant)
     y = _gyro_samples(gyro, DQB[:, 0])
     if isinstance(law, PID):
         code, gains = LAW_PID, np.array(law._gains, dtype=float)

@@ -1,0 +1,158 @@
+"""Campaign engines: in-process, a forked process pool, or Dask (LocalCluster or a scheduler address).
+
+Every engine runs the same unit of work, :func:`~.cells.run_chunk` on a list of tasks, so the rows
+are the same bit for bit whichever engine ran them (only the wall-time columns differ). The parent
+writes each finished chunk to the store at once (:class:`~.store.Store`) and shows a tqdm progress
+bar with an ETA. Workers are warmed once (compiled kernels loaded per law and base source) — the pool
+forks after the parent warmed up; Dask workers run the warm-up through ``Client.run``.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from .cells import git_commit, make_task, run_chunk, warm_up
+from .store import Store, axis_types
+
+
+class CampaignInterrupted(RuntimeError):
+    """Ctrl-C or SIGTERM: the rows finished so far are stored; ``--resume`` continues."""
+
+
+def _chunks(tasks, workers: int, chunk: int | None):
+    if chunk is None:
+        chunk = max(1, min(32, len(tasks) // (8 * max(1, workers)) or 1))
+    return [tasks[i:i + chunk] for i in range(0, len(tasks), chunk)]
+
+
+def _serial(chunks, commit):
+    for c in chunks:
+        yield run_chunk(c, commit)
+
+
+def _pool(chunks, commit, workers, state):
+    warm_up([t for c in chunks for t in c])          # load kernels before forking
+    pool = mp.get_context("fork").Pool(workers)
+    state["close"] = pool.terminate
+    try:
+        for rows in pool.imap_unordered(_run_chunk_star, [(c, commit) for c in chunks], chunksize=1):
+            yield rows
+        pool.close()
+        pool.join()
+    finally:
+        pool.terminate()
+
+
+def _run_chunk_star(args):
+    return run_chunk(*args)
+
+
+def _dask(chunks, commit, workers, address, state):
+    from dask.distributed import Client, LocalCluster, as_completed
+    cluster = None
+    if address == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=40)
+        client = Client(cluster)
+    else:
+        client = Client(address, timeout=30)
+
+    def close():
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    state["close"] = close
+    try:
+        tasks = [t for c in chunks for t in c]
+        client.run(warm_up, tasks)
+        state["t_ready"] = time.perf_counter()
+        futures = client.map(run_chunk, chunks, commit=commit, pure=False)
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        close()
+
+
+def engine_name(workers: int, dask: str | None) -> str:
+    if dask:
+        return "dask-local" if dask == "local" else f"dask:{dask}"
+    return "serial" if workers == 1 else "pool"
+
+
+def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None = None, resume: bool = False,
+                 progress: bool = True, chunk: int | None = None) -> dict:
+    """Run the missing cells of ``campaign`` into ``out``; the summary dict (see scripts/campaign.py).
+
+    Raises :class:`CampaignInterrupted` on Ctrl-C/SIGTERM (finished rows stay stored).
+    """
+    from .spec import CampaignError
+    t0 = time.perf_counter()
+    workers = workers or os.cpu_count() or 1
+    store = Store(out)
+    done = store.done_ids()
+    if done and not resume:
+        raise CampaignError(f"--out {out} already holds {len(done)} rows; pass --resume to add the missing "
+                            "cells or choose another directory")
+    todo = [c for c in campaign.cells if c.cell_id not in done]
+    tasks = [make_task(campaign.scenario, c) for c in todo]
+    types = axis_types(campaign.cells)
+    commit = git_commit()
+    chunks = _chunks(tasks, workers, chunk)
+    engine = engine_name(workers, dask)
+    state: dict = {}
+    if dask:
+        gen = _dask(chunks, commit, workers, dask, state)
+    elif workers == 1 or len(chunks) < 2:
+        gen = _serial(chunks, commit)
+    else:
+        gen = _pool(chunks, commit, workers, state)
+    from tqdm import tqdm
+    bar = tqdm(total=len(tasks), unit="run", desc=campaign.name, file=sys.stderr, disable=not progress,
+               dynamic_ncols=True)
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+    in_main = _in_main_thread()
+    if in_main:
+        signal.signal(signal.SIGTERM, on_term)
+    n_new = 0
+    t_run = time.perf_counter()
+    try:
+        for rows in gen:
+            store.write_part(rows, types)
+            n_new += len(rows)
+            bar.update(len(rows))
+    except KeyboardInterrupt:
+        gen.close()
+        raise CampaignInterrupted(f"interrupted: {n_new} new rows stored in {out}; rerun with --resume") from None
+    finally:
+        bar.close()
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+    t_end = time.perf_counter()
+    table = store.consolidate({c.cell_id: c.index for c in campaign.cells})
+    wall = time.perf_counter() - t0
+    errors = sum(1 for e in table.column("error").to_pylist() if e) if table is not None else 0
+    summary = {
+        "campaign": campaign.name, "n_cells": len(campaign.cells), "n_runs": n_new, "n_resumed": len(done),
+        "n_errors": errors, "wall_s": wall, "runs_per_s": n_new / wall if wall > 0 else 0.0,
+        "run_wall_s": t_end - state.get("t_ready", t_run), "engine": engine, "workers": workers,
+        "out": str(Path(out)), "skipped": [m for m, _ in campaign.skipped],
+    }
+    Path(out).mkdir(parents=True, exist_ok=True)
+    (Path(out) / "campaign.json").write_text(json.dumps({"campaign": campaign.name, "source": campaign.path,
+                                                         "n_cells": len(campaign.cells),
+                                                         "skipped": summary["skipped"]}, indent=1, sort_keys=True)
+                                             + "\n")
+    return summary
+
+
+def _in_main_thread() -> bool:
+    import threading
+    return threading.current_thread() is threading.main_thread()
