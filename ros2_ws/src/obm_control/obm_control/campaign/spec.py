@@ -112,7 +112,7 @@ class CampaignModel(BaseModel):
     name: str
     description: str = ""
     scenario: str = "default"
-    axes: dict[str, Union[list[Any], Range, ControllerAxis]] = {}
+    axes: dict[str, Any] = {}
     cells: list[dict[str, Any]] = []
     rules: list[Rule] = []
 
@@ -146,7 +146,25 @@ class Campaign:
 
 
 def _loc(err) -> str:
-    return ".".join(str(p) for p in err["loc"] if not str(p).startswith(("list[", "function-", "Range", "Controller")))
+    return ".".join(str(p) for p in err["loc"])
+
+
+def _validate(model, data, where: str):
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(x for x in (where, _loc(err)) if x)
+        raise CampaignError(f"campaign key '{loc}': {err['msg']}") from None
+
+
+def _axis(key: str, val):
+    """An axis: a non-empty list, a range mapping, or (controller) an include/exclude mapping."""
+    if isinstance(val, dict):
+        return _validate(ControllerAxis if key == "controller" else Range, val, f"axes.{key}")
+    if not isinstance(val, list):
+        val = [val]
+    return val
 
 
 def available_controllers(design_dir: Path | None = None) -> dict:
@@ -206,11 +224,8 @@ def parse_campaign(data, name: str = "campaign", path: str = "", present: dict |
     """Validate a campaign mapping and expand its cells (rules applied, absent controllers skipped)."""
     if not isinstance(data, dict):
         raise CampaignError(f"campaign {name!r} must be a YAML mapping, got {type(data).__name__}")
-    try:
-        m = CampaignModel.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        raise CampaignError(f"campaign key '{_loc(err)}': {err['msg']}") from None
+    m = _validate(CampaignModel, data, "")
+    m.axes = {k: _axis(k, v) for k, v in m.axes.items()}
     for key in list(m.axes) + [k for c in m.cells for k in c]:
         scenario_path(key)
     for i, r in enumerate(m.rules):

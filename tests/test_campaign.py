@@ -1,0 +1,171 @@
+"""Campaigns: spec validation, rows equal to simulate.py --json, crash-safe resume, Dask == pool."""
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from obm_control.campaign.cells import TIMING_COLUMNS
+from obm_control.campaign.engine import run_campaign
+from obm_control.campaign.spec import CampaignError, load_campaign, parse_campaign
+from obm_control.campaign.store import Store
+
+ROOT = Path(__file__).resolve().parents[1]
+CAMPAIGN = [sys.executable, str(ROOT / "scripts" / "campaign.py")]
+PRESENT_NOW = {n: None for n in ("PID", "K11", "K12", "K13", "K21", "K22", "K23")}
+DK = {f"K{i}b{j}red": 0.01 for i in (1, 2) for j in (1, 2, 3)}
+
+
+def rows(table):
+    """Rows without the wall-time columns, in table order."""
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in table.to_pylist()]
+
+
+def write(tmp_path, data, name="c.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    return p
+
+
+def test_robust_campaign_cells_and_constraints():
+    camp = load_campaign("robust", present=PRESENT_NOW)
+    assert len(camp.cells) == 3 * 11 * 3 * 3                     # 297: PID + K1j + K2j per oscillation
+    osc_of = {"1": "single", "2": "double", "3": "bretschneider"}
+    for c in camp.cells:
+        ctrl = c.values["controller"]
+        if ctrl != "PID":
+            assert c.values["oscillation"] == osc_of[ctrl[-1]]
+    assert sorted({c.values["payload_width_mm"] for c in camp.cells}) == list(range(11))
+    later = load_campaign("robust", present={**PRESENT_NOW, **DK, "K22_100Hz_copy": 0.001})
+    assert len(later.cells) == 495                              # once the D-K designs exist
+    assert not any(c.values["controller"] == "K22_100Hz_copy" for c in later.cells)
+
+
+def test_absent_controllers_are_skipped_with_a_message():
+    camp = load_campaign("smc", present=PRESENT_NOW)
+    assert {c.values["controller"] for c in camp.cells} == {"PID"}
+    assert all(c.values["Ts"] == 0.001 for c in camp.cells)
+    msgs = [m for m, n in camp.skipped]
+    assert any("'SMC-I' is not available" in m and "99 cells" in m for m in msgs)
+    with_smc = load_campaign("smc", present={**PRESENT_NOW, "SMC-I": None})
+    assert len(with_smc.cells) == 2 * 99
+
+
+@pytest.mark.parametrize("data,key", [
+    ({"name": "x", "axes": {"payload_widht_mm": [1]}}, "payload_widht_mm"),
+    ({"name": "x", "axes": {"payload_width_mm": {"start": 0, "stop": 1, "step": 0}}}, "axes.payload_width_mm"),
+    ({"name": "x", "axis": {}}, "axis"),
+    ({"axes": {"Ts": [0.01]}}, "name"),
+    ({"name": "x", "rules": [{"when": {"controler": "K*"}, "only": {"oscillation": ["single"]}}]}, "controler"),
+])
+def test_bad_campaign_names_the_key(data, key):
+    with pytest.raises(CampaignError) as exc:
+        parse_campaign(data, present=PRESENT_NOW)
+    assert key in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_bad_campaign_file_cli_one_line(tmp_path):
+    p = write(tmp_path, {"name": "x", "axes": {"payload_width_mm": {"start": 0, "stop": 2, "stepp": 1}}})
+    r = subprocess.run(CAMPAIGN + [str(p), "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "axes.payload_width_mm" in lines[0] and "stepp" in lines[0], r.stderr
+    bad_value = write(tmp_path, {"name": "x", "axes": {"payload_width_mm": [11]}}, "v.yaml")
+    r = subprocess.run(CAMPAIGN + [str(bad_value), "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2 and "payload_width_mm" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_three_random_cells_equal_simulate_json(tmp_path):
+    camp = load_campaign("robust")
+    rng = random.Random(10)
+    picks = rng.sample(camp.cells, 3)
+    camp.cells = picks
+    run_campaign(camp, tmp_path / "o", workers=1, progress=False)
+    table = pq.read_table(tmp_path / "o" / "results.parquet").to_pylist()
+    assert [r["cell_id"] for r in table] == [c.cell_id for c in sorted(picks, key=lambda c: c.index)]
+    for row in table:
+        v = {k: row[k] for k in ("problem", "oscillation", "payload_width_mm", "encoder_resolution_deg")}
+        out = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), f"{v['problem']}_{v['oscillation']}",
+                              "--controller", row["controller_axis"], "--payload-width", repr(v["payload_width_mm"]),
+                              "--resolution", repr(v["encoder_resolution_deg"]), "--json"],
+                             capture_output=True, text=True, check=True).stdout
+        ref = json.loads(out)
+        assert set(ref) <= set(row)
+        for k, val in ref.items():
+            if k not in TIMING_COLUMNS:
+                assert row[k] == val, k
+        assert row["error"] == "" and row["git_commit"] and len(row["scenario_sha256"]) == 64
+        assert row["design_sha256"] == ("" if row["controller"] == "PID" else
+                                        __import__("hashlib").sha256((ROOT / row["design_file"]).read_bytes()).hexdigest())
+
+
+SLOW = {  # per-sample path (estimator base source): slow enough to be killed half-way
+    "name": "slow", "scenario": "attitude_global_double",
+    "axes": {"controller": ["PID", "K22"], "payload_width_mm": {"start": 0, "stop": 9, "step": 1},
+             "base_source": ["estimator"], "duration": [4.0]},
+}
+
+
+def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
+    p = write(tmp_path, SLOW)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(CAMPAIGN + [str(p), "--out", str(out), "--workers", "1", "--chunk", "1", "--no-progress"],
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list((out / "parts").glob("part-*.parquet"))) >= 4 if (out / "parts").is_dir() else False:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "campaign finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = Store(out).read()
+    assert 4 <= partial.num_rows < 20 and not (out / "results.parquet").exists()
+    r = subprocess.run(CAMPAIGN + [str(p), "--out", str(out), "--resume", "--json", "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["n_resumed"] == partial.num_rows and summary["n_runs"] == 20 - partial.num_rows
+    resumed = pq.read_table(out / "results.parquet")
+    ref_out = tmp_path / "whole"
+    run_campaign(load_campaign(p), ref_out, workers=1, progress=False)
+    whole = pq.read_table(ref_out / "results.parquet")
+    ids = resumed.column("cell_id").to_pylist()
+    assert len(ids) == len(set(ids)) == 20
+    assert rows(resumed) == rows(whole)
+    assert not list((out / "parts").glob("part-*.parquet"))
+    # a second resume has nothing to do
+    r = subprocess.run(CAMPAIGN + [str(p), "--out", str(out), "--resume", "--json", "--no-progress"],
+                       capture_output=True, text=True)
+    assert json.loads(r.stdout)["n_runs"] == 0 and rows(pq.read_table(out / "results.parquet")) == rows(whole)
+
+
+def test_existing_results_need_resume(tmp_path):
+    p = write(tmp_path, {"name": "tiny", "axes": {"payload_width_mm": [1, 2], "duration": [1.0]}})
+    run_campaign(load_campaign(p), tmp_path / "o", workers=1, progress=False)
+    with pytest.raises(CampaignError, match="--resume"):
+        run_campaign(load_campaign(p), tmp_path / "o", workers=1, progress=False)
+
+
+def test_dask_local_equals_process_pool(tmp_path):
+    pytest.importorskip("distributed")
+    data = {"name": "small", "scenario": "{problem}_double",
+            "axes": {"problem": ["attitude_local", "position_global"], "controller": ["PID", "K22"],
+                     "payload_width_mm": [0, 4, 10], "duration": [6.0]},
+            "cells": [{"problem": "attitude_global", "controller": "PID", "payload_width_mm": 5,
+                       "duration": 3.0, "base_source": "estimator"}]}
+    p = write(tmp_path, data)
+    s_pool = run_campaign(load_campaign(p), tmp_path / "pool", workers=2, chunk=2, progress=False)
+    s_dask = run_campaign(load_campaign(p), tmp_path / "dask", workers=2, dask="local", chunk=2, progress=False)
+    assert s_pool["engine"] == "pool" and s_dask["engine"] == "dask-local" and s_dask["n_runs"] == 13
+    a, b = pq.read_table(tmp_path / "pool" / "results.parquet"), pq.read_table(tmp_path / "dask" / "results.parquet")
+    assert a.schema == b.schema
+    assert rows(a) == rows(b)
+    assert {r["driver"] for r in a.to_pylist()} == {"batch", "per-sample"}
