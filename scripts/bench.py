@@ -50,6 +50,7 @@ def bench_headless() -> dict:
 
 SECTIONS = {"headless": bench_headless}
 OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros"}
+OPTIONAL["campaign"] = "bench_campaign"     # scripts/bench_campaign.py: robust campaign, pool vs Dask
 
 
 def main(argv=None) -> int:

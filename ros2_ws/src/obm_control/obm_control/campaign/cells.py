@@ -158,6 +158,16 @@ def cached_law(sc):
     return _LAWS[key]
 
 
+def designed_law(sc, values: dict):
+    """The H∞ law synthesised with F = [F1, F2] [4.62] for this cell (as design_controllers.py --search-F)."""
+    from ..design.designfile import design_from_dict, design_to_dict
+    from ..design.synthesis import DEFAULT_MARGIN, design_siso
+    from ..laws.hinf import HinfLaw
+    d = design_siso(sc.controller["name"], margin=float(values.get("margin", DEFAULT_MARGIN)), Ts=sc.Ts,
+                    F=(float(values["F1"]), float(values["F2"])))
+    return HinfLaw(design_from_dict(design_to_dict(d)), _nominal(), local=(sc.problem == "attitude_local"))
+
+
 def run_task(task: Task, commit: str = "") -> dict:
     """Run one cell; its row (metrics None and ``error`` set when the run stops)."""
     from ..laws import LawError
@@ -166,10 +176,16 @@ def run_task(task: Task, commit: str = "") -> dict:
     t0 = time.perf_counter()
     error, metrics, path = "", {}, ""
     try:
-        res, path = simulate_any(scenario=task.scenario, nominal=_nominal(), law=cached_law(task.scenario))
+        if "F1" in task.values or "F2" in task.values:
+            law = designed_law(task.scenario, task.values)
+        else:
+            law = cached_law(task.scenario)
+        res, path = simulate_any(scenario=task.scenario, nominal=_nominal(), law=law)
         metrics = res.metrics
     except (SimulationError, LawError, ValueError) as exc:
         error = str(exc) or type(exc).__name__
+    except Exception as exc:             # no admissible design for this F (as in --search-F)
+        error = f"{type(exc).__name__}: {exc}"
     row = {"cell": task.index, "cell_id": task.cell_id}
     for k, v in task.values.items():
         row[f"{k}_axis" if k in METRIC_NAMES else k] = v

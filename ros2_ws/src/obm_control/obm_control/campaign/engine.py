@@ -39,6 +39,7 @@ def _pool(chunks, commit, workers, state):
     warm_up([t for c in chunks for t in c])          # load kernels before forking
     pool = mp.get_context("fork").Pool(workers)
     state["close"] = pool.terminate
+    state["t_ready"] = time.perf_counter()
     try:
         for rows in pool.imap_unordered(_run_chunk_star, [(c, commit) for c in chunks], chunksize=1):
             yield rows
@@ -142,7 +143,8 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
     summary = {
         "campaign": campaign.name, "n_cells": len(campaign.cells), "n_runs": n_new, "n_resumed": len(done),
         "n_errors": errors, "wall_s": wall, "runs_per_s": n_new / wall if wall > 0 else 0.0,
-        "run_wall_s": t_end - state.get("t_ready", t_run), "engine": engine, "workers": workers,
+        "run_wall_s": t_end - state.get("t_ready", t_run), "startup_s": state.get("t_ready", t_run) - t0,
+        "engine": engine, "workers": workers,
         "out": str(Path(out)), "skipped": [m for m, _ in campaign.skipped],
     }
     Path(out).mkdir(parents=True, exist_ok=True)

@@ -61,14 +61,21 @@ ALIASES = {
 }
 
 
+# axes of the controller *design* (not scenario keys): the worker synthesises the H∞ law with
+# F = [F1, F2] [4.62] (and the γ margin) before the run (see cells.run_task)
+DESIGN_AXES = ("F1", "F2", "margin")
+
+
 def scenario_path(key: str) -> str | None:
-    """Dotted scenario path of an axis key; CampaignError for an unknown key."""
+    """Dotted scenario path of an axis key (None: not a scenario key); CampaignError for an unknown key."""
     if key in ALIASES:
         return ALIASES[key]
+    if key in DESIGN_AXES:
+        return None
     head = key.split(".")[0]
     if "." in key and head in TOP_KEYS and head not in ("name", "description"):
         return key
-    raise CampaignError(f"campaign axis {key!r} is unknown; allowed: {', '.join(ALIASES)} or a dotted "
+    raise CampaignError(f"campaign axis {key!r} is unknown; allowed: {', '.join((*ALIASES, *DESIGN_AXES))} or a dotted "
                         f"scenario key (e.g. oscillation.seed, controller.gains)")
 
 
