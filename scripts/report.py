@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Generate the reproduction report: the monograph's result tables as Markdown + PNG + CSV.
+
+    scripts/report.py [--out docs/results] [--from DIR] [--tune DIR] [--workers N]
+
+Runs the campaigns it needs (robust, resolution; into a temporary directory, or reuses
+DIR/<campaign>/ with ``--from DIR``), the estimation study, and whatever optional studies exist
+(μ design keys, ``scripts/smc_study.py --table 6.3``, ``scripts/robustness_report.py --muc``),
+and writes OUT/README.md, one CSV of cited campaign rows per campaign table and the figures.
+Gain searches are read from the ``scripts/tune.py`` stores in ``--tune`` (default results/tune).
+Rerunning on the same commit gives byte-identical files.
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def campaign_rows(name: str, from_dir: Path | None, tmp: Path, workers):
+    """Rows of a campaign: the stored ones in FROM/<name> (resumed to completion) or a fresh run."""
+    from obm_control.campaign.analysis import ok_rows
+    from obm_control.campaign.engine import run_campaign
+    from obm_control.campaign.spec import load_campaign
+    from obm_control.campaign.store import Store
+    camp = load_campaign(name)
+    out = (from_dir / name) if from_dir else tmp / name
+    run_campaign(camp, out, workers=workers, resume=True, progress=False)
+    ids = {c.cell_id for c in camp.cells}
+    table = Store(out).read()
+    return [r for r in ok_rows(table) if r["cell_id"] in ids], table
+
+
+def run_tune(search: str, store: Path, plot: Path, workers) -> None:
+    """scripts/tune.py SEARCH with its defaults into STORE (resumed), cost-surface figure into PLOT."""
+    cmd = [sys.executable, str(ROOT / "scripts" / "tune.py"), search, "--out", str(store), "--resume", "--plot",
+           str(plot), "--json"] + (["--workers", str(workers)] if workers else [])
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"note: tune.py {search} failed: {(r.stderr.strip().splitlines() or [''])[-1]}", file=sys.stderr)
+
+
+def report_main(argv=None) -> int:
+    from obm_control.campaign import report as rp
+    from obm_control.campaign.analysis import plot_campaign
+    from obm_plant.params import load_rig_params
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "results", help="output directory (docs/results)")
+    ap.add_argument("--from", dest="from_dir", type=Path, help="campaign stores DIR/<name>/ to reuse (resumed)")
+    ap.add_argument("--tune", type=Path, default=ROOT / "results" / "tune", help="tune.py stores (results/tune)")
+    ap.add_argument("--workers", type=int, help="campaign processes (default: the number of cores)")
+    ap.add_argument("--skip-tune", action="store_true", help="do not run missing gain searches (tables say so)")
+    args = ap.parse_args(argv)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    designs = rp.design_files()
+    tables = [rp.table_polytope(load_rig_params()), rp.table_gamma(designs), rp.table_mu(designs),
+              rp.table_orders(designs), rp.table_muc()]
+    with tempfile.TemporaryDirectory() as tmp:
+        robust, robust_table = campaign_rows("robust", args.from_dir, Path(tmp), args.workers)
+        resolution, _ = campaign_rows("resolution", args.from_dir, Path(tmp), args.workers)
+    tables.append(rp.table_nominal(robust, "robust", "table_5_1", "Table 5.1 — nominal RMSE, attitude control",
+                                   ("attitude_local", "attitude_global")))
+    tables.append(rp.table_nominal(robust, "robust", "table_5_2", "Table 5.2 — nominal RMSE, position control",
+                                   ("position_global",)))
+    rob = rp.table_robust(robust, "robust")
+    rob.figures = [p.name for p in plot_campaign(robust_table, out)]
+    tables += [rob, rp.table_resolution(resolution, "resolution"), rp.table_smc(), rp.table_estimation()]
+    if not args.skip_tune:
+        for search in ("pid", "F"):          # resumed: instant when the store is complete
+            run_tune(search, args.tune / search, out, args.workers)
+    tune = rp.table_tune(args.tune)
+    for t, fig in zip(tune, ("F_cost_surface.png", "pid_cost_surface.png")):
+        if (out / fig).is_file() and t.rows:
+            t.figures = [fig]
+    tables += tune
+    paths = rp.write_report(tables, out)
+    for p in paths:
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    from obm_control.campaign.spec import CampaignError
+    from obm_control.cli import run_main
+    try:
+        sys.exit(run_main(report_main))
+    except CampaignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
