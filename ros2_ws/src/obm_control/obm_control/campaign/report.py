@@ -308,7 +308,9 @@ def table_tune(tune_dir: Path) -> list:
         best = min(rows, key=lambda r: r["rmse"])
         t = Table("table_F", "F search [4.62] — direct search of the state feedback F",
                   "scripts/tune.py F --plot DIR", ["controller", "scenario", "F1", "F2", "‖e_s‖_F [deg]", "designs flown"],
-                  note="Cost ‖e_s‖_F = RMSE·√802 over the steady-state samples (as design_controllers.py --search-F).")
+                  note="Cost ‖e_s‖_F = RMSE·√802 over the steady-state samples (as design_controllers.py --search-F). "
+                       f"The design file config/controllers/{best['controller']}.json has F = "
+                       f"{_design_F(best['controller'])}.")
         v = f"{best['rmse'] * 802 ** 0.5:.4f}"
         t.rows.append([best["controller"], best["scenario"], f"{best['F1']:g}", f"{best['F2']:g}", v, str(len(rows))])
         t.cites.append(("best", "cost", v, "tune F", best["cell_id"]))
@@ -332,6 +334,11 @@ def table_tune(tune_dir: Path) -> list:
         out.append(unavailable("table_pid", "PID gains (§8)", "scripts/tune.py pid --plot DIR",
                                f"no stored PID search in {pdir} (run the command, then rerun the report)."))
     return out
+
+
+def _design_F(name: str) -> str:
+    d = design_files().get(name, {})
+    return "(" + ", ".join(f"{v:g}" for v in d["F"]) + ")" if "F" in d else "—"
 
 
 # ------------------------------------------------------------------ the report
