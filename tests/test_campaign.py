@@ -169,3 +169,27 @@ def test_dask_local_equals_process_pool(tmp_path):
     assert a.schema == b.schema
     assert rows(a) == rows(b)
     assert {r["driver"] for r in a.to_pylist()} == {"batch", "per-sample"}
+
+
+def test_sigterm_keeps_finished_rows(tmp_path):
+    """SIGTERM to the campaign process (not its group): it stops, says so, keeps whole part files only."""
+    p = write(tmp_path, SLOW)
+    out = tmp_path / "term"
+    proc = subprocess.Popen(CAMPAIGN + [str(p), "--out", str(out), "--workers", "2", "--chunk", "1", "--no-progress"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / "parts").is_dir() and len(list((out / "parts").glob("part-*.parquet"))) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "campaign finished before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "--resume" in err
+    stored = Store(out).read()
+    assert 2 <= stored.num_rows < 20
+    r = subprocess.run(CAMPAIGN + [str(p), "--out", str(out), "--resume", "--json", "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and json.loads(r.stdout)["n_runs"] == 20 - stored.num_rows
+    ids = pq.read_table(out / "results.parquet").column("cell_id").to_pylist()
+    assert len(ids) == len(set(ids)) == 20
