@@ -40,10 +40,12 @@ def bench(repeat: int = 1) -> dict:
         "campaign_runs_per_s_2_workers": med(r["runs_per_s"] for r in runs["w2"]),
         "campaign_dask_over_pool": med(r["run_wall_s"] for r in runs["dask"]) / med(r["run_wall_s"] for r in runs["w2"]),
         "campaign_dask_startup_s": med(r["startup_s"] for r in runs["dask"]),
+        # CPU seconds of the 1-worker campaign: its runs/s on an idle core is about runs / cpu_s
+        "campaign_runs_per_cpu_s": med(r["n_runs"] / r["cpu_s"] for r in runs["w1"]),
     }
     if repeat > 1:
         res["campaign_spread"] = {k: {f: [min(x[f] for x in v), med(x[f] for x in v), max(x[f] for x in v)]
-                                      for f in ("wall_s", "runs_per_s", "run_wall_s", "startup_s")}
+                                      for f in ("wall_s", "runs_per_s", "run_wall_s", "startup_s", "cpu_s")}
                                   for k, v in runs.items()}
     return res
 

@@ -54,8 +54,12 @@ def _run_chunk_star(args):
 
 
 def _dask(chunks, commit, workers, address, state):
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
     cluster = None
+    # no 10 ms stack-sampling profiler and GIL monitor in the workers: they take the GIL from the runs
+    dask.config.set({"distributed.worker.profile.enabled": False,
+                     "distributed.admin.system-monitor.gil.enabled": False})
     if address == "local":
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=40)
@@ -92,7 +96,7 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
     Raises :class:`CampaignInterrupted` on Ctrl-C/SIGTERM (finished rows stay stored).
     """
     from .spec import CampaignError
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_s()
     workers = workers or os.cpu_count() or 1
     store = Store(out)
     done = store.done_ids()
@@ -139,12 +143,13 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
     t_end = time.perf_counter()
     table = store.consolidate({c.cell_id: c.index for c in campaign.cells})
     wall = time.perf_counter() - t0
+    cpu = _cpu_s() - cpu0
     errors = sum(1 for e in table.column("error").to_pylist() if e) if table is not None else 0
     summary = {
         "campaign": campaign.name, "n_cells": len(campaign.cells), "n_runs": n_new, "n_resumed": len(done),
         "n_errors": errors, "wall_s": wall, "runs_per_s": n_new / wall if wall > 0 else 0.0,
         "run_wall_s": t_end - state.get("t_ready", t_run), "startup_s": state.get("t_ready", t_run) - t0,
-        "engine": engine, "workers": workers,
+        "cpu_s": cpu, "engine": engine, "workers": workers,
         "out": str(Path(out)), "skipped": [m for m, _ in campaign.skipped],
     }
     Path(out).mkdir(parents=True, exist_ok=True)
@@ -153,6 +158,13 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
                                                          "skipped": summary["skipped"]}, indent=1, sort_keys=True)
                                              + "\n")
     return summary
+
+
+def _cpu_s() -> float:
+    """User + system CPU time of this process and its reaped children (pool workers) [s]."""
+    import resource
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
 def _in_main_thread() -> bool:
