@@ -65,7 +65,12 @@ def _dask(chunks, commit, workers, address, state):
                                silence_logs=40)
         client = Client(cluster)
     else:
-        client = Client(address, timeout=30)
+        from .spec import CampaignError
+        try:
+            client = Client(address, timeout=30)
+        except Exception as exc:          # unreachable scheduler, malformed address
+            raise CampaignError(f"--dask {address}: cannot connect to a Dask scheduler ({exc}); "
+                                "give 'local' or an address such as tcp://host:8786") from None
 
     def close():
         client.close()

@@ -118,8 +118,9 @@ class Store:
         tmp = self.out / f".{RESULTS}.tmp"
         pq.write_table(table, tmp)
         os.replace(tmp, self.out / RESULTS)
-        for f in self.parts.glob("part-*.parquet") if self.parts.is_dir() else []:
-            f.unlink()
+        if self.parts.is_dir():
+            for f in [*self.parts.glob("part-*.parquet"), *self.parts.glob(".part-*.tmp")]:   # tmp: killed mid-write
+                f.unlink()
         return table
 
 
