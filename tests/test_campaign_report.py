@@ -118,3 +118,21 @@ def test_tune_tables_from_stores(tmp_path):
     best = min(rows, key=lambda r: r["rmse"])
     assert p.cites[0][2] == f"{best['rmse']:.4f}"
     assert p.rows[0] == ["FP", f"{json.loads(best['controller.gains'])['FP'][0]:.6g}", "0.32"]
+
+
+def test_campaign_plots_cli(small, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    out_dir, _, rows = small
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, str(root / "scripts" / "campaign_plots.py"), str(out_dir), "--out",
+                        str(tmp_path), "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert sorted(Path(p).name for p in res["figures"]) == sorted(
+        [f"{k}_{p}.png" for k in ("rmse_vs_width", "heatmap") for p in ("attitude_local", "position_global")]
+        + ["worst_mean_per_controller.png"])
+    for s in res["summary"]:     # worst case over all widths, resolutions and oscillations of the rows
+        sel = [x["rmse"] for x in rows if x["problem"] == s["problem"] and x["controller"] == s["controller"]]
+        assert s["worst"] == max(sel) and s["n"] == len(sel)
