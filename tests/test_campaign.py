@@ -193,3 +193,26 @@ def test_sigterm_keeps_finished_rows(tmp_path):
     assert r.returncode == 0 and json.loads(r.stdout)["n_runs"] == 20 - stored.num_rows
     ids = pq.read_table(out / "results.parquet").column("cell_id").to_pylist()
     assert len(ids) == len(set(ids)) == 20
+
+
+def test_resume_reruns_cells_whose_run_stopped(tmp_path):
+    from obm_control.campaign.cells import make_task, run_task
+    from obm_control.campaign.store import axis_types
+    camp = parse_campaign({"name": "e", "axes": {"payload_width_mm": [1, 2, 3], "duration": [2.0]}})
+    store = Store(tmp_path)
+    rows_ = [run_task(make_task(camp.scenario, c)) for c in camp.cells]
+    broken = dict(rows_[1], rmse=None, error="run stopped: (simulated)")
+    store.write_part([rows_[0], broken], axis_types(camp.cells))
+    assert store.done_ids() == {camp.cells[0].cell_id}
+    s = run_campaign(camp, tmp_path, workers=1, resume=True, progress=False)
+    assert s["n_runs"] == 2 and s["n_resumed"] == 1 and s["n_errors"] == 0
+    table = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    assert [r["cell_id"] for r in table] == [c.cell_id for c in camp.cells]
+    assert [r["rmse"] for r in table] == [r["rmse"] for r in rows_] and all(r["error"] == "" for r in table)
+
+
+def test_registered_hinf_name_without_design_file_is_absent(tmp_path):
+    from obm_control.campaign.spec import available_controllers
+    (tmp_path / "K22.json").write_text('{"Ts": 0.01}')
+    present = available_controllers(tmp_path)
+    assert "K22" in present and "K11" not in present and "PID" in present

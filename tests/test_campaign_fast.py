@@ -60,3 +60,24 @@ def test_unsupported_cases_fall_back_to_the_per_sample_path():
     assert path == "per-sample" and res.metrics["controller"] == "other"
     res, path = simulate_any(scenario=sc)
     assert path == "batch"
+
+
+def _design_names():
+    import json
+    from obm_control.laws import law_names
+    from obm_plant.paths import config_dir
+    out = []
+    for p in sorted((config_dir() / "controllers").glob("*.json")):
+        if p.stem in law_names():
+            out.append((p.stem, float(json.loads(p.read_text())["Ts"])))
+    return out
+
+
+@pytest.mark.parametrize("name,Ts", _design_names())
+def test_batch_driver_equals_per_sample_for_every_design_present(name, Ts):
+    """Every registered design file (per-joint H∞ now; 2×2 μ designs once merged), two problems."""
+    for problem, width in (("attitude_local_double", 0.0), ("position_global_single", 8.0)):
+        sc = load_scenario(problem, controller=name, payload_width_mm=width, duration=8.0).replace(Ts=Ts)
+        fast = simulate_fast(scenario=sc)
+        assert fast is not None
+        assert_same_run(simulate(scenario=sc), fast)

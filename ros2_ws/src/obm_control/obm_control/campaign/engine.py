@@ -104,10 +104,10 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
     t0, cpu0 = time.perf_counter(), _cpu_s()
     workers = workers or os.cpu_count() or 1
     store = Store(out)
+    if not resume and store.read() is not None:
+        raise CampaignError(f"--out {out} already holds {store.read().num_rows} rows; pass --resume to add the "
+                            "missing cells or choose another directory")
     done = store.done_ids()
-    if done and not resume:
-        raise CampaignError(f"--out {out} already holds {len(done)} rows; pass --resume to add the missing "
-                            "cells or choose another directory")
     todo = [c for c in campaign.cells if c.cell_id not in done]
     tasks = [make_task(campaign.scenario, c) for c in todo]
     types = axis_types(campaign.cells)

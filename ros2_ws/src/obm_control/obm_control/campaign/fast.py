@@ -7,7 +7,8 @@ compiled function, calling the *same* kernels (``k_rk4_interval``, ``k_hinf_step
 the Python float arithmetic of ``ControllerStep``/``PID`` operation for operation, so the log and
 the metrics equal the per-sample path exactly (``tests/test_campaign_fast.py``).
 
-Supported: laws PID [5.1]–[5.2] and the H∞ law [4.32]+[4.62]+[4.89] (any design file), base from
+Supported: laws PID [5.1]–[5.2] and the H∞ law [4.32]+[4.62]+[4.89] (any design file, per-joint or
+2×2 "mimo"), base from
 the encoder, gyro without bias drift. Anything else (another law, ``base_source: estimator``, a
 drifting gyro, a non-finite state or an unreachable position target) returns ``None`` from
 :func:`simulate_fast`, and the caller runs the per-sample path, which also produces its messages.
@@ -21,6 +22,7 @@ import time
 import numba as nb
 import numpy as np
 
+from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
 from obm_plant.integrator import base_stages, k_rk4_interval
 from obm_plant.params import RigParams, load_rig_params
 from obm_plant.rig import build_rig
@@ -33,7 +35,7 @@ from ..references import STEPS, T_FILTER
 from ..runner import LOG_WIDTH, SimResult, _log_from_record
 
 PROBLEM_CODE = {"attitude_local": 0, "attitude_global": 1, "position_global": 2}
-LAW_PID, LAW_HINF = 0, 1
+LAW_PID, LAW_HINF, LAW_HINF_MIMO = 0, 1, 2
 OK = -1
 
 
@@ -58,6 +60,35 @@ def _filtered(t, initial, ts, val, m, T):
             dy += jump * e / T
             ddy -= jump * e / (T * T)
     return y, dy, ddy
+
+
+@nb.njit(cache=True)
+def _mimo_step(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, local):
+    """One sample of [4.32] + [4.62] with one 2×2 controller ū = Cd x + Dd e, x ← Ad x + Bd e (the
+    μ-synthesis designs, design-file key "mimo"); the state is row 0 of ``x``. Same operations in the
+    same order as the H∞ law's MIMO step (tests/test_campaign_fast.py compares every design present)."""
+    n = Ad.shape[0]
+    ub1 = Dd[0, 0] * e1 + Dd[0, 1] * e2
+    for i in range(n):
+        ub1 += Cd[0, i] * x[0, i]
+    ub2 = Dd[1, 0] * e1 + Dd[1, 1] * e2
+    for i in range(n):
+        ub2 += Cd[1, i] * x[0, i]
+    for i in range(n):
+        s = Bd[i, 0] * e1 + Bd[i, 1] * e2
+        for k in range(n):
+            s += Ad[i, k] * x[0, k]
+        xn[i] = s
+    for i in range(n):
+        x[0, i] = xn[i]
+    u1 = -F1 * q1 - F2 * dq1 + ub1
+    u2 = -F1 * q2 - F2 * dq2 + ub2
+    M11, M12, M22 = k_mass(p, q2)
+    c1, c2 = k_coriolis(p, q2, dq1, dq2)
+    g1, g2 = k_gravity(p, q1, q2, 0.0 if local else qb)
+    tau1 = c1 + g1 + p[8] * dq1 + M11 * u1 + M12 * u2
+    tau2 = c2 + g2 + p[9] * dq2 + M12 * u1 + M22 * u2
+    return tau1, tau2
 
 
 @nb.njit(cache=True)
@@ -115,8 +146,10 @@ def k_run(p, pn, nsub, Ts, n, res, QB, DQB, DDQB, gyro, problem, ref_init, ref_t
             s1, s2 = s1 + er1 * Ts, s2 + er2 * Ts
             u1 = P1 * er1 + D1 * de1 + I1 * s1
             u2 = P2 * er2 + D2 * de2 + I2 * s2
-        else:
+        elif law == LAW_HINF:
             u1, u2 = k_hinf_step(pn, Ad, Bd, Cd, Dd, xk, xn, F1, F2, q1, q2, dq1, dq2, qbc, er1, er2, local)
+        else:
+            u1, u2 = _mimo_step(pn, Ad, Bd, Cd, Dd, xk, xn, F1, F2, q1, q2, dq1, dq2, qbc, er1, er2, local)
         if not math.isfinite(u1 + u2):
             return k
         tau1, tau2 = min(max(u1, -m1), m1), min(max(u2, -m2), m2)
@@ -210,7 +243,7 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
         Ad = Bd = Cd = Dd = _EMPTY
         F1 = F2 = 0.0
     else:
-        code, gains = LAW_HINF, np.zeros((2, 3))
+        code, gains = (LAW_HINF_MIMO if getattr(law, "mimo", False) else LAW_HINF), np.zeros((2, 3))
         Ad, Bd, Cd, Dd = law._Ad, law._Bd, law._Cd, law._Dd
         F1, F2 = float(law.F1), float(law.F2)
     init, ts, val, m = _reference_arrays(scenario.problem)

@@ -176,9 +176,11 @@ def _axis(key: str, val):
 
 def available_controllers(design_dir: Path | None = None) -> dict:
     """Controller names present: {name: design Ts or None}, from the law registry and design files."""
-    from ..laws import law_names
-    out = {n: None for n in law_names() if not n.endswith("*")}
+    from ..laws import hinf, law_names
     ddir = design_dir or config_dir() / "controllers"
+    # an H∞ law name is present only with its design file
+    out = {n: None for n in law_names()
+           if not n.endswith("*") and (n not in hinf.HINF_NAMES or (ddir / f"{n}.json").is_file())}
     for p in sorted(ddir.glob("*.json")):
         try:
             out[p.stem] = float(json.loads(p.read_text()).get("Ts"))

@@ -8,8 +8,9 @@ Layout of an output directory::
 
 Every finished chunk is written to ``parts/.name.tmp`` and renamed into place (atomic on POSIX), so a
 kill at any moment leaves whole part files only: no finished row is lost, none is half-written.
-Reading takes ``results.parquet`` and all parts and keeps the first row of each ``cell_id``, so a
-crash between consolidating and deleting the parts cannot duplicate rows.
+Reading takes ``results.parquet`` and all parts and keeps one row per ``cell_id`` (the first finished
+one; a cell whose run stopped with an error is run again by ``--resume``), so a crash between
+consolidating and deleting the parts cannot duplicate rows.
 """
 from __future__ import annotations
 
@@ -87,19 +88,20 @@ class Store:
             return None
         table = pa.concat_tables([pq.read_table(f) for f in files], promote_options="permissive")
         ids = table.column("cell_id").to_pylist()
-        seen, keep = set(), []
-        for i, c in enumerate(ids):
-            if c not in seen:
-                seen.add(c)
-                keep.append(i)
-        table = table.take(pa.array(keep, type=pa.int64()))
+        errs = table.column("error").to_pylist() if "error" in table.column_names else [""] * len(ids)
+        pick: dict = {}                  # cell_id -> row: the first finished one, else the first one
+        for i, (c, e) in enumerate(zip(ids, errs)):
+            if c not in pick or (errs[pick[c]] and not e):
+                pick[c] = i
+        table = table.take(pa.array(sorted(pick.values()), type=pa.int64()))
         return table.sort_by([("cell", "ascending"), ("cell_id", "ascending")])
 
     def done_ids(self) -> set:
-        """cell_ids with a stored row."""
+        """cell_ids with a stored finished row (a row whose run stopped with an error is run again)."""
         ids = set()
         for f in self._files():
-            ids.update(pq.read_table(f, columns=["cell_id"]).column("cell_id").to_pylist())
+            t = pq.read_table(f, columns=["cell_id", "error"])
+            ids.update(c for c, e in zip(t.column("cell_id").to_pylist(), t.column("error").to_pylist()) if not e)
         return ids
 
     def consolidate(self, index_of: dict | None = None) -> pa.Table | None:
