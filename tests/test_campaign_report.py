@@ -136,3 +136,16 @@ def test_campaign_plots_cli(small, tmp_path):
     for s in res["summary"]:     # worst case over all widths, resolutions and oscillations of the rows
         sel = [x["rmse"] for x in rows if x["problem"] == s["problem"] and x["controller"] == s["controller"]]
         assert s["worst"] == max(sel) and s["n"] == len(sel)
+
+
+def test_pivots_of_other_studies():
+    t = rp.pivot_cells("t", "T", "c", [
+        {"problem": "position_global", "oscillation": "double", "column": "SMC", "rmse": 0.123456, "rmse_unit": "mm"},
+        {"problem": "attitude_local", "oscillation": "double", "column": "SMC", "rmse": 0.5, "rmse_unit": "deg"},
+        {"problem": "attitude_local", "oscillation": "double", "column": "K2j", "rmse": 0.25, "rmse_unit": "deg"}])
+    assert t.header == ["problem", "oscillation", "unit", "SMC", "K2j"]
+    assert t.rows == [["attitude_local", "double", "deg", "0.5000", "0.2500"],
+                      ["position_global", "double", "mm", "0.1235", "—"]]
+    m = rp.pivot_nested("m", "M", "c", {"a": {"K22": 0.5, "PID": 2.0}, "b": {"K22": 0.75}, "details": {}})
+    assert m.header == ["controller", "a", "b"] and m.rows == [["PID", "2", "—"], ["K22", "0.5", "0.75"]]
+    assert rp.pivot_nested("m", "M", "c", {"a": {"K22": "x"}}) is None

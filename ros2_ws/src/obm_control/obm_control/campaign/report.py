@@ -136,7 +136,8 @@ def table_orders(designs: dict) -> Table:
     for name, d in designs.items():
         if "order" in d:
             removed = len(d.get("removed_poles") or [])
-            t.rows.append([name, str(d["order"]), str(removed), str(d.get("full_order", d["order"] + removed))])
+            full = d.get("order_full", d.get("full_order", d["order"] + removed))
+            t.rows.append([name, str(d["order"]), str(removed), str(full)])
     return t
 
 
@@ -174,6 +175,33 @@ def generic_table(key, title, command, data) -> Table:
     return Table(key, title, command, ["value"], [[fmt(data)]])
 
 
+def pivot_nested(key, title, command, data: dict) -> Table | None:
+    """{column: {row: number}} (e.g. μc per analysis and controller) as rows × columns; None otherwise."""
+    cols = [c for c in data if c != "details" and isinstance(data[c], dict)]
+    if not cols or not all(isinstance(v, (int, float)) for c in cols for v in data[c].values()):
+        return None
+    rows = sorted({r for c in cols for r in data[c]}, key=controller_key)
+    return Table(key, title, command, ["controller", *cols],
+                 [[r, *(f"{data[c][r]:.4g}" if r in data[c] else "—" for c in cols)] for r in rows])
+
+
+def pivot_cells(key, title, command, cells: list) -> Table | None:
+    """[{problem, oscillation, column, rmse, rmse_unit}, …] (Table 6.3 layout) as (problem, oscillation) × column."""
+    need = ("problem", "oscillation", "column", "rmse")
+    if not cells or not all(isinstance(c, dict) and all(k in c for k in need) for c in cells):
+        return None
+    cols = list(dict.fromkeys(c["column"] for c in cells))
+    keys = sorted({(c["problem"], c["oscillation"]) for c in cells},
+                  key=lambda k: (PROBLEM_ORDER.index(k[0]) if k[0] in PROBLEM_ORDER else 9,
+                                 OSC_ORDER.index(k[1]) if k[1] in OSC_ORDER else 9, k))
+    val = {(c["problem"], c["oscillation"], c["column"]): c for c in cells}
+    t = Table(key, title, command, ["problem", "oscillation", "unit", *cols])
+    for p, o in keys:
+        unit = next((c.get("rmse_unit", "") for c in cells if c["problem"] == p and c["oscillation"] == o), "")
+        t.rows.append([p, o, unit, *(f4(val[(p, o, c)]["rmse"]) if (p, o, c) in val else "—" for c in cols)])
+    return t
+
+
 def table_muc() -> Table:
     cmd = "scripts/robustness_report.py --muc --json"
     if "--muc" not in _help("robustness_report.py"):
@@ -184,7 +212,9 @@ def table_muc() -> Table:
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
         return unavailable("table_4_7", "Tables 4.7–4.9 — μc of the closed loops", cmd, f"the command failed: {exc}")
     data = data.get("muc", data) if isinstance(data, dict) else data
-    return generic_table("table_4_7", "Tables 4.7–4.9 — μc of the closed loops", cmd, data)
+    title = "Tables 4.7–4.9 — μc of the closed loops"
+    return (isinstance(data, dict) and pivot_nested("table_4_7", title, cmd, data)) or \
+        generic_table("table_4_7", title, cmd, data)
 
 
 def table_smc() -> Table:
@@ -197,7 +227,9 @@ def table_smc() -> Table:
         data = _run_json([str(SCRIPTS / "smc_study.py"), "--table", "6.3", "--json"])
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
         return unavailable("table_6_3", "Table 6.3 — sliding-mode controllers", cmd, f"the command failed: {exc}")
-    return generic_table("table_6_3", "Table 6.3 — sliding-mode controllers", cmd, data)
+    title = "Table 6.3 — sliding-mode controllers"
+    cells = data.get("cells") if isinstance(data, dict) else None
+    return pivot_cells("table_6_3", title, cmd, cells) or generic_table("table_6_3", title, cmd, data)
 
 
 def table_estimation() -> Table:
