@@ -38,7 +38,6 @@ def _serial(chunks, commit):
 def _pool(chunks, commit, workers, state):
     warm_up([t for c in chunks for t in c])          # load kernels before forking
     pool = mp.get_context("fork").Pool(workers)
-    state["close"] = pool.terminate
     state["t_ready"] = time.perf_counter()
     try:
         for rows in pool.imap_unordered(_run_chunk_star, [(c, commit) for c in chunks], chunksize=1):
@@ -76,10 +75,11 @@ def _dask(chunks, commit, workers, address, state):
         client.close()
         if cluster is not None:
             cluster.close()
-    state["close"] = close
     try:
-        tasks = [t for c in chunks for t in c]
-        client.run(warm_up, tasks)
+        reps = {}                         # one task per controller block and base source is enough to warm
+        for t in (t for c in chunks for t in c):
+            reps.setdefault((json.dumps(t.scenario.controller, sort_keys=True), t.scenario.base_source), t)
+        client.run(warm_up, list(reps.values()))
         state["t_ready"] = time.perf_counter()
         futures = client.map(run_chunk, chunks, commit=commit, pure=False)
         for fut in as_completed(futures):
