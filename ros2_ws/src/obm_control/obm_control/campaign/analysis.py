@@ -22,8 +22,17 @@ def ok_rows(table) -> list[dict]:
 
 
 def controller_key(name: str):
-    """PID first, then by name (K11 < K12 < … < K1b1red …)."""
-    return (name != "PID", name)
+    """Table order: PID, the H∞ laws (K11 … K23, K1j, K2j), the μ designs (K1b1 …, K1bjred …), others."""
+    import re
+    if name == "PID":
+        rank = 0
+    elif re.fullmatch(r"K\d[\dj]", name):
+        rank = 1
+    elif re.fullmatch(r"K\db[\dj](red)?", name):
+        rank = 2
+    else:
+        rank = 3
+    return (rank, name)
 
 
 def _order(values, order):
