@@ -186,9 +186,14 @@ def plot_pid(fp, fi, S, gains, history, args) -> Path:
     fig, (a0, a1) = plt.subplots(1, 2, figsize=(10, 4.2))
     cs = a0.contourf(fi, fp, np.log10(S), 30, cmap="viridis")
     fig.colorbar(cs, ax=a0, label="log10 ||e_s||_F [deg]")
-    a0.plot(gains["FI"][0], gains["FP"][0], "r*", ms=12, label="optimum")
+    a0.plot(gains["FI"][0], gains["FP"][0], "r*", ms=12, label="compass-search optimum")
     a0.set_xscale("log")
     a0.set_yscale("log")
+    from matplotlib.ticker import NullFormatter
+    for axis, v in ((a0.xaxis, fi), (a0.yaxis, fp)):
+        ticks = [v[0], v[len(v) // 2], v[-1]]
+        axis.set_ticks(ticks, [f"{x:.3g}" for x in ticks])
+        axis.set_minor_formatter(NullFormatter())
     a0.set_xlabel("FI1")
     a0.set_ylabel("FP1")
     a0.set_title("PID cost over (FP1, FI1), other gains at the optimum", fontsize=9)
