@@ -30,8 +30,11 @@ def run_once(*extra) -> dict:
 
 
 def bench(repeat: int = 1) -> dict:
-    runs = {k: [run_once(*a) for _ in range(repeat)] for k, a in
-            (("w1", ("--workers", "1")), ("w2", ("--workers", "2")), ("dask", ("--workers", "2", "--dask", "local")))}
+    configs = (("w1", ("--workers", "1")), ("w2", ("--workers", "2")), ("dask", ("--workers", "2", "--dask", "local")))
+    runs = {k: [] for k, _ in configs}
+    for _ in range(repeat):           # interleaved, so a change of machine load hits every configuration alike
+        for k, a in configs:
+            runs[k].append(run_once(*a))
     med = statistics.median
     res = {
         "campaign_robust_wall_s": med(r["wall_s"] for r in runs["w2"]),
