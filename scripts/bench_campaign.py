@@ -7,7 +7,7 @@ and 2 workers and on a Dask LocalCluster, each in a fresh process (scripts/campa
 Keys: campaign_robust_wall_s (2-worker pool, whole campaign: tasks, warm-up, runs, consolidation),
 campaign_robust_runs, campaign_runs_per_s_1_worker, campaign_runs_per_s_2_workers,
 campaign_dask_over_pool (Dask LocalCluster over pool, both from warm workers to the last stored row;
-the cluster's start-up is campaign_dask_startup_s). With --repeat N: min/median/max of N fresh runs.
+the cluster start-up is campaign_dask_startup_s, its shutdown teardown_s in the spread). With --repeat N: min/median/max of N fresh runs.
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def bench(repeat: int = 1) -> dict:
     }
     if repeat > 1:
         res["campaign_spread"] = {k: {f: [min(x[f] for x in v), med(x[f] for x in v), max(x[f] for x in v)]
-                                      for f in ("wall_s", "runs_per_s", "run_wall_s", "startup_s", "cpu_s")}
+                                      for f in ("wall_s", "runs_per_s", "run_wall_s", "startup_s", "teardown_s", "cpu_s")}
                                   for k, v in runs.items()}
     return res
 

@@ -42,6 +42,7 @@ def _pool(chunks, commit, workers, state):
     try:
         for rows in pool.imap_unordered(_run_chunk_star, [(c, commit) for c in chunks], chunksize=1):
             yield rows
+        state["t_done"] = time.perf_counter()
         pool.close()
         pool.join()
     finally:
@@ -57,12 +58,18 @@ def _dask(chunks, commit, workers, address, state):
     from dask.distributed import Client, LocalCluster, as_completed
     cluster = None
     # no 10 ms stack-sampling profiler and GIL monitor in the workers: they take the GIL from the runs
-    dask.config.set({"distributed.worker.profile.enabled": False,
-                     "distributed.admin.system-monitor.gil.enabled": False})
+    # and glibc's adaptive mmap threshold left on as in the pool's forked workers (dask's default
+    # MALLOC_TRIM_THRESHOLD_ turns it off); tasks sent to workers at once (uniform chunks, no queuing)
+    local_config = {"distributed.worker.profile.enabled": False,
+                    "distributed.admin.system-monitor.gil.enabled": False,
+                    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                                                            "OPENBLAS_NUM_THREADS": 1},
+                    "distributed.scheduler.worker-saturation": float("inf")}
     if address == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40)
-        client = Client(cluster)
+        with dask.config.set(local_config):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
+            client = Client(cluster)
     else:
         from .spec import CampaignError
         try:
@@ -84,6 +91,7 @@ def _dask(chunks, commit, workers, address, state):
         futures = client.map(run_chunk, chunks, commit=commit, pure=False)
         for fut in as_completed(futures):
             yield fut.result()
+        state["t_done"] = time.perf_counter()       # before the cluster's shutdown (~2 s)
     finally:
         close()
 
@@ -145,7 +153,8 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
         bar.close()
         if in_main:
             signal.signal(signal.SIGTERM, previous)
-    t_end = time.perf_counter()
+    t_end = state.get("t_done", time.perf_counter())
+    teardown = time.perf_counter() - t_end
     table = store.consolidate({c.cell_id: c.index for c in campaign.cells})
     wall = time.perf_counter() - t0
     cpu = _cpu_s() - cpu0
@@ -154,6 +163,7 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
         "campaign": campaign.name, "n_cells": len(campaign.cells), "n_runs": n_new, "n_resumed": len(done),
         "n_errors": errors, "wall_s": wall, "runs_per_s": n_new / wall if wall > 0 else 0.0,
         "run_wall_s": t_end - state.get("t_ready", t_run), "startup_s": state.get("t_ready", t_run) - t0,
+        "teardown_s": teardown,
         "cpu_s": cpu, "engine": engine, "workers": workers,
         "out": str(Path(out)), "skipped": [m for m, _ in campaign.skipped],
     }
