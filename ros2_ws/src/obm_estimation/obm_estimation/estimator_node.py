@@ -52,9 +52,10 @@ class EstimatorNode(Node):
         self.create_subscription(topics.TOPICS[topics.GYRO].msg_class, topics.GYRO, self._on_gyro,
                                  subscription_qos(topics.GYRO))
         est = self.estimator
-        self.get_logger().info(
-            f"gyro at {1.0 / sc.Ts:g} Hz, FFT window {est.Nw} samples, model rebuilt every {est.M} samples, "
-            f"{est.n_filters} filters, scenario {sc.name}")
+        method = est_cfg.get("method", "proposed")
+        detail = (f"FFT window {est.Nw} samples, model rebuilt every {est.M} samples, {est.n_filters} filters"
+                  if method == "proposed" else f"{len(est.omega)} resonators, {est.n_members} filters")
+        self.get_logger().info(f"gyro at {1.0 / sc.Ts:g} Hz, method {method}: {detail}, scenario {sc.name}")
 
     def _on_gyro(self, msg) -> None:
         try:
