@@ -19,8 +19,9 @@ RMSE over the same samples as the proposed method) this prints, per case, the wh
   driven by a narrowband wave force at the encounter frequency" with every parameter from the truth:
   5 states [qb, q̇b, f, ḟ, b], the linear ship of [7.29] (d = 0.5, k = 5, c ignored), the force a
   damped oscillator (ζ_f = 0.1) at the power-weighted line frequency times the TRUE multiplier m(t),
-  intensity from the true force variance, gyro bias as in ``resonant``. No online identification can
-  do better than this filter with this model class (it is an upper bound for a ``shipmodel`` method).
+  intensity from the true force variance, gyro bias as in ``resonant``: the best case of a
+  ``shipmodel`` method, whose online identification would estimate these same quantities with error
+  (the model is not exact — the true force is ten lines — so other ζ_f can differ by ~0.1°).
 
 Usage: scripts/estimation_bounds.py [--seed N] [--case A1|…|all] [--json]
 """
