@@ -42,7 +42,7 @@ def test_committed_parameter_files_validate():
     (lambda d: d.update({"/**": {"ros__parameters": {"mode": "lockstep"}}}),
      "key '/**.ros__parameters.mode' is unknown; allowed: scenario, diagnostics_period"),
     (lambda d: d["controller_node"]["ros__parameters"].update(controller={"type": "lqr"}),
-     "key 'controller_node.ros__parameters.controller.type' = 'lqr' is unknown; allowed: '', pid, hinf"),
+     "key 'controller_node.ros__parameters.controller.type' = 'lqr' is unknown; allowed: '', pid, hinf, smc"),
 ])
 def test_bad_parameter_files(tmp_path, mutate, message):
     d = yaml.safe_load(RIG.read_text())

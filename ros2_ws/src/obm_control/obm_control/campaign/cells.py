@@ -181,7 +181,8 @@ def run_task(task: Task, commit: str = "") -> dict:
         else:
             law = cached_law(task.scenario)
         res, path = simulate_any(scenario=task.scenario, nominal=_nominal(), law=law)
-        metrics = res.metrics
+        # the keys simulate.py --json adds beside the runner's metrics
+        metrics = dict(res.metrics, sampling_period=task.scenario.Ts, torque_limit_scale=task.scenario.torque_limit_scale)
     except (SimulationError, LawError, ValueError) as exc:
         error = str(exc) or type(exc).__name__
     except Exception as exc:             # no admissible design for this F (as in --search-F)
