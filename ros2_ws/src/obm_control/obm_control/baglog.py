@@ -126,7 +126,9 @@ def run_metrics(run: dict) -> dict:
         scenario=sc.name, controller=ctrl.get("controller", sc.controller["name"]), sim_time_s=sim_time,
         samples=len(log["t"]), wall_time_s=wall, real_time_factor=sim_time / wall if wall > 0 else None,
         latency_us={q: _num(plant.get(f"latency_us.{q}")) for q in ("p50", "p99", "max")},
-        tick_jitter_us={q: _num(plant.get(f"tick_jitter_us.{q}")) for q in ("p50", "p99", "max")},
+        tick_lateness_us={q: _num(plant.get(f"tick_lateness_us.{q}")) for q in ("p50", "p99", "max")},
+        overruns=_num(plant.get("overruns", 0)), late_ticks=_num(plant.get("late_ticks", 0)),
+        samples_expected=int(round(sc.duration / sc.Ts)) + 1,
         deadline_misses=_num(plant.get("deadline_misses", 0)), watchdog_trips=_num(plant.get("watchdog_trips", 0)),
         missed_periods=_num(plant.get("missed_periods", 0)),
         commands_rejected=(_num(plant.get("commands_rejected_nonfinite", 0)) or 0)

@@ -246,8 +246,8 @@ class RigGraph:
 
     def _spin(self, executor, done, watch) -> None:
         plant = self.nodes.get("plant_node")
-        if plant is not None:
-            plant.on_finished = watch
+        if plant is not None and self.opts.mode == "lockstep":   # realtime: the plant's own thread ends
+            plant.on_finished = watch                             # the run; the watch timer polls it
         spin_until(executor, done)
         if "error" in self._watch_state:
             raise RuntimeError(self._watch_state["error"])

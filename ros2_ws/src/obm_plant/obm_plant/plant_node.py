@@ -7,13 +7,18 @@ torque to zero), publishes the ground truth of sample k with the torque applied,
 t_{k+1} with the same :class:`~obm_plant.plant.Plant` step and the same precomputed base samples as
 the headless runner, so both give identical trajectories.
 
-Realtime: a steady wall-clock timer ticks every Ts; each tick integrates the elapsed interval with
-the commands in their order of arrival (zero-order hold from arrival), then publishes the samples
-stamped with the elapsed time. Tick jitter, command latency and deadline misses are measured.
+Realtime: a dedicated thread sleeps to the absolute deadline t0 + k Ts of each sample
+(:class:`~obm_plant.rig.RealtimeClock`); the sample index comes from wall-clock time, so a late
+wake-up skips the instants it passed (counted as ``overruns``) instead of drifting. Each sample
+integrates the plant from the previous sample to k Ts with the commands in their order of arrival
+(zero-order hold from arrival, :func:`~obm_plant.rig.zoh_segments`) and is stamped k Ts. Tick
+lateness, command latency, deadline misses and overruns are reported on /diagnostics.
 """
 from __future__ import annotations
 
+import gc
 import sys
+import threading
 import time
 
 import numpy as np
@@ -27,7 +32,8 @@ from obm_msgs_py.qos import publisher_qos, subscription_qos
 from .integrator import base_stages
 from .params import load_rig_params
 from .plant import NonFiniteStateError
-from .rig import CommandGate, TimingStats, Watchdog, advance_segments, build_rig
+from .rig import (CommandGate, RealtimeClock, TimingStats, Watchdog, advance_segments, build_rig,
+                  set_realtime_priority, sleep_until, zoh_segments)
 from .scenario import read_scenario
 
 PARAMS = (
@@ -44,6 +50,12 @@ PARAMS = (
     Param("start_timeout", 10.0, "wall-clock wait for the required subscribers [s]", lo=0.0, hi=600.0),
     Param("settle_time", 0.3, "wall-clock pause after the subscribers are seen, for discovery to settle [s]",
           lo=0.0, hi=60.0),
+    Param("gc_freeze", True, "realtime: gc.freeze() after warm-up, so collections skip the start-up objects"),
+    Param("switch_interval", 0.0005, "realtime: sys.setswitchinterval [s], how soon the sampling thread gets "
+          "the interpreter from a busy callback (Python's default 0.005)", lo=1e-5, hi=0.1),
+    Param("lateness_trace", "", "realtime: write each sample's wake-up lateness [us] to this .npy file at the end"),
+    Param("realtime_priority", 0, "realtime: SCHED_FIFO priority of the sampling thread (0 = off; opt-in, "
+          "needs CAP_SYS_NICE)", lo=0, hi=99),
 )
 
 
@@ -65,7 +77,10 @@ class PlantNode(Node):
         self.gate = CommandGate(self.tau_max)
         self.watchdog = Watchdog(self.cfg["watchdog_periods"])
         self.latency = TimingStats(self.n + 1)
-        self.jitter = TimingStats(self.n + 1)
+        self.lateness = TimingStats(self.n + 1)     # realtime: wake-up minus deadline [us]
+        self.clock = None
+        self._lock = threading.Lock()            # realtime: command callback vs sampling thread
+        self._answer_time = 0.0
         self.deadline_misses = 0
         self.stale_commands = 0
         self.tau = np.zeros(2)
@@ -116,31 +131,38 @@ class PlantNode(Node):
                 self.get_logger().warning("starting without all required subscribers")
             self._ready_since = now
         if self._ready_since is not None and now - self._ready_since >= self.cfg["settle_time"]:
+            if not self.lockstep:
+                sys.setswitchinterval(self.cfg["switch_interval"])
+                if self.cfg["gc_freeze"]:       # before t0: a full collection takes tens of ms
+                    gc.collect()
+                    gc.freeze()                 # warm-up objects leave the collector's generations
             self.started = True
             self._t0_wall = time.monotonic()
             self._publish_sample(0)
+            if not self.lockstep:
+                self._start_realtime()
 
     # ------------------------------------------------------------------ samples
     def _publish_sample(self, k: int) -> None:
-        """Publish /clock, encoders and gyro of sample k (lockstep: t_k = k Ts)."""
-        t = k * self.Ts if self.lockstep else self.plant.t
-        t_ns = k * self.Ts_ns if self.lockstep else convert.s_to_ns(t)
-        self.t_ns = t_ns
+        """Publish /clock, encoders and gyro of sample k, stamped t_k = k Ts (both modes)."""
+        t_ns = k * self.Ts_ns
         if self.lockstep:
             qb, dqb, ddqb = self.stages[0][k, 0], self.stages[1][k, 0], self.stages[2][k, 0]
         else:
-            qb, dqb, ddqb = self.plant.base(t)
+            qb, dqb, ddqb = self.plant.base(k * self.Ts)
         self.base_now = (qb, dqb, ddqb)
         enc = self.plant.measure(qb)
         y = self.gyro.sample(dqb, self.Ts)
         joint = convert.make_joint_states(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
         gyro = convert.make_gyro(t_ns, y, sigma=self.gyro.sigma)
         self.pub_clock.publish(convert.make_clock(t_ns))
-        self._t_pub_wall = time.monotonic()
+        with self._lock:                     # before publishing: the answer may come at once
+            self.t_ns = t_ns
+            self._t_pub_wall = time.monotonic()
+            self._waiting = True
+            self._answered = False
         self.pub_joint.publish(joint)        # first: the controller's input heads the executor's queue
         self.pub_gyro.publish(gyro)
-        self._waiting = True
-        self._answered = False
 
     def _truth_message(self):
         """Ground truth of the current sample with the torque applied from it."""
@@ -157,6 +179,9 @@ class PlantNode(Node):
             stamp = convert.stamp_to_ns(stamp) if stamp is not None else -1
         if self.done or not self.started:
             return
+        if not self.lockstep:
+            self._on_command_realtime(now, stamp, effort)
+            return
         if stamp != self.t_ns or self._answered:
             self.stale_commands += 1
             return
@@ -167,18 +192,29 @@ class PlantNode(Node):
             self._missed()
         else:
             self.watchdog.command()
-            if self.lockstep:
-                self.tau = tau
+            self.tau = tau
+        self._finish_period()
+
+    def _on_command_realtime(self, now: float, stamp: int, effort) -> None:
+        """Queue the answer to the current sample with its arrival time (applied from arrival)."""
+        with self._lock:
+            if stamp != self.t_ns or self._answered:
+                self.stale_commands += 1
+                return
+            self.latency.add((now - self._t_pub_wall) * 1e6)
+            tau = self.gate.check(effort)
+            self._answered = True
+            self._answer_time = now - self._t0_wall
+            if tau is None:
+                if self.watchdog.miss():
+                    self._arrivals.append((self._answer_time, np.zeros(2)))
             else:
-                self._arrivals.append((now - self._t0_wall, tau))
-        if self.lockstep:
-            self._finish_period()
+                self.watchdog.command()
+                self._arrivals.append((self._answer_time, tau))
 
     def _missed(self) -> None:
         if self.watchdog.miss():
             self.tau = np.zeros(2)
-            if not self.lockstep:
-                self._arrivals.append((time.monotonic() - self._t0_wall, self.tau))
 
     def _finish_period(self) -> None:
         """Lockstep: integrate to k+1, publish sample k+1, then the ground truth of sample k."""
@@ -214,45 +250,72 @@ class PlantNode(Node):
                 self._answered = True
                 self._missed()
                 self._finish_period()
-            return
-        self._realtime_tick(now)
 
-    def _realtime_tick(self, now: float) -> None:
-        """Integrate the elapsed interval with ZOH from each command's arrival, then sample."""
-        t_now = now - self._t0_wall
-        self.jitter.add(abs(t_now - (self.k + 1) * self.Ts) * 1e6)
-        if not self._answered:
-            self.deadline_misses += 1
-            self._missed()
-        truth = self._truth_message()
-        segments, t_seg, tau = [], self.plant.t, self.tau
-        for t_arr, tau_new in self._arrivals:
-            t_arr = min(max(t_arr, t_seg), t_now)
-            segments.append((t_arr - t_seg, tau))
-            t_seg, tau = t_arr, tau_new
-        segments.append((t_now - t_seg, tau))
-        self.tau = tau
-        self._arrivals.clear()
+    # ------------------------------------------------------------------ realtime
+    def _start_realtime(self) -> None:
+        """Realtime: the samples come from a dedicated thread sleeping to absolute deadlines."""
+        self.timer.cancel()                    # the executor no longer wakes up every period
+        self.clock = RealtimeClock(self.Ts, self._t0_wall, late_tolerance=0.5 * self.Ts)
+        self._rt_thread = threading.Thread(target=self._realtime_loop, name="plant-realtime", daemon=True)
+        self._rt_thread.start()
+
+    def _realtime_loop(self) -> None:
+        clock = self.clock
+        if self.cfg["realtime_priority"] > 0:
+            set_realtime_priority(self.cfg["realtime_priority"], self.get_logger())
         try:
-            advance_segments(self.plant, segments, self.Ts / self.plant.nsub)
-        except NonFiniteStateError as exc:
-            self._finish(str(exc))
-            return
-        self.k += 1
-        if self.plant.t >= self.scenario.duration - 1e-9:
+            while not self.done and self.context.ok():
+                sleep_until(clock.deadline())
+                now = time.monotonic()
+                k, _, lateness = clock.tick(now)
+                self.lateness.add(lateness * 1e6)
+                self._realtime_tick(min(k, self.n), now)
+        except Exception as exc:  # noqa: BLE001 - the run ends with the reason instead of a dead thread
+            if not self.done:
+                self._finish(f"realtime loop failed: {exc!r}")
+
+    def _realtime_tick(self, k: int, now: float) -> None:
+        """Sample k: integrate from the previous sample to t_k = k Ts with ZOH from each command's
+        arrival (rig.zoh_segments), then publish sample k (stamped k Ts)."""
+        t_k = k * self.Ts
+        with self._lock:
+            answered, answer_time = self._answered, self._answer_time
+            self._answered = True               # from now on a late answer only counts as stale
+            arrivals, self._arrivals = self._arrivals, []
+        if not answered or answer_time > t_k:   # no answer to the previous sample before t_k
+            self.deadline_misses += 1
+        truth = self._truth_message()
+        if self.k >= self.n:                    # the last sample has been answered (or timed out)
             self.pub_truth.publish(truth)
             self._finish()
             return
-        self._publish_sample(self.k)
-        self.pub_truth.publish(truth)         # after the new sample: off the command's critical path
-        self._maybe_diagnostics(self.plant.t)
+        segments, tau, later = zoh_segments(self.plant.t, t_k, self.tau, arrivals)
+        try:
+            advance_segments(self.plant, segments, self.Ts / self.plant.nsub)
+        except NonFiniteStateError as exc:
+            self.pub_truth.publish(truth)
+            self._finish(str(exc))
+            return
+        self.plant.t = t_k                      # exactly k Ts: the pieces sum to it up to rounding
+        if not answered and self.watchdog.miss():
+            tau = np.zeros(2)                   # tripped at t_k: zero torque from t_k on
+        self.tau = tau
+        if later:                               # arrived after t_k (late wake-up): next interval
+            with self._lock:
+                self._arrivals[:0] = later
+        self.k = k
+        self._publish_sample(k)
+        self.pub_truth.publish(truth)           # after the new sample: off the command's critical path
+        self._maybe_diagnostics(t_k)
 
     # ------------------------------------------------------------------ reporting
     def status(self) -> dict:
         return {"sample": self.k, "mode": self.cfg["mode"], "watchdog_trips": self.watchdog.trips,
                 "missed_periods": self.watchdog.misses, "deadline_misses": self.deadline_misses,
                 "stale_commands": self.stale_commands, **self.gate.counters(),
-                "latency_us": self.latency.summary(), "tick_jitter_us": self.jitter.summary(),
+                "overruns": self.clock.overruns if self.clock else 0,
+                "late_ticks": self.clock.late_ticks if self.clock else 0,
+                "latency_us": self.latency.summary(), "tick_lateness_us": self.lateness.summary(),
                 "finished": self.done, "error": self.error,
                 "run_wall_time_s": (time.monotonic() - self._t0_wall) if self.started else 0.0}
 
@@ -263,15 +326,24 @@ class PlantNode(Node):
         s = self.status()
         level = "ERROR" if self.error else ("WARN" if self.watchdog.tripped else "OK")
         msg = "finished" if self.done else ("watchdog tripped: zero torque" if self.watchdog.tripped else "running")
-        values = {k: v for k, v in s.items() if k not in ("latency_us", "tick_jitter_us")}
-        for key in ("latency_us", "tick_jitter_us"):
+        values = {k: v for k, v in s.items() if k not in ("latency_us", "tick_lateness_us")}
+        for key in ("latency_us", "tick_lateness_us"):
             for q, v in s[key].items():
                 values[f"{key}.{q}"] = v
         self.pub_diag.publish(convert.make_diagnostics(self.t_ns, self.get_name(), level,
                                                        self.error or msg, values))
 
+    def destroy_node(self):
+        self.done = True                        # stops the realtime thread before the publishers go
+        thread = getattr(self, "_rt_thread", None)
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=2.0)
+        return super().destroy_node()
+
     def _finish(self, error: str = "") -> None:
         self.done = True
+        if self.cfg["lateness_trace"] and self.lateness.n:   # per-sample wake-up lateness [us], .npy
+            np.save(self.cfg["lateness_trace"], self.lateness.values[: min(self.lateness.n, self.n + 1)])
         self.error = error
         self.exit_code = 1 if error else 0
         self._waiting = False

@@ -1,0 +1,70 @@
+"""Unit tests of the ROS-free realtime pieces of the rig (obm_plant.rig): the absolute-deadline
+sample clock with a fake wall clock, and the zero-order-hold segmentation of an interval."""
+import math
+
+import numpy as np
+import pytest
+
+from obm_plant.rig import RealtimeClock, zoh_segments
+
+Ts = 0.01
+
+
+def _run(late_at: dict, n_ticks: int, t0: float = 1234.5):
+    """Drive the clock the way plant_node's thread does: sleep to the next deadline, wake up
+    ``late_at[i]`` periods late at wake-up i, take the sample index the clock returns."""
+    clock = RealtimeClock(Ts, t0, late_tolerance=0.5 * Ts)
+    integrated, t_sim, taken = 0.0, 0.0, [0]
+    for i in range(n_ticks):
+        now = clock.deadline() + late_at.get(i, 0.0) * Ts
+        k_prev = clock.k
+        k, skipped, lateness = clock.tick(now)
+        assert skipped == k - k_prev - 1
+        assert lateness == pytest.approx(now - (t0 + (k_prev + 1) * Ts))
+        integrated += (k - k_prev) * Ts          # the plant integrates from sample k_prev to sample k
+        t_sim = k * Ts
+        taken.append(k)
+        wall = now - t0
+    return clock, integrated, t_sim, wall, taken
+
+
+@pytest.mark.parametrize("late, skipped", [(1.5, 1), (3.0, 3), (10.0, 10), (0.4, 0)])
+def test_late_tick_skips_the_instants_it_passed(late, skipped):
+    clock, integrated, t_sim, wall, taken = _run({5: late}, 20)
+    assert clock.overruns == skipped
+    assert clock.late_ticks == (1 if late > 0.5 else 0)
+    # the sample taken after the late wake-up is the last instant not after it: floor(5 + 1 + late)
+    assert taken[6] == 6 + math.floor(late)
+    assert taken[7] == taken[6] + 1                      # and the clock is back on its grid
+    assert clock.k == 20 + skipped
+    assert integrated == pytest.approx(clock.k * Ts, abs=1e-12)   # every interval integrated once
+    assert abs(t_sim - wall) <= Ts                       # no drift: simulated time follows the wall
+
+
+def test_three_late_ticks_together_no_drift():
+    clock, integrated, t_sim, wall, taken = _run({10: 1.5, 50: 3.0, 90: 10.0}, 200)
+    assert clock.overruns == 1 + 3 + 10
+    assert clock.late_ticks == 3
+    assert clock.k == 200 + 14
+    assert integrated == pytest.approx(clock.k * Ts, abs=1e-12)
+    assert abs(t_sim - wall) < 1e-9                      # on time at the end: exactly on the grid
+    assert np.all(np.diff(taken) >= 1)
+    assert clock.max_lateness == pytest.approx(10.0 * Ts)
+
+
+def test_counting_ticks_would_drift():
+    """The failure mode the clock removes: a tick counter falls behind by every late period."""
+    clock, *_ = _run({5: 3.0}, 20)
+    counted = 20                                          # what a count of timer callbacks gives
+    assert clock.k - counted == 3
+
+
+def test_zoh_segments_hold_each_command_from_its_arrival():
+    tau0, a, b, c = np.zeros(2), np.ones(2), 2 * np.ones(2), 3 * np.ones(2)
+    segs, tau, later = zoh_segments(1.0, 1.01, tau0, [(0.999, a), (1.004, b), (1.012, c)])
+    assert [d for d, _ in segs] == pytest.approx([0.004, 0.006])
+    assert segs[0][1] is a and segs[1][1] is b           # 'a' arrived before the interval: from t_start
+    assert tau is b and later == [(1.012, c)]             # 'c' arrived after t_end: next interval
+    assert sum(d for d, _ in segs) == pytest.approx(0.01, abs=1e-15)
+    segs, tau, later = zoh_segments(2.0, 2.03, a, [])
+    assert segs == [(pytest.approx(0.03), a)] and tau is a and later == []
