@@ -4,6 +4,7 @@
     scripts/run_rig.py [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
                        [--base-source encoder|estimator] [--bag PATH] [--layout single-process|multi-process]
                        [--executor events|single|multi] [--params FILE] [--domain-id N] [--json]
+                       [--network localhost|subnet] [--realtime-priority P]
 
 The metrics are recomputed from the finished bag (as scripts/analyze_bag.py does). SIGINT/SIGTERM
 stop the run and finalise the bag.
@@ -30,11 +31,17 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--params", metavar="FILE", help="node parameter file (default config/nodes/rig.yaml)")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--network", choices=("localhost", "subnet"),
+                    help="DDS discovery range (default: LOCALHOST unless ROS_AUTOMATIC_DISCOVERY_RANGE is set)")
+    ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+                    help="realtime, opt-in: SCHED_FIFO priority P for the rig (P+1 for the plant's sampling thread; "
+                         "needs CAP_SYS_NICE); default 0 = normal scheduling")
     args = ap.parse_args(argv)
     graph = RigGraph(GraphOptions(scenario=args.scenario, mode=args.mode, duration=args.duration,
                                   controller=args.controller, base_source=args.base_source,
                                   bag=args.bag, layout=args.layout,
-                                  executor=args.executor, params_file=args.params, domain_id=args.domain_id))
+                                  executor=args.executor, params_file=args.params, domain_id=args.domain_id,
+                                  network=args.network, realtime_priority=args.realtime_priority))
     m = graph.run()
     if args.json:
         print(dumps(m))

@@ -24,6 +24,8 @@ def set_parameters(values: dict, *, node_name: str = "controller_node", domain_i
     own = context is None
     ctx = context or rclpy.Context()
     if own:
+        from obm_msgs_py.network import closed_by_default
+        closed_by_default()
         rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0")))
     node = rclpy.create_node(f"set_controller_{os.getpid()}", context=ctx)
     try:

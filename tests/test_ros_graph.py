@@ -66,8 +66,20 @@ def test_lockstep_single_process_equals_headless_and_is_deterministic(tmp_path, 
               command_timeout=5.0)
     pa, pb = payloads(tmp_path / "a.mcap"), payloads(tmp_path / "b.mcap")
     assert pa.keys() == pb.keys() and len(pa) >= 7
+    cmd = "/obm/joint_command"          # tagged with each run's own key (command_auth): compare the rest
+    ca, cb = _commands(tmp_path / "a.mcap"), _commands(tmp_path / "b.mcap")
+    assert [c[:2] for c in ca] == [c[:2] for c in cb] and len(ca) == 1201
+    assert all(a[2] != b[2] and a[2].startswith("obm-hmac:") for a, b in zip(ca, cb))
     for topic in pa:
-        assert pa[topic] == pb[topic], topic
+        if topic != cmd:
+            assert pa[topic] == pb[topic], topic
+
+
+def _commands(path):
+    from obm_msgs_py.bag import BagReader
+    with BagReader(path) as bag:
+        return [(m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec, list(m.message.effort),
+                 m.message.header.frame_id) for m in bag.messages(["/obm/joint_command"])]
 
 
 def test_lockstep_multi_process_equals_headless(tmp_path, domain_id):
@@ -274,7 +286,9 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     th.start()
     try:
         counts = replay(tmp_path / "r.mcap", rate=20.0, topic_names=[topics.GYRO], context=ctx)
-        time.sleep(0.5)
+        deadline = time.monotonic() + 30.0            # every gyro sample is acknowledged: wait for its estimate
+        while len(got) < counts[topics.GYRO] and time.monotonic() < deadline:
+            time.sleep(0.01)
     finally:
         stop.set()
         th.join()

@@ -13,6 +13,7 @@ import yaml
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.bag import BagReader
+from obm_msgs_py.command_auth import CommandSigner
 from obm_plant.params import load_rig_params, with_payload
 from obm_plant.scenario import parse_scenario
 
@@ -57,14 +58,28 @@ def read_run(path) -> dict:
                    topics.JOINT_COMMAND: convert.parse_command, topics.BASE_ESTIMATE: convert.parse_base_estimate}
         diagnostics: dict[str, list] = {}
         counts = bag.message_counts
-        for rec in bag.messages():
-            if rec.topic in parsers:
-                parsed = parsers[rec.topic](rec.message)
-                rows[rec.topic][parsed.t_ns] = parsed
-            elif rec.topic == topics.DIAGNOSTICS:
-                t_ns, statuses = convert.parse_diagnostics(rec.message)
-                for st in statuses:
-                    diagnostics.setdefault(st.name, []).append((t_ns, st))
+        unparsed: dict[str, int] = {}        # messages skipped per topic: undecodable or malformed
+        signer = CommandSigner(run["command_key"]) if run.get("command_key") else None
+        foreign = 0                          # recorded commands without the run's tag (command_auth)
+        decode = _Decoder(bag.topics)
+        for rec in bag.messages(decode=False):
+            if rec.topic not in parsers and rec.topic != topics.DIAGNOSTICS:
+                continue
+            try:
+                msg = decode(rec.topic, rec.data)
+                if rec.topic == topics.JOINT_COMMAND and signer is not None and not signer.verify(
+                        msg.header.frame_id, convert.stamp_to_ns(msg.header.stamp), msg.effort):
+                    foreign += 1
+                    continue
+                if rec.topic in parsers:
+                    parsed = parsers[rec.topic](msg)
+                    rows[rec.topic][parsed.t_ns] = parsed
+                else:
+                    t_ns, statuses = convert.parse_diagnostics(msg)
+                    for st in statuses:
+                        diagnostics.setdefault(st.name, []).append((t_ns, st))
+            except Exception:  # noqa: BLE001 - a foreign or corrupt message is skipped and counted
+                unparsed[rec.topic] = unparsed.get(rec.topic, 0) + 1
         finalized = bag.finalized
     stamps = sorted(rows[topics.GROUND_TRUTH])
     # keep the samples for which every signal arrived (a killed run may end mid-sample)
@@ -93,7 +108,24 @@ def read_run(path) -> dict:
     base_estimate = np.array([[est[s].qb, est[s].dqb] if s in est else [np.nan, np.nan] for s in stamps])
     return {"scenario": scenario, "nominal": nominal, "true_params": with_payload(nominal, scenario.payload_width_mm),
             "log": log, "base_estimate": base_estimate, "diagnostics": diagnostics, "run": run,
-            "message_counts": counts, "finalized": finalized}
+            "message_counts": counts, "finalized": finalized, "unparsed": unparsed,
+            "commands_foreign_recorded": foreign if signer is not None else None}
+
+
+class _Decoder:
+    """CDR bytes -> rclpy message per topic type (rclpy.serialization); raises on bad bytes."""
+
+    def __init__(self, info):
+        from rclpy.serialization import deserialize_message
+        self._deserialize = deserialize_message
+        self._types = {name: t.type for name, t in info.items()}
+        self._classes: dict = {}
+
+    def __call__(self, topic, data):
+        cls = self._classes.get(topic)
+        if cls is None:
+            cls = self._classes[topic] = topics.message_class(self._types[topic])
+        return self._deserialize(bytes(data), cls)
 
 
 def last_status(diagnostics: dict, name: str) -> dict:
@@ -136,5 +168,8 @@ def run_metrics(run: dict) -> dict:
         commands_saturated=_num(plant.get("commands_saturated", 0)),
         controller_switches=_num(ctrl.get("switches", 0)), last_switch_torque_step=ctrl.get("last_switch_torque_step"),
         message_counts=dict(run["message_counts"]), finalized=run["finalized"],
+        unparsed_messages=dict(run.get("unparsed", {})),
+        commands_foreign=_num(plant.get("commands_foreign", 0)),
+        commands_foreign_recorded=run.get("commands_foreign_recorded"),
         mode=run["run"].get("mode"), layout=run["run"].get("layout"), executor=run["run"].get("executor"))
     return m

@@ -20,6 +20,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
+from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.params import load_rig_params
@@ -42,8 +43,11 @@ PARAMS = (
 
 
 class ControllerNode(Node):
-    def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "controller_node"):
+    def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "controller_node",
+                 command_key: str | None = None):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
+        key = command_key or key_from_env()          # the plant's binding (obm_msgs_py.command_auth)
+        self.signer = CommandSigner(key) if key else None
         self.cfg = declare(self, PARAMS)
         self.scenario = load_scenario(self.cfg["scenario"] or None)
         self.nominal = load_rig_params()
@@ -175,7 +179,8 @@ class ControllerNode(Node):
             self._switch_sample = False
             self.get_logger().info(f"switched to {self.step.law.name} at t = {t:.3f} s, "
                                    f"torque step {self.last_switch_torque_step}")
-        self.pub_cmd.publish(convert.make_command(js.t_ns, out.tau))
+        frame = self.signer.tag(js.t_ns, out.tau) if self.signer is not None else ""
+        self.pub_cmd.publish(convert.make_command(js.t_ns, out.tau, frame_id=frame))
         self.pub_ref.publish(convert.make_reference(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
                                                     goals=dict(zip(("g1", "g2"), out.goal))))
         self.pub_state.publish(convert.make_controller_state(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
@@ -196,6 +201,8 @@ class ControllerNode(Node):
 
 
 def main(argv=None) -> int:
+    from obm_msgs_py.network import closed_by_default
+    closed_by_default()                     # LOCALHOST discovery unless the environment says otherwise
     return run_node(ControllerNode, argv)
 
 

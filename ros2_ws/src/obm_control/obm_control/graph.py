@@ -23,6 +23,8 @@ from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.bag import BagRecorder, BagWriter
+from obm_msgs_py.command_auth import KEY_ENV, new_key
+from obm_msgs_py.network import closed_by_default
 from obm_msgs_py.nodeutil import load_parameter_file, make_executor, overrides, spin_until
 from obm_plant.paths import config_dir
 
@@ -51,6 +53,8 @@ class GraphOptions:
     node_params: dict = field(default_factory=dict)   # {node_name: {param: value}} overrides
     command_timeout: float | None = None     # plant's lockstep command timeout [s] (None: parameter file)
     during_run: object = None               # callable(graph) called once the plant has started
+    network: str | None = None              # discovery: None (LOCALHOST unless the environment says), 'subnet'
+    realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
 
 
 class RigGraph:
@@ -75,6 +79,9 @@ class RigGraph:
         self.procs: dict[str, subprocess.Popen] = {}
         self.plant_finished = False
         self.plant_started = False
+        # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
+        # handed to the plant and the controller at start, never published or set as a parameter
+        self.command_key = new_key()
 
     # ------------------------------------------------------------------ configuration
     def _default_bag_path(self) -> Path:
@@ -111,6 +118,8 @@ class RigGraph:
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
+        closed_by_default(self.opts.network)
+        old_policy = self._raise_priority()
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=self.domain_id)
         writer = None
@@ -145,6 +154,9 @@ class RigGraph:
             recorder.drain()
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
+                                             # written after the run (no longer secret): lets any
+                                             # analysis tell the controller's commands from foreign ones
+                                             "command_key": self.command_key,
                                              "interrupted": str(self.stop.is_set() and not self.plant_finished)})
             counts = recorder.counts
         finally:
@@ -157,12 +169,32 @@ class RigGraph:
                 executor.shutdown()
             ctx.try_shutdown()
             self._restore_signal_handlers(old_handlers)
+            if old_policy is not None:
+                os.sched_setscheduler(0, *old_policy)
             self.scenario_file.unlink(missing_ok=True)
         metrics = run_metrics(read_run(self.bag_path))
         metrics["recorded_counts"] = counts
         metrics["bag"] = str(self.bag_path)
         metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
         return metrics
+
+    def _raise_priority(self):
+        """Opt-in (``realtime_priority`` > 0, realtime mode): SCHED_FIFO for this thread before the
+        context, the executor, the DDS threads and the node processes exist, so all of them inherit
+        it; the plant's sampling thread runs one level higher. Returns the policy to restore."""
+        prio = int(self.opts.realtime_priority or 0)
+        if prio <= 0 or self.opts.mode != "realtime":
+            return None
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(prio, 98)))
+        except OSError as exc:
+            print(f"warning: SCHED_FIFO priority {prio} refused ({exc}); running with the default policy",
+                  file=sys.stderr)
+            return None
+        for vals in (self.node_params["plant_node"],):
+            vals.setdefault("realtime_priority", min(prio + 1, 99))
+        return old
 
     def _attach_designs(self, writer) -> None:
         """Every design file (a swap during the run may use any), and the scenario's own design file."""
@@ -180,7 +212,8 @@ class RigGraph:
         from .controller_node import ControllerNode
         classes = {"estimator_node": EstimatorNode, "controller_node": ControllerNode, "plant_node": PlantNode}
         for name, cls in classes.items():
-            node = cls(context=ctx, parameter_overrides=overrides(self.node_params[name]))
+            key = {"command_key": self.command_key} if name != "estimator_node" else {}
+            node = cls(context=ctx, parameter_overrides=overrides(self.node_params[name]), **key)
             self.nodes[name] = node
             executor.add_node(node)
 
@@ -188,11 +221,22 @@ class RigGraph:
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         env.setdefault("OBM_CONFIG_DIR", str(config_dir()))
+        self._child_env = env
         for name in ("estimator_node", "controller_node", "plant_node"):
-            args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args"]
-            for k, v in self.node_params[name].items():
-                args += ["-p", f"{k}:={_ros_arg(v)}"]
-            self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
+            self.start_process(name)
+
+    def start_process(self, name: str, env: dict | None = None) -> subprocess.Popen:
+        """Start (or restart: the rebind handshake) node ``name`` as a child process; only the plant
+        and the controller receive the run's command key."""
+        env = dict(self._child_env if env is None else env)
+        env.pop(KEY_ENV, None)
+        if name in ("plant_node", "controller_node"):
+            env[KEY_ENV] = self.command_key
+        args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args"]
+        for k, v in self.node_params[name].items():
+            args += ["-p", f"{k}:={_ros_arg(v)}"]
+        self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
+        return self.procs[name]
 
     def _make_watch(self, rec_node, writer, recorder):
         """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.

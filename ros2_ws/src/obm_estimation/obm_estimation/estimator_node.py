@@ -74,6 +74,8 @@ class EstimatorNode(Node):
 
 
 def main(argv=None) -> int:
+    from obm_msgs_py.network import closed_by_default
+    closed_by_default()                     # LOCALHOST discovery unless the environment says otherwise
     return run_node(EstimatorNode, argv)
 
 

@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from obm_msgs_py import convert, topics
+from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
@@ -62,8 +63,12 @@ PARAMS = (
 class PlantNode(Node):
     """The rig; see the module docstring for the timing modes."""
 
-    def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "plant_node"):
+    def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "plant_node",
+                 command_key: str | None = None):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
+        key = command_key or key_from_env()     # the run's binding to its controller (command_auth)
+        self.signer = CommandSigner(key) if key else None
+        self.commands_foreign = 0
         self.cfg = declare(self, PARAMS)
         self.scenario = read_scenario(self.cfg["scenario"] or None)
         if self.cfg["duration"] > 0:
@@ -172,11 +177,18 @@ class PlantNode(Node):
     def _on_command(self, msg) -> None:
         now = time.monotonic()
         try:
+            if self.signer is not None and not self.signer.verify(msg.header.frame_id,
+                                                                  convert.stamp_to_ns(msg.header.stamp), msg.effort):
+                self._foreign()
+                return
             cmd = convert.parse_command(msg)
             effort, stamp = cmd.tau, cmd.t_ns
-        except (ValueError, TypeError):
+        except (ValueError, TypeError, AttributeError, OverflowError):
             effort, stamp = None, getattr(getattr(msg, "header", None), "stamp", None)
-            stamp = convert.stamp_to_ns(stamp) if stamp is not None else -1
+            try:
+                stamp = convert.stamp_to_ns(stamp) if stamp is not None else -1
+            except (ValueError, TypeError, AttributeError, OverflowError):
+                stamp = -1
         if self.done or not self.started:
             return
         if not self.lockstep:
@@ -211,6 +223,20 @@ class PlantNode(Node):
             else:
                 self.watchdog.command()
                 self._arrivals.append((self._answer_time, tau))
+
+    def _foreign(self) -> None:
+        """A command not from the bound controller: never applied, counted per publisher."""
+        self.commands_foreign += 1
+        if self.commands_foreign == 1 or self.commands_foreign % 100 == 0:   # graph query: not per message
+            try:
+                own = self.count_publishers(topics.JOINT_COMMAND)
+                infos = self.get_publishers_info_by_topic(topics.JOINT_COMMAND)
+            except Exception:  # noqa: BLE001 - reporting must not raise out of the callback
+                return
+            names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+            self.foreign_publishers = f"{own} publishers: " + ", ".join(names)
+            self.get_logger().warning(f"rejected a command not from the bound controller "
+                                      f"({self.commands_foreign} so far; {self.foreign_publishers})")
 
     def _missed(self) -> None:
         if self.watchdog.miss():
@@ -313,6 +339,9 @@ class PlantNode(Node):
         return {"sample": self.k, "mode": self.cfg["mode"], "watchdog_trips": self.watchdog.trips,
                 "missed_periods": self.watchdog.misses, "deadline_misses": self.deadline_misses,
                 "stale_commands": self.stale_commands, **self.gate.counters(),
+                "command_binding": "hmac" if self.signer else "none",
+                "commands_foreign": self.commands_foreign,
+                "command_publishers": getattr(self, "foreign_publishers", ""),
                 "overruns": self.clock.overruns if self.clock else 0,
                 "late_ticks": self.clock.late_ticks if self.clock else 0,
                 "latency_us": self.latency.summary(), "tick_lateness_us": self.lateness.summary(),
@@ -361,6 +390,8 @@ def _finished(node: PlantNode) -> Future:
 
 
 def main(argv=None) -> int:
+    from obm_msgs_py.network import closed_by_default
+    closed_by_default()                     # LOCALHOST discovery unless the environment says otherwise
     return run_node(PlantNode, argv, finished=_finished, linger=0.5)
 
 
