@@ -54,6 +54,7 @@ class GraphOptions:
     command_timeout: float | None = None     # plant's lockstep command timeout [s] (None: parameter file)
     during_run: object = None               # callable(graph) called once the plant has started
     network: str | None = None              # discovery: None (LOCALHOST unless the environment says), 'subnet'
+    command_binding: bool = True            # False: the plant takes any command (only to show the attack)
     realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
 
 
@@ -81,7 +82,7 @@ class RigGraph:
         self.plant_started = False
         # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
         # handed to the plant and the controller at start, never published or set as a parameter
-        self.command_key = new_key()
+        self.command_key = new_key() if opts.command_binding else None
 
     # ------------------------------------------------------------------ configuration
     def _default_bag_path(self) -> Path:
@@ -156,7 +157,7 @@ class RigGraph:
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
                                              # written after the run (no longer secret): lets any
                                              # analysis tell the controller's commands from foreign ones
-                                             "command_key": self.command_key,
+                                             "command_key": self.command_key or "",
                                              "interrupted": str(self.stop.is_set() and not self.plant_finished)})
             counts = recorder.counts
         finally:
@@ -230,7 +231,7 @@ class RigGraph:
         and the controller receive the run's command key."""
         env = dict(self._child_env if env is None else env)
         env.pop(KEY_ENV, None)
-        if name in ("plant_node", "controller_node"):
+        if name in ("plant_node", "controller_node") and self.command_key:
             env[KEY_ENV] = self.command_key
         args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args"]
         for k, v in self.node_params[name].items():

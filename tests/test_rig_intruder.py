@@ -1,0 +1,122 @@
+"""Command arbitration (issue 14): an intruder in the rig's domain answers every sample first.
+
+The intruder (scripts/intruder.py) runs as its own process in the test's ROS domain; it copies each
+sample's stamp, so only the plant's binding to its controller (obm_msgs_py.command_auth) keeps its
+commands out. Without the binding the same attack takes the rig over (the test can fail).
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_ids = itertools.count()
+
+
+@pytest.fixture
+def domain_id(monkeypatch):
+    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
+    did = base + (os.getpid() * 11 + 3 + next(_ids)) % span
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return did
+
+
+class Intruder:
+    def __init__(self, domain_id: int, mode: str = "answer", subscribers: int = 2):
+        self.p = subprocess.Popen([sys.executable, str(ROOT / "scripts/intruder.py"), "--mode", mode,
+                                   "--domain-id", str(domain_id), "--subscribers", str(subscribers)],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+        assert self.p.stdout.readline().strip() == "ready"      # its node exists before the graph starts
+
+    def stop(self) -> dict:
+        self.p.send_signal(signal.SIGTERM)
+        out, err = self.p.communicate(timeout=20)
+        assert self.p.returncode == 0, err
+        return json.loads(out.strip().splitlines()[-1])
+
+
+def _run(tmp_path, name, domain_id, **kw):
+    from obm_control.graph import run_graph
+    return run_graph(duration=3.0, bag=str(tmp_path / f"{name}.mcap"), domain_id=domain_id, command_timeout=5.0, **kw)
+
+
+def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
+    clean = _run(tmp_path, "clean", domain_id)
+    intruder = Intruder(domain_id)
+    try:
+        m = _run(tmp_path, "attacked", domain_id)
+    finally:
+        sent = intruder.stop()
+    assert sent["sent"] > 50                               # it answered many of the 301 samples (from its discovery on)
+    assert m["rmse"] == clean["rmse"]                       # exactly: not one foreign torque was applied
+    assert m["peak_torque"] == clean["peak_torque"]
+    assert m["commands_foreign_recorded"] == sent["sent"]   # the bag shows every intruder message as foreign
+    assert sent["sent"] - 2 <= m["commands_foreign"] <= sent["sent"]   # the plant counted them (last report)
+    assert m["message_counts"]["/obm/joint_command"] == 301 + sent["sent"]
+    assert m["missed_periods"] == 0 and m["unparsed_messages"] == {}
+
+
+def test_without_binding_the_same_attack_takes_the_rig_over(tmp_path, domain_id):
+    clean = _run(tmp_path, "clean", domain_id)
+    intruder = Intruder(domain_id)
+    try:
+        m = _run(tmp_path, "open", domain_id, command_binding=False)
+    finally:
+        sent = intruder.stop()
+    assert sent["sent"] > 50
+    assert m["rmse"] > 50 * clean["rmse"]                  # the arm follows the intruder's torques
+    assert m["commands_foreign"] == 0                       # and nothing noticed
+
+
+@pytest.mark.parametrize("mode", ["names", "length", "nan", "huge", "wrong-type"])
+def test_malformed_intruder_run_finishes_and_bag_stays_analysable(tmp_path, domain_id, mode):
+    bag = tmp_path / f"{mode}.mcap"
+    intruder = Intruder(domain_id, mode, subscribers=0 if mode == "wrong-type" else 2)
+    try:
+        p = subprocess.run([sys.executable, str(ROOT / "scripts/run_rig.py"), "--duration", "2", "--bag", str(bag),
+                            "--mode", "realtime", "--json", "--domain-id", str(domain_id)], capture_output=True, text=True,
+                           env=dict(os.environ), timeout=120)
+    finally:
+        sent = intruder.stop()
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    m = json.loads(p.stdout)
+    assert sent["sent"] > 100 or mode == "wrong-type", sent
+    assert m["samples"] + m["overruns"] == 201 and m["rmse"] < 1.0 and max(m["peak_torque"]) < 0.5
+    if mode == "wrong-type":                                # another type never matches: nothing arrives
+        assert m["commands_foreign"] == 0 and m["message_counts"]["/obm/joint_command"] == m["samples"]
+    else:
+        assert m["commands_foreign_recorded"] == sent["sent"]
+    a = subprocess.run([sys.executable, str(ROOT / "scripts/analyze_bag.py"), str(bag), "--json"],
+                       capture_output=True, text=True, env=dict(os.environ), timeout=120)
+    assert a.returncode == 0, a.stderr
+    assert json.loads(a.stdout)["rmse"] == m["rmse"]
+
+
+def test_unbound_reader_skips_and_counts_malformed_commands(tmp_path, domain_id):
+    """Without the key in the bag (binding off), malformed commands are skipped and counted."""
+    intruder = Intruder(domain_id, "names")
+    try:
+        m = _run(tmp_path, "names", domain_id, command_binding=False)
+    finally:
+        sent = intruder.stop()
+    assert m["unparsed_messages"] == {"/obm/joint_command": sent["sent"]} and sent["sent"] > 50
+    assert m["commands_rejected"] > 200     # unbound: the malformed answer comes first and costs the period
+
+
+def test_realtime_intruder_is_rejected(tmp_path, domain_id):
+    intruder = Intruder(domain_id)
+    try:
+        m = _run(tmp_path, "rt", domain_id, mode="realtime")
+    finally:
+        sent = intruder.stop()
+    assert sent["sent"] > 200
+    assert m["commands_foreign_recorded"] == sent["sent"]
+    assert m["rmse"] < 0.5 and max(m["peak_torque"]) < 0.5   # the intruder's full-limit torques never applied
