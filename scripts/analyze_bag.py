@@ -34,6 +34,10 @@ def analyze_main(argv=None) -> int:
     else:
         from run_rig import print_summary
         print_summary(m)
+        for name, c in m.get("completeness", {}).items():
+            gaps = ", ".join(f"{a}-{b}" if a != b else str(a) for a, b in c["gaps"][:10]) or "none"
+            print(f"complete    {name}: {c['recorded']}/{c['expected']} samples; gaps {gaps}"
+                  + (" ..." if len(c["gaps"]) > 10 else ""))
         for p in m.get("plots", []):
             print(f"figure      {p}")
     return 0

@@ -43,19 +43,22 @@ class Intruder:
         return json.loads(out.strip().splitlines()[-1])
 
 
-def _run(tmp_path, name, domain_id, **kw):
+def _run(tmp_path, name, domain_id, intruder=True, **kw):
+    """A 3 s run; with ``intruder`` the plant starts only once the intruder is matched both ways."""
     from obm_control.graph import run_graph
+    if intruder:
+        kw.update(require_subscribers={"/obm/joint_states": 3}, require_publishers={"/obm/joint_command": 2})
     return run_graph(duration=3.0, bag=str(tmp_path / f"{name}.mcap"), domain_id=domain_id, command_timeout=5.0, **kw)
 
 
 def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
-    clean = _run(tmp_path, "clean", domain_id)
+    clean = _run(tmp_path, "clean", domain_id, intruder=False)
     intruder = Intruder(domain_id)
     try:
         m = _run(tmp_path, "attacked", domain_id)
     finally:
         sent = intruder.stop()
-    assert sent["sent"] > 50                               # it answered many of the 301 samples (from its discovery on)
+    assert sent["sent"] > 250                               # it answered (nearly) every one of the 301 samples
     assert m["rmse"] == clean["rmse"]                       # exactly: not one foreign torque was applied
     assert m["peak_torque"] == clean["peak_torque"]
     assert m["commands_foreign_recorded"] == sent["sent"]   # the bag shows every intruder message as foreign
@@ -65,13 +68,13 @@ def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
 
 
 def test_without_binding_the_same_attack_takes_the_rig_over(tmp_path, domain_id):
-    clean = _run(tmp_path, "clean", domain_id)
+    clean = _run(tmp_path, "clean", domain_id, intruder=False)
     intruder = Intruder(domain_id)
     try:
         m = _run(tmp_path, "open", domain_id, command_binding=False)
     finally:
         sent = intruder.stop()
-    assert sent["sent"] > 50
+    assert sent["sent"] > 250
     assert m["rmse"] > 50 * clean["rmse"]                  # the arm follows the intruder's torques
     assert m["commands_foreign"] == 0                       # and nothing noticed
 
@@ -107,7 +110,7 @@ def test_unbound_reader_skips_and_counts_malformed_commands(tmp_path, domain_id)
         m = _run(tmp_path, "names", domain_id, command_binding=False)
     finally:
         sent = intruder.stop()
-    assert m["unparsed_messages"] == {"/obm/joint_command": sent["sent"]} and sent["sent"] > 50
+    assert m["unparsed_messages"] == {"/obm/joint_command": sent["sent"]} and sent["sent"] > 250
     assert m["commands_rejected"] > 200     # unbound: the malformed answer comes first and costs the period
 
 

@@ -106,10 +106,35 @@ def read_run(path) -> dict:
         log["t"] = np.array([round(s / Ts_ns) for s in stamps]) * scenario.Ts   # exact k*Ts as headless
     est = rows[topics.BASE_ESTIMATE]
     base_estimate = np.array([[est[s].qb, est[s].dqb] if s in est else [np.nan, np.nan] for s in stamps])
-    return {"scenario": scenario, "nominal": nominal, "true_params": with_payload(nominal, scenario.payload_width_mm),
+    Ts_ns = convert.s_to_ns(scenario.Ts)
+    sample_index = {name: sorted({round(t / Ts_ns) for t in r}) for name, r in rows.items()}
+    return {"sample_index": sample_index, "scenario": scenario, "nominal": nominal, "true_params": with_payload(nominal, scenario.payload_width_mm),
             "log": log, "base_estimate": base_estimate, "diagnostics": diagnostics, "run": run,
             "message_counts": counts, "finalized": finalized, "unparsed": unparsed,
             "commands_foreign_recorded": foreign if signer is not None else None}
+
+
+def completeness(run: dict) -> dict:
+    """Per sample topic: expected and recorded sample counts and the gaps in the sample indices.
+
+    Expected: samples 0..n of the scenario (duration/Ts + 1), on every topic; recorded: distinct
+    sample indices (authentic commands only); gaps: ``[first, last]`` missing index ranges. In
+    lockstep every topic must be complete; in realtime a topic misses exactly the overruns.
+    """
+    sc = run["scenario"]
+    n = int(round(sc.duration / sc.Ts))
+    out = {}
+    for name, idx in run.get("sample_index", {}).items():
+        if name == topics.BASE_ESTIMATE and not idx:
+            continue                                    # no estimator in the graph
+        have = [k for k in idx if 0 <= k <= n]
+        gaps, prev = [], -1
+        for k in have + [n + 1]:
+            if k > prev + 1:
+                gaps.append([prev + 1, k - 1])
+            prev = k
+        out[name] = {"expected": n + 1, "recorded": len(have), "gaps": gaps}
+    return out
 
 
 class _Decoder:
@@ -160,6 +185,7 @@ def run_metrics(run: dict) -> dict:
         latency_us={q: _num(plant.get(f"latency_us.{q}")) for q in ("p50", "p99", "max")},
         tick_lateness_us={q: _num(plant.get(f"tick_lateness_us.{q}")) for q in ("p50", "p99", "max")},
         overruns=_num(plant.get("overruns", 0)), late_ticks=_num(plant.get("late_ticks", 0)),
+        clock_offset_us=_num(plant.get("clock_offset_us", 0)),
         samples_expected=int(round(sc.duration / sc.Ts)) + 1,
         deadline_misses=_num(plant.get("deadline_misses", 0)), watchdog_trips=_num(plant.get("watchdog_trips", 0)),
         missed_periods=_num(plant.get("missed_periods", 0)),
@@ -168,7 +194,7 @@ def run_metrics(run: dict) -> dict:
         commands_saturated=_num(plant.get("commands_saturated", 0)),
         controller_switches=_num(ctrl.get("switches", 0)), last_switch_torque_step=ctrl.get("last_switch_torque_step"),
         message_counts=dict(run["message_counts"]), finalized=run["finalized"],
-        unparsed_messages=dict(run.get("unparsed", {})),
+        unparsed_messages=dict(run.get("unparsed", {})), completeness=completeness(run),
         commands_foreign=_num(plant.get("commands_foreign", 0)),
         commands_foreign_recorded=run.get("commands_foreign_recorded"),
         mode=run["run"].get("mode"), layout=run["run"].get("layout"), executor=run["run"].get("executor"))

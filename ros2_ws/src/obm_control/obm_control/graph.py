@@ -54,6 +54,9 @@ class GraphOptions:
     command_timeout: float | None = None     # plant's lockstep command timeout [s] (None: parameter file)
     during_run: object = None               # callable(graph) called once the plant has started
     network: str | None = None              # discovery: None (LOCALHOST unless the environment says), 'subnet'
+    # extra start conditions, {topic: count}: e.g. an external monitor must be attached before sample 0
+    require_subscribers: dict = field(default_factory=dict)
+    require_publishers: dict = field(default_factory=dict)
     command_binding: bool = True            # False: the plant takes any command (only to show the attack)
     realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
 
@@ -139,6 +142,7 @@ class RigGraph:
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
             self._start_client = rec_node.create_client(SetParameters, "/plant_node/set_parameters")
+            self._start_client_node = rec_node
             done, watch = self._make_watch(rec_node, writer, recorder)
             executor = make_executor(self.opts.executor, ctx)
             executor.add_node(rec_node)
@@ -281,7 +285,10 @@ class RigGraph:
         need = {name: 1 for name in topics.RECORDED_TOPICS}
         need[topics.DIAGNOSTICS] = 3
         counts = recorder.publisher_counts()
-        return all(counts.get(k, 0) >= v for k, v in need.items()) and self._start_client.service_is_ready()
+        node = self._start_client_node
+        return (all(counts.get(k, 0) >= v for k, v in need.items()) and self._start_client.service_is_ready()
+                and all(node.count_subscribers(t) >= n for t, n in self.opts.require_subscribers.items())
+                and all(node.count_publishers(t) >= n for t, n in self.opts.require_publishers.items()))
 
     def _send_start(self) -> None:
         from rclpy.parameter import Parameter

@@ -142,9 +142,11 @@ class PlantNode(Node):
                     gc.collect()
                     gc.freeze()                 # warm-up objects leave the collector's generations
             self.started = True
-            self._t0_wall = time.monotonic()
-            self._publish_sample(0)
-            if not self.lockstep:
+            if self.lockstep:
+                self._t0_wall = time.monotonic()
+                self._publish_sample(0)
+            else:                               # sample 0 too comes from the sampling thread, on time
+                self._t0_wall = time.monotonic() + 2 * self.Ts
                 self._start_realtime()
 
     # ------------------------------------------------------------------ samples
@@ -290,11 +292,16 @@ class PlantNode(Node):
         if self.cfg["realtime_priority"] > 0:
             set_realtime_priority(self.cfg["realtime_priority"], self.get_logger())
         try:
+            sleep_until(self._t0_wall)
+            self.lateness.add((time.monotonic() - self._t0_wall) * 1e6)
+            self._publish_sample(0)
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
                 now = time.monotonic()
                 k, _, lateness = clock.tick(now)
                 self.lateness.add(lateness * 1e6)
+                if k <= self.n:                 # wall minus simulated time at the sample [s]
+                    self.clock_offset = now - self._t0_wall - k * self.Ts
                 self._realtime_tick(min(k, self.n), now)
         except Exception as exc:  # noqa: BLE001 - the run ends with the reason instead of a dead thread
             if not self.done:
@@ -344,6 +351,7 @@ class PlantNode(Node):
                 "command_publishers": getattr(self, "foreign_publishers", ""),
                 "overruns": self.clock.overruns if self.clock else 0,
                 "late_ticks": self.clock.late_ticks if self.clock else 0,
+                "clock_offset_us": getattr(self, "clock_offset", 0.0) * 1e6,
                 "latency_us": self.latency.summary(), "tick_lateness_us": self.lateness.summary(),
                 "finished": self.done, "error": self.error,
                 "run_wall_time_s": (time.monotonic() - self._t0_wall) if self.started else 0.0}
