@@ -1,5 +1,5 @@
 """ROS graph benchmarks (merged into scripts/bench.py): lockstep real-time factors per executor and
-layout, and a 60 s real-time run (deadline misses, command latency, tick jitter).
+layout, and a 60 s real-time run (overruns, command latency, tick lateness, samples, RMSE over lockstep).
 
 Each figure comes from a fresh ``scripts/run_rig.py --json`` process, as a user runs it (inside one
 long-lived benchmark process earlier runs' threads and DDS participants slow later ones down).
@@ -33,11 +33,24 @@ def bench(realtime_s: float = 60.0) -> dict:
         out["ros_lockstep_single_process_rtf"] = out["ros_lockstep_single_process_events_rtf"]
         m = _run(tmp, "lock-mp", "--layout", "multi-process")
         out["ros_lockstep_multi_process_rtf"] = m["real_time_factor"]
-        m = _run(tmp, "rt", "--mode", "realtime", "--duration", str(realtime_s))
-        out.update(ros_realtime_duration_s=realtime_s, ros_realtime_deadline_misses=m["deadline_misses"],
-                   ros_realtime_latency_us=m["latency_us"], ros_realtime_tick_jitter_us=m["tick_jitter_us"],
-                   ros_realtime_watchdog_trips=m["watchdog_trips"], ros_realtime_rmse=m["rmse"])
+        out.update(realtime(tmp, realtime_s))
     return out
+
+
+def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *extra: str) -> dict:
+    """Issue 11's realtime figures: a recorded ``duration`` run (overruns, latency, tick lateness,
+    samples expected/recorded, final |sim - wall|) and a ``rmse_duration`` realtime run's RMSE over
+    the lockstep run's (PID, default scenario). ``extra``: run_rig.py options (e.g. --layout)."""
+    m = _run(tmp, "rt", "--mode", "realtime", "--duration", str(duration), *extra)
+    rt20 = _run(tmp, "rt-rmse", "--mode", "realtime", "--duration", str(rmse_duration), *extra)
+    lock20 = _run(tmp, "lock-rmse", "--duration", str(rmse_duration))
+    return dict(ros_realtime_duration_s=duration, ros_realtime_overruns=m["overruns"],
+                ros_realtime_deadline_misses=m["deadline_misses"], ros_realtime_latency_us=m["latency_us"],
+                ros_realtime_tick_lateness_us=m["tick_lateness_us"],
+                ros_realtime_samples_expected=m["samples_expected"],
+                ros_realtime_samples_recorded=m["completeness"]["/obm/joint_states"]["recorded"],
+                ros_realtime_clock_offset_us=m["clock_offset_us"], ros_realtime_watchdog_trips=m["watchdog_trips"],
+                ros_realtime_rmse=rt20["rmse"], ros_realtime_rmse_over_lockstep=rt20["rmse"] / lock20["rmse"])
 
 
 if __name__ == "__main__":

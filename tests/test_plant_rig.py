@@ -61,10 +61,26 @@ def test_counting_ticks_would_drift():
 
 def test_zoh_segments_hold_each_command_from_its_arrival():
     tau0, a, b, c = np.zeros(2), np.ones(2), 2 * np.ones(2), 3 * np.ones(2)
-    segs, tau, later = zoh_segments(1.0, 1.01, tau0, [(0.999, a), (1.004, b), (1.012, c)])
+    segs, tau, later, t_tau, expired = zoh_segments(1.0, 1.01, tau0, [(0.999, a), (1.004, b), (1.012, c)])
     assert [d for d, _ in segs] == pytest.approx([0.004, 0.006])
     assert segs[0][1] is a and segs[1][1] is b           # 'a' arrived before the interval: from t_start
     assert tau is b and later == [(1.012, c)]             # 'c' arrived after t_end: next interval
+    assert t_tau == 1.004 and not expired
     assert sum(d for d, _ in segs) == pytest.approx(0.01, abs=1e-15)
-    segs, tau, later = zoh_segments(2.0, 2.03, a, [])
+    segs, tau, later, _, _ = zoh_segments(2.0, 2.03, a, [])
     assert segs == [(pytest.approx(0.03), a)] and tau is a and later == []
+
+
+def test_zoh_hold_expires_after_the_watchdog_time():
+    """A stall: the last command arrived at 1.002 s, the sample comes 0.2 s later; with a 50 ms hold
+    the torque is applied for 50 ms after its arrival and zero for the rest."""
+    a = np.ones(2)
+    segs, tau, later, t_tau, expired = zoh_segments(1.0, 1.2, np.zeros(2), [(1.002, a)], t_tau0=0.99, hold=0.05)
+    assert [d for d, _ in segs] == pytest.approx([0.002, 0.05, 0.148])
+    assert segs[1][1] is a and np.all(segs[2][1] == 0) and np.all(tau == 0) and expired
+    assert sum(d for d, _ in segs) == pytest.approx(0.2, abs=1e-15)
+    # the previous torque's own hold (arrived 0.99 s) had 40 ms left at t_start: held 2 ms, not cut
+    assert segs[0][1] is not a
+    # no stall: nothing expires
+    segs, tau, *_ , expired = zoh_segments(1.0, 1.01, np.zeros(2), [(1.001, a)], t_tau0=0.99, hold=0.05)
+    assert not expired and tau is a

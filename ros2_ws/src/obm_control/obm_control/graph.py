@@ -81,6 +81,7 @@ class RigGraph:
         self.node_params = self._node_parameters()
         self.nodes: dict[str, Node] = {}
         self.procs: dict[str, subprocess.Popen] = {}
+        self.killed: set[str] = set()           # node processes killed on purpose (fault study)
         self.plant_finished = False
         self.plant_started = False
         # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
@@ -139,6 +140,7 @@ class RigGraph:
             rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
             # deferred: callbacks only queue bytes; the watch timer writes them between control samples
             recorder = BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True)
+            self.recorder = recorder                 # during_run hooks may watch the counts
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
             self._start_client = rec_node.create_client(SetParameters, "/plant_node/set_parameters")
@@ -243,6 +245,19 @@ class RigGraph:
         self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
         return self.procs[name]
 
+    def kill_process(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Fault injection: kill node process ``name`` (multi-process layout); the run goes on."""
+        self.killed.add(name)
+        self.procs[name].send_signal(sig)
+        self.procs[name].wait()
+
+    def restart_process(self, name: str) -> subprocess.Popen:
+        """Restart a killed node process; the plant and the controller get the run's key again (the
+        rebind handshake: a process the graph did not start is never bound)."""
+        p = self.start_process(name)
+        self.killed.discard(name)
+        return p
+
     def _make_watch(self, rec_node, writer, recorder):
         """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.
 
@@ -269,8 +284,8 @@ class RigGraph:
             if time.monotonic() > state["next_flush"]:      # a killed run still leaves a readable bag
                 writer.flush()
                 state["next_flush"] = time.monotonic() + 0.5
-            for name, p in self.procs.items():
-                if p.poll() is not None and not self.plant_finished:
+            for name, p in list(self.procs.items()):
+                if p.poll() is not None and not self.plant_finished and name not in self.killed:
                     state["error"] = f"{name} exited early with status {p.returncode}"
                     self.stop.set()
             if (self.plant_finished or self.stop.is_set()) and not done.done():

@@ -30,6 +30,7 @@ from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
+from .faults import FaultConfig, FaultInjector
 from .integrator import base_stages
 from .params import load_rig_params
 from .plant import NonFiniteStateError
@@ -55,6 +56,16 @@ PARAMS = (
     Param("switch_interval", 0.0005, "realtime: sys.setswitchinterval [s], how soon the sampling thread gets "
           "the interpreter from a busy callback (Python's default 0.005)", lo=1e-5, hi=0.1),
     Param("lateness_trace", "", "realtime: write each sample's wake-up lateness [us] to this .npy file at the end"),
+    Param("fault.command_drop", 0.0, "fault injection: fraction of received commands dropped", lo=0.0, hi=1.0),
+    Param("fault.command_duplicate", 0.0, "fault injection: fraction of commands received twice", lo=0.0, hi=1.0),
+    Param("fault.command_delay", 0.0, "fault injection: delay of delayed commands [s wall]", lo=0.0, hi=60.0),
+    Param("fault.command_delay_fraction", 1.0, "fault injection: fraction of commands delayed", lo=0.0, hi=1.0),
+    Param("fault.torque_spike", [0.0, 0.0], "fault injection: [t0, t1) s, received torques set to fault.spike_torque"),
+    Param("fault.spike_torque", 100.0, "fault injection: requested spike torque [N m]", lo=-1e6, hi=1e6),
+    Param("fault.gyro_dropout", [0.0, 0.0], "fault injection: [t0, t1) s without gyro messages"),
+    Param("fault.gyro_nan", [0.0, 0.0], "fault injection: [t0, t1) s of NaN gyro readings"),
+    Param("fault.encoder_stuck", [0.0, 0.0], "fault injection: [t0, t1) s of encoders stuck at their value"),
+    Param("fault.seed", 0, "fault injection: seed of the random command faults", lo=0, hi=2**31 - 1),
     Param("realtime_priority", 0, "realtime: SCHED_FIFO priority of the sampling thread (0 = off; opt-in, "
           "needs CAP_SYS_NICE)", lo=0, hi=99),
 )
@@ -80,12 +91,23 @@ class PlantNode(Node):
         self.Ts_ns = convert.s_to_ns(sc.Ts)
         self.lockstep = self.cfg["mode"] == "lockstep"
         self.gate = CommandGate(self.tau_max)
+        c = self.cfg
+        self.faults = FaultInjector(FaultConfig(
+            command_drop=c["fault.command_drop"], command_duplicate=c["fault.command_duplicate"],
+            command_delay=c["fault.command_delay"], command_delay_fraction=c["fault.command_delay_fraction"],
+            torque_spike=tuple(c["fault.torque_spike"]), spike_torque=c["fault.spike_torque"],
+            gyro_dropout=tuple(c["fault.gyro_dropout"]), gyro_nan=tuple(c["fault.gyro_nan"]),
+            encoder_stuck=tuple(c["fault.encoder_stuck"]), seed=c["fault.seed"]))
+        self._delayed: list = []                # (release wall time, stamp, effort): fault.command_delay
         self.watchdog = Watchdog(self.cfg["watchdog_periods"])
         self.latency = TimingStats(self.n + 1)
         self.lateness = TimingStats(self.n + 1)     # realtime: wake-up minus deadline [us]
         self.clock = None
         self._lock = threading.Lock()            # realtime: command callback vs sampling thread
         self._answer_time = 0.0
+        self._t_tau = 0.0                        # realtime: arrival time of the torque held [s]
+        self._hold = self.cfg["watchdog_periods"] * self.Ts   # a torque is never held longer
+        self.hold_expired = 0
         self.deadline_misses = 0
         self.stale_commands = 0
         self.tau = np.zeros(2)
@@ -160,8 +182,11 @@ class PlantNode(Node):
         self.base_now = (qb, dqb, ddqb)
         enc = self.plant.measure(qb)
         y = self.gyro.sample(dqb, self.Ts)
+        if self.faults.cfg.active:
+            enc = self.faults.encoder(k * self.Ts, enc)
+            y = self.faults.gyro(k * self.Ts, y)
         joint = convert.make_joint_states(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
-        gyro = convert.make_gyro(t_ns, y, sigma=self.gyro.sigma)
+        gyro = convert.make_gyro(t_ns, y, sigma=self.gyro.sigma) if y is not None else None
         self.pub_clock.publish(convert.make_clock(t_ns))
         with self._lock:                     # before publishing: the answer may come at once
             self.t_ns = t_ns
@@ -169,7 +194,8 @@ class PlantNode(Node):
             self._waiting = True
             self._answered = False
         self.pub_joint.publish(joint)        # first: the controller's input heads the executor's queue
-        self.pub_gyro.publish(gyro)
+        if gyro is not None:
+            self.pub_gyro.publish(gyro)
 
     def _truth_message(self):
         """Ground truth of the current sample with the torque applied from it."""
@@ -193,6 +219,27 @@ class PlantNode(Node):
                 stamp = -1
         if self.done or not self.started:
             return
+        if self.faults.cfg.active:
+            action = self.faults.command()
+            if action == "drop":
+                return
+            effort = self.faults.effort(self.t_ns * 1e-9, effort)
+            if action == "delay":
+                self._delayed.append((now + self.faults.cfg.command_delay, stamp, effort))
+                return
+            if action == "duplicate":
+                self._dispatch(now, stamp, effort)
+                if self.done:
+                    return
+        self._dispatch(now, stamp, effort)
+
+    def _release_delayed(self, now: float) -> None:
+        while self._delayed and self._delayed[0][0] <= now and not self.done:
+            _, stamp, effort = self._delayed.pop(0)
+            self._dispatch(now, stamp, effort)
+
+    def _dispatch(self, now: float, stamp: int, effort) -> None:
+        """The bound controller's command (valid or malformed) for the stamp it answers."""
         if not self.lockstep:
             self._on_command_realtime(now, stamp, effort)
             return
@@ -273,6 +320,8 @@ class PlantNode(Node):
             self._try_start()
             return
         now = time.monotonic()
+        if self._delayed:
+            self._release_delayed(now)
         if self.lockstep:
             if self._waiting and now - self._t_pub_wall > self.cfg["command_timeout"]:
                 self._answered = True
@@ -282,7 +331,8 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ realtime
     def _start_realtime(self) -> None:
         """Realtime: the samples come from a dedicated thread sleeping to absolute deadlines."""
-        self.timer.cancel()                    # the executor no longer wakes up every period
+        if not self.faults.cfg.command_delay:
+            self.timer.cancel()                # the executor no longer wakes up every period
         self.clock = RealtimeClock(self.Ts, self._t0_wall, late_tolerance=0.5 * self.Ts)
         self._rt_thread = threading.Thread(target=self._realtime_loop, name="plant-realtime", daemon=True)
         self._rt_thread.start()
@@ -298,7 +348,10 @@ class PlantNode(Node):
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
                 now = time.monotonic()
-                k, _, lateness = clock.tick(now)
+                prev = clock.k
+                k, skipped, lateness = clock.tick(now)
+                if k > self.n:                  # instants after the last sample are not overruns
+                    clock.overruns -= skipped - max(0, self.n - prev - 1 if prev < self.n else 0)
                 self.lateness.add(lateness * 1e6)
                 if k <= self.n:                 # wall minus simulated time at the sample [s]
                     self.clock_offset = now - self._t0_wall - k * self.Ts
@@ -322,7 +375,9 @@ class PlantNode(Node):
             self.pub_truth.publish(truth)
             self._finish()
             return
-        segments, tau, later = zoh_segments(self.plant.t, t_k, self.tau, arrivals)
+        segments, tau, later, self._t_tau, expired = zoh_segments(
+            self.plant.t, t_k, self.tau, arrivals, t_tau0=self._t_tau, hold=self._hold)
+        self.hold_expired += expired            # the drivers' watchdog cut a stale torque mid-interval
         try:
             advance_segments(self.plant, segments, self.Ts / self.plant.nsub)
         except NonFiniteStateError as exc:
@@ -346,11 +401,13 @@ class PlantNode(Node):
         return {"sample": self.k, "mode": self.cfg["mode"], "watchdog_trips": self.watchdog.trips,
                 "missed_periods": self.watchdog.misses, "deadline_misses": self.deadline_misses,
                 "stale_commands": self.stale_commands, **self.gate.counters(),
+                **(self.faults.counts if self.faults.cfg.active else {}),
                 "command_binding": "hmac" if self.signer else "none",
                 "commands_foreign": self.commands_foreign,
                 "command_publishers": getattr(self, "foreign_publishers", ""),
                 "overruns": self.clock.overruns if self.clock else 0,
                 "late_ticks": self.clock.late_ticks if self.clock else 0,
+                "torque_hold_expired": self.hold_expired,
                 "clock_offset_us": getattr(self, "clock_offset", 0.0) * 1e6,
                 "latency_us": self.latency.summary(), "tick_lateness_us": self.lateness.summary(),
                 "finished": self.done, "error": self.error,

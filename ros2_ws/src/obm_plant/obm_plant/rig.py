@@ -181,25 +181,43 @@ class RealtimeClock:
         return k, skipped, lateness
 
 
-def zoh_segments(t_start: float, t_end: float, tau0, arrivals):
+def zoh_segments(t_start: float, t_end: float, tau0, arrivals, *, t_tau0: float | None = None,
+                 hold: float | None = None):
     """Zero-order-hold segments of the interval [t_start, t_end] from commands in arrival order.
 
     ``arrivals`` is a list of ``(arrival time [s], torque)``; an arrival before ``t_start`` applies
-    from ``t_start``, one after ``t_end`` is left for the next interval. Returns
-    ``(segments, tau_end, later)``: the ``(duration, torque)`` pieces (durations sum to
-    ``t_end - t_start``), the torque held at ``t_end`` and the arrivals after ``t_end``.
+    from ``t_start``, one after ``t_end`` is left for the next interval. With ``hold`` (the
+    watchdog time, watchdog_periods·Ts) a torque is held at most that long after its arrival
+    (``t_tau0``: the arrival of ``tau0``), then zero — the motor drivers' watchdog, so a stall of
+    the sampling thread never integrates a stale torque beyond it. Returns
+    ``(segments, tau_end, later, t_tau_end, expired)``: the ``(duration, torque)`` pieces (durations
+    sum to ``t_end - t_start``), the torque held at ``t_end`` and its arrival time, the arrivals
+    after ``t_end``, and whether a hold expired in the interval.
     """
-    segments, t_seg, tau, later = [], t_start, tau0, []
+    pieces, later = [], []
+    t_seg, tau, t_tau = t_start, tau0, (t_start if t_tau0 is None else t_tau0)
     for t_arr, tau_new in arrivals:
         if t_arr > t_end:
             later.append((t_arr, tau_new))
             continue
         t_arr = max(t_arr, t_seg)
         if t_arr > t_seg:
-            segments.append((t_arr - t_seg, tau))
-        t_seg, tau = t_arr, tau_new
-    segments.append((t_end - t_seg, tau))
-    return segments, tau, later
+            pieces.append((t_seg, t_arr, tau, t_tau))
+        t_seg, tau, t_tau = t_arr, tau_new, t_arr
+    pieces.append((t_seg, t_end, tau, t_tau))
+    segments, expired, zero = [], False, None
+    for a, b, tq, t_arr in pieces:
+        cut = b if hold is None else min(b, max(a, t_arr + hold))
+        if cut > a:
+            segments.append((cut - a, tq))
+        if cut < b:
+            zero = np.zeros_like(np.asarray(tq, dtype=float))
+            segments.append((b - cut, zero))
+            expired = True
+    tau_end = tau
+    if hold is not None and t_end > t_tau + hold:
+        tau_end = np.zeros_like(np.asarray(tau, dtype=float))
+    return segments, tau_end, later, t_tau, expired
 
 
 _CLOCK_MONOTONIC, _TIMER_ABSTIME = 1, 1
