@@ -111,7 +111,7 @@ def rows(tmp, domain_id, duration=8.0):
                and dl - 3 <= int(st["stale_commands"]) <= dl and m["rmse"] < 2 * c, m, "/obm/ground_truth", n1, c,
                injected=dl)
 
-    m = _graph(tmp, "spike", domain_id, duration, {"fault.torque_spike": [2.0, 2.05]})
+    m = _graph(tmp, "spike", domain_id, duration, {"fault.torque_spike": [1.0, 1.05]})
     _, st = _plant_status(m["bag"])
     from obm_plant.params import load_rig_params
     tau_max = list(load_rig_params().tau_max)
@@ -121,20 +121,20 @@ def rows(tmp, domain_id, duration=8.0):
                f"spikes {st['torque_spikes']}, saturated {st['commands_saturated']}, peak {m['peak_torque']}",
                ok, m, "/obm/ground_truth", n1, c, injected=int(st["torque_spikes"]))
 
-    m = _graph(tmp, "gyro-drop", domain_id, duration, {"fault.gyro_dropout": [2.0, 2.5]})
+    m = _graph(tmp, "gyro-drop", domain_id, duration, {"fault.gyro_dropout": [1.0, 1.5]})
     yield _row("gyro dropout (0.5 s)", "no gyro messages; the encoder-based loop is unaffected",
                f"gyro recorded {m['completeness']['/obm/gyro']['recorded']}, gaps {m['completeness']['/obm/gyro']['gaps']}",
                m["completeness"]["/obm/gyro"]["recorded"] == n1 - 50 and m["rmse"] == c, m, "/obm/gyro", n1 - 50, c,
                injected=50)
 
-    m = _graph(tmp, "gyro-nan", domain_id, duration, {"fault.gyro_nan": [2.0, 2.5]})
+    m = _graph(tmp, "gyro-nan", domain_id, duration, {"fault.gyro_nan": [1.0, 1.5]})
     from obm_control.baglog import last_status, read_run
     est = last_status(read_run(m["bag"])["diagnostics"], "estimator_node")
     yield _row("gyro NaN burst (0.5 s)", "the estimator skips non-finite samples, counted",
                f"estimator skipped {est.get('skipped_samples')}", int(est.get("skipped_samples", -1)) == 50
                and m["rmse"] == c, m, "/obm/gyro", n1, c, injected=50)
 
-    m = _graph(tmp, "enc-stuck", domain_id, duration, {"fault.encoder_stuck": [2.0, 2.5]})
+    m = _graph(tmp, "enc-stuck", domain_id, duration, {"fault.encoder_stuck": [1.0, 1.5]})
     _, st = _plant_status(m["bag"])
     yield _row("encoder stuck (0.5 s)", "the loop acts on a frozen angle; recovers after",
                f"stuck samples {st['encoder_stuck_samples']}, rmse after {m['rmse']:.4f}",
@@ -173,7 +173,8 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     yield _row("controller SIGKILL + restart (rebind by the graph)",
                f"watchdog: zero torque after {WATCHDOG} missed periods; the restarted controller (key handed over "
                "again) resumes", f"missed {m['missed_periods']}, trips {m['watchdog_trips']}, zero-torque samples "
-               f"{int(zero.sum())}, stale torque beyond the watchdog {stale}, foreign {st['commands_foreign']}", ok, m,
+               f"{int(zero.sum())}, stale torque beyond the watchdog {stale}, foreign {st['commands_foreign']}, commands "
+               f"accepted {st['commands_accepted']} recorded {m['completeness']['/obm/joint_command']['recorded']}", ok, m,
                "/obm/ground_truth", n1, c)
 
     def kill_estimator(graph):

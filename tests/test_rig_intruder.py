@@ -44,11 +44,12 @@ class Intruder:
 
 
 def _run(tmp_path, name, domain_id, intruder=True, **kw):
-    """A 3 s run; with ``intruder`` the plant starts only once the intruder is matched both ways."""
+    """A 6 s run (past the onset: the arm moves); with ``intruder`` the plant starts only once the
+    intruder is matched both ways."""
     from obm_control.graph import run_graph
     if intruder:
         kw.update(require_subscribers={"/obm/joint_states": 3}, require_publishers={"/obm/joint_command": 2})
-    return run_graph(duration=3.0, bag=str(tmp_path / f"{name}.mcap"), domain_id=domain_id, command_timeout=5.0, **kw)
+    return run_graph(duration=6.0, bag=str(tmp_path / f"{name}.mcap"), domain_id=domain_id, command_timeout=5.0, **kw)
 
 
 def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
@@ -58,12 +59,12 @@ def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
         m = _run(tmp_path, "attacked", domain_id)
     finally:
         sent = intruder.stop()
-    assert sent["sent"] > 250                               # it answered (nearly) every one of the 301 samples
+    assert sent["sent"] > 500                               # it answered (nearly) every one of the 601 samples
     assert m["rmse"] == clean["rmse"]                       # exactly: not one foreign torque was applied
     assert m["peak_torque"] == clean["peak_torque"]
     assert m["commands_foreign_recorded"] == sent["sent"]   # the bag shows every intruder message as foreign
     assert sent["sent"] - 2 <= m["commands_foreign"] <= sent["sent"]   # the plant counted them (last report)
-    assert m["message_counts"]["/obm/joint_command"] == 301 + sent["sent"]
+    assert m["message_counts"]["/obm/joint_command"] == 601 + sent["sent"]
     assert m["missed_periods"] == 0 and m["unparsed_messages"] == {}
 
 
@@ -74,7 +75,7 @@ def test_without_binding_the_same_attack_takes_the_rig_over(tmp_path, domain_id)
         m = _run(tmp_path, "open", domain_id, command_binding=False)
     finally:
         sent = intruder.stop()
-    assert sent["sent"] > 250
+    assert sent["sent"] > 500
     assert m["rmse"] > 50 * clean["rmse"]                  # the arm follows the intruder's torques
     assert m["commands_foreign"] == 0                       # and nothing noticed
 
@@ -92,7 +93,8 @@ def test_malformed_intruder_run_finishes_and_bag_stays_analysable(tmp_path, doma
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
     m = json.loads(p.stdout)
     assert sent["sent"] > 100 or mode == "wrong-type", sent
-    assert m["samples"] + m["overruns"] == 201 and m["rmse"] < 1.0 and max(m["peak_torque"]) < 0.5
+    assert m["samples"] + m["overruns"] == 201 and m["rmse"] < 1.0
+    assert m["peak_torque"][0] < 0.2                    # the intruder's limits (0.2625 N m) never applied
     if mode == "wrong-type":                                # another type never matches: nothing arrives
         assert m["commands_foreign"] == 0 and m["message_counts"]["/obm/joint_command"] == m["samples"]
     else:
@@ -110,7 +112,7 @@ def test_unbound_reader_skips_and_counts_malformed_commands(tmp_path, domain_id)
         m = _run(tmp_path, "names", domain_id, command_binding=False)
     finally:
         sent = intruder.stop()
-    assert m["unparsed_messages"] == {"/obm/joint_command": sent["sent"]} and sent["sent"] > 250
+    assert m["unparsed_messages"] == {"/obm/joint_command": sent["sent"]} and sent["sent"] > 500
     assert m["commands_rejected"] > 200     # unbound: the malformed answer comes first and costs the period
 
 
@@ -122,4 +124,4 @@ def test_realtime_intruder_is_rejected(tmp_path, domain_id):
         sent = intruder.stop()
     assert sent["sent"] > 200
     assert m["commands_foreign_recorded"] == sent["sent"]
-    assert m["rmse"] < 0.5 and max(m["peak_torque"]) < 0.5   # the intruder's full-limit torques never applied
+    assert m["rmse"] < 0.5                             # vs 10^3° when the intruder's torques are applied

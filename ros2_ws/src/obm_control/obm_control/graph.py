@@ -285,6 +285,8 @@ class RigGraph:
                 writer.flush()
                 state["next_flush"] = time.monotonic() + 0.5
             for name, p in list(self.procs.items()):
+                if name == "plant_node" and p.poll() == 0:
+                    self.plant_finished = True       # its last diagnostics may still be in flight
                 if p.poll() is not None and not self.plant_finished and name not in self.killed:
                     state["error"] = f"{name} exited early with status {p.returncode}"
                     self.stop.set()
