@@ -34,16 +34,21 @@ def bench(realtime_s: float = 60.0) -> dict:
         m = _run(tmp, "lock-mp", "--layout", "multi-process")
         out["ros_lockstep_multi_process_rtf"] = m["real_time_factor"]
         out.update(realtime(tmp, realtime_s))
+        # the configuration that holds the clock on a loaded machine (docs/rig.md): one process per
+        # node, SCHED_FIFO (silently the default policy where CAP_SYS_NICE is missing)
+        fifo = realtime(tmp, realtime_s, 20.0, "--layout", "multi-process", "--realtime-priority", "10",
+                        tag="rt-fifo-mp")
+        out.update({k.replace("ros_realtime_", "ros_realtime_fifo_mp_"): v for k, v in fifo.items()})
     return out
 
 
-def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *extra: str) -> dict:
+def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *extra: str, tag: str = "rt") -> dict:
     """Issue 11's realtime figures: a recorded ``duration`` run (overruns, latency, tick lateness,
     samples expected/recorded, final |sim - wall|) and a ``rmse_duration`` realtime run's RMSE over
     the lockstep run's (PID, default scenario). ``extra``: run_rig.py options (e.g. --layout)."""
-    m = _run(tmp, "rt", "--mode", "realtime", "--duration", str(duration), *extra)
-    rt20 = _run(tmp, "rt-rmse", "--mode", "realtime", "--duration", str(rmse_duration), *extra)
-    lock20 = _run(tmp, "lock-rmse", "--duration", str(rmse_duration))
+    m = _run(tmp, tag, "--mode", "realtime", "--duration", str(duration), *extra)
+    rt20 = _run(tmp, f"{tag}-rmse", "--mode", "realtime", "--duration", str(rmse_duration), *extra)
+    lock20 = _run(tmp, f"{tag}-lock-rmse", "--duration", str(rmse_duration))
     return dict(ros_realtime_duration_s=duration, ros_realtime_overruns=m["overruns"],
                 ros_realtime_deadline_misses=m["deadline_misses"], ros_realtime_latency_us=m["latency_us"],
                 ros_realtime_tick_lateness_us=m["tick_lateness_us"],
