@@ -35,13 +35,19 @@ def test_node_mains_run_with_localhost(monkeypatch, module):
     assert seen["range"] == "LOCALHOST"
 
 
+def _domain() -> int:
+    import os
+    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
+    return base + (os.getpid() * 5 + 9) % span
+
+
 def test_graph_and_its_processes_run_with_localhost(monkeypatch, tmp_path):
     import os
 
     from obm_control.graph import GraphOptions, RigGraph
     monkeypatch.delenv(ENV, raising=False)
     g = RigGraph(GraphOptions(duration=0.3, bag=str(tmp_path / "n.mcap"), layout="multi-process",
-                              domain_id=int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")) + 1))
+                              domain_id=_domain()))
     m = g.run()
     assert os.environ[ENV] == "LOCALHOST" and g._child_env[ENV] == "LOCALHOST"
     assert m["completeness"]["/obm/ground_truth"]["recorded"] == m["samples_expected"]
