@@ -55,7 +55,8 @@ def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *ex
                 ros_realtime_samples_expected=m["samples_expected"],
                 ros_realtime_samples_recorded=m["completeness"]["/obm/joint_states"]["recorded"],
                 ros_realtime_clock_offset_us=m["clock_offset_us"], ros_realtime_watchdog_trips=m["watchdog_trips"],
-                ros_realtime_rmse=rt20["rmse"], ros_realtime_rmse_over_lockstep=rt20["rmse"] / lock20["rmse"])
+                ros_realtime_rmse=rt20["rmse"],
+                ros_realtime_rmse_over_lockstep=rt20["rmse"] / lock20["rmse"] if lock20["rmse"] > 0 else None)
 
 
 if __name__ == "__main__":
