@@ -4,7 +4,7 @@ STAMP   := .venv/.setup-stamp
 PKGS    := ros2_ws/src/obm_msgs_py ros2_ws/src/obm_plant ros2_ws/src/obm_estimation ros2_ws/src/obm_control
 SCENARIO ?= config/scenarios/default.yaml
 
-.PHONY: setup run run-headless test bench designs clean
+.PHONY: setup run run-headless test test-ros-load bench designs clean
 
 setup: $(STAMP)
 
@@ -23,6 +23,11 @@ run-headless: setup
 
 test: setup
 	$(PY) -m pytest -q tests
+
+ROS_TESTS := tests/test_ros_graph.py tests/test_replay_bag.py tests/test_rig_intruder.py tests/test_fault_study.py
+
+test-ros-load: setup     # the ROS integration tests with a CPU burner on every core
+	$(PY) scripts/under_load.py -- $(PY) -m pytest -q $(ROS_TESTS)
 
 bench: setup
 	$(PY) scripts/bench.py
