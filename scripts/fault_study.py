@@ -247,8 +247,6 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for r in rows(tmp, args.domain_id, args.duration):
             out.append(r)
-            if args.plot and r.get("bag_readable") and "bag" not in r:
-                pass
             if not args.json:
                 print(f"{'ok ' if r['ok'] else 'FAIL'} {r['fault']}: {r['observed']} "
                       f"[{r['topic']} {r['messages_recorded']}/{r['messages_expected']}]", flush=True)
