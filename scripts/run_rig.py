@@ -61,7 +61,9 @@ def print_summary(m: dict) -> None:
     print(f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.2f} s"
           + (f" ({rtf:.1f}x real time)" if rtf else ""))
     print(f"latency     p50 {lat['p50']} us, p99 {lat['p99']} us, max {lat['max']} us;  deadline misses "
-          f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}")
+          f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}"
+          + (f", overruns {m['overruns']}" if m.get("mode") == "realtime" else "")
+          + (f";  foreign commands {m['commands_foreign']}" if m.get("commands_foreign") else ""))
     print("messages    " + ", ".join(f"{k} {v}" for k, v in m["message_counts"].items()))
     if m.get("interrupted"):
         print("note        run interrupted; the bag holds what was recorded")
