@@ -166,7 +166,14 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     run, st = _plant_status(m["bag"])
     tau = _truth_tau(m["bag"])
     zero = np.all(tau == 0.0, axis=1)
-    stale = _stale_beyond_watchdog(tau, run["sample_index"]["/obm/joint_command"])
+    # the torque held at the kill: the last command before the first WATCHDOG unanswered samples;
+    # "stale" = that exact torque still applied WATCHDOG or more samples later (the recorder may
+    # miss the restarted controller's first commands, so the bag's commands cannot mark the end)
+    answered = set(run["sample_index"]["/obm/joint_command"])
+    last = next(k for k in range(len(tau)) if k in answered and
+                all(j not in answered for j in range(k + 1, k + 1 + WATCHDOG)))
+    held = tau[last]
+    stale = int(sum(1 for k in range(last + WATCHDOG, len(tau)) if any(held) and np.array_equal(tau[k], held)))
     # the zero-torque stretch: the watchdog after WATCHDOG missed periods, until the restarted controller
     ok = m["watchdog_trips"] >= 1 and zero.sum() >= 1 and stale == 0 and int(st["commands_foreign"]) == 0 \
         and m["rmse"] < 2 * c
@@ -174,7 +181,8 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
                f"watchdog: zero torque after {WATCHDOG} missed periods; the restarted controller (key handed over "
                "again) resumes", f"missed {m['missed_periods']}, trips {m['watchdog_trips']}, zero-torque samples "
                f"{int(zero.sum())}, stale torque beyond the watchdog {stale}, foreign {st['commands_foreign']}, commands "
-               f"accepted {st['commands_accepted']} recorded {m['completeness']['/obm/joint_command']['recorded']}", ok, m,
+               f"accepted {st['commands_accepted']} recorded {m['completeness']['/obm/joint_command']['recorded']} (the recorder "
+               f"may miss the restarted node's first messages)", ok, m,
                "/obm/ground_truth", n1, c)
 
     def kill_estimator(graph):
