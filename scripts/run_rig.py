@@ -4,7 +4,8 @@
     scripts/run_rig.py [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
                        [--base-source encoder|estimator] [--bag PATH] [--layout single-process|multi-process]
                        [--executor events|single|multi] [--params FILE] [--domain-id N]
-                       [--sampling-period S] [--torque-limit-scale X] [--json]
+                       [--sampling-period S] [--torque-limit-scale X] [--network localhost|subnet]
+                       [--realtime-priority P] [--json]
 
 The metrics are recomputed from the finished bag (as scripts/analyze_bag.py does). SIGINT/SIGTERM
 stop the run and finalise the bag.
@@ -35,6 +36,11 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--sampling-period", type=float, metavar="S", help="control/measurement period Ts [s] (e.g. 0.001)")
     ap.add_argument("--torque-limit-scale", type=float, metavar="X", help="multiply the motor torque limits (study setting)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--network", choices=("localhost", "subnet"),
+                    help="DDS discovery range (default: LOCALHOST unless ROS_AUTOMATIC_DISCOVERY_RANGE is set)")
+    ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+                    help="realtime, opt-in: SCHED_FIFO priority P for the rig (P+1 for the plant's sampling thread; "
+                         "needs CAP_SYS_NICE); default 0 = normal scheduling")
     args = ap.parse_args(argv)
     params_file = args.params or config_dir() / "nodes" / "rig.yaml"
     if args.params or params_file.is_file():          # (the graph runs without the default file too)
@@ -43,7 +49,8 @@ def rig_main(argv=None) -> int:
     graph = RigGraph(GraphOptions(scenario=scenario, mode=args.mode, duration=args.duration,
                                   controller=args.controller, base_source=args.base_source,
                                   bag=args.bag, layout=args.layout,
-                                  executor=args.executor, params_file=args.params, domain_id=args.domain_id))
+                                  executor=args.executor, params_file=args.params, domain_id=args.domain_id,
+                                  network=args.network, realtime_priority=args.realtime_priority))
     try:
         m = graph.run()
     finally:
@@ -88,7 +95,9 @@ def print_summary(m: dict) -> None:
           + (f" ({rtf:.1f}x real time)" if rtf else ""))
     us = {q: "n/a" if lat.get(q) is None else f"{lat[q]:.0f}" for q in ("p50", "p99", "max")}   # whole µs
     print(f"latency     p50 {us['p50']} us, p99 {us['p99']} us, max {us['max']} us;  deadline misses "
-          f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}")
+          f"{m['deadline_misses']}, watchdog trips {m['watchdog_trips']}"
+          + (f", overruns {m['overruns']}" if m.get("mode") == "realtime" else "")
+          + (f";  foreign commands {m['commands_foreign']}" if m.get("commands_foreign") else ""))
     print("messages    " + ", ".join(f"{k} {v}" for k, v in m["message_counts"].items()))
     if m.get("interrupted"):
         print("note        run interrupted; the bag holds what was recorded")

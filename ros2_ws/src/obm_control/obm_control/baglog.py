@@ -13,6 +13,7 @@ import yaml
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.bag import BagReader
+from obm_msgs_py.command_auth import CommandSigner
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params, with_payload
 from obm_plant.scenario import parse_scenario
@@ -62,19 +63,28 @@ def read_run(path) -> dict:
                    topics.JOINT_COMMAND: convert.parse_command, topics.BASE_ESTIMATE: convert.parse_base_estimate}
         diagnostics: dict[str, list] = {}
         counts = bag.message_counts
-        for rec in bag.messages():
+        unparsed: dict[str, int] = {}        # messages skipped per topic: undecodable or malformed
+        signer = CommandSigner(run["command_key"]) if run.get("command_key") else None
+        foreign = 0                          # recorded commands without the run's tag (command_auth)
+        decode = _Decoder(bag.topics)
+        for rec in bag.messages(decode=False):
+            if rec.topic not in parsers and rec.topic != topics.DIAGNOSTICS:
+                continue
             try:
+                msg = decode(rec.topic, rec.data)
+                if rec.topic == topics.JOINT_COMMAND and signer is not None and not signer.verify(
+                        msg.header.frame_id, convert.stamp_to_ns(msg.header.stamp), msg.effort):
+                    foreign += 1
+                    continue
                 if rec.topic in parsers:
-                    parsed = parsers[rec.topic](rec.message)
+                    parsed = parsers[rec.topic](msg)
                     rows[rec.topic][parsed.t_ns] = parsed
-                elif rec.topic == topics.DIAGNOSTICS:
-                    t_ns, statuses = convert.parse_diagnostics(rec.message)
-            except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
-                raise BagError(f"{path}: message {rec.sequence} on {rec.topic} is not a valid OBM message "
-                               f"({type(exc).__name__}: {exc})") from None
-            if rec.topic == topics.DIAGNOSTICS:
-                for st in statuses:
-                    diagnostics.setdefault(st.name, []).append((t_ns, st))
+                else:
+                    t_ns, statuses = convert.parse_diagnostics(msg)
+                    for st in statuses:
+                        diagnostics.setdefault(st.name, []).append((t_ns, st))
+            except Exception:  # noqa: BLE001 - a foreign or corrupt message is skipped and counted
+                unparsed[rec.topic] = unparsed.get(rec.topic, 0) + 1
         finalized = bag.finalized
     stamps = sorted(rows[topics.GROUND_TRUTH])
     # keep the samples for which every signal arrived (a killed run may end mid-sample)
@@ -101,9 +111,51 @@ def read_run(path) -> dict:
         log["t"] = np.array([round(s / Ts_ns) for s in stamps]) * scenario.Ts   # exact k*Ts as headless
     est = rows[topics.BASE_ESTIMATE]
     base_estimate = np.array([[est[s].qb, est[s].dqb] if s in est else [np.nan, np.nan] for s in stamps])
-    return {"scenario": scenario, "nominal": nominal, "true_params": with_payload(nominal, scenario.payload_width_mm),
+    Ts_ns = convert.s_to_ns(scenario.Ts)
+    sample_index = {name: sorted({round(t / Ts_ns) for t in r}) for name, r in rows.items()}
+    return {"sample_index": sample_index, "scenario": scenario, "nominal": nominal, "true_params": with_payload(nominal, scenario.payload_width_mm),
             "log": log, "base_estimate": base_estimate, "diagnostics": diagnostics, "run": run,
-            "message_counts": counts, "finalized": finalized}
+            "message_counts": counts, "finalized": finalized, "unparsed": unparsed,
+            "commands_foreign_recorded": foreign if signer is not None else None}
+
+
+def completeness(run: dict) -> dict:
+    """Per sample topic: expected and recorded sample counts and the gaps in the sample indices.
+
+    Expected: samples 0..n of the scenario (duration/Ts + 1), on every topic; recorded: distinct
+    sample indices (authentic commands only); gaps: ``[first, last]`` missing index ranges. In
+    lockstep every topic must be complete; in realtime a topic misses exactly the overruns.
+    """
+    sc = run["scenario"]
+    n = int(round(sc.duration / sc.Ts))
+    out = {}
+    for name, idx in run.get("sample_index", {}).items():
+        if name == topics.BASE_ESTIMATE and not idx:
+            continue                                    # no estimator in the graph
+        have = [k for k in idx if 0 <= k <= n]
+        gaps, prev = [], -1
+        for k in have + [n + 1]:
+            if k > prev + 1:
+                gaps.append([prev + 1, k - 1])
+            prev = k
+        out[name] = {"expected": n + 1, "recorded": len(have), "gaps": gaps}
+    return out
+
+
+class _Decoder:
+    """CDR bytes -> rclpy message per topic type (rclpy.serialization); raises on bad bytes."""
+
+    def __init__(self, info):
+        from rclpy.serialization import deserialize_message
+        self._deserialize = deserialize_message
+        self._types = {name: t.type for name, t in info.items()}
+        self._classes: dict = {}
+
+    def __call__(self, topic, data):
+        cls = self._classes.get(topic)
+        if cls is None:
+            cls = self._classes[topic] = topics.message_class(self._types[topic])
+        return self._deserialize(bytes(data), cls)
 
 
 def last_status(diagnostics: dict, name: str) -> dict:
@@ -136,7 +188,10 @@ def run_metrics(run: dict) -> dict:
         scenario=sc.name, controller=ctrl.get("controller", sc.controller["name"]), sim_time_s=sim_time,
         samples=len(log["t"]), wall_time_s=wall, real_time_factor=sim_time / wall if wall > 0 else None,
         latency_us={q: _num(plant.get(f"latency_us.{q}")) for q in ("p50", "p99", "max")},
-        tick_jitter_us={q: _num(plant.get(f"tick_jitter_us.{q}")) for q in ("p50", "p99", "max")},
+        tick_lateness_us={q: _num(plant.get(f"tick_lateness_us.{q}")) for q in ("p50", "p99", "max")},
+        overruns=_num(plant.get("overruns", 0)), late_ticks=_num(plant.get("late_ticks", 0)),
+        clock_offset_us=_num(plant.get("clock_offset_us", 0)),
+        samples_expected=int(round(sc.duration / sc.Ts)) + 1,
         deadline_misses=_num(plant.get("deadline_misses", 0)), watchdog_trips=_num(plant.get("watchdog_trips", 0)),
         missed_periods=_num(plant.get("missed_periods", 0)),
         commands_rejected=(_num(plant.get("commands_rejected_nonfinite", 0)) or 0)
@@ -144,5 +199,8 @@ def run_metrics(run: dict) -> dict:
         commands_saturated=_num(plant.get("commands_saturated", 0)),
         controller_switches=_num(ctrl.get("switches", 0)), last_switch_torque_step=ctrl.get("last_switch_torque_step"),
         message_counts=dict(run["message_counts"]), finalized=run["finalized"],
+        unparsed_messages=dict(run.get("unparsed", {})), completeness=completeness(run),
+        commands_foreign=_num(plant.get("commands_foreign", 0)),
+        commands_foreign_recorded=run.get("commands_foreign_recorded"),
         mode=run["run"].get("mode"), layout=run["run"].get("layout"), executor=run["run"].get("executor"))
     return m

@@ -23,6 +23,8 @@ from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.bag import BagRecorder, BagWriter
+from obm_msgs_py.command_auth import KEY_ENV, new_key
+from obm_msgs_py.network import closed_by_default
 from obm_msgs_py.nodeutil import load_parameter_file, make_executor, overrides, spin_until
 from obm_plant.paths import config_dir
 
@@ -51,6 +53,12 @@ class GraphOptions:
     node_params: dict = field(default_factory=dict)   # {node_name: {param: value}} overrides
     command_timeout: float | None = None     # plant's lockstep command timeout [s] (None: parameter file)
     during_run: object = None               # callable(graph) called once the plant has started
+    network: str | None = None              # discovery: None (LOCALHOST unless the environment says), 'subnet'
+    # extra start conditions, {topic: count}: e.g. an external monitor must be attached before sample 0
+    require_subscribers: dict = field(default_factory=dict)
+    require_publishers: dict = field(default_factory=dict)
+    command_binding: bool = True            # False: the plant takes any command (only to show the attack)
+    realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
 
 
 class RigGraph:
@@ -73,8 +81,12 @@ class RigGraph:
         self.node_params = self._node_parameters()
         self.nodes: dict[str, Node] = {}
         self.procs: dict[str, subprocess.Popen] = {}
+        self.killed: set[str] = set()           # node processes killed on purpose (fault study)
         self.plant_finished = False
         self.plant_started = False
+        # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
+        # handed to the plant and the controller at start, never published or set as a parameter
+        self.command_key = new_key() if opts.command_binding else None
 
     # ------------------------------------------------------------------ configuration
     def _default_bag_path(self) -> Path:
@@ -111,6 +123,8 @@ class RigGraph:
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
+        closed_by_default(self.opts.network)
+        old_policy = self._raise_priority()
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=self.domain_id)
         writer = None
@@ -126,9 +140,11 @@ class RigGraph:
             rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
             # deferred: callbacks only queue bytes; the watch timer writes them between control samples
             recorder = BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True)
+            self.recorder = recorder                 # during_run hooks may watch the counts
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
             self._start_client = rec_node.create_client(SetParameters, "/plant_node/set_parameters")
+            self._start_client_node = rec_node
             done, watch = self._make_watch(rec_node, writer, recorder)
             executor = make_executor(self.opts.executor, ctx)
             executor.add_node(rec_node)
@@ -145,6 +161,9 @@ class RigGraph:
             recorder.drain()
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
+                                             # written after the run (no longer secret): lets any
+                                             # analysis tell the controller's commands from foreign ones
+                                             "command_key": self.command_key or "",
                                              "interrupted": str(self.stop.is_set() and not self.plant_finished)})
             counts = recorder.counts
         finally:
@@ -157,12 +176,32 @@ class RigGraph:
                 executor.shutdown()
             ctx.try_shutdown()
             self._restore_signal_handlers(old_handlers)
+            if old_policy is not None:
+                os.sched_setscheduler(0, *old_policy)
             self.scenario_file.unlink(missing_ok=True)
         metrics = run_metrics(read_run(self.bag_path))
         metrics["recorded_counts"] = counts
         metrics["bag"] = str(self.bag_path)
         metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
         return metrics
+
+    def _raise_priority(self):
+        """Opt-in (``realtime_priority`` > 0, realtime mode): SCHED_FIFO for this thread before the
+        context, the executor, the DDS threads and the node processes exist, so all of them inherit
+        it; the plant's sampling thread runs one level higher. Returns the policy to restore."""
+        prio = int(self.opts.realtime_priority or 0)
+        if prio <= 0 or self.opts.mode != "realtime":
+            return None
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(prio, 98)))
+        except OSError as exc:
+            print(f"warning: SCHED_FIFO priority {prio} refused ({exc}); running with the default policy",
+                  file=sys.stderr)
+            return None
+        for vals in (self.node_params["plant_node"],):
+            vals.setdefault("realtime_priority", min(prio + 1, 99))
+        return old
 
     def _attach_designs(self, writer) -> None:
         """Every design file (a swap during the run may use any), and the scenario's own design file."""
@@ -180,7 +219,8 @@ class RigGraph:
         from .controller_node import ControllerNode
         classes = {"estimator_node": EstimatorNode, "controller_node": ControllerNode, "plant_node": PlantNode}
         for name, cls in classes.items():
-            node = cls(context=ctx, parameter_overrides=overrides(self.node_params[name]))
+            key = {"command_key": self.command_key} if name != "estimator_node" else {}
+            node = cls(context=ctx, parameter_overrides=overrides(self.node_params[name]), **key)
             self.nodes[name] = node
             executor.add_node(node)
 
@@ -188,11 +228,35 @@ class RigGraph:
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         env.setdefault("OBM_CONFIG_DIR", str(config_dir()))
+        self._child_env = env
         for name in ("estimator_node", "controller_node", "plant_node"):
-            args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args"]
-            for k, v in self.node_params[name].items():
-                args += ["-p", f"{k}:={_ros_arg(v)}"]
-            self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
+            self.start_process(name)
+
+    def start_process(self, name: str, env: dict | None = None) -> subprocess.Popen:
+        """Start (or restart: the rebind handshake) node ``name`` as a child process; only the plant
+        and the controller receive the run's command key."""
+        env = dict(self._child_env if env is None else env)
+        env.pop(KEY_ENV, None)
+        if name in ("plant_node", "controller_node") and self.command_key:
+            env[KEY_ENV] = self.command_key
+        args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args"]
+        for k, v in self.node_params[name].items():
+            args += ["-p", f"{k}:={_ros_arg(v)}"]
+        self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
+        return self.procs[name]
+
+    def kill_process(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Fault injection: kill node process ``name`` (multi-process layout); the run goes on."""
+        self.killed.add(name)
+        self.procs[name].send_signal(sig)
+        self.procs[name].wait()
+
+    def restart_process(self, name: str) -> subprocess.Popen:
+        """Restart a killed node process; the plant and the controller get the run's key again (the
+        rebind handshake: a process the graph did not start is never bound)."""
+        p = self.start_process(name)
+        self.killed.discard(name)
+        return p
 
     def _make_watch(self, rec_node, writer, recorder):
         """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.
@@ -220,8 +284,10 @@ class RigGraph:
             if time.monotonic() > state["next_flush"]:      # a killed run still leaves a readable bag
                 writer.flush()
                 state["next_flush"] = time.monotonic() + 0.5
-            for name, p in self.procs.items():
-                if p.poll() is not None and not self.plant_finished:
+            for name, p in list(self.procs.items()):
+                if name == "plant_node" and p.poll() == 0:
+                    self.plant_finished = True       # its last diagnostics may still be in flight
+                if p.poll() is not None and not self.plant_finished and name not in self.killed:
                     state["error"] = f"{name} exited early with status {p.returncode}"
                     self.stop.set()
             if (self.plant_finished or self.stop.is_set()) and not done.done():
@@ -236,7 +302,10 @@ class RigGraph:
         need = {name: 1 for name in topics.RECORDED_TOPICS}
         need[topics.DIAGNOSTICS] = 3
         counts = recorder.publisher_counts()
-        return all(counts.get(k, 0) >= v for k, v in need.items()) and self._start_client.service_is_ready()
+        node = self._start_client_node
+        return (all(counts.get(k, 0) >= v for k, v in need.items()) and self._start_client.service_is_ready()
+                and all(node.count_subscribers(t) >= n for t, n in self.opts.require_subscribers.items())
+                and all(node.count_publishers(t) >= n for t, n in self.opts.require_publishers.items()))
 
     def _send_start(self) -> None:
         from rclpy.parameter import Parameter
@@ -246,8 +315,8 @@ class RigGraph:
 
     def _spin(self, executor, done, watch) -> None:
         plant = self.nodes.get("plant_node")
-        if plant is not None:
-            plant.on_finished = watch
+        if plant is not None and self.opts.mode == "lockstep":   # realtime: the plant's own thread ends
+            plant.on_finished = watch                             # the run; the watch timer polls it
         spin_until(executor, done)
         if "error" in self._watch_state:
             raise RuntimeError(self._watch_state["error"])
