@@ -1,0 +1,435 @@
+"""μ-synthesis by D–K iteration for configurations 1b and 2b (spec §7.4–§7.5, [4.81]–[4.89]).
+
+Generalized plants Paug1b / Paug2b (:mod:`.plants`) with inputs [w (4), w_p, u (2)] and outputs
+[z (4), z_p (4), y (2)]; the structure of [4.81]–[4.83] is Δ = blockdiag(δ1 I2, δ2 I2, Δ_P)
+(:func:`.mu.structure_1b`, :func:`.mu.structure_2b`).
+
+One iteration (docs/mu.md):
+
+1. μ analysis of F_l(P, K): upper bound on the [4.88] grid plus points around every lightly
+   damped pole of the weights and of the closed loop (spec §7.5 note), peak refined locally.
+   The optimal scalings at each ω are D_i(ω) = T_i(ω)* T_i(ω) with T_i upper triangular, positive
+   diagonal (:mod:`.mu`), the performance block normalised to d = 1 [4.86]–[4.87].
+2. Fit: the diagonal entries |t_11|, |t_22| by stable minimum-phase rational functions with real
+   poles and zeros (log-magnitude least squares, weighted by μ(ω)²; the lowest order up to
+   ``max_order`` whose weighted rms error is below ``fit_tol_db``); the off-diagonal t_12, with the
+   phase of the fitted t_11 applied, by a stable real-pole expansion (linear least squares).
+   T_i(s) = [[t_11, t_12], [0, t_22]] is then stable with a stable inverse, and
+   D_i(jω) = T_i(jω)* T_i(jω) reproduces the optimal scaling up to the stated fit error.
+3. Absorb: P_s = blockdiag(T_l(s), I) · P · blockdiag(T_r(s)⁻¹, I).
+4. H∞ synthesis on P_s (slycot ``sb10ad`` job 4 at fixed γ inside our own bisection; a γ is
+   accepted only if the closed loop is stable and its exact norm (``ab13dd``) is ≤ γ).
+
+Iterate while the peak μ upper bound decreases (``max_iter``), keep the best controller; fast
+controller modes (> π/Ts) are residualised as in :mod:`.synthesis`; FOH discretisation at Ts.
+The stored controller is error feedback ū = K e, e = r − q (2×2 MIMO), K = −K_h.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+import slycot
+from scipy.optimize import least_squares
+
+from . import mu as MU
+from . import plants, weights as W
+from .inertia import vertex_matrices
+from .lft import lft_lower_ss
+from .synthesis import DEFAULT_TS, MODELS, discretise, hinf_norm, remove_fast_modes, sort_roots
+
+#: μ-synthesis controller names: K1b1…K1b3 (Paug1b), K2b1…K2b3 (Paug2b)
+MU_NAMES = tuple(f"K{c}b{j}" for c in ("1", "2") for j in MODELS)
+#: reduced orders: twice the order of the matching SISO design (spec §7.5)
+REDUCED_ORDER = {"K1b1": 12, "K1b2": 16, "K1b3": 16, "K2b1": 14, "K2b2": 18, "K2b3": 18}
+NMEAS = NCON = 2
+
+
+class DesignError(RuntimeError):
+    """A design that cannot be completed (infeasible γ, unstable fit, destabilising reduction)."""
+
+
+def parse_mu_name(name: str) -> tuple[str, str]:
+    """'K1b2' → ('1b', 'double')."""
+    if name not in MU_NAMES:
+        raise ValueError(f"controller name {name!r} is not one of {', '.join(MU_NAMES)}")
+    return name[1:3], MODELS[name[3]]
+
+
+def generalized_plant(config: str, model: str, params=None, F=plants.F_DEFAULT):
+    """(Paug1b or Paug2b, structure) for the oscillation ``model`` (ΔI1, ΔI2 at width 10 mm)."""
+    from obm_plant.params import load_rig_params
+    dI1, dI2 = vertex_matrices(params or load_rig_params())
+    if config == "1b":
+        return plants.paug1b(model, dI1, dI2, F), MU.structure_1b()
+    if config == "2b":
+        return plants.paug2b(model, dI1, dI2, F), MU.structure_2b()
+    raise ValueError(f"configuration {config!r}: allowed 1b, 2b")
+
+
+# --------------------------------------------------------------------------------------------
+# H∞ synthesis with a verified γ
+# --------------------------------------------------------------------------------------------
+
+def _sb10ad(P, gamma):
+    """Central controller at fixed γ (sb10ad job 4) with one extra zero exogenous input
+    (avoids slycot 0.7.1's spurious D11 rejection on these plants); u = K_h y."""
+    A, B, C, D = (np.asarray(X, float) for X in (P.A, P.B, P.C, P.D))
+    nw = B.shape[1] - NCON
+    B = np.hstack([B[:, :nw], np.zeros((A.shape[0], 1)), B[:, nw:]])
+    D = np.hstack([D[:, :nw], np.zeros((D.shape[0], 1)), D[:, nw:]])
+    out = slycot.sb10ad(A.shape[0], B.shape[1], C.shape[0], NCON, NMEAS, gamma, A, B, C, D, job=4)
+    return control.ss(out[1], out[2], out[3], out[4])
+
+
+def _verified(P, gamma):
+    """K_h at γ if the loop is stable and ‖F_l(P, K_h)‖∞ ≤ γ (exact), else None."""
+    try:
+        Kh = _sb10ad(P, gamma)
+    except Exception:                               # slycot: no admissible controller at this γ
+        return None
+    cl = lft_lower_ss(P, Kh, NMEAS, NCON)
+    if cl.nstates and np.max(np.linalg.eigvals(cl.A).real) >= 0.0:
+        return None
+    g = hinf_norm(cl)[0]
+    if not np.isfinite(g) or g > gamma * (1 + 1e-6):
+        return None
+    return Kh, g
+
+
+def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float = 5e-3):
+    """Smallest verified γ (log bisection on [γ_lo, γ_hi]) and the controller at (1 + margin)·γ.
+
+    Returns (K_h, achieved norm, γ_min).  Raises :class:`DesignError` if no γ ≤ γ_hi is feasible.
+    """
+    hi = _verified(P, gamma_hi)
+    if hi is None:
+        raise DesignError(f"H-infinity synthesis infeasible for gamma <= {gamma_hi:g}")
+    cand = _verified(P, hi[1] * 1.0001)             # the achieved norm is (nearly) feasible itself
+    if cand is not None:
+        hi, gamma_hi = cand, hi[1] * 1.0001
+    lo = gamma_hi / 10
+    while gamma_hi - lo > rtol * gamma_hi:
+        mid = np.sqrt(lo * gamma_hi)
+        r = _verified(P, mid)
+        if r is None:
+            lo = mid
+        else:
+            hi, gamma_hi = r, mid
+    g_min = gamma_hi
+    fin = _verified(P, (1 + margin) * g_min)
+    if fin is None:
+        fin = hi
+    return fin[0], fin[1], g_min
+
+
+# --------------------------------------------------------------------------------------------
+# Scaling fits
+# --------------------------------------------------------------------------------------------
+
+def _mag_model(x, w, n):
+    """log|t(jω)| for t = k Π(s + z_i)/(s + p_i), x = [log k, log z (n), log p (n)]."""
+    lk, lz, lp = x[0], x[1:1 + n], x[1 + n:]
+    w2 = (w ** 2)[:, None]
+    return lk + 0.5 * np.sum(np.log(w2 + np.exp(2 * lz)[None]), 1) - 0.5 * np.sum(np.log(w2 + np.exp(2 * lp)[None]), 1)
+
+
+def _mag_jac(x, w, n):
+    w2 = (w ** 2)[:, None]
+    z2, p2 = np.exp(2 * x[1:1 + n])[None], np.exp(2 * x[1 + n:])[None]
+    return np.hstack([np.ones((w.size, 1)), z2 / (w2 + z2), -p2 / (w2 + p2)])
+
+
+def fit_minphase(w, mag, weight, order: int):
+    """Stable minimum-phase t(s) of ``order`` (real poles and zeros) fitting |t(jω)| = mag.
+
+    Returns (control.StateSpace, weighted rms error [dB], max error [dB]).
+    """
+    w, lm = np.asarray(w, float), np.log(np.asarray(mag, float))
+    sw = np.sqrt(np.asarray(weight, float))
+    if order == 0:
+        lk = float(np.sum(sw ** 2 * lm) / np.sum(sw ** 2))
+        t = control.ss([], [], [], [[np.exp(lk)]])
+        err = 20 / np.log(10) * (lk - lm)
+    else:
+        ws = np.geomspace(0.1, 1000.0, order + 2)[1:-1]
+        best = None
+        for shift in (0.5, 2.0):
+            x0 = np.concatenate([[np.median(lm)], np.log(ws * shift), np.log(ws / shift)])
+            r = least_squares(lambda x: sw * (_mag_model(x, w, order) - lm), x0, method="trf",
+                              jac=lambda x: sw[:, None] * _mag_jac(x, w, order),
+                              bounds=(np.concatenate([[-50], np.full(2 * order, np.log(1e-2))]),
+                                      np.concatenate([[50], np.full(2 * order, np.log(3e3))])))
+            if best is None or r.cost < best.cost:
+                best = r
+        x = best.x
+        z, p = -np.exp(x[1:1 + order]), -np.exp(x[1 + order:])
+        t = control.ss(control.zpk(z, p, np.exp(x[0])))
+        err = 20 / np.log(10) * (_mag_model(x, w, order) - lm)
+    rms = float(np.sqrt(np.sum(sw ** 2 * err ** 2) / np.sum(sw ** 2)))
+    return t, rms, float(np.max(np.abs(err)))
+
+
+def fit_stable(w, data, weight, poles):
+    """Stable t(s) = c0 + Σ c_k /(s + π_k) (real c) fitting complex ``data`` (linear least squares)."""
+    w, data = np.asarray(w, float), np.asarray(data, complex)
+    sw = np.sqrt(np.asarray(weight, float))
+    basis = np.column_stack([np.ones_like(w, complex)] + [1.0 / (1j * w + pk) for pk in poles])
+    Ab = np.vstack([(sw[:, None] * basis).real, (sw[:, None] * basis).imag])
+    bb = np.concatenate([(sw * data).real, (sw * data).imag])
+    c, *_ = np.linalg.lstsq(Ab, bb, rcond=None)
+    n = len(poles)
+    t = control.ss(-np.diag(poles), c[1:].reshape(n, 1), np.ones((1, n)), [[c[0]]]) if n else \
+        control.ss([], [], [], [[c[0]]])
+    fit = basis @ c
+    rel = float(np.sqrt(np.sum(sw ** 2 * np.abs(fit - data) ** 2) / max(np.sum(sw ** 2 * np.abs(data) ** 2), 1e-300)))
+    return t, rel
+
+
+def _row(t11, t12, t22):
+    """State space of T = [[t11, t12], [0, t22]] (2 inputs, 2 outputs)."""
+    top = control.append(t11, t12)                              # 2 in, 2 out (diag)
+    Tt = control.ss(top.A, top.B, np.asarray(top.C).sum(0, keepdims=True), np.asarray(top.D).sum(0, keepdims=True))
+    bot = control.ss(t22.A, np.hstack([np.zeros((t22.nstates, 1)), np.asarray(t22.B)]) if t22.nstates else
+                     np.zeros((0, 2)), t22.C, np.hstack([[[0.0]], np.asarray(t22.D)]))
+    T = control.append(Tt, bot)                                 # 4 in, 2 out
+    A, B, C, D = T.A, np.asarray(T.B), T.C, np.asarray(T.D)
+    # inputs of Tt: [u1, u2] (t11 on u1, t12 on u2); of bot: [u1, u2]
+    Bm = B[:, :2] + B[:, 2:]
+    Dm = D[:, :2] + D[:, 2:]
+    return control.ss(A, Bm, C, Dm)
+
+
+def ss_inverse(T):
+    """Inverse of a biproper square state-space system (A − B D⁻¹ C, B D⁻¹, −D⁻¹ C, D⁻¹)."""
+    A, B, C, D = (np.asarray(X, float) for X in (T.A, T.B, T.C, T.D))
+    Di = np.linalg.inv(D)
+    if A.shape[0] == 0:
+        return control.ss([], [], [], Di)
+    return control.ss(A - B @ Di @ C, B @ Di, -Di @ C, Di)
+
+
+@dataclass
+class ScalingFit:
+    """Fitted dynamic scalings of one D–K iteration."""
+
+    Tl: control.StateSpace
+    Tr_inv: control.StateSpace
+    orders: list
+    err_db: list
+    offdiag_rel_err: list
+
+    def as_dict(self):
+        return {"orders_diag": self.orders, "fit_rms_db": self.err_db, "offdiag_rel_err": self.offdiag_rel_err,
+                "states_left": int(self.Tl.nstates), "states_right": int(self.Tr_inv.nstates)}
+
+
+def fit_scalings(w, theta, structure, ub, max_order: int = 3, fit_tol_db: float = 0.5) -> ScalingFit:
+    """Fit T_i(s) for every repeated-scalar block of the structure (full blocks: d = 1 only)."""
+    w = np.asarray(w, float)
+    sc = MU._Scaling(structure)
+    bl = sc.blocks(theta)
+    weight = (ub / ub.max()) ** 2 + 1e-2
+    # hold the end values flat outside the grid, so that the fitted scalings do not wander off
+    # beyond it (the H∞ synthesis sees all frequencies; the D11 path dominates at ω → ∞)
+    lo_w, hi_w = w[0] * np.array([1e-3, 1e-2, 1e-1]), w[-1] * np.array([10.0, 100.0, 1000.0])
+    w_ext = np.concatenate([lo_w, w, hi_w])
+    idx = np.concatenate([np.zeros(3, int), np.arange(w.size), np.full(3, w.size - 1)])
+    weight_ext = np.concatenate([np.ones(3), weight, np.ones(3)])
+    Ts_, orders, errs, offs = [], [], [], []
+    for (kind, T), b in zip(bl, structure):
+        if kind != "s":
+            continue
+        if b[1] != 2:
+            raise DesignError("dynamic scaling fits are implemented for 2×2 repeated-scalar blocks")
+        diag = []
+        for k in (0, 1):
+            mag = np.abs(T[idx, k, k])
+            for n in range(max_order + 1):
+                fit = fit_minphase(w_ext, mag, weight_ext, n)
+                if fit[1] <= fit_tol_db:
+                    break
+            diag.append(fit)
+            orders.append(n)
+            errs.append(fit[1])
+        t11 = diag[0][0]
+        ph = np.exp(1j * np.angle(np.asarray(t11(1j * w_ext)).reshape(-1)))
+        target = ph * T[idx, 0, 1]
+        if np.max(np.abs(target)) < 1e-6 * np.max(np.abs(T[:, 0, 0])):
+            t12, rel = control.ss([], [], [], [[0.0]]), 0.0
+        else:
+            poles = np.geomspace(0.1, 1000.0, 5)
+            t12, rel = fit_stable(w_ext, target, weight_ext, poles)
+        offs.append(rel)
+        Ts_.append(_row(t11, t12, diag[1][0]))
+    Tinv = [ss_inverse(T) for T in Ts_]
+    for T in Tinv:
+        if T.nstates and np.max(np.linalg.eigvals(T.A).real) >= 0:
+            raise DesignError("scaling fit has a non-minimum-phase factor (unstable inverse)")
+    rows, cols = MU._sizes(structure)
+    nf_l = sum(r for r, b in zip(rows, structure) if b[0] == "f")
+    nf_r = sum(c for c, b in zip(cols, structure) if b[0] == "f")
+    Tl = control.append(*Ts_, control.ss([], [], [], np.eye(nf_l)))
+    Tri = control.append(*Tinv, control.ss([], [], [], np.eye(nf_r)))
+    return ScalingFit(Tl, Tri, orders, errs, offs)
+
+
+def absorb(P, fit: ScalingFit):
+    """P_s = blockdiag(T_l, I_ny) · P · blockdiag(T_r⁻¹, I_nu)."""
+    Iy = control.ss([], [], [], np.eye(NMEAS))
+    Iu = control.ss([], [], [], np.eye(NCON))
+    return control.append(fit.Tl, Iy) * P * control.append(fit.Tr_inv, Iu)
+
+
+# --------------------------------------------------------------------------------------------
+# μ analysis of a loop
+# --------------------------------------------------------------------------------------------
+
+def analysis_grid(P, extra_poles=()) -> np.ndarray:
+    """[4.88] grid refined around lightly damped poles of P (the weights) and ``extra_poles``."""
+    poles = np.concatenate([np.linalg.eigvals(P.A), np.asarray(extra_poles, complex)])
+    pts = MU.resonance_points(poles)
+    pts = pts[(pts > MU.GRID[0]) & (pts < MU.GRID[1])]
+    return MU.default_grid(pts)
+
+
+def closed_loop(P, Kh):
+    cl = lft_lower_ss(P, Kh, NMEAS, NCON)
+    if cl.nstates and np.max(np.linalg.eigvals(cl.A).real) >= 0:
+        raise DesignError("closed loop is unstable")
+    return cl
+
+
+def loop_mu(P, Kh, structure, lower: bool = False) -> dict:
+    """μ bracket of F_l(P, K_h) on the refined grid (see :func:`.mu.mu_curve`)."""
+    cl = closed_loop(P, Kh)
+    w = analysis_grid(P, np.linalg.eigvals(cl.A) if cl.nstates else ())
+    return MU.mu_curve(cl, structure, w, lower=lower)
+
+
+# --------------------------------------------------------------------------------------------
+# D–K iteration
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class MuDesign:
+    """A D–K design K_ibj (2×2 error-feedback controller ū = K e)."""
+
+    name: str
+    config: str
+    model: str
+    F: tuple
+    Ts: float
+    K: control.StateSpace
+    Kd: control.StateSpace
+    iterations: list
+    best_iteration: int
+    mu_upper: float
+    mu_lower: float
+    w_peak: float
+    hinf_scaled: float
+    order_full: int
+    removed_poles: np.ndarray
+    wall_s: float
+    discretisation: str = "foh"
+    parameters: dict = field(default_factory=dict)
+    mu_curve: dict = field(default_factory=dict)
+    hsv: list = field(default_factory=list)
+    reduction: dict = field(default_factory=dict)
+
+    @property
+    def order(self) -> int:
+        return int(self.K.nstates)
+
+    @property
+    def mu_iterations(self) -> list:
+        return [it["mu_upper"] for it in self.iterations]
+
+    def poles(self):
+        return sort_roots(np.linalg.eigvals(self.K.A))
+
+
+def _log(msg, stream):
+    if stream is not None:
+        print(msg, file=stream, flush=True)
+
+
+def dk_iteration(name: str, max_iter: int = 6, max_order: int = 3, fit_tol_db: float = 0.5,
+                 margin: float = 0.05, Ts: float = DEFAULT_TS, F=plants.F_DEFAULT, params=None,
+                 progress=sys.stderr, rtol: float = 1e-3) -> MuDesign:
+    """D–K iteration for ``name`` ∈ K1b1…K2b3 (see module docstring).
+
+    Parameters
+    ----------
+    max_iter : int
+        Maximum number of D–K iterations (each: synthesis, μ analysis, fit).
+    max_order : int
+        Maximum order of each fitted diagonal scaling entry.
+    fit_tol_db : float
+        Accept the lowest fit order whose μ-weighted rms log-magnitude error is below this.
+    margin : float
+        Suboptimality of the controller of each iteration, γ = (1 + margin) γ_min.
+    progress : file or None
+        Where the per-iteration progress line goes.
+    """
+    t0 = time.perf_counter()
+    config, model = parse_mu_name(name)
+    P, structure = generalized_plant(config, model, params, F)
+    iters = []
+    fit = None
+    Ps = P
+    best = None
+    for it in range(max_iter):
+        ti = time.perf_counter()
+        try:
+            Kh, g_ach, g_min = hinf_synthesis(Ps, margin=margin)
+        except DesignError as exc:
+            if best is None:
+                raise DesignError(f"{name}: iteration {it}: {exc}") from None
+            _log(f"{name} it {it}: synthesis failed ({exc}); keeping iteration {best[0]}", progress)
+            break
+        try:
+            res = loop_mu(P, Kh, structure)
+        except DesignError as exc:
+            _log(f"{name} it {it}: {exc}; stopping", progress)
+            break
+        rec = {"iteration": it, "mu_upper": res["peak_upper"], "w_peak": res["w_peak"],
+               "hinf_scaled": g_ach, "gamma_min": g_min, "order_K": int(Kh.nstates),
+               "fit": fit.as_dict() if fit is not None else None, "n_grid": int(res["w"].size)}
+        iters.append(rec)
+        _log(f"{name} it {it}: mu_peak = {res['peak_upper']:.4f} at {res['w_peak']:.3f} rad/s, "
+             f"||D F_l(P,K) D^-1||_inf = {g_ach:.4f}, order K {Kh.nstates}"
+             + (f", fit orders {fit.orders}" if fit else "") + f"  [{time.perf_counter() - ti:.1f} s]", progress)
+        if best is None or res["peak_upper"] < best[2] * (1 - rtol):
+            best = (it, Kh, res["peak_upper"], res, g_ach)
+        else:
+            break
+        if it == max_iter - 1:
+            break
+        try:
+            fit = fit_scalings(res["w"], res["theta"], structure, res["upper"], max_order, fit_tol_db)
+        except DesignError as exc:
+            _log(f"{name} it {it}: {exc}; stopping", progress)
+            break
+        Ps = absorb(P, fit)
+    it_b, Kh, mu_b, res_b, g_b = best
+    Kh_r, removed = remove_fast_modes(Kh, np.pi / Ts)
+    if removed.size:
+        res_b = loop_mu(P, Kh_r, structure)
+    Mb = MU.freqresp(closed_loop(P, Kh_r), res_b["w"])
+    lb = MU.mu_lower(Mb, structure, starts=MU.scaled_starts(Mb, res_b["theta"], structure))
+    K = -Kh_r
+    d = MuDesign(name=name, config=config, model=model, F=tuple(map(float, F)), Ts=Ts, K=K,
+                 Kd=discretise(K, Ts, "foh"), iterations=iters, best_iteration=it_b,
+                 mu_upper=float(res_b["peak_upper"]), mu_lower=float(np.max(lb)), w_peak=float(res_b["w_peak"]),
+                 hinf_scaled=float(g_b), order_full=int(Kh_r.nstates), removed_poles=removed,
+                 wall_s=time.perf_counter() - t0,
+                 parameters={"max_iter": max_iter, "max_order": max_order, "fit_tol_db": fit_tol_db,
+                             "margin": margin, "rtol": rtol},
+                 mu_curve={"w": res_b["w"].tolist(), "upper": res_b["upper"].tolist(), "lower": lb.tolist()})
+    _log(f"{name}: best iteration {it_b}, mu in [{d.mu_lower:.4f}, {d.mu_upper:.4f}], order {d.order_full}, "
+         f"{d.wall_s:.1f} s", progress)
+    return d
