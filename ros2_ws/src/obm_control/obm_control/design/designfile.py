@@ -49,6 +49,11 @@ class ControllerDesign:
     def order(self) -> int:
         return int(self.Ad.shape[0])
 
+    @property
+    def mimo(self) -> bool:
+        """True for a 2×2 controller (μ-synthesis K1b1…K2b3red), False for a per-joint SISO one."""
+        return self.Dd.shape == (2, 2)
+
 
 def _roots(z) -> list:
     return [[float(np.real(x)), float(np.imag(x))] for x in z]
@@ -125,7 +130,8 @@ def load_design(path, expected_Ts: float | None = None) -> ControllerDesign:
     """Read and validate a design file.
 
     Checks: file exists and is JSON with the right ``format``/``version``; matrices are
-    finite with consistent dimensions (A n×n, B n×1, C 1×n, D 1×1, equal order of the
+    finite with consistent dimensions (A n×n, B n×1, C 1×n, D 1×1, or with ``"mimo": true``
+    B n×2, C 2×n, D 2×2; equal order of the
     continuous and discrete forms); ``discrete.dt`` equals ``Ts`` > 0 (and
     ``expected_Ts`` if given); the discrete controller has no pole outside the unit circle.
     """
@@ -167,8 +173,9 @@ def design_from_dict(data, where: str = "<design>", expected_Ts: float | None = 
     except TypeError:
         raise DesignFileError(f"{where}: 'discrete.A' is not a matrix") from None
     mats = {}
+    k = 2 if data.get("mimo") else 1          # μ-synthesis designs: one 2×2 controller (ū = K e)
     for block in ("continuous", "discrete"):
-        for key, shape in (("A", (n, n)), ("B", (n, 1)), ("C", (1, n)), ("D", (1, 1))):
+        for key, shape in (("A", (n, n)), ("B", (n, k)), ("C", (k, n)), ("D", (k, k))):
             mats[block[0] + key] = _matrix(data, block, key, shape, where)
     rho = max(np.abs(np.linalg.eigvals(mats["dA"])), default=0.0)
     if rho > 1.0:

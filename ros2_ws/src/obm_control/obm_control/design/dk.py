@@ -433,3 +433,79 @@ def dk_iteration(name: str, max_iter: int = 6, max_order: int = 3, fit_tol_db: f
     _log(f"{name}: best iteration {it_b}, mu in [{d.mu_lower:.4f}, {d.mu_upper:.4f}], order {d.order_full}, "
          f"{d.wall_s:.1f} s", progress)
     return d
+
+
+# --------------------------------------------------------------------------------------------
+# Reduction and design files
+# --------------------------------------------------------------------------------------------
+
+def reduce_design(d: MuDesign, order: int | None = None, params=None) -> MuDesign:
+    """Balanced truncation of a D–K design to ``order`` (default :data:`REDUCED_ORDER`).
+
+    Raises :class:`DesignError` if the reduced loop F_l(P, K_r) is unstable.
+    """
+    from .reduction import balanced_truncation
+    t0 = time.perf_counter()
+    order = REDUCED_ORDER[d.name] if order is None else int(order)
+    red = balanced_truncation(d.K, order)
+    P, structure = generalized_plant(d.config, d.model, params, d.F)
+    try:
+        res = loop_mu(P, -red.Kr, structure)
+    except DesignError:
+        raise DesignError(f"{d.name}red: the order-{red.order} balanced truncation destabilises the loop") from None
+    Mb = MU.freqresp(closed_loop(P, -red.Kr), res["w"])
+    lb = MU.mu_lower(Mb, structure, starts=MU.scaled_starts(Mb, res["theta"], structure))
+    return MuDesign(name=d.name + "red", config=d.config, model=d.model, F=d.F, Ts=d.Ts, K=red.Kr,
+                    Kd=discretise(red.Kr, d.Ts, d.discretisation), iterations=d.iterations,
+                    best_iteration=d.best_iteration, mu_upper=float(res["peak_upper"]), mu_lower=float(np.max(lb)),
+                    w_peak=float(res["w_peak"]), hinf_scaled=d.hinf_scaled, order_full=d.order_full,
+                    removed_poles=d.removed_poles, wall_s=time.perf_counter() - t0, parameters=d.parameters,
+                    mu_curve={"w": res["w"].tolist(), "upper": res["upper"].tolist(), "lower": lb.tolist()},
+                    hsv=red.hsv.tolist(), reduction=red.as_dict())
+
+
+def discrete_loop_radius(Kd, F=plants.F_DEFAULT) -> float:
+    """Spectral radius of the sampled loop: ZOH plant diag(P, P) [4.62] with the 2×2 discrete K."""
+    Pd = control.c2d(control.append(plants.virtual_plant(F), plants.virtual_plant(F)), Kd.dt, method="zoh")
+    cl = control.feedback(Pd * Kd, np.eye(2))
+    return float(np.max(np.abs(np.linalg.eigvals(cl.A))))
+
+
+def design_dict(d: MuDesign) -> dict:
+    """Design-file dictionary (format of :mod:`.designfile`, with ``"mimo": true``)."""
+    from .designfile import FORMAT, VERSION, _roots, _ss_dict
+    wspec = W.WeightSpec(W.oscillation_frequencies(d.model))
+    iters = [{k: v for k, v in it.items()} for it in d.iterations]
+    return {
+        "format": FORMAT, "version": VERSION, "name": d.name, "mimo": True,
+        "kind": "mu_synthesis_dk" + ("_balanced_truncation" if d.reduction else ""),
+        "configuration": d.config, "oscillation_model": d.model,
+        "sign_convention": "u_bar = K e with e = r - q (error feedback), one 2x2 controller",
+        "gamma": d.hinf_scaled,
+        "mu_upper": d.mu_upper, "mu_lower": d.mu_lower, "w_peak_rad_s": d.w_peak,
+        "mu_structure": "blockdiag(delta1 I2, delta2 I2, Delta_P) [4.81]-[4.83], scalars treated as complex",
+        "mu_iterations": [it["mu_upper"] for it in d.iterations], "dk_iterations": iters,
+        "best_iteration": d.best_iteration,
+        "scaling_orders": [it["fit"]["orders_diag"] if it["fit"] else None for it in d.iterations],
+        "order_full": d.order_full, "order": d.order,
+        "reduction": d.reduction or None,
+        "poles": _roots(d.poles()), "removed_poles": _roots(d.removed_poles),
+        "F": list(d.F), "Ts": d.Ts, "discretisation": d.discretisation,
+        "continuous": _ss_dict(d.K), "discrete": {**_ss_dict(d.Kd), "dt": float(d.Kd.dt)},
+        "weights": wspec.as_dict(),
+        "parameters": {**d.parameters, "script": "scripts/design_controllers.py",
+                       "synthesis": "slycot sb10ad job 4 inside a verified gamma bisection (ab13dd)"},
+        "checks": {"discrete_controller_spectral_radius": float(np.max(np.abs(np.linalg.eigvals(d.Kd.A)))),
+                   "discrete_loop_spectral_radius": discrete_loop_radius(d.Kd, d.F)},
+        "mu_curve": d.mu_curve,
+        "software": {"control": control.__version__, "slycot": slycot.__version__, "numpy": np.__version__},
+    }
+
+
+def write_mu_design(d: MuDesign, path) -> "Path":
+    import json
+    from pathlib import Path
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(design_dict(d), indent=1) + "\n")
+    return path

@@ -1,8 +1,10 @@
-"""H∞ control law K11…K23: nonlinear state feedback + linear state feedback + discrete H∞ controller.
+"""H∞ control law K11…K23 (and the μ-synthesis K1b1…K2b3, K1b1red…K2b3red): nonlinear state
+feedback + linear state feedback + discrete H∞ controller.
 
     τ = C_n(q, q̇) q̇ + G_n(q, qb) + D q̇ + M_n(q) u                               [4.32]
     u_i = −F1 q_i − F2 q̇_i + ū_i                                                   [4.62]
     ū = diag(K, K) e,  e = r − q                                                   [4.89]
+    ū = K e  (one 2×2 controller for the μ-synthesis designs, design file key "mimo": true)
 
 K is the discrete per-joint controller of a design file (config/controllers/Kij.json,
 see :mod:`obm_control.design.designfile`).  For the attitude-local problem the gravity
@@ -25,6 +27,9 @@ from ..design.designfile import ControllerDesign, DesignFileError, load_design
 from .base import LawError, Observation, register_law
 
 HINF_NAMES = ("K11", "K12", "K13", "K21", "K22", "K23")
+#: μ-synthesis designs (2×2 controllers, ū = K e) and their balanced truncations (spec §7.5)
+MU_NAMES = tuple(f"K{c}b{j}{r}" for r in ("", "red") for c in "12" for j in "123")
+HINF_NAMES = HINF_NAMES + MU_NAMES
 
 
 @nb.njit(cache=True)
@@ -48,6 +53,33 @@ def k_hinf_step(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, 
             xn[i] = s
         for i in range(n):
             x[j, i] = xn[i]
+    u1 = -F1 * q1 - F2 * dq1 + ub[0]
+    u2 = -F1 * q2 - F2 * dq2 + ub[1]
+    M11, M12, M22 = k_mass(p, q2)
+    c1, c2 = k_coriolis(p, q2, dq1, dq2)
+    g1, g2 = k_gravity(p, q1, q2, 0.0 if local else qb)
+    tau1 = c1 + g1 + p[8] * dq1 + M11 * u1 + M12 * u2
+    tau2 = c2 + g2 + p[9] * dq2 + M12 * u1 + M22 * u2
+    return tau1, tau2
+
+
+@nb.njit(cache=True)
+def k_hinf_step_mimo(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, local):
+    """As :func:`k_hinf_step` with one 2×2 controller: ū = Cd x + Dd e, x ← Ad x + Bd e."""
+    n = Ad.shape[0]
+    ub = np.empty(2)
+    for j in range(2):
+        acc = Dd[j, 0] * e1 + Dd[j, 1] * e2
+        for i in range(n):
+            acc += Cd[j, i] * x[i]
+        ub[j] = acc
+    for i in range(n):
+        s = Bd[i, 0] * e1 + Bd[i, 1] * e2
+        for k in range(n):
+            s += Ad[i, k] * x[k]
+        xn[i] = s
+    for i in range(n):
+        x[i] = xn[i]
     u1 = -F1 * q1 - F2 * dq1 + ub[0]
     u2 = -F1 * q2 - F2 * dq2 + ub[1]
     M11, M12, M22 = k_mass(p, q2)
@@ -86,8 +118,10 @@ class HinfLaw:
         self._Cd, self._Dd = np.ascontiguousarray(design.Cd), np.ascontiguousarray(design.Dd)
         self.F1, self.F2 = design.F
         n = design.order
-        self.x = np.zeros((2, n))
+        self.mimo = design.mimo
+        self.x = np.zeros(n) if self.mimo else np.zeros((2, n))
         self._xn = np.zeros(n)
+        self._kernel = k_hinf_step_mimo if self.mimo else k_hinf_step
 
     def reset(self, obs: Observation, tau0=None) -> None:
         """Zero controller state, or (with ``tau0``) the minimum-norm state whose first output
@@ -104,12 +138,15 @@ class HinfLaw:
         u = np.linalg.solve(Mn, np.asarray(tau0, float) - c - g - p[8:10] * dq)
         ub = u + self.F1 * q + self.F2 * dq
         Cp = np.linalg.pinv(self._Cd)
+        if self.mimo:
+            self.x[:] = Cp @ (ub - self._Dd @ np.asarray(obs.e, float))
+            return
         for j in range(2):
             self.x[j] = (Cp @ (ub[j] - self._Dd[0, 0] * obs.e[j])[None]).ravel()
 
     def step(self, obs: Observation) -> np.ndarray:
         q, dq, e = obs.q, obs.dq, obs.e
-        t1, t2 = k_hinf_step(self._p, self._Ad, self._Bd, self._Cd, self._Dd, self.x, self._xn,
+        t1, t2 = self._kernel(self._p, self._Ad, self._Bd, self._Cd, self._Dd, self.x, self._xn,
                              self.F1, self.F2, q[0], q[1], dq[0], dq[1], obs.qb, e[0], e[1], self.local)
         return np.array((t1, t2))
 
