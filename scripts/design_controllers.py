@@ -2,11 +2,19 @@
 """Regenerate the γ-iteration H∞ controllers K11…K23 (spec §7.1–§7.5) as design files.
 
     scripts/design_controllers.py [--only K11,K22] [--out DIR] [--json] [--margin 0.1]
+    scripts/design_controllers.py --only K1b2,K2b2 [--out DIR] [--json] [--max-iter 6]
     scripts/design_controllers.py --search-F [--F1 20:90:1] [--F2 20:90:1] [--json]
 
 Writes DIR/<name>.json (default config/controllers/) with the continuous and discrete state
 space, Ts, discretisation, weights, γ, order, poles, zeros and the creation parameters.
 ``--json`` prints per controller: name, gamma, order, poles, zeros (continuous, [re, im]).
+
+μ-synthesis names K1b1…K2b3 (spec §7.5, obm_control.design.dk) run the D–K iteration with a
+progress line per iteration on stderr, then the balanced truncation K<name>red; both files are
+written.  Their JSON entries add mu_iterations, mu_upper, mu_lower, order_full, order, wall_s (the
+reduced entry: its own loop's μ bracket and order, plus hankel_singular_values, apriori_bound).
+A design that fails is reported by name with the reason, writes no file, and the others continue
+(exit status 1 at the end).
 
 ``--search-F`` reruns the monograph's direct search for the linear state feedback F [4.62]:
 for every (F1, F2) of the grid, design K22 with that F and fly it on attitude-global, double
@@ -24,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from obm_control.design.designfile import write_design
+from obm_control.design.dk import MU_NAMES
 from obm_control.design.synthesis import (CONTROLLER_NAMES, DEFAULT_MARGIN, DEFAULT_TS, design_checks,
                                           design_siso)
 from obm_plant.paths import config_dir
@@ -33,10 +42,37 @@ def parse_names(text: str | None) -> list[str]:
     if not text:
         return list(CONTROLLER_NAMES)
     names = [n.strip() for n in text.replace(" ", ",").split(",") if n.strip()]
-    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    allowed = CONTROLLER_NAMES + MU_NAMES
+    bad = [n for n in names if n not in allowed]
     if bad:
-        raise SystemExit(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(CONTROLLER_NAMES)}")
+        raise SystemExit(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(allowed)}")
     return names
+
+
+def generate_mu(names, out: Path, max_iter: int = 6, Ts: float = DEFAULT_TS) -> tuple[list[dict], list[str]]:
+    """D–K design + balanced truncation of each μ-synthesis name; (summaries, failures)."""
+    from obm_control.design import dk
+    summary, failed = [], []
+    for name in names:
+        try:
+            d = dk.dk_iteration(name, max_iter=max_iter, Ts=Ts)
+            r = dk.reduce_design(d)
+        except dk.DesignError as exc:
+            msg = str(exc) if str(exc).startswith(name) else f"{name}: {exc}"
+            print(f"design failed: {msg}", file=sys.stderr)
+            failed.append(msg)
+            continue
+        for x in (d, r):
+            dk.write_mu_design(x, out / f"{x.name}.json")
+            summary.append({"name": x.name, "gamma": x.hinf_scaled, "order": x.order,
+                            "poles": [[z.real, z.imag] for z in x.poles()],
+                            "zeros": [], "mu_iterations": x.mu_iterations, "mu_upper": x.mu_upper,
+                            "mu_lower": x.mu_lower, "order_full": x.order_full,
+                            "wall_s": d.wall_s + (r.wall_s if x is r else 0.0), "design_wall_s": x.wall_s,
+                            **({"hankel_singular_values": r.reduction["hankel_singular_values"],
+                                "apriori_bound": r.reduction["apriori_bound_2sum_discarded"],
+                                "hinf_error": r.reduction["hinf_error"]} if x is r else {})})
+    return summary, failed
 
 
 def generate(names, out: Path, margin: float = DEFAULT_MARGIN, Ts: float = DEFAULT_TS) -> list[dict]:
@@ -101,6 +137,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
                     help=f"suboptimality margin: gamma = (1 + margin) gamma_opt (default {DEFAULT_MARGIN})")
+    ap.add_argument("--max-iter", type=int, default=6, help="maximum D-K iterations (K1b1..K2b3; default 6)")
     ap.add_argument("--search-F", action="store_true", help="rerun the direct search for F = [F1, F2] [4.62]")
     ap.add_argument("--F1", default="20:90:1", help="F1 grid LO:HI[:STEP] for --search-F (default 20:90:1)")
     ap.add_argument("--F2", default="20:90:1", help="F2 grid LO:HI[:STEP] for --search-F (default 20:90:1)")
@@ -116,16 +153,29 @@ def main(argv=None) -> int:
                   f"{res['controller']} on {res['scenario']})")
         return 0
     out = args.out or config_dir() / "controllers"
-    summary = generate(parse_names(args.only), out, margin=args.margin)
+    if args.max_iter < 1:
+        raise SystemExit("--max-iter must be >= 1")
+    names = parse_names(args.only)
+    summary = generate([n for n in names if n in CONTROLLER_NAMES], out, margin=args.margin)
+    mu_summary, failed = generate_mu([n for n in names if n in MU_NAMES], out, max_iter=args.max_iter)
+    mu_keys = ("mu_iterations", "mu_upper", "mu_lower", "order_full", "wall_s", "hankel_singular_values",
+               "apriori_bound", "hinf_error")
     if args.json:
-        print(json.dumps([{k: s[k] for k in ("name", "gamma", "order", "poles", "zeros")} for s in summary],
-                         indent=1))
+        print(json.dumps([{k: s[k] for k in ("name", "gamma", "order", "poles", "zeros")} for s in summary]
+                         + [{k: s[k] for k in ("name", "gamma", "order", "poles", "zeros") + mu_keys if k in s}
+                            for s in mu_summary], indent=1))
     else:
         for s in summary:
             print(f"{s['name']}: gamma = {s['gamma']:.6g} (gamma_opt {s['gamma_opt']:.6g}, bound "
                   f"{s['gamma_bound']:.6g}), order {s['order']}, {s['design_wall_s'] * 1e3:.0f} ms "
                   f"-> {out / (s['name'] + '.json')}")
-    return 0
+        for s in mu_summary:
+            print(f"{s['name']}: mu in [{s['mu_lower']:.4f}, {s['mu_upper']:.4f}], order {s['order']} "
+                  f"(full {s['order_full']}), mu per iteration {[round(m, 4) for m in s['mu_iterations']]}, "
+                  f"{s['wall_s']:.1f} s -> {out / (s['name'] + '.json')}")
+    for msg in failed:
+        print(f"FAILED {msg}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

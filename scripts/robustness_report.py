@@ -2,11 +2,22 @@
 """Robustness report of the H∞ designs (spec §7.2, §7.6; issue 3 scope).
 
     scripts/robustness_report.py [--json] [--plot DIR] [--designs DIR] [--only K11,K22]
+                                 [--mu] [--muc] [--sdc]
 
 Reports the inertia-uncertainty model (ΔI1, ΔI2, ε1, ε2, ranges of ΔI_ij over widths
 0–10 mm and q2 ∈ [0°, 180°]) and, for each design file, the peak gains of S, SP, Ta, T
 per joint (exact H∞ norms, slycot ab13dd).  ``--plot DIR`` writes Bode plots of the
 controllers (continuous and discrete) and of S, SP, Ta, T as PNG.
+
+μ-synthesis analyses (docs/mu.md; functions importable: mu_report, muc_report, sdc_report):
+
+* ``--mu``: peak μ bracket [lower, upper] for robust performance with the 1b structure
+  (F_l(Paug1b, K), Δ = blockdiag(δ1 I2, δ2 I2, Δ_P)) of every design found (K11…K23, K1b1…K2b3,
+  K1b1red…K2b3red), and μ(ω) plots with ``--plot``;
+* ``--muc``: constant-scaling μc [4.90]–[4.94] by the scaled bounded-real-lemma LMI, each value
+  cross-checked by ab13dd with the LMI's scaling, for the twelve controllers K1j, K2j, K1bjred,
+  K2bjred: (a) robust_stability, (b) rp_no_wn, (c) rp_wn;
+* ``--sdc``: [4.95]–[4.105] max Re λ(A(x)) and Theorem 4.5's q̄2 per payload width 0…10 mm.
 """
 from __future__ import annotations
 
@@ -23,6 +34,7 @@ from obm_control.design import sensitivity
 from obm_control.design.designfile import DesignFileError, load_design
 from obm_control.design.inertia import inertia_uncertainty
 from obm_control.design.synthesis import CONTROLLER_NAMES
+from obm_control.laws.hinf import HINF_NAMES
 from obm_plant.params import load_rig_params
 from obm_plant.paths import config_dir
 
@@ -47,6 +59,69 @@ def report(designs: dict, params) -> dict:
         res["sensitivity"][name] = {j: {k: v["peak"] for k, v in fs.items()} for j, fs in pj.items()}
         res["sensitivity_w_peak"][name] = {j: {k: v["w_peak"] for k, v in fs.items()} for j, fs in pj.items()}
     return res
+
+
+#: the twelve controllers of the μc and SDC analyses (spec §7.6)
+TWELVE = CONTROLLER_NAMES + tuple(f"K{c}b{j}red" for c in "12" for j in "123")
+
+
+def _model(d) -> str:
+    return d.data.get("oscillation_model") or {"1": "single", "2": "double", "3": "bretschneider"}[d.name[-1]]
+
+
+def mu_report(designs: dict, params) -> dict:
+    """{name: {"mu_upper", "mu_lower", "w_peak", "w", "upper", "lower"}}: robust performance μ with the
+    1b structure for every loaded design (SISO designs as diag(K, K))."""
+    from obm_control.design import dk, muc
+    from obm_control.design.inertia import vertex_matrices
+    dI1, dI2 = vertex_matrices(params)
+    out = {}
+    for name, d in designs.items():
+        G, st = muc.loop_for("rp_no_wn", muc.as_mimo(d), dI1, dI2, _model(d), d.F)
+        r = dk.MU.mu_curve(G, st, dk.analysis_grid(G))
+        out[name] = {"mu_upper": r["peak_upper"], "mu_lower": r["peak_lower"], "w_peak": r["w_peak"],
+                     "w": r["w"].tolist(), "upper": r["upper"].tolist(), "lower": r["lower"].tolist()}
+    return out
+
+
+def muc_report(designs: dict, params) -> dict:
+    """{"robust_stability": {name: μc}, "rp_no_wn": {…}, "rp_wn": {…}, "details": {…}} (LMI value;
+    details hold the ab13dd check, the fast estimate, the scaling and the LMI status)."""
+    from obm_control.design import muc
+    from obm_control.design.inertia import vertex_matrices
+    dI1, dI2 = vertex_matrices(params)
+    res = muc.muc_all({n: (muc.as_mimo(d), _model(d)) for n, d in designs.items()}, dI1, dI2)
+    return {**{a: {n: v["muc"] for n, v in r.items()} for a, r in res.items()}, "details": res}
+
+
+def sdc_report(designs: dict, params) -> dict:
+    """{name: {"max_re_lambda": [11], "q2_bar": [11]}} plus "grid" (ranges, ξ range) [4.95]–[4.105]."""
+    from obm_control.design import muc, sdc
+    Ks = {}
+    for n, d in designs.items():
+        K = muc.as_mimo(d)
+        Ks[n] = (K.A, K.B, K.C, K.D)
+    return {**sdc.sdc_report(Ks, params), "grid": sdc.grid_description()}
+
+
+def plot_mu(mu: dict, directory: Path) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    directory.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for name, r in mu.items():
+        line, = ax.loglog(r["w"], r["upper"], label=f"{name} ({r['mu_lower']:.3g}–{r['mu_upper']:.3g})", lw=1)
+        ax.loglog(r["w"], r["lower"], ":", color=line.get_color(), lw=0.8)
+    ax.set_xlabel("ω [rad/s]")
+    ax.set_ylabel("μ (robust performance, 1b structure)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title("μ(ω): upper bound (solid), lower bound (dotted)")
+    path = directory / "mu_robust_performance.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
 
 
 def plot(designs: dict, directory: Path) -> list[Path]:
@@ -103,16 +178,36 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", type=Path, metavar="DIR", help="write Bode plots (PNG) to DIR")
     ap.add_argument("--designs", type=Path, default=None, help="design directory (default config/controllers/)")
-    ap.add_argument("--only", help="comma-separated controller names (default K11..K23)")
+    ap.add_argument("--only", help="comma-separated controller names (default K11..K23; with --mu/--muc/--sdc "
+                                   "the twelve K1j, K2j, K1bjred, K2bjred, and for --mu also K1bj, K2bj)")
+    ap.add_argument("--mu", action="store_true", help="peak mu bracket (robust performance, 1b structure)")
+    ap.add_argument("--muc", action="store_true", help="constant-scaling mu_c [4.90]-[4.94], analyses (a)(b)(c)")
+    ap.add_argument("--sdc", action="store_true", help="SDC analysis [4.95]-[4.105] per payload width")
     args = ap.parse_args(argv)
-    names = [n.strip() for n in args.only.split(",")] if args.only else list(CONTROLLER_NAMES)
-    bad = [n for n in names if n not in CONTROLLER_NAMES]
+    robust = args.mu or args.muc or args.sdc
+    default = (TWELVE + tuple(f"K{c}b{j}" for c in "12" for j in "123")) if robust else CONTROLLER_NAMES
+    names = [n.strip() for n in args.only.split(",")] if args.only else list(default)
+    bad = [n for n in names if n not in HINF_NAMES]
     if bad:
-        raise CliError(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(CONTROLLER_NAMES)}")
-    designs = load_controllers(args.designs or config_dir() / "controllers", names)
-    res = report(designs, load_rig_params())
+        raise CliError(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(HINF_NAMES)}")
+    directory = args.designs or config_dir() / "controllers"
+    if robust and not args.only:                     # designs not generated yet are skipped
+        names = [n for n in names if (directory / f"{n}.json").is_file()]
+    designs = load_controllers(directory, names)
+    params = load_rig_params()
+    siso = {n: d for n, d in designs.items() if not d.mimo}
+    res = report(siso, params)
+    if args.mu:
+        res["mu"] = mu_report(designs, params)
+    twelve = {n: d for n, d in designs.items() if n in TWELVE}
+    if args.muc:
+        res["muc"] = muc_report(twelve, params)
+    if args.sdc:
+        res["sdc"] = sdc_report(twelve, params)
     if args.plot:
-        res["plots"] = [str(p) for p in plot(designs, args.plot)]
+        res["plots"] = [str(p) for p in plot(siso, args.plot)]
+        if args.mu:
+            res["plots"] += [str(p) for p in plot_mu(res["mu"], args.plot)]
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
@@ -128,6 +223,25 @@ def main(argv=None) -> int:
     for name, joints in res["sensitivity"].items():
         for j, v in joints.items():
             print(f"  {name:4s} {j[-1]:6s} {v['S']:8.4f} {v['SP']:10.4g} {v['Ta']:10.4g} {v['T']:8.4f}")
+    if "mu" in res:
+        print("\nRobust performance μ (1b structure): peak bracket [lower, upper] at ω")
+        for n, r in res["mu"].items():
+            print(f"  {n:8s} [{r['mu_lower']:.4f}, {r['mu_upper']:.4f}] at {r['w_peak']:.3f} rad/s")
+    if "muc" in res:
+        print("\nConstant-scaling μc (LMI; ab13dd check of the scaled system)")
+        print(f"  {'':8s} {'(a) RS':>16s} {'(b) RP no Wn':>18s} {'(c) RP with Wn':>18s}")
+        det = res["muc"]["details"]
+        for n in det["robust_stability"]:
+            cells = [f"{det[a][n]['muc']:.4g} ({det[a][n]['muc_hinf_check']:.4g})" for a in
+                     ("robust_stability", "rp_no_wn", "rp_wn")]
+            print(f"  {n:8s} {cells[0]:>16s} {cells[1]:>18s} {cells[2]:>18s}")
+    if "sdc" in res:
+        print("\nSDC [4.95]-[4.105] per width 0..10 mm: max Re λ(A(x)); q̄2 [deg] (Theorem 4.5)")
+        for n, r in res["sdc"].items():
+            if n == "grid":
+                continue
+            print(f"  {n:8s} maxRe {' '.join(f'{v:6.2f}' for v in r['max_re_lambda'])}")
+            print(f"  {'':8s} q2bar {' '.join('  none' if v is None else f'{np.degrees(v):6.1f}' for v in r['q2_bar'])}")
     for p in res.get("plots", []):
         print(f"figure {p}")
     return 0

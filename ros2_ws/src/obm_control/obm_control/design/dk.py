@@ -100,7 +100,7 @@ def _verified(P, gamma):
     return Kh, g
 
 
-def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float = 5e-3):
+def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float = 1e-2):
     """Smallest verified γ (log bisection on [γ_lo, γ_hi]) and the controller at (1 + margin)·γ.
 
     Returns (K_h, achieved norm, γ_min).  Raises :class:`DesignError` if no γ ≤ γ_hi is feasible.
@@ -227,8 +227,11 @@ class ScalingFit:
                 "states_left": int(self.Tl.nstates), "states_right": int(self.Tr_inv.nstates)}
 
 
-def fit_scalings(w, theta, structure, ub, max_order: int = 3, fit_tol_db: float = 0.5) -> ScalingFit:
-    """Fit T_i(s) for every repeated-scalar block of the structure (full blocks: d = 1 only)."""
+def fit_scalings(w, theta, structure, ub, max_order: int = 3, fit_tol_db: float = 0.5,
+                 offdiag: bool = True) -> ScalingFit:
+    """Fit T_i(s) for every repeated-scalar block of the structure (full blocks: d = 1 only).
+
+    ``offdiag=False`` fits only the diagonal of T_i (t_12 = 0)."""
     w = np.asarray(w, float)
     sc = MU._Scaling(structure)
     bl = sc.blocks(theta)
@@ -258,7 +261,7 @@ def fit_scalings(w, theta, structure, ub, max_order: int = 3, fit_tol_db: float 
         t11 = diag[0][0]
         ph = np.exp(1j * np.angle(np.asarray(t11(1j * w_ext)).reshape(-1)))
         target = ph * T[idx, 0, 1]
-        if np.max(np.abs(target)) < 1e-6 * np.max(np.abs(T[:, 0, 0])):
+        if not offdiag or np.max(np.abs(target)) < 1e-6 * np.max(np.abs(T[:, 0, 0])):
             t12, rel = control.ss([], [], [], [[0.0]]), 0.0
         else:
             poles = np.geomspace(0.1, 1000.0, 5)
@@ -275,6 +278,28 @@ def fit_scalings(w, theta, structure, ub, max_order: int = 3, fit_tol_db: float 
     Tl = control.append(*Ts_, control.ss([], [], [], np.eye(nf_l)))
     Tri = control.append(*Tinv, control.ss([], [], [], np.eye(nf_r)))
     return ScalingFit(Tl, Tri, orders, errs, offs)
+
+
+def checked_fit(P, Kh, res, structure, max_order: int = 3, fit_tol_db: float = 0.5):
+    """Candidate fits (orders ``max_order`` − 1 and ``max_order``, with and without t_12); keep the
+    one whose scaled loop T_l F_l(P, K) T_r⁻¹ (current K) has the smallest peak on the grid.
+
+    Returns (fit, that norm).  The norm is ≥ the peak μ upper bound; their ratio is the fit quality."""
+    cl = closed_loop(P, Kh)
+    best = None
+    for order in sorted({max(max_order - 1, 0), max_order}):
+        for off in (True, False):
+            try:
+                f = fit_scalings(res["w"], res["theta"], structure, res["upper"], order, fit_tol_db, off)
+            except DesignError:
+                continue
+            # candidates ranked on the grid (cheap); the exact norm is computed for the winner
+            g = float(np.max(np.linalg.svd(MU.freqresp(f.Tl * cl * f.Tr_inv, res["w"]), compute_uv=False)[:, 0]))
+            if best is None or g < best[1]:
+                best = (f, g)
+    if best is None:
+        raise DesignError("no stable minimum-phase scaling fit")
+    return best[0], hinf_norm(best[0].Tl * cl * best[0].Tr_inv)[0]
 
 
 def absorb(P, fit: ScalingFit):
@@ -303,11 +328,15 @@ def closed_loop(P, Kh):
     return cl
 
 
-def loop_mu(P, Kh, structure, lower: bool = False) -> dict:
+#: surrogate schedule inside the iteration (fast) and for reported values (within ~0.2 % of the LMI)
+FAST_P, FINAL_P = (8, 64), (8, 64, 256)
+
+
+def loop_mu(P, Kh, structure, lower: bool = False, p_schedule=FINAL_P) -> dict:
     """μ bracket of F_l(P, K_h) on the refined grid (see :func:`.mu.mu_curve`)."""
     cl = closed_loop(P, Kh)
     w = analysis_grid(P, np.linalg.eigvals(cl.A) if cl.nstates else ())
-    return MU.mu_curve(cl, structure, w, lower=lower)
+    return MU.mu_curve(cl, structure, w, lower=lower, p_schedule=p_schedule)
 
 
 # --------------------------------------------------------------------------------------------
@@ -392,13 +421,14 @@ def dk_iteration(name: str, max_iter: int = 6, max_order: int = 3, fit_tol_db: f
             _log(f"{name} it {it}: synthesis failed ({exc}); keeping iteration {best[0]}", progress)
             break
         try:
-            res = loop_mu(P, Kh, structure)
+            res = loop_mu(P, Kh, structure, p_schedule=FAST_P)
         except DesignError as exc:
             _log(f"{name} it {it}: {exc}; stopping", progress)
             break
         rec = {"iteration": it, "mu_upper": res["peak_upper"], "w_peak": res["w_peak"],
                "hinf_scaled": g_ach, "gamma_min": g_min, "order_K": int(Kh.nstates),
                "fit": fit.as_dict() if fit is not None else None, "n_grid": int(res["w"].size)}
+        # "fit" = the scalings absorbed for this iteration's synthesis (None for the first, D = I)
         iters.append(rec)
         _log(f"{name} it {it}: mu_peak = {res['peak_upper']:.4f} at {res['w_peak']:.3f} rad/s, "
              f"||D F_l(P,K) D^-1||_inf = {g_ach:.4f}, order K {Kh.nstates}"
@@ -410,15 +440,17 @@ def dk_iteration(name: str, max_iter: int = 6, max_order: int = 3, fit_tol_db: f
         if it == max_iter - 1:
             break
         try:
-            fit = fit_scalings(res["w"], res["theta"], structure, res["upper"], max_order, fit_tol_db)
+            fit, g_fit = checked_fit(P, Kh, res, structure, max_order, fit_tol_db)
+            _log(f"{name} it {it}: scaling fit orders {fit.orders}, ||D_fit F_l(P,K) D_fit^-1||_inf = {g_fit:.4f} "
+                 f"(mu peak {res['peak_upper']:.4f})", progress)
+            rec["fit_check_hinf"] = g_fit
         except DesignError as exc:
             _log(f"{name} it {it}: {exc}; stopping", progress)
             break
         Ps = absorb(P, fit)
     it_b, Kh, mu_b, res_b, g_b = best
     Kh_r, removed = remove_fast_modes(Kh, np.pi / Ts)
-    if removed.size:
-        res_b = loop_mu(P, Kh_r, structure)
+    res_b = loop_mu(P, Kh_r, structure)
     Mb = MU.freqresp(closed_loop(P, Kh_r), res_b["w"])
     lb = MU.mu_lower(Mb, structure, starts=MU.scaled_starts(Mb, res_b["theta"], structure))
     K = -Kh_r

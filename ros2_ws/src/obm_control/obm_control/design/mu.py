@@ -14,8 +14,8 @@ complex in both bounds (the D-scaling bound holds for real δ too; it is what D�
 
 Upper bound [4.86]–[4.87]:  μ(M) ≤ inf_T σ̄(T_l M T_r⁻¹), T_l = blockdiag(T_1, …, d_j I_{p_j}),
 T_r = blockdiag(T_1, …, d_j I_{m_j}), T_i upper triangular with positive diagonal (D_i = T_i* T_i).
-Fast method: L-BFGS on the smooth surrogate F_p = (1/2p) log Σ σ_k^{2p} (p = 1, 4, 16, 64),
-batched over all frequencies (one NumPy SVD of the stack per evaluation, analytic gradient).
+Fast method: BFGS on the smooth surrogate F_p = (1/2p) log Σ σ_k^{2p} (p = 8, 64, 256), one
+independent BFGS per frequency, vectorised over the stack (analytic gradient via eigh of AᴴA).
 Every reported value is σ̄ at the scalings found, hence a valid bound.  ``lmi_upper`` solves the
 same problem as the LMI  M* X_l M ≼ β² X_r  (cvxpy + Clarabel, bisection on β) to certify it.
 
@@ -175,7 +175,7 @@ def _as_stack(M):
     return (M[None] if M.ndim == 2 else M), M.ndim == 2
 
 
-def mu_upper(M, structure, theta0=None, p_schedule=(1, 4, 16, 64), maxiter: int = 200):
+def mu_upper(M, structure, theta0=None, p_schedule=(8, 64, 256), maxiter: int = 60):
     """Upper bound of μ(M) per matrix of a stack (fast D-scaling method, see module docstring).
 
     Parameters
@@ -461,7 +461,8 @@ def freqresp(sys, w) -> np.ndarray:
     return C[None] @ X + D[None]
 
 
-def mu_curve(sys, structure, w=None, theta0=None, lower: bool = True, refine: int = 2) -> dict:
+def mu_curve(sys, structure, w=None, theta0=None, lower: bool = True, refine: int = 2,
+             p_schedule=(8, 64, 256)) -> dict:
     """μ bracket of a stable closed loop ``sys`` (z, w channels in structure order) on a grid.
 
     The grid is [4.88] plus the given points; the peak of the upper bound is refined locally
@@ -470,12 +471,12 @@ def mu_curve(sys, structure, w=None, theta0=None, lower: bool = True, refine: in
     """
     w = default_grid() if w is None else np.asarray(w, float)
     Mw = freqresp(sys, w)
-    ub, theta = mu_upper(Mw, structure, theta0)
+    ub, theta = mu_upper(Mw, structure, theta0, p_schedule)
     for _ in range(refine):
         k = int(np.argmax(ub))
         lo_w, hi_w = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
         wl = np.geomspace(lo_w, hi_w, 17)[1:-1]
-        ubl, thl = mu_upper(freqresp(sys, wl), structure, np.repeat(theta[k:k + 1], wl.size, 0))
+        ubl, thl = mu_upper(freqresp(sys, wl), structure, np.repeat(theta[k:k + 1], wl.size, 0), p_schedule)
         w = np.concatenate([w, wl])
         ub = np.concatenate([ub, ubl])
         theta = np.concatenate([theta, thl])
