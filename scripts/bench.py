@@ -49,7 +49,7 @@ def bench_headless() -> dict:
 
 
 SECTIONS = {"headless": bench_headless}
-OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros"}
+OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros", "mu": "bench_mu"}
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,67 @@
+#!/usr/bin/env python3
+"""Benchmark of the μ-synthesis issue: D–K designs, the 36 μc values, the SDC report.
+
+    scripts/bench_mu.py [--json] [--designs K1b1,K2b2 | --all-designs]
+
+``bench(designs=...) -> dict`` is merged into scripts/bench.py (section 'mu'); by default it designs
+K1b1 only (the six designs take minutes; ``--all-designs`` or OBM_BENCH_MU_ALL=1 runs all six).
+Each figure is measured once in this process; designs are written to a temporary directory.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+
+def bench(designs=None) -> dict:
+    import numpy as np
+    from obm_control.design import dk, muc, sdc
+    from obm_control.design.designfile import load_design
+    from obm_control.design.inertia import vertex_matrices
+    from obm_control.laws.hinf import design_path
+    from obm_plant.params import load_rig_params
+
+    if designs is None:
+        designs = list(dk.MU_NAMES) if os.environ.get("OBM_BENCH_MU_ALL") == "1" else ["K1b1"]
+    walls = {}
+    for name in designs:
+        t0 = time.perf_counter()
+        d = dk.dk_iteration(name, progress=None)
+        dk.reduce_design(d)
+        walls[name] = time.perf_counter() - t0
+    params = load_rig_params()
+    dI1, dI2 = vertex_matrices(params)
+    twelve = [f"K{c}{j}" for c in "12" for j in "123"] + [f"K{c}b{j}red" for c in "12" for j in "123"]
+    loaded = {n: load_design(design_path(n)) for n in twelve if design_path(n).is_file()}
+    models = {n: d.data.get("oscillation_model") for n, d in loaded.items()}
+    t0 = time.perf_counter()
+    muc.muc_all({n: (muc.as_mimo(d), models[n]) for n, d in loaded.items()}, dI1, dI2)
+    muc_wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Ks = {}
+    for n, d in loaded.items():
+        K = muc.as_mimo(d)
+        Ks[n] = (K.A, K.B, K.C, K.D)
+    sdc.sdc_report(Ks, params)
+    sdc_wall = time.perf_counter() - t0
+    return {"dk_design_wall_s": walls, "muc_all_wall_s": muc_wall, "muc_n_values": 3 * len(loaded),
+            "sdc_wall_s": sdc_wall, "sdc_n_controllers": len(loaded),
+            "load_average_1min": float(np.round(os.getloadavg()[0], 2))}
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    names = None
+    if "--all-designs" in args:
+        from obm_control.design.dk import MU_NAMES
+        names = list(MU_NAMES)
+    if "--designs" in args:
+        names = args[args.index("--designs") + 1].split(",")
+    res = bench(names)
+    if "--json" in args:
+        print(json.dumps(res, indent=1))
+    else:
+        for k, v in res.items():
+            print(f"{k:40s} {v}")
