@@ -57,3 +57,15 @@ def test_mimo_shape_checked():
 def test_mu_names_map_to_hinf():
     assert law_parameters("K1b2red") == ("hinf", "K1b2red")
     assert law_parameters("K2b3") == ("hinf", "K2b3")
+
+
+def test_controller_node_path_loads_mimo_file(tmp_path):
+    import json
+
+    from obm_control.laws import law_from_parameters
+    from obm_control.scenario import load_scenario
+    path = tmp_path / "K22mimo.json"
+    path.write_text(json.dumps(_mimo_from_siso(load_design(design_path("K22")).data)))
+    law = law_from_parameters("hinf", str(path), load_scenario(None), load_rig_params())
+    assert law.mimo
+    assert np.all(np.isfinite(law.step(_obs(0.0, np.random.default_rng(2)))))
