@@ -75,7 +75,20 @@ def constant_scaling(G, structure, w=None, p_schedule=(8, 64), rounds: int = 2):
         elif i != sc.last_full:
             k += 1
     w = analysis_grid(G) if w is None else np.asarray(w, float)
-    theta = np.zeros(sc.npar)
+    # two starts: D = I and the real part of the frequency-wise optimal scaling at the μ peak
+    ub, th_w = MU.mu_upper(MU.freqresp(G, w), structure, p_schedule=(8, 64))
+    starts = [np.zeros(sc.npar), np.where(real, th_w[int(np.argmax(ub))], 0.0)]
+    best = None
+    for theta in starts:
+        res = _constant_scaling_from(G, structure, sc, real, w.copy(), theta, p_schedule, rounds)
+        if best is None or res[2] < best[2]:
+            best = res
+    return best
+
+
+def _constant_scaling_from(G, structure, sc, real, w, theta, p_schedule, rounds):
+    from scipy.optimize import minimize
+    from . import mu as MU
     for _ in range(rounds):
         Mw = MU.freqresp(G, w)
         for p in p_schedule:
