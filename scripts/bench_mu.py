@@ -3,8 +3,10 @@
 
     scripts/bench_mu.py [--json] [--designs K1b1,K2b2 | --all-designs]
 
-``bench(designs=...) -> dict`` is merged into scripts/bench.py (section 'mu'); by default it designs
-K1b1 only (the six designs take minutes; ``--all-designs`` or OBM_BENCH_MU_ALL=1 runs all six).
+``bench(designs=...) -> dict`` is merged into scripts/bench.py (section 'mu', skip with
+``bench.py --skip mu``); by default it designs K1b1 only (the six designs take minutes;
+``--all-designs`` or OBM_BENCH_MU_ALL=1 runs all six).  CPU times are reported next to wall times
+because the machine is shared.
 Each figure is measured once in this process; designs are written to a temporary directory.
 """
 from __future__ import annotations
@@ -25,20 +27,21 @@ def bench(designs=None) -> dict:
 
     if designs is None:
         designs = list(dk.MU_NAMES) if os.environ.get("OBM_BENCH_MU_ALL") == "1" else ["K1b1"]
-    walls = {}
+    walls, cpus = {}, {}
     for name in designs:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         d = dk.dk_iteration(name, progress=None)
         dk.reduce_design(d)
         walls[name] = time.perf_counter() - t0
+        cpus[name] = time.process_time() - c0          # CPU of this process (all threads)
     params = load_rig_params()
     dI1, dI2 = vertex_matrices(params)
     twelve = [f"K{c}{j}" for c in "12" for j in "123"] + [f"K{c}b{j}red" for c in "12" for j in "123"]
     loaded = {n: load_design(design_path(n)) for n in twelve if design_path(n).is_file()}
     models = {n: d.data.get("oscillation_model") for n, d in loaded.items()}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     muc.muc_all({n: (muc.as_mimo(d), models[n]) for n, d in loaded.items()}, dI1, dI2)
-    muc_wall = time.perf_counter() - t0
+    muc_wall, muc_cpu = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     Ks = {}
     for n, d in loaded.items():
@@ -46,7 +49,8 @@ def bench(designs=None) -> dict:
         Ks[n] = (K.A, K.B, K.C, K.D)
     sdc.sdc_report(Ks, params)
     sdc_wall = time.perf_counter() - t0
-    return {"dk_design_wall_s": walls, "muc_all_wall_s": muc_wall, "muc_n_values": 3 * len(loaded),
+    return {"dk_design_wall_s": walls, "dk_design_cpu_s": cpus, "muc_all_wall_s": muc_wall,
+            "muc_all_cpu_s": muc_cpu, "muc_n_values": 3 * len(loaded),
             "sdc_wall_s": sdc_wall, "sdc_n_controllers": len(loaded),
             "load_average_1min": float(np.round(os.getloadavg()[0], 2))}
 
