@@ -50,7 +50,8 @@ def bench_headless() -> dict:
 
 
 SECTIONS = {"headless": bench_headless}
-OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros", "smc": "bench_smc"}
+OPTIONAL = {"hinf": "bench_hinf", "estimation": "bench_estimation", "ros": "bench_ros", "smc": "bench_smc",
+            "mu": "bench_mu"}   # mu: one D-K design + 36 muc values (minutes; --skip mu)
 OPTIONAL["campaign"] = "bench_campaign"     # scripts/bench_campaign.py: robust campaign, pool vs Dask
 
 
