@@ -46,6 +46,9 @@ def run_main(main, argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:              # output piped into e.g. head, which closed early
+        sys.stderr.close()
+        return 0
 
 
 def to_jsonable(obj):

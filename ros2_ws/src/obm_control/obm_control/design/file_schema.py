@@ -49,6 +49,19 @@ class DesignFile(StrictModel):
     discretisation: str
     continuous: ContinuousSS
     discrete: DiscreteSS
+    # mu-synthesis (D-K) designs K1b1..K2b3 and their reductions (docs/mu.md)
+    mimo: bool = False                                   # one 2x2 controller instead of two SISO ones
+    mu_upper: Annotated[float, Field(gt=0.0)] | None = None
+    mu_lower: Annotated[float, Field(ge=0.0)] | None = None
+    w_peak_rad_s: float | None = None
+    mu_structure: str | None = None
+    mu_iterations: list[float] = []                      # peak mu upper bound per D-K iteration
+    dk_iterations: list[dict[str, Any]] = []
+    best_iteration: Annotated[int, Field(ge=0)] | None = None
+    scaling_orders: list[Any] = []
+    order_full: Annotated[int, Field(ge=0)] | None = None
+    reduction: dict[str, Any] | None = None              # balanced truncation: Hankel values, bound, checks
+    mu_curve: dict[str, Any] = {}
     weights: dict[str, Any] = {}
     parameters: dict[str, Any] = {}
     checks: dict[str, Any] = {}
