@@ -14,7 +14,8 @@ from obm_msgs_py.nodeutil import Param, ParameterFileError, declare, read_only
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "config/nodes/rig.yaml"
 PLANT_KEYS = ("scenario, mode, duration, command_timeout, watchdog_periods, diagnostics_period, "
-              "require_subscribers, autostart, start, start_timeout, settle_time")
+              "require_subscribers, autostart, start, start_timeout, settle_time, gc_freeze, switch_interval, "
+              "lateness_trace, fault, realtime_priority")
 
 
 def test_committed_parameter_files_validate():
