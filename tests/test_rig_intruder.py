@@ -84,14 +84,16 @@ def test_without_binding_the_same_attack_takes_the_rig_over(tmp_path, domain_id)
 def test_malformed_intruder_run_finishes_and_bag_stays_analysable(tmp_path, domain_id, mode):
     bag = tmp_path / f"{mode}.mcap"
     intruder = Intruder(domain_id, mode, subscribers=0 if mode == "wrong-type" else 2)
+    from obm_control.graph import run_graph
+    from run_rig import print_summary
+    # the plant starts once the intruder is matched both ways (a message of another type never matches)
+    need = {} if mode == "wrong-type" else dict(require_subscribers={"/obm/joint_states": 3},
+                                                 require_publishers={"/obm/joint_command": 2})
     try:
-        p = subprocess.run([sys.executable, str(ROOT / "scripts/run_rig.py"), "--duration", "2", "--bag", str(bag),
-                            "--mode", "realtime", "--json", "--domain-id", str(domain_id)], capture_output=True, text=True,
-                           env=dict(os.environ), timeout=120)
+        m = run_graph(duration=2.0, bag=str(bag), mode="realtime", domain_id=domain_id, **need)
     finally:
         sent = intruder.stop()
-    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
-    m = json.loads(p.stdout)
+    print_summary(m)                                        # the run's summary survives the foreign messages
     assert sent["sent"] > 100 or mode == "wrong-type", sent
     assert m["samples"] + m["overruns"] == 201 and m["rmse"] < 1.0
     assert m["peak_torque"][0] < 0.2                    # the intruder's limits (0.2625 N m) never applied
