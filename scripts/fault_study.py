@@ -204,12 +204,13 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
                f"{last + WATCHDOG} to the end, stale torque beyond the watchdog {stale}, missed {m['missed_periods']}, trips {m['watchdog_trips']}", ok, m,
                "/obm/base_estimate", n1, c)
 
+    from obm_msgs_py.bag import flushed_count
     bag = Path(tmp) / "rec-kill.mcap"
     p = subprocess.Popen([sys.executable, str(ROOT / "scripts/run_rig.py"), "--mode", "realtime", "--duration", "30",
                           "--bag", str(bag), "--domain-id", str(domain_id)], stdout=subprocess.DEVNULL,
                          stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120.0              # kill once samples have been flushed to the bag
-    while time.monotonic() < deadline and p.poll() is None and (not bag.exists() or bag.stat().st_size < 150_000):
+    while time.monotonic() < deadline and p.poll() is None and flushed_count(bag, "/obm/ground_truth") < 100:
         time.sleep(0.1)
     p.kill()
     p.wait()

@@ -216,23 +216,13 @@ def _run_rig_proc(tmp_path, domain_id, *args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _recorded(bag: Path, topic: str) -> int:
-    """Messages on ``topic`` flushed to the bag so far (0 while it is missing or mid-write; the size of
-    the file says nothing: the design-file attachments come first)."""
-    from obm_msgs_py.bag import BagReader
-    try:
-        with BagReader(bag) as r:
-            return sum(1 for _ in r.messages(topic, decode=False))
-    except Exception:  # noqa: BLE001 - a bag being written may end mid-record; try again
-        return 0
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
 def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
+    from obm_msgs_py.bag import flushed_count
     bag = tmp_path / "int.mcap"
     p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "60")
     deadline = time.monotonic() + 120.0   # interrupt once samples are on disk (start-up is slow under load)
-    while time.monotonic() < deadline and p.poll() is None and _recorded(bag, "/obm/ground_truth") < 100:
+    while time.monotonic() < deadline and p.poll() is None and flushed_count(bag, "/obm/ground_truth") < 100:
         time.sleep(0.1)
     p.send_signal(sig)
     p.communicate(timeout=60)

@@ -18,7 +18,7 @@ _WHERE = {
     "dump_metadata_yaml": "metadata", "load_metadata_yaml": "metadata",
     "BagWriter": "writer",
     "BagReader": "reader", "BagMessage": "reader", "BagRecord": "reader", "TopicInfo": "reader",
-    "BagFileError": "reader",
+    "BagFileError": "reader", "flushed_count": "reader",
     "BagRecorder": "recorder",
 }
 

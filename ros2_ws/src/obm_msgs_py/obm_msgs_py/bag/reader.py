@@ -353,3 +353,13 @@ class BagReader:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def flushed_count(path, topic: str) -> int:
+    """Messages on ``topic`` a bag being written holds so far: 0 while the file is missing or its
+    first chunk is incomplete. (A file's size says nothing about samples: the attachments come first.)"""
+    try:
+        with BagReader(path) as r:
+            return sum(1 for _ in r.messages(topic, decode=False))
+    except (BagFileError, OSError):
+        return 0
