@@ -22,13 +22,12 @@ import time
 import numba as nb
 import numpy as np
 
-from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
 from obm_plant.integrator import base_stages, k_rk4_interval
 from obm_plant.params import RigParams, load_rig_params
 from obm_plant.rig import build_rig
 
 from ..controller import ControllerStep
-from ..laws.hinf import HinfLaw, k_hinf_step
+from ..laws.hinf import HinfLaw, k_feedback_torque, k_hinf_step
 from ..laws.pid import PID
 from ..metrics import compute_metrics
 from ..references import STEPS, T_FILTER
@@ -81,14 +80,7 @@ def _mimo_step(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, l
         xn[i] = s
     for i in range(n):
         x[0, i] = xn[i]
-    u1 = -F1 * q1 - F2 * dq1 + ub1
-    u2 = -F1 * q2 - F2 * dq2 + ub2
-    M11, M12, M22 = k_mass(p, q2)
-    c1, c2 = k_coriolis(p, q2, dq1, dq2)
-    g1, g2 = k_gravity(p, q1, q2, 0.0 if local else qb)
-    tau1 = c1 + g1 + p[8] * dq1 + M11 * u1 + M12 * u2
-    tau2 = c2 + g2 + p[9] * dq2 + M12 * u1 + M22 * u2
-    return tau1, tau2
+    return k_feedback_torque(p, F1, F2, q1, q2, dq1, dq2, qb, ub1, ub2, local)
 
 
 @nb.njit(cache=True)

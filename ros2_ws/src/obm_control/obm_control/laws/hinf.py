@@ -33,6 +33,21 @@ HINF_NAMES = HINF_NAMES + MU_NAMES
 
 
 @nb.njit(cache=True)
+def k_feedback_torque(p, F1, F2, q1, q2, dq1, dq2, qb, ub1, ub2, local):
+    """τ of the nonlinear state feedback [4.32] (§7.1) around the H∞ output ū: per joint the virtual input
+    u = −F1 q − F2 q̇ + ū, and τ = C(q, q̇) q̇ + G(q, qb) + D q̇ + M(q) u (qb = 0 in local coordinates).
+    One definition for the runtime laws and the compiled campaign driver."""
+    u1 = -F1 * q1 - F2 * dq1 + ub1
+    u2 = -F1 * q2 - F2 * dq2 + ub2
+    M11, M12, M22 = k_mass(p, q2)
+    c1, c2 = k_coriolis(p, q2, dq1, dq2)
+    g1, g2 = k_gravity(p, q1, q2, 0.0 if local else qb)
+    tau1 = c1 + g1 + p[8] * dq1 + M11 * u1 + M12 * u2
+    tau2 = c2 + g2 + p[9] * dq2 + M12 * u1 + M22 * u2
+    return tau1, tau2
+
+
+@nb.njit(cache=True)
 def k_hinf_step(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, local):
     """One sample of [4.32] + [4.62] + diag(K, K); updates the controller state x (2×n) in place.
 
@@ -53,14 +68,7 @@ def k_hinf_step(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, 
             xn[i] = s
         for i in range(n):
             x[j, i] = xn[i]
-    u1 = -F1 * q1 - F2 * dq1 + ub[0]
-    u2 = -F1 * q2 - F2 * dq2 + ub[1]
-    M11, M12, M22 = k_mass(p, q2)
-    c1, c2 = k_coriolis(p, q2, dq1, dq2)
-    g1, g2 = k_gravity(p, q1, q2, 0.0 if local else qb)
-    tau1 = c1 + g1 + p[8] * dq1 + M11 * u1 + M12 * u2
-    tau2 = c2 + g2 + p[9] * dq2 + M12 * u1 + M22 * u2
-    return tau1, tau2
+    return k_feedback_torque(p, F1, F2, q1, q2, dq1, dq2, qb, ub[0], ub[1], local)
 
 
 @nb.njit(cache=True)
@@ -80,14 +88,7 @@ def k_hinf_step_mimo(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1,
         xn[i] = s
     for i in range(n):
         x[i] = xn[i]
-    u1 = -F1 * q1 - F2 * dq1 + ub[0]
-    u2 = -F1 * q2 - F2 * dq2 + ub[1]
-    M11, M12, M22 = k_mass(p, q2)
-    c1, c2 = k_coriolis(p, q2, dq1, dq2)
-    g1, g2 = k_gravity(p, q1, q2, 0.0 if local else qb)
-    tau1 = c1 + g1 + p[8] * dq1 + M11 * u1 + M12 * u2
-    tau2 = c2 + g2 + p[9] * dq2 + M12 * u1 + M22 * u2
-    return tau1, tau2
+    return k_feedback_torque(p, F1, F2, q1, q2, dq1, dq2, qb, ub[0], ub[1], local)
 
 
 class HinfLaw:
