@@ -24,7 +24,7 @@ def expected_errors() -> tuple[type[BaseException], ...]:
 
     from ..baglog import BagError
     from ..design.designfile import DesignFileError
-    expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError,
+    expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError, FileExistsError,
                 FileFormatError, DesignFileError, BagFileError, BagError]
     try:
         from obm_msgs_py.nodeutil import ParameterFileError
