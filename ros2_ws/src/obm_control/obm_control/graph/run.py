@@ -1,0 +1,217 @@
+"""One run of the rig graph: :class:`RigGraph` ties the configuration, the nodes (in-process or
+child processes), the recorder, the start handshake and the watch loop together."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+
+from obm_msgs_py import convert, topics
+from obm_msgs_py.command_auth import new_key
+from obm_msgs_py.network import closed_by_default
+from obm_msgs_py.nodeutil import make_executor, overrides, spin_until
+
+from ..baglog import RUN_RECORD, read_run, run_metrics
+from ..scenario import load_scenario
+from .compose import start_in_process
+from .handshake import StartHandshake
+from .options import GraphOptions, RunFiles, check_options, default_bag_path, node_parameters
+from .processes import ProcessControl
+from .recording import make_recorder, open_bag
+
+
+@dataclass
+class WatchState:
+    """What the watch timer has done so far."""
+    start_sent: bool = False            # the start request went to the plant
+    during_run_called: bool = False     # the during_run hook was started
+    next_flush: float = field(default_factory=lambda: time.monotonic() + 0.5)   # monotonic [s]
+    error: str | None = None            # a node process exited early
+
+
+class RigGraph(ProcessControl):
+    """One run of the graph; ``run()`` returns the metrics recomputed from the bag."""
+
+    def __init__(self, opts: GraphOptions):
+        check_options(opts)
+        self.opts = opts
+        self.scenario = load_scenario(opts.scenario, controller=opts.controller, duration=opts.duration,
+                                      base_source=opts.base_source)
+        self.files = RunFiles(self.scenario)
+        self.scenario_file = self.files.scenario_file
+        try:
+            self.bag_path = default_bag_path(self.scenario.name, opts.mode) if not opts.bag else \
+                Path(opts.bag)
+            self.domain_id = opts.domain_id if opts.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+            self.node_params = node_parameters(opts, self.scenario_file)
+        except BaseException:
+            self.files.cleanup()            # no leaked scenario file when the parameters fail
+            raise
+        self.stop = threading.Event()
+        self.nodes: dict[str, Node] = {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.killed: set[str] = set()           # node processes killed on purpose (fault study)
+        self.plant_finished = False
+        self.plant_started = False
+        # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
+        # handed to the plant and the controller at start, never published or set as a parameter
+        self.command_key = new_key() if opts.command_binding else None
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> dict:
+        try:
+            counts = self._run()
+        finally:
+            self.files.cleanup()            # also when the run raises before or during the spin
+        metrics = run_metrics(read_run(self.bag_path))
+        metrics["recorded_counts"] = counts
+        metrics["bag"] = str(self.bag_path)
+        metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
+        return metrics
+
+    def _run(self) -> dict:
+        closed_by_default(self.opts.network)
+        old_policy = self._raise_priority()
+        ctx = rclpy.Context()
+        writer = None
+        executor = None
+        old_handlers = None
+        try:
+            rclpy.init(context=ctx, domain_id=self.domain_id)
+            old_handlers = self._install_signal_handlers()
+            writer = open_bag(self.bag_path, self.scenario)
+            rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
+            recorder = make_recorder(rec_node, writer)
+            self.recorder = recorder                 # during_run hooks may watch the counts
+            self._diag_sub = rec_node.create_subscription(
+                topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
+            self.handshake = StartHandshake(rec_node, self.opts.require_subscribers, self.opts.require_publishers)
+            done, watch = self._make_watch(rec_node, writer, recorder)
+            executor = make_executor(self.opts.executor, ctx)
+            executor.add_node(rec_node)
+            if self.opts.layout == "single-process":
+                self.nodes.update(start_in_process(ctx, executor, self.node_params, self.command_key))
+            else:
+                self._start_processes()
+            wall0 = time.perf_counter()
+            self._spin(executor, done, watch)
+            wall = time.perf_counter() - wall0
+            end = time.monotonic() + (0.3 if self.opts.layout == "single-process" else 1.0)
+            while time.monotonic() < end:            # drain: last ground truth and diagnostics
+                executor.spin_once(timeout_sec=0.02)
+            recorder.drain()
+            writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
+                                             "executor": self.opts.executor, "wall_time_s": repr(wall),
+                                             # written after the run (no longer secret): lets any
+                                             # analysis tell the controller's commands from foreign ones
+                                             "command_key": self.command_key or "",
+                                             "interrupted": str(self.stop.is_set() and not self.plant_finished)})
+            return recorder.counts
+        finally:
+            self._stop_processes()
+            if writer is not None:
+                writer.close()
+            for node in self.nodes.values():
+                node.destroy_node()
+            if executor is not None:
+                executor.shutdown()
+            ctx.try_shutdown()
+            self._restore_signal_handlers(old_handlers)
+            if old_policy is not None:
+                os.sched_setscheduler(0, *old_policy)
+
+    def _raise_priority(self):
+        """Opt-in (``realtime_priority`` > 0, realtime mode): SCHED_FIFO for this thread before the
+        context, the executor, the DDS threads and the node processes exist, so all of them inherit
+        it; the plant's sampling thread runs one level higher. Returns the policy to restore."""
+        prio = int(self.opts.realtime_priority or 0)
+        if prio <= 0 or self.opts.mode != "realtime":
+            return None
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(prio, 98)))
+        except OSError as exc:
+            print(f"warning: SCHED_FIFO priority {prio} refused ({exc}); running with the default policy",
+                  file=sys.stderr)
+            return None
+        for vals in (self.node_params["plant_node"],):
+            vals.setdefault("realtime_priority", min(prio + 1, 99))
+        return old
+
+    def _make_watch(self, rec_node, writer, recorder):
+        """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.
+
+        (Created before the node joins the executor: rclpy's EventsExecutor does not see timers
+        created on a node it already holds.)
+        """
+        from rclpy.task import Future
+
+        from obm_msgs_py.nodeutil import steady_clock
+        done = Future()
+        state = WatchState()
+
+        def watch():
+            plant = self.nodes.get("plant_node")
+            if not state.start_sent and self.handshake.ready(recorder):
+                state.start_sent = True
+                self.handshake.send()
+            if plant is not None:
+                self.plant_started, self.plant_finished = plant.started, plant.done
+            if self.plant_started and not state.during_run_called and self.opts.during_run is not None:
+                state.during_run_called = True
+                threading.Thread(target=self.opts.during_run, args=(self,), daemon=True).start()
+            recorder.drain()
+            if time.monotonic() > state.next_flush:      # a killed run still leaves a readable bag
+                writer.flush()
+                state.next_flush = time.monotonic() + 0.5
+            for name, p in list(self.procs.items()):
+                if name == "plant_node" and p.poll() == 0:
+                    self.plant_finished = True       # its last diagnostics may still be in flight
+                if p.poll() is not None and not self.plant_finished and name not in self.killed:
+                    state.error = f"{name} exited early with status {p.returncode}"
+                    self.stop.set()
+            if (self.plant_finished or self.stop.is_set()) and not done.done():
+                done.set_result(True)
+
+        self._watch_timer = rec_node.create_timer(0.005, watch, clock=steady_clock())   # short bursts of writing
+        self._watch_state = state
+        return done, watch
+
+    def _spin(self, executor, done, watch) -> None:
+        plant = self.nodes.get("plant_node")
+        if plant is not None and self.opts.mode == "lockstep":   # realtime: the plant's own thread ends
+            plant.on_finished = watch                             # the run; the watch timer polls it
+        spin_until(executor, done)
+        if self._watch_state.error is not None:
+            raise RuntimeError(self._watch_state.error)
+
+    def _on_diagnostics(self, msg) -> None:
+        _, statuses = convert.parse_diagnostics(msg)
+        for st in statuses:
+            if st.name == "plant_node":
+                self.plant_started = True
+                if st.message == "finished" or st.as_dict.get("finished") == "true":
+                    self.plant_finished = True
+
+    def _install_signal_handlers(self):
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        handler = lambda signum, frame: self.stop.set()       # noqa: E731
+        return {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _restore_signal_handlers(self, old) -> None:
+        for s, h in (old or {}).items():
+            signal.signal(s, h)
+
+
+def run_graph(**kw) -> dict:
+    """Keyword form of ``RigGraph(GraphOptions(**kw)).run()``."""
+    return RigGraph(GraphOptions(**kw)).run()
