@@ -209,9 +209,7 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
                           "--bag", str(bag), "--domain-id", str(domain_id)], stdout=subprocess.DEVNULL,
                          stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120.0              # kill once samples have been flushed to the bag
-    from obm_plant.paths import config_dir
-    attached = sum(f.stat().st_size for f in (config_dir() / "controllers").iterdir())   # the bag opens with these
-    while time.monotonic() < deadline and p.poll() is None and (not bag.exists() or bag.stat().st_size < attached + 150_000):
+    while time.monotonic() < deadline and p.poll() is None and (not bag.exists() or bag.stat().st_size < 150_000):
         time.sleep(0.1)
     p.kill()
     p.wait()

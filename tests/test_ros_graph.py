@@ -221,9 +221,7 @@ def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
     bag = tmp_path / "int.mcap"
     p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "60")
     deadline = time.monotonic() + 120.0   # interrupt once samples are on disk (start-up is slow under load)
-    # the bag opens with every design file attached: samples are on disk past that size
-    attached = sum(f.stat().st_size for f in (ROOT / "config" / "controllers").iterdir())
-    while time.monotonic() < deadline and p.poll() is None and (not bag.exists() or bag.stat().st_size < attached + 150_000):
+    while time.monotonic() < deadline and p.poll() is None and (not bag.exists() or bag.stat().st_size < 150_000):
         time.sleep(0.1)
     p.send_signal(sig)
     p.communicate(timeout=60)
