@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from obm_plant.integrator import base_stages
 from obm_plant.params import RigParams, load_rig_params
 from obm_plant.plant import NonFiniteStateError
+from obm_plant.plant_side import PlantSide
 from obm_plant.rig import build_rig
 
 from .controller import ControllerStep
@@ -85,24 +85,19 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
     estimator = make_base_estimator(scenario)
     Ts, n = scenario.Ts, scenario.n_steps
     rec = np.zeros((n + 1, LOG_WIDTH))
-    # the base is prescribed: evaluate it once at every sample and RK4 stage time
-    QB, DQB, DDQB = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
-    base_now = list(zip(QB[:, 0].tolist(), DQB[:, 0].tolist(), DDQB[:, 0].tolist()))   # (qb, q̇b, q̈b) at t_k
+    side = PlantSide(plant, gyro, Ts, n)     # the base is prescribed: evaluated once, every stage time
     plant.warmup()
-    measure, gyro_sample, advance = plant.measure, gyro.sample, plant.advance
+    sample, advance = side.sample, side.advance
     wall0 = time.perf_counter()
     try:
         for k in range(n + 1):
             t = k * Ts
-            plant.t = t                      # exact sample times (no accumulated rounding)
-            qb, dqb, ddqb = base_now[k]
-            enc = measure(qb)
-            y = gyro_sample(dqb, Ts)
+            enc, y = sample(k)               # sense: encoders and gyro at t_k (sets plant.t = t_k)
             est = estimator.push(y) if estimator is not None else None
             out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
-            rec[k] = _record_row(t, plant, qb, dqb, ddqb, enc, y, out)
+            rec[k] = _record_row(t, plant, *side.base, enc, y, out)
             if k < n:
-                advance(out.tau, Ts, (QB[k], DQB[k], DDQB[k]))
+                advance(out.tau, k)          # t_k -> t_{k+1} holding tau_k
     except (NonFiniteStateError, FloatingPointError) as exc:
         raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
     log = _log_from_record(rec)

@@ -31,7 +31,7 @@ from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node,
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 
 from .faults import FaultConfig, FaultInjector
-from .integrator import base_stages
+from .plant_side import PlantSide
 from .params import load_rig_params
 from .plant import NonFiniteStateError
 from .rig import (CommandGate, RealtimeClock, TimingStats, Watchdog, advance_segments, build_rig,
@@ -122,9 +122,8 @@ class PlantNode(Node):
         self._ready_since = None
         self._created = time.monotonic()
         self._next_diag = 0.0
-        if self.lockstep:   # the same base samples as the headless runner, bit for bit
-            self.stages = base_stages(self.plant.base_motion, np.arange(self.n + 1) * self.Ts, self.Ts,
-                                      self.plant.nsub)
+        if self.lockstep:   # the same sample/advance as the headless runner, bit for bit
+            self.side = PlantSide(self.plant, self.gyro, self.Ts, self.n)
         self.pub_clock = self.create_publisher(topics.message_class(topics.TOPICS[topics.CLOCK].type),
                                                topics.CLOCK, publisher_qos(topics.CLOCK))
         self.pub_joint = self._pub(topics.JOINT_STATES)
@@ -183,12 +182,13 @@ class PlantNode(Node):
         """Publish /clock, encoders and gyro of sample k, stamped t_k = k Ts (both modes)."""
         t_ns = k * self.Ts_ns
         if self.lockstep:
-            qb, dqb, ddqb = self.stages[0][k, 0], self.stages[1][k, 0], self.stages[2][k, 0]
+            enc, y = self.side.sample(k)
+            self.base_now = self.side.base
         else:
             qb, dqb, ddqb = self.plant.base(k * self.Ts)
-        self.base_now = (qb, dqb, ddqb)
-        enc = self.plant.measure(qb)
-        y = self.gyro.sample(dqb, self.Ts)
+            self.base_now = (qb, dqb, ddqb)
+            enc = self.plant.measure(qb)
+            y = self.gyro.sample(dqb, self.Ts)
         if self.faults.cfg.active:
             enc = self.faults.encoder(k * self.Ts, enc)
             y = self.faults.gyro(k * self.Ts, y)
@@ -314,14 +314,11 @@ class PlantNode(Node):
             self._finish()
             return
         try:
-            st = self.stages
-            k = self.k
-            self.plant.advance(self.tau, self.Ts, (st[0][k], st[1][k], st[2][k]))
+            self.side.advance(self.tau, self.k)     # t_k -> t_{k+1}, plant.t = (k + 1) Ts
         except NonFiniteStateError as exc:
             self.pub_truth.publish(truth)
             self._finish(str(exc))
             return
-        self.plant.t = (self.k + 1) * self.Ts
         self.k += 1
         self._publish_sample(self.k)
         self.pub_truth.publish(truth)         # after the new sample: off the command's critical path
