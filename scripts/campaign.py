@@ -60,10 +60,5 @@ def campaign_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.campaign.spec import CampaignError
     from obm_control.cli import run_main
-    try:
-        sys.exit(run_main(campaign_main))
-    except CampaignError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
+    sys.exit(run_main(campaign_main))

@@ -23,9 +23,10 @@ def expected_errors() -> tuple[type[BaseException], ...]:
     from obm_msgs_py.validation import FileFormatError
 
     from ..baglog import BagError
+    from ..campaign.spec import CampaignError
     from ..design.designfile import DesignFileError
     expected = [CliError, ScenarioError, LawError, ParamError, SimulationError, FileNotFoundError, FileExistsError,
-                FileFormatError, DesignFileError, BagFileError, BagError]
+                FileFormatError, DesignFileError, BagFileError, BagError, CampaignError]
     try:
         from obm_msgs_py.nodeutil import ParameterFileError
         from rclpy.exceptions import InvalidParameterValueException, ParameterException
