@@ -21,3 +21,18 @@ def config_dir() -> Path:
             if cand.is_file():
                 return cand.parent
     raise FileNotFoundError("cannot find config/rig.yaml; set OBM_CONFIG_DIR to the project's config directory")
+
+
+def resolve_config_file(spec, folder: str, what: str, error: type[Exception]) -> Path:
+    """A YAML file from a path or a bare name under ``config/<folder>/`` (``.yaml`` optional).
+
+    Raises ``error`` naming the files there when neither exists.
+    """
+    path = Path(spec)
+    if path.is_file():
+        return path
+    cand = config_dir() / folder / (path.name if path.suffix in (".yaml", ".yml") else f"{path.name}.yaml")
+    if cand.is_file():
+        return cand
+    names = sorted(p.stem for p in (config_dir() / folder).glob("*.yaml"))
+    raise error(f"{what} {str(spec)!r} not found; give a YAML path or one of: {', '.join(names)}")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from obm_msgs_py.validation import FileFormatError, load_structured_text, read_text, validate
 
-from .paths import config_dir
+from .paths import config_dir, resolve_config_file
 from .schema import BASE_SOURCES, PROBLEMS, ScenarioFile  # noqa: F401  (PROBLEMS, BASE_SOURCES re-exported)
 
 DEFAULT_ONSET = {"attitude_local": 4.0, "attitude_global": 4.0, "position_global": 10.0}   # §4
@@ -107,14 +107,7 @@ def resolve_scenario_path(spec: str | Path | None) -> Path:
     """A scenario file path from a path or a bare name under ``config/scenarios/`` (None: default)."""
     if spec is None:
         return config_dir() / "scenarios" / "default.yaml"
-    path = Path(spec)
-    if path.is_file():
-        return path
-    cand = config_dir() / "scenarios" / (path.name if path.suffix in (".yaml", ".yml") else f"{path.name}.yaml")
-    if cand.is_file():
-        return cand
-    names = sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
-    raise ScenarioError(f"scenario {str(spec)!r} not found; give a YAML path or one of: {', '.join(names)}")
+    return resolve_config_file(spec, "scenarios", "scenario", ScenarioError)
 
 
 def read_scenario(spec: str | Path | None = None) -> Scenario:

@@ -35,7 +35,7 @@ from typing import Any, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
-from obm_plant.paths import config_dir
+from obm_plant.paths import config_dir, resolve_config_file
 from obm_plant.scenario import TOP_KEYS
 
 
@@ -279,14 +279,7 @@ def parse_campaign(data, name: str = "campaign", path: str = "", present: dict |
 
 
 def resolve_campaign_path(spec) -> Path:
-    path = Path(spec)
-    if path.is_file():
-        return path
-    cand = config_dir() / "campaigns" / (path.name if path.suffix in (".yaml", ".yml") else f"{path.name}.yaml")
-    if cand.is_file():
-        return cand
-    names = sorted(p.stem for p in (config_dir() / "campaigns").glob("*.yaml"))
-    raise CampaignError(f"campaign {str(spec)!r} not found; give a YAML path or one of: {', '.join(names)}")
+    return resolve_config_file(spec, "campaigns", "campaign", CampaignError)
 
 
 def load_campaign(spec, present: dict | None = None) -> Campaign:
