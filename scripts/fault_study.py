@@ -142,7 +142,31 @@ def rows(tmp, domain_id, duration=8.0):
                injected=50)
 
     yield from _kill_rows(tmp, domain_id, duration, c, n1)
+    yield _disk_full_row(tmp, domain_id, duration, c, n1)
     yield _clock_jump_row(tmp, domain_id, duration, c, n1)
+
+
+DISK_FREE = 40_000      # bytes left on the bag's disk after the attachments: full a few seconds in
+
+
+def _disk_full_row(tmp, domain_id, duration, c, n1):
+    """The bag's disk fills up mid-run (a write error, ENOSPC, injected by ``bag_free_bytes``): the
+    rig keeps running to the end, the file holds a readable prefix and the loss is counted."""
+    m = _graph(tmp, "disk-full", domain_id, duration, bag_free_bytes=DISK_FREE)
+    topic = "/obm/ground_truth"
+    comp = m["completeness"][topic]
+    received = m["messages_received"].get(topic, 0)
+    lost = m["messages_not_in_bag"].get(topic)
+    held = comp["recorded"]
+    prefix = comp["gaps"] == [[held, n1 - 1]]                  # samples 0..held-1, then nothing
+    ok = m["bag_write_error"] is not None and "No space left" in m["bag_write_error"] and received == n1 \
+        and 0 < held < n1 and prefix and lost == n1 - held and not m["interrupted"]
+    return {"fault": "disk full (write error, ENOSPC) while recording",
+            "expected": "the rig keeps running to the end; the bag keeps a readable prefix; the loss is counted",
+            "observed": f"write error {m['bag_write_error']!r}; the recorder received {received} of {n1} samples "
+                        f"(the rig ran on), the bag holds samples 0..{held - 1}, {lost} not in the bag",
+            "topic": topic, "messages_expected": n1, "messages_recorded": held, "bag_readable": True,
+            "rmse_after": None, "rmse_clean": c, "ok": bool(ok), "injected": lost}
 
 
 def _wait_commands(graph, n: int, timeout: float = 120.0) -> None:

@@ -101,6 +101,10 @@ def print_summary(m: dict) -> None:
     print("messages    " + ", ".join(f"{k} {v}" for k, v in m["message_counts"].items()))
     if m.get("interrupted"):
         print("note        run interrupted; the bag holds what was recorded")
+    if m.get("bag_write_error"):
+        lost = ", ".join(f"{k} {v}" for k, v in m.get("messages_not_in_bag", {}).items() if v)
+        print(f"note        the bag stopped at a write error ({m['bag_write_error']}); the rig ran on; "
+              f"received but not in the bag: {lost or 'none'}")
     print(f"bag         {m['bag']}")
 
 

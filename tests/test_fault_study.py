@@ -14,7 +14,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 FAULTS = ("none (clean run)", "commands dropped", "commands duplicated", "commands delayed", "torque spike",
           "gyro dropout", "gyro NaN", "encoder stuck", "controller SIGKILL", "estimator SIGKILL", "recorder",
-          "host clock jump")
+          "disk full", "host clock jump")
 
 
 @pytest.fixture(scope="module")

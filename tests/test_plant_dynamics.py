@@ -32,7 +32,7 @@ def lagrange_terms():
     s = sp.symbols("Q1 Q2 Qb dQ1 dQ2 dQb ddQ1 ddQ2 ddQb")
     subs = {qb.diff(t, 2): s[8], q1.diff(t, 2): s[6], q2.diff(t, 2): s[7],
             qb.diff(t): s[5], q1.diff(t): s[3], q2.diff(t): s[4], qb: s[2], q1: s[0], q2: s[1]}
-    eqs = [sp.simplify(e.subs(subs)) for e in eqs]
+    eqs = [e.subs(subs) for e in eqs]
     syms = (J1, J2, m1, m2, a1, a2, l1, l2, Lx, Ly, g) + s
     return sp.lambdify(syms, eqs, "numpy")
 

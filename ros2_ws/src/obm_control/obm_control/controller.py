@@ -94,3 +94,20 @@ class ControllerStep:
         tau = np.array(saturate(u, self._limits))
         self.tau_prev = tau
         return ControlOutput(tau, tau_raw, obs.r, goal, obs)
+
+    def fill_gap(self, t0: float, enc0, t1: float, enc1, missing: int, base0=None, base1=None) -> None:
+        """Run the law through ``missing`` sample instants that were never taken (realtime overruns).
+
+        A discrete law written for a fixed Ts would otherwise see ``missing + 1`` periods of change in
+        one period: the backward-difference velocities and a PID derivative jump by that factor (a
+        kick) and the integrals lose the gap. The skipped samples are reconstructed by linear
+        interpolation between the samples on either side (at ``t0`` and ``t1``) and stepped in order;
+        their outputs are discarded, the next call answers the sample at ``t1``.
+        """
+        enc0, enc1 = np.asarray(enc0, dtype=float), np.asarray(enc1, dtype=float)
+        b0 = None if base0 is None or base1 is None else np.asarray(base0, dtype=float)
+        b1 = None if b0 is None else np.asarray(base1, dtype=float)
+        for j in range(1, missing + 1):
+            w = j / (missing + 1)
+            self(t0 + w * (t1 - t0), (1.0 - w) * enc0 + w * enc1,
+                 None if b0 is None else (1.0 - w) * b0 + w * b1)

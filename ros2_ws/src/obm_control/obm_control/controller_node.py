@@ -34,6 +34,7 @@ from .scenario import load_scenario
 from .warmup import warm_up_law
 
 CONTROLLER_TYPES = ("pid", "hinf", "smc")
+MAX_GAP_FILL = 50          # periods: longer realtime gaps restart the law instead of being filled
 
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name under config/scenarios/ ('' = default)"),
@@ -76,6 +77,9 @@ class ControllerNode(Node):
         self.samples = 0
         self.bad_inputs = 0
         self.errors = 0
+        self.gap_samples_filled = 0     # realtime: skipped sample instants the law was stepped through
+        self.gap_resets = 0             # realtime: gaps too long to fill (law and differences restarted)
+        self._last = None               # realtime: (k, t, encoders, base) of the last sample answered
         self._next_diag = 0.0
         self._joint = None          # encoder sample waiting for its base estimate
         self._estimates: dict[int, tuple] = {}
@@ -181,8 +185,11 @@ class ControllerNode(Node):
             self.pending_law = None
             self.switches += 1
             self._switch_sample = True
+        enc = (js.qb, js.q1, js.q2)
         try:
-            out = self.step(t, (js.qb, js.q1, js.q2), base)
+            if not self.cfg["lockstep"]:
+                self._bridge_gap(k, t, enc, base)
+            out = self.step(t, enc, base)
         except (FloatingPointError, ValueError) as exc:
             self.errors += 1
             self.get_logger().error(f"control step failed at t = {t:.3f} s: {exc}")
@@ -202,11 +209,28 @@ class ControllerNode(Node):
             self._next_diag = t + self.cfg["diagnostics_period"]
             self._diagnostics(js.t_ns)
 
+    def _bridge_gap(self, k: int, t: float, enc, base) -> None:
+        """Realtime: step the law through the sample instants the plant skipped (overruns) before
+        answering sample ``k`` (:meth:`ControllerStep.fill_gap`), so a fixed-Ts law sees no
+        multi-period jump; a gap longer than ``MAX_GAP_FILL`` periods (the plant's watchdog zeroed
+        the torque long before) restarts the law and the velocity differences instead."""
+        last, self._last = self._last, (k, t, enc, base)
+        if last is None or k <= last[0] + 1:
+            return
+        missing = k - last[0] - 1
+        if missing > MAX_GAP_FILL:
+            self.gap_resets += 1
+            self.step.enc_diff.reset()
+            self.step.switch(self.step.law, bumpless=False)
+            return
+        self.step.fill_gap(last[1], last[2], t, enc, missing, last[3], base)
+        self.gap_samples_filled += missing
+
     def status(self) -> dict:
         return {"controller": self.step.law.name, **self.active, "base_source": self.base_source,
                 "samples": self.samples, "switches": self.switches, "rejected_requests": self.rejected_requests,
                 "last_switch_torque_step": self.last_switch_torque_step, "bad_inputs": self.bad_inputs,
-                "errors": self.errors}
+                "errors": self.errors, "gap_samples_filled": self.gap_samples_filled, "gap_resets": self.gap_resets}
 
     def summary(self) -> str:
         return (f"{self.samples} samples, law {self.step.law.name}, base source {self.base_source}, "

@@ -42,6 +42,7 @@ class GraphOptions:
     require_publishers: dict = field(default_factory=dict)
     command_binding: bool = True            # False: the plant takes any command (only to show the attack)
     realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
+    bag_free_bytes: int | None = None       # fault injection: the bag's disk is full after this many more bytes
 
 
 def check_options(opts: GraphOptions) -> None:

@@ -64,6 +64,9 @@ class RigGraph(ProcessControl):
         # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
         # handed to the plant and the controller at start, never published or set as a parameter
         self.command_key = new_key() if opts.command_binding else None
+        self.recorder = None
+        self.recorder_received: dict[str, int] = {}
+        self.bag_write_error: str | None = None
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
@@ -73,6 +76,12 @@ class RigGraph(ProcessControl):
             self.files.cleanup()            # also when the run raises before or during the spin
         metrics = run_metrics(read_run(self.bag_path))
         metrics["recorded_counts"] = counts
+        # per sample topic: messages that reached the recorder but not the file (a write error)
+        received = self.recorder_received
+        metrics["bag_write_error"] = self.bag_write_error
+        metrics["messages_received"] = received
+        metrics["messages_not_in_bag"] = {
+            t: n - metrics["completeness"][t]["recorded"] for t, n in received.items() if t in metrics["completeness"]}
         metrics["bag"] = str(self.bag_path)
         metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
         return metrics
@@ -88,6 +97,8 @@ class RigGraph(ProcessControl):
             rclpy.init(context=ctx, domain_id=self.domain_id)
             old_handlers = self._install_signal_handlers()
             writer = open_bag(self.bag_path, self.scenario)
+            if self.opts.bag_free_bytes is not None:
+                writer.limit_space(self.opts.bag_free_bytes)
             rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
             recorder = make_recorder(rec_node, writer)
             self.recorder = recorder                 # during_run hooks may watch the counts
@@ -119,6 +130,9 @@ class RigGraph(ProcessControl):
             self._stop_processes()
             if writer is not None:
                 writer.close()
+                self.bag_write_error = writer.write_error
+                if self.recorder is not None:
+                    self.recorder_received = self.recorder.received
             for node in self.nodes.values():
                 node.destroy_node()
             if executor is not None:

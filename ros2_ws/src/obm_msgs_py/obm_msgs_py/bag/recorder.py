@@ -60,6 +60,7 @@ class BagRecorder:
         self._publish_time = publish_time
         self._lock = threading.Lock()
         self._counts: dict[str, int] = {}
+        self._received: dict[str, int] = {}
         self._errors: dict[str, int] = {}
         self._not_canonical: dict[str, int] = {}
         self._reasons: dict[str, str] = {}
@@ -90,6 +91,7 @@ class BagRecorder:
             else:
                 profile = qos
             self._counts[name] = 0
+            self._received[name] = 0
             self._errors[name] = 0
             self._use_stamp[name] = log_time == "header" and has_leading_stamp(cls)
             self._classes[name] = cls
@@ -119,6 +121,8 @@ class BagRecorder:
         return n
 
     def _on_message(self, topic: str, data: bytes, info: Any) -> None:
+        with self._lock:
+            self._received[topic] += 1
         try:
             if self._canon is not None:
                 try:
@@ -142,6 +146,8 @@ class BagRecorder:
         if ok:
             with self._lock:
                 self._counts[topic] += 1
+        elif self._writer.write_error is not None:       # disk full etc.: the rig goes on, counted
+            self._report(self._errors, topic, f"not recorded: the bag stopped at {self._writer.write_error}")
 
     def _report(self, counter: dict, topic: str, reason: str) -> None:
         """Count a problem per topic, keep its last reason and log it (first time per topic and
@@ -173,6 +179,12 @@ class BagRecorder:
         """Messages written per topic."""
         with self._lock:
             return dict(self._counts)
+
+    @property
+    def received(self) -> dict[str, int]:
+        """Messages received per topic (written or not): received − in the file is the loss."""
+        with self._lock:
+            return dict(self._received)
 
     @property
     def errors(self) -> dict[str, int]:

@@ -10,6 +10,7 @@ See docs/bags.md for what matches rosbag2 and what does not.
 """
 from __future__ import annotations
 
+import errno
 import os
 import threading
 from dataclasses import dataclass
@@ -48,10 +49,16 @@ class _FileSink:
     def __init__(self, path: Path, overwrite: bool) -> None:
         self._f = open(path, "wb" if overwrite else "xb", buffering=0)
         self._pos = 0
+        self.limit: int | None = None     # fault injection: the file cannot grow beyond this [bytes]
 
     def write(self, data: bytes | bytearray | memoryview) -> int:
         mv = memoryview(data)
         n = len(mv)
+        if self.limit is not None and self._pos + n > self.limit:
+            room = max(0, self.limit - self._pos)        # what a full disk takes, then ENOSPC
+            self._f.write(mv[:room])
+            self._pos += room
+            raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (simulated)")
         done = 0
         while done < n:
             done += self._f.write(mv[done:])
@@ -144,6 +151,8 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns: int | None = None
         self._dropped = 0
+        self._write_error: str | None = None
+        self._refused = 0
 
         self._path.parent.mkdir(parents=True, exist_ok=True)
         self._sink = _FileSink(self._path, overwrite)
@@ -181,6 +190,29 @@ class BagWriter:
         return self._dropped
 
     @property
+    def write_error(self) -> str | None:
+        """The I/O error that stopped the bag (disk full, ...), or None. After it the file holds the
+        chunks written before it (readable like a killed recording) and nothing more is written."""
+        return self._write_error
+
+    @property
+    def refused_after_error(self) -> int:
+        """Messages given to :meth:`write` after the write error (not written, not an exception).
+        The messages of the chunk that failed are lost too: compare what was offered with what
+        the file holds (:func:`flushed_count`, or reading it back) for the exact loss."""
+        return self._refused
+
+    def limit_space(self, free_bytes: int) -> None:
+        """Fault injection: from now on the disk has ``free_bytes`` left; writing beyond fails with
+        ENOSPC like a full disk (the rig's 'disk full' fault)."""
+        with self._lock:
+            self._sink.limit = self._sink.tell() + int(free_bytes)
+
+    def _fail(self, exc: OSError) -> None:
+        """A write error: stop writing, keep the file as it is (see :attr:`write_error`)."""
+        self._write_error = f"{type(exc).__name__}: {exc}"
+
+    @property
     def topic_counts(self) -> dict[str, int]:
         with self._lock:
             return {t.name: t.count for t in self._topics.values()}
@@ -192,8 +224,8 @@ class BagWriter:
             return {t.name: t.type for t in self._topics.values()}
 
     def _enter(self) -> bool:
-        """Start a mutating operation; False when the writer is closed."""
-        if self._closed or self._close_pending:
+        """Start a mutating operation; False when the writer is closed or stopped by a write error."""
+        if self._closed or self._close_pending or self._write_error is not None:
             return False
         self._busy = True
         return True
@@ -250,7 +282,10 @@ class BagWriter:
             raise ValueError("MCAP timestamps must be non-negative")
         with self._lock:
             if not self._enter():
-                self._dropped += 1
+                if self._write_error is not None and not self._closed:
+                    self._refused += 1
+                else:
+                    self._dropped += 1
                 return False
             try:
                 t = self._topics.get(topic)
@@ -258,9 +293,14 @@ class BagWriter:
                     raise KeyError(f"topic {topic!r} not added to bag {self._path}")
                 t.sequence += 1
                 seq = t.sequence if sequence is None else int(sequence)
-                self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns,
-                                         data=bytes(data), publish_time=publish_time_ns,
-                                         sequence=seq)
+                try:
+                    self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns,
+                                             data=bytes(data), publish_time=publish_time_ns,
+                                             sequence=seq)
+                except OSError as exc:          # disk full, I/O error: the rig goes on, the bag stops
+                    self._fail(exc)
+                    self._refused += 1
+                    return False
                 t.count += 1
                 self._message_count += 1
                 self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns, log_time_ns)
@@ -299,10 +339,14 @@ class BagWriter:
             raise ValueError("the 'rosbag2' metadata record is written by the bag itself")
         record = {str(k): str(v) for k, v in data.items()}
         with self._lock:
+            if self._write_error is not None:
+                return                      # the bag stopped at a write error (see write_error)
             if not self._enter():
                 raise RuntimeError(f"bag {self._path} is closed")
             try:
                 self._writer.add_metadata(name=name, data=record)
+            except OSError as exc:
+                self._fail(exc)
             finally:
                 self._leave()
 
@@ -325,6 +369,8 @@ class BagWriter:
                 return
             try:
                 self._writer.flush()
+            except OSError as exc:
+                self._fail(exc)
             finally:
                 self._leave()
 
@@ -353,8 +399,11 @@ class BagWriter:
     def _do_close(self) -> None:
         self._closed = True
         try:
-            self._write_rosbag2_metadata()
-            self._writer.finish()
+            if self._write_error is None:       # after a write error the file stays as the disk left it
+                self._write_rosbag2_metadata()
+                self._writer.finish()
+        except OSError as exc:
+            self._fail(exc)
         finally:
             self._sink.close()
 
