@@ -1,5 +1,6 @@
 """ROS graph benchmarks (merged into scripts/bench.py): lockstep real-time factors per executor and
-layout, and a 60 s real-time run (overruns, command latency, tick lateness, samples, RMSE over lockstep).
+layout, and a 60 s real-time run (overruns, split into the host's and the rig's by the bare-loop
+probe of scripts/rt_attribution.py, command latency, tick lateness, samples, RMSE over lockstep).
 
 Each figure comes from a fresh ``scripts/run_rig.py --json`` process, as a user runs it (inside one
 long-lived benchmark process earlier runs' threads and DDS participants slow later ones down).
@@ -46,15 +47,20 @@ def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *ex
     """Issue 11's realtime figures: a recorded ``duration`` run (overruns, latency, tick lateness,
     samples expected/recorded, final |sim - wall|) and a ``rmse_duration`` realtime run's RMSE over
     the lockstep run's (PID, default scenario). ``extra``: run_rig.py options (e.g. --layout)."""
-    m = _run(tmp, tag, "--mode", "realtime", "--duration", str(duration), *extra)
+    from rt_attribution import one_run          # beside the host probe: whose overruns they are
+    env_domain = ["--domain-id", str(90 + os.getpid() % 10)]
+    a = one_run(0, duration, 30, [*env_domain, *extra], tmp)
+    m = a["metrics"]
     rt20 = _run(tmp, f"{tag}-rmse", "--mode", "realtime", "--duration", str(rmse_duration), *extra)
     lock20 = _run(tmp, f"{tag}-lock-rmse", "--duration", str(rmse_duration))
-    return dict(ros_realtime_duration_s=duration, ros_realtime_overruns=m["overruns"],
+    return dict(ros_realtime_duration_s=duration, ros_realtime_overruns=a["overruns"],
+                ros_realtime_overruns_host=a["overruns_host"], ros_realtime_overruns_rig=a["overruns_rig"],
+                ros_realtime_host_probe_stalls=a["probe_stalls"],
                 ros_realtime_deadline_misses=m["deadline_misses"], ros_realtime_latency_us=m["latency_us"],
                 ros_realtime_tick_lateness_us=m["tick_lateness_us"],
                 ros_realtime_samples_expected=m["samples_expected"],
                 ros_realtime_samples_recorded=m["completeness"]["/obm/joint_states"]["recorded"],
-                ros_realtime_clock_offset_us=m["clock_offset_us"], ros_realtime_watchdog_trips=m["watchdog_trips"],
+                ros_realtime_clock_offset_us=a["clock_offset_us"], ros_realtime_watchdog_trips=m["watchdog_trips"],
                 ros_realtime_rmse=rt20["rmse"],
                 ros_realtime_rmse_over_lockstep=rt20["rmse"] / lock20["rmse"] if lock20["rmse"] > 0 else None)
 

@@ -199,14 +199,17 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     held = tau[last]
     stale = int(sum(1 for k in range(last + WATCHDOG, len(tau)) if any(held) and np.array_equal(tau[k], held)))
     # the zero-torque stretch: the watchdog after WATCHDOG missed periods, until the restarted controller
+    # the restarted controller answers only once the plant and the recorder both hear it
+    # (controller_node require_subscribers), so the bag holds every command the plant took
+    accepted, recorded = int(st["commands_accepted"]), m["completeness"]["/obm/joint_command"]["recorded"]
     ok = m["watchdog_trips"] >= 1 and zero.sum() >= 1 and stale == 0 and int(st["commands_foreign"]) == 0 \
-        and m["rmse"] < 2 * c
+        and m["rmse"] < 2 * c and recorded >= accepted
     yield _row("controller SIGKILL + restart (rebind by the graph)",
                f"watchdog: zero torque after {WATCHDOG} missed periods; the restarted controller (key handed over "
-               "again) resumes", f"missed {m['missed_periods']}, trips {m['watchdog_trips']}, zero-torque samples "
+               "again) resumes once the plant and the recorder hear it; every command the plant took is in the bag",
+               f"missed {m['missed_periods']}, trips {m['watchdog_trips']}, zero-torque samples "
                f"{int(zero.sum())}, stale torque beyond the watchdog {stale}, foreign {st['commands_foreign']}, commands "
-               f"accepted {st['commands_accepted']} recorded {m['completeness']['/obm/joint_command']['recorded']} (the recorder "
-               f"may miss the restarted node's first messages)", ok, m,
+               f"accepted {accepted} recorded {recorded}", ok, m,
                "/obm/ground_truth", n1, c)
 
     def kill_estimator(graph):

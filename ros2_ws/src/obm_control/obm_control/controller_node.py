@@ -46,6 +46,9 @@ PARAMS = (
           lo=0.0, hi=1e6),
     Param("base_source", "", "base angle source ('' = from the scenario)", choices=("",) + BASE_SOURCES),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
+    Param("require_subscribers", ["/obm/joint_command:1"],
+          "publish nothing until these 'topic:count' subscriber counts are matched (a restarted "
+          "controller waits for the plant and the recorder, so no command goes unrecorded)"),
 )
 
 
@@ -77,6 +80,10 @@ class ControllerNode(Node):
         self.samples = 0
         self.bad_inputs = 0
         self.errors = 0
+        self.unmatched_samples = 0      # samples left unanswered until require_subscribers matched
+        self._required = [(name, int(count)) for name, _, count in
+                          (item.rpartition(":") for item in self.cfg["require_subscribers"] if item)]
+        self._matched = not self._required
         self.gap_samples_filled = 0     # realtime: skipped sample instants the law was stepped through
         self.gap_resets = 0             # realtime: gaps too long to fill (law and differences restarted)
         self._last = None               # realtime: (k, t, encoders, base) of the last sample answered
@@ -176,7 +183,16 @@ class ControllerNode(Node):
         self._joint = None
         self._compute(js, base)
 
+    def _outputs_matched(self) -> bool:
+        """True once every required subscriber of this node's outputs is matched (checked until then)."""
+        if not self._matched:
+            self._matched = all(self.count_subscribers(name) >= n for name, n in self._required)
+        return self._matched
+
     def _compute(self, js, base) -> None:
+        if not self._outputs_matched():
+            self.unmatched_samples += 1             # the plant's watchdog covers these periods
+            return
         k = round(js.t_ns / self.Ts_ns)
         t = k * self.scenario.Ts if self.cfg["lockstep"] else js.t_ns * 1e-9
         tau_before = self.step.tau_prev.copy()
@@ -230,7 +246,8 @@ class ControllerNode(Node):
         return {"controller": self.step.law.name, **self.active, "base_source": self.base_source,
                 "samples": self.samples, "switches": self.switches, "rejected_requests": self.rejected_requests,
                 "last_switch_torque_step": self.last_switch_torque_step, "bad_inputs": self.bad_inputs,
-                "errors": self.errors, "gap_samples_filled": self.gap_samples_filled, "gap_resets": self.gap_resets}
+                "errors": self.errors, "gap_samples_filled": self.gap_samples_filled, "gap_resets": self.gap_resets,
+                "unmatched_samples": self.unmatched_samples}
 
     def summary(self) -> str:
         return (f"{self.samples} samples, law {self.step.law.name}, base source {self.base_source}, "

@@ -55,7 +55,7 @@ PARAMS = (
     Param("gc_freeze", True, "realtime: gc.freeze() after warm-up, so collections skip the start-up objects"),
     Param("switch_interval", 0.0005, "realtime: sys.setswitchinterval [s], how soon the sampling thread gets "
           "the interpreter from a busy callback (Python's default 0.005)", lo=1e-5, hi=0.1),
-    Param("lateness_trace", "", "realtime: write each sample's wake-up lateness [us] to this .npy file at the end"),
+    Param("lateness_trace", "", "realtime: write each wake-up's time.monotonic() [s] and lateness [us] (n x 2 .npy) at the end"),
     Param("fault.command_drop", 0.0, "fault injection: fraction of received commands dropped", lo=0.0, hi=1.0),
     Param("fault.command_duplicate", 0.0, "fault injection: fraction of commands received twice", lo=0.0, hi=1.0),
     Param("fault.command_delay", 0.0, "fault injection: delay of delayed commands [s wall]", lo=0.0, hi=60.0),
@@ -103,6 +103,7 @@ class PlantNode(Node):
         self.watchdog = Watchdog(self.cfg["watchdog_periods"])
         self.latency = TimingStats(self.n + 1)
         self.lateness = TimingStats(self.n + 1)     # realtime: wake-up minus deadline [us]
+        self.wake_times = TimingStats(self.n + 1)   # realtime: time.monotonic() of each wake-up [s]
         self.clock = None
         self._lock = threading.Lock()            # realtime: command callback vs sampling thread
         self._answer_time = 0.0
@@ -353,7 +354,9 @@ class PlantNode(Node):
             set_realtime_priority(self.cfg["realtime_priority"], self.get_logger())
         try:
             sleep_until(self._t0_wall)
-            self.lateness.add((time.monotonic() - self._t0_wall) * 1e6)
+            now = time.monotonic()
+            self.wake_times.add(now)
+            self.lateness.add((now - self._t0_wall) * 1e6)
             self._publish_sample(0)
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
@@ -363,6 +366,7 @@ class PlantNode(Node):
                 if k > self.n:                  # instants after the last sample are not overruns
                     clock.overruns -= skipped - max(0, self.n - prev - 1 if prev < self.n else 0)
                 self.lateness.add(lateness * 1e6)
+                self.wake_times.add(now)
                 if k <= self.n:                 # wall minus simulated time at the sample [s]
                     self.clock_offset = now - self._t0_wall - k * self.Ts
                 self._realtime_tick(min(k, self.n), now)
@@ -446,8 +450,9 @@ class PlantNode(Node):
 
     def _finish(self, error: str = "") -> None:
         self.done = True
-        if self.cfg["lateness_trace"] and self.lateness.n:   # per-sample wake-up lateness [us], .npy
-            np.save(self.cfg["lateness_trace"], self.lateness.values[: min(self.lateness.n, self.n + 1)])
+        if self.cfg["lateness_trace"] and self.lateness.n:   # per wake-up: monotonic time [s], lateness [us]
+            n = min(self.lateness.n, self.n + 1)
+            np.save(self.cfg["lateness_trace"], np.column_stack((self.wake_times.values[:n], self.lateness.values[:n])))
         self.error = error
         self.exit_code = 1 if error else 0
         self._waiting = False

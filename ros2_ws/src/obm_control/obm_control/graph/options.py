@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from obm_msgs_py import topics
 from obm_msgs_py.nodeutil import load_parameter_file
 from obm_plant.paths import config_dir
 
@@ -99,7 +100,9 @@ def node_parameters(opts: GraphOptions, scenario_file: Path) -> dict:
     out["plant_node"].update(mode=opts.mode, autostart=False)
     if opts.command_timeout is not None:
         out["plant_node"]["command_timeout"] = float(opts.command_timeout)
-    out["controller_node"].update(lockstep=lockstep)
+    # a controller (re)started mid-run answers only once the plant and the recorder hear it
+    out["controller_node"].update(lockstep=lockstep, require_subscribers=[
+        f"{topics.JOINT_COMMAND}:2", f"{topics.REFERENCE}:1", f"{topics.CONTROLLER_STATE}:1"])
     for name, vals in opts.node_params.items():
         out.setdefault(name, {}).update(vals)
     return out

@@ -1,0 +1,31 @@
+"""scripts/rt_attribution.py: an overrun is the host's when the bare-loop probe stalled at the same
+moment; scripts/host_jitter.py: the probe's own accounting."""
+import numpy as np
+
+import host_jitter
+import rt_attribution
+
+TS = 0.01
+
+
+def test_overruns_overlapping_a_probe_stall_are_the_hosts():
+    # plant wake-ups: (time [s], lateness [us]); 25 ms late -> 2 skipped instants, 12 ms -> 1, 4 ms -> 0
+    trace = np.array([[10.000, 200.0], [10.025, 25_000.0], [20.012, 12_000.0], [30.004, 4_000.0],
+                      [40.031, 31_000.0]])
+    probe = [[10.020, 18_000.0],      # stalled 10.002..10.020: overlaps the rig's 10.000..10.025
+             [20.500, 9_000.0],       # a stall, but not while the rig was late at 20.000..20.012
+             [40.010, 3_000.0]]       # overlaps 40.000..40.031 but below HOST_STALL: not counted
+    a = rt_attribution.attribute(trace, probe, TS)
+    assert a == {"overruns_in_trace": 2 + 1 + 3, "overruns_host": 2, "overruns_rig": 1 + 3}
+
+
+def test_no_probe_stalls_means_every_overrun_is_the_rigs():
+    trace = np.array([[1.0, 15_000.0], [2.0, 35_000.0]])
+    assert rt_attribution.attribute(trace, [], TS) == {"overruns_in_trace": 4, "overruns_host": 0, "overruns_rig": 4}
+
+
+def test_probe_counts_agree_with_its_list():
+    r = host_jitter.probe(0.3, period=TS)
+    assert r["wakeups"] == 30 and r["lateness_us"]["max"] >= r["lateness_us"]["p99"] >= r["lateness_us"]["p50"] >= 0
+    assert r["stalls"] == sum(1 for _, x in r["late"] if x >= TS * 1e6)
+    assert all(x > host_jitter.LATE * 1e6 for _, x in r["late"])
