@@ -150,21 +150,26 @@ DISK_FREE = 40_000      # bytes left on the bag's disk after the attachments: fu
 
 
 def _disk_full_row(tmp, domain_id, duration, c, n1):
-    """The bag's disk fills up mid-run (a write error, ENOSPC, injected by ``bag_free_bytes``): the
-    rig keeps running to the end, the file holds a readable prefix and the loss is counted."""
-    m = _graph(tmp, "disk-full", domain_id, duration, bag_free_bytes=DISK_FREE)
+    """The bag's disk fills up mid-run (a write error, ENOSPC, injected by ``bag_free_bytes``) in a
+    realtime run (the bag is flushed every 0.5 s of wall time, so the disk fills after a few
+    chunks): the rig keeps running to the end, the file holds a readable prefix, the loss is counted."""
+    m = _graph(tmp, "disk-full", domain_id, duration, mode="realtime", bag_free_bytes=DISK_FREE)
     topic = "/obm/ground_truth"
     comp = m["completeness"][topic]
     received = m["messages_received"].get(topic, 0)
     lost = m["messages_not_in_bag"].get(topic)
     held = comp["recorded"]
-    prefix = comp["gaps"] == [[held, n1 - 1]]                  # samples 0..held-1, then nothing
-    ok = m["bag_write_error"] is not None and "No space left" in m["bag_write_error"] and received == n1 \
-        and 0 < held < n1 and prefix and lost == n1 - held and not m["interrupted"]
-    return {"fault": "disk full (write error, ENOSPC) while recording",
+    overruns = int(float(m["plant_status_heard"].get("overruns", 0)))    # the bag lost the final diagnostics
+    last = max((g[0] - 1 for g in comp["gaps"] if g[1] == n1 - 1), default=n1 - 1)   # last sample in the bag
+    inner = sum(g[1] - g[0] + 1 for g in comp["gaps"] if g[1] < last)               # gaps before it: overruns
+    ok = m["bag_write_error"] is not None and "No space left" in m["bag_write_error"] \
+        and received >= n1 - overruns and 0 < held < received and lost == received - held \
+        and inner <= overruns and not m["interrupted"]
+    return {"fault": "disk full (write error, ENOSPC) while recording, realtime",
             "expected": "the rig keeps running to the end; the bag keeps a readable prefix; the loss is counted",
             "observed": f"write error {m['bag_write_error']!r}; the recorder received {received} of {n1} samples "
-                        f"(the rig ran on), the bag holds samples 0..{held - 1}, {lost} not in the bag",
+                        f"({overruns} overruns: the rig ran on), the bag holds {held} (samples up to {last}), "
+                        f"{lost} received but not in the bag",
             "topic": topic, "messages_expected": n1, "messages_recorded": held, "bag_readable": True,
             "rmse_after": None, "rmse_clean": c, "ok": bool(ok), "injected": lost}
 

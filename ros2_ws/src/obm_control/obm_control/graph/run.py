@@ -65,6 +65,7 @@ class RigGraph(ProcessControl):
         # handed to the plant and the controller at start, never published or set as a parameter
         self.command_key = new_key() if opts.command_binding else None
         self.recorder = None
+        self.plant_status: dict = {}
         self.recorder_received: dict[str, int] = {}
         self.bag_write_error: str | None = None
 
@@ -79,6 +80,7 @@ class RigGraph(ProcessControl):
         # per sample topic: messages that reached the recorder but not the file (a write error)
         received = self.recorder_received
         metrics["bag_write_error"] = self.bag_write_error
+        metrics["plant_status_heard"] = dict(self.plant_status)
         metrics["messages_received"] = received
         metrics["messages_not_in_bag"] = {
             t: n - metrics["completeness"][t]["recorded"] for t, n in received.items() if t in metrics["completeness"]}
@@ -211,6 +213,7 @@ class RigGraph(ProcessControl):
         _, statuses = convert.parse_diagnostics(msg)
         for st in statuses:
             if st.name == "plant_node":
+                self.plant_status = st.as_dict      # the last one heard, whatever reaches the bag
                 self.plant_started = True
                 if st.message == "finished" or st.as_dict.get("finished") == "true":
                     self.plant_finished = True

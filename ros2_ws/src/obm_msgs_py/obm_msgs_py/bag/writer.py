@@ -206,6 +206,11 @@ class BagWriter:
         """Fault injection: from now on the disk has ``free_bytes`` left; writing beyond fails with
         ENOSPC like a full disk (the rig's 'disk full' fault)."""
         with self._lock:
+            if self._enter():
+                try:
+                    self._writer.flush()        # what was written so far is on the disk already
+                finally:
+                    self._leave()
             self._sink.limit = self._sink.tell() + int(free_bytes)
 
     def _fail(self, exc: OSError) -> None:
