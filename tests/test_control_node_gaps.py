@@ -3,33 +3,18 @@ those of a run that saw every sample, for readings linear in time), and nothing 
 before the required subscribers are matched. The callbacks are driven directly (thin transport)."""
 from __future__ import annotations
 
-import os
-
 import numpy as np
-import pytest
-
-
-@pytest.fixture
-def ctx(monkeypatch):
-    import rclpy
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 17 + 5) % span
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    c = rclpy.Context()
-    rclpy.init(context=c, domain_id=did)
-    yield c
-    c.try_shutdown()
 
 
 def _enc(t):
     return 0.01 + 0.02 * t, 0.3 - 0.4 * t, -0.2 + 0.25 * t
 
 
-def _node(ctx, subscribers):
+def _node(node_ctx, subscribers):
     from obm_control.controller_node import ControllerNode
     from obm_msgs_py import convert
     from obm_msgs_py.nodeutil import overrides
-    node = ControllerNode(context=ctx, parameter_overrides=overrides({"lockstep": False}), command_key="ab" * 32)
+    node = ControllerNode(context=node_ctx, parameter_overrides=overrides({"lockstep": False}), command_key="ab" * 32)
     node.count_subscribers = lambda name: subscribers[0]
     taus = {}
     node.pub_cmd.publish = lambda m: taus.__setitem__(round(m.header.stamp.sec * 100 + m.header.stamp.nanosec / 1e7),
@@ -43,9 +28,9 @@ def _feed(node, ks, Ts=0.01):
         node._on_joint(convert.make_joint_states(int(round(k * Ts * 1e9)), *_enc(k * Ts)))
 
 
-def test_a_gap_is_bridged_and_the_commands_after_it_equal_the_gapless_run(ctx):
-    full, ref = _node(ctx, [3])
-    gapped, got = _node(ctx, [3])
+def test_a_gap_is_bridged_and_the_commands_after_it_equal_the_gapless_run(node_ctx):
+    full, ref = _node(node_ctx, [3])
+    gapped, got = _node(node_ctx, [3])
     try:
         _feed(full, range(80))
         _feed(gapped, [k for k in range(80) if not 40 <= k < 47])
@@ -58,9 +43,9 @@ def test_a_gap_is_bridged_and_the_commands_after_it_equal_the_gapless_run(ctx):
         gapped.destroy_node()
 
 
-def test_nothing_is_published_before_the_subscribers_match(ctx):
+def test_nothing_is_published_before_the_subscribers_match(node_ctx):
     subscribers = [0]
-    node, taus = _node(ctx, subscribers)
+    node, taus = _node(node_ctx, subscribers)
     try:
         _feed(node, range(10))
         assert taus == {} and node.unmatched_samples == 10

@@ -3,32 +3,19 @@ status and identified quantities on /diagnostics. The node's callback is driven 
 discovery, no spinning): it is thin transport, so the check is the message content."""
 from __future__ import annotations
 
-import os
 
 import numpy as np
 import pytest
 
 
-@pytest.fixture
-def ctx(monkeypatch):
-    import rclpy
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 11 + 3) % span
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    c = rclpy.Context()
-    rclpy.init(context=c, domain_id=did)
-    yield c
-    c.try_shutdown()
-
-
-def test_node_runs_the_resonant_method_and_reports_it(ctx):
+def test_node_runs_the_resonant_method_and_reports_it(node_ctx):
     from obm_estimation import make_estimator
     from obm_estimation.estimator_node import EstimatorNode
     from obm_estimation.resonant import ResonantEstimator
     from obm_msgs_py import convert
     from obm_msgs_py.nodeutil import overrides
 
-    node = EstimatorNode(context=ctx, parameter_overrides=overrides(
+    node = EstimatorNode(context=node_ctx, parameter_overrides=overrides(
         {"scenario": "attitude_global_double", "method": "resonant", "diagnostics_period": 0.5}))
     try:
         assert isinstance(node.estimator, ResonantEstimator)
