@@ -34,6 +34,7 @@ from .scenario import load_scenario
 from .warmup import warm_up_law
 
 CONTROLLER_TYPES = ("pid", "hinf", "smc")
+WARM_UP_FAMILIES = (("hinf", "K22"), ("hinf", "K1b1"), ("smc", "SMC-I"), ("smc", "SMC-RSSI"))
 MAX_GAP_FILL = 50          # periods: longer realtime gaps restart the law instead of being filled
 
 PARAMS = (
@@ -68,6 +69,8 @@ class ControllerNode(Node):
         phi = self.cfg["controller.boundary_layer"] or float(self.scenario.controller.get("boundary_layer", 0.0))
         law = law_from_parameters(ctype, design, self.scenario, self.nominal, phi)
         self._warm_up(ctype, design, phi)
+        if not self.cfg["lockstep"]:
+            self._warm_up_families()
         self.active = {"controller.type": ctype, "controller.design": design, "controller.boundary_layer": phi}
         tau_max = torque_limits(self.nominal, self.scenario.torque_limit_scale)
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
@@ -108,6 +111,16 @@ class ControllerNode(Node):
         """Run one step of a throwaway copy of the law, so compiled kernels load before the first
         sample (a lockstep command must not miss its deadline on a JIT cache load)."""
         warm_up_law(law_from_parameters(ctype, design, self.scenario, self.nominal, phi), self.scenario, self.nominal)
+
+    def _warm_up_families(self) -> None:
+        """Realtime: load every law family's compiled kernel now, not in the parameter callback of the
+        first swap to it (the executor thread would stall for the load: ~0.4 s for the first H-inf
+        step in a fresh process). Families that cannot run at the scenario's Ts are skipped."""
+        for ctype, design in WARM_UP_FAMILIES:
+            try:
+                self._warm_up(ctype, design, 0.0)
+            except (LawError, ValueError, OSError, KeyError):
+                pass
 
     def _pub(self, name):
         return self.create_publisher(topics.TOPICS[name].msg_class, name, publisher_qos(name))
