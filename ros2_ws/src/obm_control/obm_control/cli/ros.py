@@ -8,12 +8,31 @@ SingleThreadedExecutor in short finite waits (see docs/rig.md for the EventsExec
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 from contextlib import contextmanager
 
 from . import CliError
 
 DEFAULT_TIMEOUT = 5.0
+
+# Ctrl-C while a verb holds a node only sets this flag; the verbs' loops look at it between rclpy
+# calls, so the node and the context are shut down by normal code. (In one fresh-clone CI run
+# `topic echo` twice did not exit within 60 s of SIGINT; a KeyboardInterrupt raised anywhere inside
+# rclpy's executor is the suspect, not confirmed.)
+_INTERRUPTED = threading.Event()
+
+
+def interrupted() -> bool:
+    """True once SIGINT arrived while :func:`cli_node` is active."""
+    return _INTERRUPTED.is_set()
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt (at a safe point, outside rclpy) if SIGINT arrived."""
+    if _INTERRUPTED.is_set():
+        raise KeyboardInterrupt
 
 
 def add_ros_arguments(parser, *, timeout: float = DEFAULT_TIMEOUT) -> None:
@@ -40,10 +59,13 @@ def cli_node(args, name: str = "obm_cli"):
     from rclpy.signals import SignalHandlerOptions
 
     ctx = rclpy.Context()
-    # no rclpy signal handlers: Ctrl-C is a plain KeyboardInterrupt the verbs handle
+    # no rclpy signal handlers: Ctrl-C sets a flag the verbs check between rclpy calls
     rclpy.init(context=ctx, domain_id=domain_id(getattr(args, "domain_id", None)),
                signal_handler_options=SignalHandlerOptions.NO)
-    node = executor = None
+    node = executor = old_handler = None
+    _INTERRUPTED.clear()
+    if threading.current_thread() is threading.main_thread():
+        old_handler = signal.signal(signal.SIGINT, lambda signum, frame: _INTERRUPTED.set())
     try:
         node = rclpy.create_node(f"_{name}_{os.getpid()}", context=ctx, start_parameter_services=False)
         executor = SingleThreadedExecutor(context=ctx)
@@ -55,6 +77,8 @@ def cli_node(args, name: str = "obm_cli"):
         if node is not None:
             node.destroy_node()
         ctx.try_shutdown()
+        if old_handler is not None:
+            signal.signal(signal.SIGINT, old_handler)
 
 
 def wait_for(predicate, timeout: float, period: float = 0.05, executor=None):
@@ -62,6 +86,7 @@ def wait_for(predicate, timeout: float, period: float = 0.05, executor=None):
     ``timeout`` passes; returns the last value."""
     deadline = time.monotonic() + timeout
     while True:
+        check_interrupt()
         value = predicate()
         if value or time.monotonic() >= deadline:
             return value
@@ -83,6 +108,7 @@ def settled(read, timeout: float, quiet: float = 0.5, period: float = 0.05):
     last, since = read(), time.monotonic()
     while time.monotonic() < deadline:
         time.sleep(period)
+        check_interrupt()
         value = read()
         if value != last:
             last, since = value, time.monotonic()
@@ -115,8 +141,10 @@ def call(node, executor, srv_type, service: str, request, timeout: float):
     try:
         if not client.wait_for_service(timeout_sec=timeout):
             raise CliError(f"service {service} is not available within {timeout:g} s (is the node running?)")
+        check_interrupt()
         future = client.call_async(request)
         executor.spin_until_future_complete(future, timeout_sec=timeout)
+        check_interrupt()
         if not future.done():
             raise CliError(f"no answer from {service} within {timeout:g} s")
         return future.result()

@@ -8,7 +8,7 @@ import time
 
 from . import CliError
 from .fields import select, to_plain, to_yaml
-from .ros import add_ros_arguments, cli_node, settled, wait_for
+from .ros import add_ros_arguments, cli_node, interrupted, settled, wait_for
 
 HZ_PRINT_PERIOD = 1.0     # s between printed rate reports (ros2 topic hz: 1 s)
 
@@ -105,7 +105,7 @@ def echo(args) -> int:
         printed = 0
         try:
             deadline = time.monotonic() + args.timeout
-            while True:
+            while not interrupted():
                 executor.spin_once(timeout_sec=0.05)
                 while queue:
                     msg = queue.popleft()
@@ -121,7 +121,8 @@ def echo(args) -> int:
                 if args.once and not printed and time.monotonic() > deadline:
                     raise CliError(f"no message on {topic} within {args.timeout:g} s")
         except KeyboardInterrupt:
-            return 0
+            pass
+        return 0
 
 
 def _filter(expr: str | None):
@@ -204,6 +205,8 @@ def hz(args) -> int:
         try:
             while args.duration is None or time.monotonic() - start < args.duration:
                 executor.spin_once(timeout_sec=0.02)
+                if interrupted():
+                    return 0
                 if time.monotonic() >= next_print:
                     next_print += HZ_PRINT_PERIOD
                     s = stats.summary()
