@@ -6,9 +6,9 @@ both cores busy to the end (a run is ~30 ms, the per-task overhead well under 1 
 """
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 
+from .forking import fork_context, worker_init
 from .runner import simulate
 from .warmup import warm_up
 
@@ -33,5 +33,5 @@ def run_batch(scenarios, processes: int | None = None) -> list[dict]:
     if processes == 1 or len(scenarios) < 2:
         return [_run(s) for s in scenarios]
     _warm_up(scenarios)
-    with mp.get_context("fork").Pool(processes) as pool:
+    with fork_context().Pool(processes, initializer=worker_init) as pool:
         return pool.map(_run, scenarios, chunksize=1)

@@ -19,7 +19,6 @@ The 5× torque limits of the 0.18° SMC column are a study setting (§9); every 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import multiprocessing as mp
 import os
 import time
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from obm_plant.params import load_rig_params
 
+from .forking import fork_context, worker_init
 from .laws.smc import SMC_NAMES, SmcLaw, load_parameter_set, sampling_period_limit
 from .metrics import steady_state_slice, tracking_error
 from .runner import simulate
@@ -124,7 +124,7 @@ def run_jobs(jobs, processes: int | None = None) -> list[dict]:
     if processes == 1 or len(jobs) < 2:
         return [run_job(j) for j in jobs]
     _warm_up(jobs)
-    with cf.ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("fork")) as pool:
+    with cf.ProcessPoolExecutor(max_workers=processes, mp_context=fork_context(), initializer=worker_init) as pool:
         return list(pool.map(run_job, jobs, chunksize=1))
 
 

@@ -9,13 +9,13 @@ forks after the parent warmed up; Dask workers run the warm-up through ``Client.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import signal
 import sys
 import time
 from pathlib import Path
 
+from ..forking import fork_context, worker_init
 from .cells import git_commit, make_task, run_chunk, warm_up
 from .store import Store, axis_types
 
@@ -37,7 +37,7 @@ def _serial(chunks, commit):
 
 def _pool(chunks, commit, workers, state):
     warm_up([t for c in chunks for t in c])          # load kernels before forking
-    pool = mp.get_context("fork").Pool(workers)
+    pool = fork_context().Pool(workers, initializer=worker_init)
     state["t_ready"] = time.perf_counter()
     try:
         for rows in pool.imap_unordered(_run_chunk_star, [(c, commit) for c in chunks], chunksize=1):
