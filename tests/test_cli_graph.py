@@ -177,6 +177,12 @@ def test_topic_hz_of_joint_states_is_100_hz_in_realtime(hand_graph):
         th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
         th.start()
         try:
+            # handshake: the reference hears the plant before the tool starts (else it misses the
+            # first of the samples the tool counts: 578 of 798 in a fresh-clone CI run)
+            deadline = time.monotonic() + STARTUP
+            while len(stamps) < 10 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert len(stamps) >= 10, "the reference subscription never received /obm/joint_states"
             p = obm(domain, "topic", "hz", "/obm/joint_states", "--duration", "8", "--timeout", "30")
         finally:
             stop.set()
