@@ -203,10 +203,10 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
                 all(j not in answered for j in range(k + 1, k + 1 + WATCHDOG)))
     held = tau[last]
     stale = int(sum(1 for k in range(last + WATCHDOG, len(tau)) if any(held) and np.array_equal(tau[k], held)))
-    # the zero-torque stretch: the watchdog after WATCHDOG missed periods, until the restarted controller
     # the restarted controller answers only once the plant and the recorder both hear it
     # (controller_node require_subscribers), so the bag holds every command the plant took
     accepted, recorded = int(st["commands_accepted"]), m["completeness"]["/obm/joint_command"]["recorded"]
+    # the zero-torque stretch: the watchdog after WATCHDOG missed periods, until the restarted controller
     ok = m["watchdog_trips"] >= 1 and zero.sum() >= 1 and stale == 0 and int(st["commands_foreign"]) == 0 \
         and m["rmse"] < 2 * c and recorded >= accepted
     yield _row("controller SIGKILL + restart (rebind by the graph)",
