@@ -2,7 +2,7 @@
 """Run a campaign: every cell a headless run, one Parquet row per run (docs/campaigns.md).
 
     scripts/campaign.py CONFIG [--out DIR] [--workers N] [--dask local|ADDRESS] [--resume] [--json]
-                               [--list] [--chunk N] [--no-progress]
+                               [--list] [--chunk N] [--no-progress] [--ensemble N]
 
 CONFIG is a YAML path or a name under config/campaigns/ (robust, smc). Results go to
 DIR/results.parquet (default results/campaigns/<name>/); finished chunks are stored as they
@@ -31,9 +31,14 @@ def campaign_main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="print the cells and exit")
     ap.add_argument("--chunk", type=int, help="cells per task (default: ~8 tasks per worker, at most 32)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--ensemble", type=int, metavar="N",
+                    help="N perturbed copies per cell (obm_control.ensemble); rows get rmse_median, rmse_p05, "
+                         "rmse_p95, rmse_min, rmse_max beside the unperturbed rmse")
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         raise CliError(f"--workers = {args.workers} must be >= 1")
+    if args.ensemble is not None and args.ensemble < 1:
+        raise CliError(f"--ensemble = {args.ensemble} must be >= 1")
     if args.chunk is not None and args.chunk < 1:
         raise CliError(f"--chunk = {args.chunk} must be >= 1")
     camp = load_campaign(args.config)
@@ -46,7 +51,7 @@ def campaign_main(argv=None) -> int:
     out = args.out or Path("results") / "campaigns" / camp.name
     try:
         summary = run_campaign(camp, out, workers=args.workers, dask=args.dask, resume=args.resume,
-                               progress=not args.no_progress, chunk=args.chunk)
+                               progress=not args.no_progress, chunk=args.chunk, ensemble=args.ensemble)
     except CampaignInterrupted as exc:
         print(str(exc), file=sys.stderr)
         return 130

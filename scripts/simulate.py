@@ -4,6 +4,12 @@
     scripts/simulate.py [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG]
                         [--duration S] [--base-source encoder|estimator] [--sampling-period S]
                         [--torque-limit-scale X] [--estimator-method proposed|resonant] [--json] [--plot DIR]
+                        [--ensemble N [--ensemble-seed S]]
+
+--ensemble N also runs N perturbed copies of the scenario (obm_control.ensemble: encoder zero offsets
+within 1e-3 quantum, initial angles within 1e-9 rad, gyro seeds) and reports rmse_median, rmse_p05,
+rmse_p95, rmse_min, rmse_max beside the unperturbed rmse: the quantised loop is chaotic, one run is
+one draw (docs/findings.md).
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
 attitude_global_double).
@@ -30,9 +36,14 @@ def simulate_main(argv=None) -> int:
     ap.add_argument("--torque-limit-scale", type=float, metavar="X", help="multiply the motor torque limits (study setting)")
     ap.add_argument("--estimator-method", choices=("proposed", "resonant"),
                     help="base estimator method (keeps the scenario's estimator block if it names the same method)")
+    ap.add_argument("--ensemble", type=int, metavar="N", help="also run N perturbed copies and report the RMSE spread")
+    ap.add_argument("--ensemble-seed", type=int, default=0, metavar="S", help="seed of the ensemble's draws (0)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     args = ap.parse_args(argv)
+    if args.ensemble is not None and args.ensemble < 1:
+        from obm_control.cli import CliError
+        raise CliError(f"--ensemble = {args.ensemble} must be >= 1")
     sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
                        resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source,
                        Ts=args.sampling_period, torque_limit_scale=args.torque_limit_scale)
@@ -40,6 +51,13 @@ def simulate_main(argv=None) -> int:
         sc = sc.replace(estimator={"method": args.estimator_method})
     res = simulate(scenario=sc)
     m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
+    if args.ensemble is not None:
+        from obm_control.campaign.fast import simulate_any
+        from obm_control.ensemble import EnsembleSpec, run as run_ensemble
+        spec = EnsembleSpec(n=args.ensemble, seed=args.ensemble_seed)
+        ens = run_ensemble(scenario=sc, spec=spec, simulate=lambda **kw: simulate_any(**kw)[0])
+        m.update({k: ens[k] for k in ("ensemble_n", "rmse_median", "rmse_p05", "rmse_p95", "rmse_min", "rmse_max",
+                                      "ensemble", "ensemble_rmse")})
     if args.plot:
         from obm_control.plots import plot_run
         from obm_plant.rig import build_rig
@@ -54,6 +72,11 @@ def simulate_main(argv=None) -> int:
         if sc.torque_limit_scale != 1.0:
             print(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
         print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+        if "ensemble_n" in m:
+            from obm_control.ensemble import format_interval
+            print(f"ensemble    {format_interval(m)} {m['rmse_unit']}  (median [p05–p95] of {m['ensemble_n']} "
+                  f"perturbed copies; min {m['rmse_min']:.4f}, max {m['rmse_max']:.4f})"
+                  if m["rmse_median"] is not None else f"ensemble    a member stopped (see --json ensemble_rmse)")
         if "rmse_window" in m:
             w = m["rmse_window"]
             if w["rmse"] is None:

@@ -20,7 +20,7 @@ def test_default_is_attitude_global_double():
 
 
 TOP = ("name, description, problem, duration, Ts, payload_width_mm, oscillation, sensors, controller, "
-       "base_source, estimator, integrator, torque_limit_scale, rmse_window")
+       "base_source, estimator, integrator, perturbation, torque_limit_scale, rmse_window")
 
 # (change to the default scenario, the whole one-line message)
 BAD = [

@@ -41,8 +41,10 @@ def test_every_committed_scenario_validates():
 def test_default_values_in_the_documentation_are_the_schema_defaults():
     """The '#~' optional lines show the default each key has when absent (estimator block)."""
     text = DEFAULT.read_text()
-    est = yaml.safe_load("\n".join(line.split("#~ ", 1)[1] for line in text.splitlines()
-                                   if line.startswith("#~ estimator") or line.startswith("#~   ")))["estimator"]
+    lines = text.splitlines()
+    i = next(i for i, line in enumerate(lines) if line.startswith("#~ estimator"))
+    j = next(j for j in range(i + 1, len(lines)) if not lines[j].startswith("#~   "))
+    est = yaml.safe_load("\n".join(line.split("#~ ", 1)[1] for line in lines[i:j]))["estimator"]
     assert est == {k: f.default for k, f in ScenarioFile.model_fields["estimator"].annotation.model_fields.items()}
     sc = parse_scenario({"problem": "attitude_global"})
     assert (sc.duration, sc.Ts, sc.payload_width_mm, sc.substeps, sc.torque_limit_scale, sc.base_source) == \

@@ -54,6 +54,10 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   t_first: 3.0         # resonant only: s, first refit after start
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
+#~ perturbation:          # one run's physical perturbations (ensembles draw them: --ensemble N, obm_control.ensemble)
+#~   encoder_offset_rad: [0.0, 0.0]   # rad, zero offsets of the joint encoders q1, q2 (added before quantisation), |.| <= 0.1
+#~   base_encoder_offset_rad: 0.0     # rad, zero offset of the base encoder, |.| <= 0.1
+#~   q0_rad: [0.0, 0.0]               # rad, initial joint angles q1(0), q2(0), |.| <= 0.1
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2, > 0
 #~ rmse_window: [40.0, 160.0]  # s, optional extra metric rmse_window {t0, t1, samples, rmse, base_rmse_deg} over
 #~                             # t0 <= t <= t1 clipped to the run, 0 <= t0 < t1 (default none; rmse stays the last 4 s)

@@ -119,7 +119,8 @@ def build_rig(scenario, nominal: RigParams | None = None):
     """True parameters, plant, gyro and torque limits of a scenario (shared by runner and plant_node).
 
     Returns ``(true_params, plant, gyro, tau_max)``; the plant carries the scenario's payload, base
-    motion, encoder resolution, integrator substeps and torque limits (motor limits × scale).
+    motion, encoder resolution and zero offsets, initial state, integrator substeps and torque limits
+    (motor limits × scale).
     """
     nominal = nominal or load_rig_params()
     true_params = with_payload(nominal, scenario.payload_width_mm)
@@ -129,7 +130,8 @@ def build_rig(scenario, nominal: RigParams | None = None):
     if model == "ship_roll":      # the ship roll is precomputed over the run (plus a margin for realtime)
         osc.setdefault("duration", max(scenario.duration - scenario.onset, 0.0) + 1.0)
     base = make_base_motion(model, onset=scenario.onset, **osc)
-    plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res)
+    plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res,
+                  q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
     g = scenario.gyro
     gyro = RateGyro(scenario.gyro_sigma, seed=int(g.get("seed", 1)), bias=math.radians(g.get("bias_deg_s", 0.0)),
                     drift=math.radians(g.get("drift_deg_s_sqrt_s", 0.0)))

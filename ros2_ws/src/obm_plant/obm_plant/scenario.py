@@ -42,6 +42,7 @@ class Scenario:
     base_source: str = "encoder"
     estimator: dict = field(default_factory=dict)
     substeps: int = 2
+    perturbation: dict = field(default_factory=dict)   # encoder offsets, initial state (only the keys set)
     torque_limit_scale: float = 1.0
     rmse_window: tuple | None = None   # [t0, t1] s of the steady-state RMSE (None: the metric's default)
     description: str = ""
@@ -60,6 +61,19 @@ class Scenario:
         return int(round(self.duration / self.Ts))
 
     @property
+    def encoder_offsets(self) -> tuple:
+        """Zero offsets [rad] of the encoders in reading order (qb, q1, q2)."""
+        p = self.perturbation
+        o1, o2 = p.get("encoder_offset_rad", (0.0, 0.0))
+        return float(p.get("base_encoder_offset_rad", 0.0)), float(o1), float(o2)
+
+    @property
+    def q0(self) -> tuple:
+        """Initial joint angles [rad] (q1, q2)."""
+        a, b = self.perturbation.get("q0_rad", (0.0, 0.0))
+        return float(a), float(b)
+
+    @property
     def gyro_sigma(self) -> float:
         return math.radians(float(self.gyro.get("sigma_deg_s", 8.0)))
 
@@ -73,6 +87,7 @@ class Scenario:
                 "controller": dict(self.controller), "base_source": self.base_source,
                 "estimator": dict(self.estimator), "integrator": {"substeps": self.substeps},
                 "torque_limit_scale": self.torque_limit_scale,
+                **({"perturbation": dict(self.perturbation)} if self.perturbation else {}),
                 **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {})}
 
 
@@ -96,6 +111,7 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         base_source=f.base_source,
         estimator=f.estimator.model_dump(exclude_unset=True),
         substeps=f.integrator.substeps,
+        perturbation=f.perturbation.model_dump(exclude_unset=True),
         torque_limit_scale=f.torque_limit_scale,
         rmse_window=tuple(f.rmse_window) if f.rmse_window is not None else None,
         description=f.description,

@@ -137,6 +137,19 @@ class EstimatorBlock(StrictModel):
     t_first: Annotated[float, Field(gt=0.0, le=1e5)] = 3.0
 
 
+# ----------------------------------------------------------------------------- perturbation (ensembles)
+SmallAngle = Annotated[float, Field(ge=-0.1, le=0.1)]                 # rad
+
+
+class PerturbationBlock(StrictModel):
+    """Physical perturbations of one run (``obm_control.ensemble`` draws them per ensemble member):
+    the encoders' zero offsets (added to the angle before quantisation, §5) and the initial state."""
+
+    encoder_offset_rad: Annotated[list[SmallAngle], Field(min_length=2, max_length=2)] = [0.0, 0.0]   # q1, q2
+    base_encoder_offset_rad: SmallAngle = 0.0
+    q0_rad: Annotated[list[SmallAngle], Field(min_length=2, max_length=2)] = [0.0, 0.0]               # q1(0), q2(0)
+
+
 class IntegratorBlock(StrictModel):
     substeps: Annotated[int, Field(ge=1, le=10000)] = 2                # RK4 steps per Ts
 
@@ -157,6 +170,7 @@ class ScenarioFile(StrictModel):
     base_source: BaseSource = "encoder"
     estimator: EstimatorBlock = EstimatorBlock()
     integrator: IntegratorBlock = IntegratorBlock()
+    perturbation: PerturbationBlock = PerturbationBlock()
     torque_limit_scale: Annotated[float, Field(gt=0.0, le=1e3)] = 1.0
     rmse_window: Pair | None = None            # [t0, t1] s of the steady-state RMSE, 0 ≤ t0 < t1
 

@@ -38,6 +38,7 @@ class Task:
     scenario_sha256: str
     design_file: str
     design_sha256: str
+    ensemble: int | None = None        # perturbed members (obm_control.ensemble.EnsembleSpec(n=…))
 
 
 @functools.lru_cache(maxsize=256)
@@ -122,14 +123,14 @@ def scenario_sha256(sc) -> str:
     return hashlib.sha256(json.dumps(sc.to_dict(), sort_keys=True).encode()).hexdigest()
 
 
-def make_task(template: str, cell) -> Task:
+def make_task(template: str, cell, ensemble: int | None = None) -> Task:
     try:
         sc = cell_scenario(template, cell.values)
     except ScenarioError as exc:
         raise CampaignError(f"campaign cell {cell.index} {cell.values}: {exc}") from None
     dfile = design_file_of(sc.controller)
     return Task(cell.index, cell.cell_id, dict(cell.values), sc, scenario_sha256(sc), dfile,
-                file_sha256(dfile) if dfile and Path(dfile).is_file() else "")
+                file_sha256(dfile) if dfile and Path(dfile).is_file() else "", ensemble)
 
 
 @functools.lru_cache(maxsize=1)
@@ -183,6 +184,8 @@ def run_task(task: Task, commit: str = "") -> dict:
         res, path = simulate_any(scenario=task.scenario, nominal=_nominal(), law=law)
         # the keys simulate.py --json adds beside the runner's metrics
         metrics = dict(res.metrics, sampling_period=task.scenario.Ts, torque_limit_scale=task.scenario.torque_limit_scale)
+        if task.ensemble:
+            metrics.update(ensemble_metrics(task.scenario, task.ensemble, law))
     except (SimulationError, LawError, ValueError) as exc:
         error = str(exc) or type(exc).__name__
     except Exception as exc:             # no admissible design for this F (as in --search-F)
@@ -195,6 +198,24 @@ def run_task(task: Task, commit: str = "") -> dict:
                scenario_sha256=task.scenario_sha256, design_file=_rel(task.design_file),
                design_sha256=task.design_sha256, rig_sha256=rig_sha256())
     return row
+
+
+def ensemble_metrics(sc, n: int, law) -> dict:
+    """The ensemble columns of a row: :func:`obm_control.ensemble.summarise` of ``n`` perturbed copies
+    (member RMSEs in ``ensemble_rmse``)."""
+    from ..ensemble import EnsembleSpec, member_scenarios, summarise
+    from .fast import ensemble_rmse_fast, simulate_any
+    members = member_scenarios(sc, EnsembleSpec(n=int(n)))
+    rmses = ensemble_rmse_fast(scenario=sc, members=members, nominal=_nominal(), law=law)
+    if rmses is not None:
+        return dict(summarise(rmses), ensemble_rmse=rmses)
+    rmses = []
+    for m in members:
+        try:
+            rmses.append(simulate_any(scenario=m, nominal=_nominal(), law=law)[0].metrics["rmse"])
+        except Exception:                # a member that stops: the statistics become None
+            rmses.append(None)
+    return dict(summarise(rmses), ensemble_rmse=rmses)
 
 
 def _rel(path: str) -> str:

@@ -102,10 +102,26 @@ def engine_name(workers: int, dask: str | None) -> str:
     return "serial" if workers == 1 else "pool"
 
 
+def _check_ensemble(store, ensemble) -> None:
+    """A resumed store must have been run with the same ensemble size (no mixed rows)."""
+    from .spec import CampaignError
+    table = store.read()
+    if table is None:
+        return
+    have = set(table.column("ensemble_n").to_pylist()) if "ensemble_n" in table.column_names else {None}
+    want = int(ensemble) if ensemble else None
+    have = {int(h) if h else None for h in have}
+    if have != {want}:
+        raise CampaignError(f"the stored rows were run with ensemble {sorted(map(str, have))}, this run asks for "
+                            f"{want}; resume with the same --ensemble or choose another --out")
+
+
 def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None = None, resume: bool = False,
-                 progress: bool = True, chunk: int | None = None) -> dict:
+                 progress: bool = True, chunk: int | None = None, ensemble: int | None = None) -> dict:
     """Run the missing cells of ``campaign`` into ``out``; the summary dict (see scripts/campaign.py).
 
+    ``ensemble``: N perturbed members per cell (default the campaign's ``ensemble`` key); each row then
+    carries the ensemble columns (``obm_control.ensemble.SUMMARY_KEYS``) beside the unperturbed run.
     Raises :class:`CampaignInterrupted` on Ctrl-C/SIGTERM (finished rows stay stored).
     """
     from .spec import CampaignError
@@ -115,9 +131,11 @@ def run_campaign(campaign, out, *, workers: int | None = None, dask: str | None 
     if not resume and store.read() is not None:
         raise CampaignError(f"--out {out} already holds {store.read().num_rows} rows; pass --resume to add the "
                             "missing cells or choose another directory")
+    ensemble = campaign.ensemble if ensemble is None else ensemble
+    _check_ensemble(store, ensemble)
     done = store.done_ids()
     todo = [c for c in campaign.cells if c.cell_id not in done]
-    tasks = [make_task(campaign.scenario, c) for c in todo]
+    tasks = [make_task(campaign.scenario, c, ensemble) for c in todo]
     types = axis_types(campaign.cells)
     commit = git_commit()
     chunks = _chunks(tasks, workers, chunk)

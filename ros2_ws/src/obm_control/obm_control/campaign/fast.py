@@ -31,7 +31,7 @@ from ..laws.hinf import HinfLaw, k_feedback_torque, k_hinf_step
 from ..laws.pid import PID
 from ..metrics import compute_metrics
 from ..references import STEPS, T_FILTER
-from ..runner import LOG_WIDTH, SimResult, _log_from_record
+from ..runner import LOG_COLUMNS as _LOG_COLUMNS, LOG_FIELDS as _LOG_FIELDS, LOG_WIDTH, SimResult, _log_from_record
 
 PROBLEM_CODE = {"attitude_local": 0, "attitude_global": 1, "position_global": 2}
 LAW_PID, LAW_HINF, LAW_HINF_MIMO = 0, 1, 2
@@ -85,14 +85,18 @@ def _mimo_step(p, Ad, Bd, Cd, Dd, x, xn, F1, F2, q1, q2, dq1, dq2, qb, e1, e2, l
 
 @nb.njit(cache=True)
 def k_run(p, pn, nsub, Ts, n, res, QB, DQB, DDQB, gyro, problem, ref_init, ref_ts, ref_val, ref_m, T,
-          ik, law, gains, Ad, Bd, Cd, Dd, F1, F2, tau_max, rec):
+          ik, law, gains, Ad, Bd, Cd, Dd, F1, F2, tau_max, x0, enc_off, rec):
     """All n + 1 samples of a run into ``rec`` (the runner's (n + 1, 22) log record).
 
     ``p``/``pn``: packed true/nominal parameters; ``ik`` = (L, β, l1², l2², 2 l1 l2, l1, l2) of the
-    nominal inverse kinematics [5.4]–[5.5]. Returns -1, or the sample at which the run cannot go on
-    (non-finite torque or state, unreachable target): the caller then takes the per-sample path.
+    nominal inverse kinematics [5.4]–[5.5]; ``x0`` the initial state (q1, q2, q̇1, q̇2), ``enc_off`` the
+    encoders' zero offsets (qb, q1, q2) added before quantisation (``Plant.measure``). Returns -1, or
+    the sample at which the run cannot go on (non-finite torque or state, unreachable target): the
+    caller then takes the per-sample path.
     """
-    x = np.zeros(4)
+    x = x0.copy()
+    ob, o1, o2 = enc_off[0], enc_off[1], enc_off[2]
+    offset = ob != 0.0 or o1 != 0.0 or o2 != 0.0
     h = Ts / nsub
     nk = Ad.shape[0]
     xk = np.zeros((2, nk))
@@ -105,7 +109,10 @@ def k_run(p, pn, nsub, Ts, n, res, QB, DQB, DDQB, gyro, problem, ref_init, ref_t
     for k in range(n + 1):
         t = k * Ts
         qb, dqb, ddqb = QB[k, 0], DQB[k, 0], DDQB[k, 0]
-        e0, e1_, e2_ = _quantize(qb, res), _quantize(x[0], res), _quantize(x[1], res)
+        if offset:
+            e0, e1_, e2_ = _quantize(qb + ob, res), _quantize(x[0] + o1, res), _quantize(x[1] + o2, res)
+        else:
+            e0, e1_, e2_ = _quantize(qb, res), _quantize(x[0], res), _quantize(x[1], res)
         if k == 0:
             dqb_enc, dq1, dq2 = 0.0, 0.0, 0.0
         else:
@@ -243,7 +250,8 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
     wall0 = time.perf_counter()
     status = k_run(plant.p, nominal.packed(), plant.nsub, Ts, n, float(plant.encoder_res), QB, DQB, DDQB, y,
                    PROBLEM_CODE[scenario.problem], init, ts, val, m, T_FILTER, _ik_constants(nominal), code, gains,
-                   Ad, Bd, Cd, Dd, F1, F2, np.asarray(tau_max, dtype=float), rec)
+                   Ad, Bd, Cd, Dd, F1, F2, np.asarray(tau_max, dtype=float), plant.x.copy(),
+                   np.array(plant.encoder_offset, dtype=float), rec)
     if status != OK:
         return None
     log = _log_from_record(rec)
@@ -252,6 +260,49 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
     metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
                    controller=law.name, scenario=scenario.name)
     return SimResult(scenario=scenario, log=log, metrics=metrics)
+
+
+def ensemble_rmse_fast(*, scenario, members, nominal: RigParams | None = None, law=None):
+    """ē of each perturbed copy in ``members`` (scenarios that differ from ``scenario`` only in their
+    ``perturbation`` block and gyro seed, :func:`obm_control.ensemble.member_scenarios`), or None when
+    the compiled driver does not apply.
+
+    One setup for all members (rig, law, base stages, references); each member is one :func:`k_run`
+    and the ē of :func:`~obm_control.metrics.compute_metrics` on its record (the same value as a full
+    :func:`simulate_fast` of the member; ``tests/test_ensemble.py``). A member that stops is None.
+    """
+    nominal = nominal or load_rig_params()
+    true_params, plant, gyro, tau_max = build_rig(scenario, nominal)
+    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
+    law = ctrl.law
+    if not supported(scenario, law):
+        return None
+    Ts, n = scenario.Ts, scenario.n_steps
+    QB, DQB, DDQB = _stages(scenario, plant)
+    y = DQB[:, 0]                                 # the gyro column is not used by the loop (encoder base)
+    if isinstance(law, PID):
+        code, gains = LAW_PID, np.array(law._gains, dtype=float)
+        Ad = Bd = Cd = Dd = _EMPTY
+        F1 = F2 = 0.0
+    else:
+        code, gains = (LAW_HINF_MIMO if getattr(law, "mimo", False) else LAW_HINF), np.zeros((2, 3))
+        Ad, Bd, Cd, Dd = law._Ad, law._Bd, law._Cd, law._Dd
+        F1, F2 = float(law.F1), float(law.F2)
+    init, ts, val, m = _reference_arrays(scenario.problem)
+    rec = np.zeros((n + 1, LOG_WIDTH))
+    args = (plant.p, nominal.packed(), plant.nsub, Ts, n, float(plant.encoder_res), QB, DQB, DDQB, y,
+            PROBLEM_CODE[scenario.problem], init, ts, val, m, T_FILTER, _ik_constants(nominal), code, gains,
+            Ad, Bd, Cd, Dd, F1, F2, np.asarray(tau_max, dtype=float))
+    cols = {k: _LOG_COLUMNS[k] for k in ("t", "q", "qb", "goal", "tau", "tau_raw")}
+    out = []
+    for sc in members:
+        x0 = np.array([*sc.q0, 0.0, 0.0])
+        if k_run(*args, x0, np.array(sc.encoder_offsets, dtype=float), rec) != OK:
+            out.append(None)
+            continue
+        log = {k: (rec[:, sl] if _LOG_FIELDS[k] else rec[:, sl.start]) for k, sl in cols.items()}
+        out.append(compute_metrics(scenario.problem, true_params, log, tau_max)["rmse"])
+    return out
 
 
 def simulate_any(*, scenario, nominal: RigParams | None = None, law=None):

@@ -122,6 +122,7 @@ class CampaignModel(BaseModel):
     axes: dict[str, Any] = {}
     cells: list[dict[str, Any]] = []
     rules: list[Rule] = []
+    ensemble: int | None = None        # N perturbed copies per cell (obm_control.ensemble); --ensemble overrides
 
 
 @dataclass
@@ -150,6 +151,7 @@ class Campaign:
     skipped: list = field(default_factory=list)     # (message, number of cells)
     path: str = ""
     axis_keys: list = field(default_factory=list)
+    ensemble: int | None = None        # members per cell (None: the unperturbed run only)
 
 
 def _loc(err) -> str:
@@ -275,7 +277,9 @@ def parse_campaign(data, name: str = "campaign", path: str = "", present: dict |
         skipped.append((f"controller {ctrl!r} is not available (no registered law, no design file "
                         f"config/controllers/{ctrl}.json): {count} cells skipped", count))
     axis_keys = list(dict.fromkeys(k for c in cells for k in c.values))
-    return Campaign(m.name, m.description, m.scenario, cells, skipped, path, axis_keys)
+    if m.ensemble is not None and not 1 <= m.ensemble <= 100000:
+        raise CampaignError(f"campaign key 'ensemble' = {m.ensemble}: must be an integer 1..100000")
+    return Campaign(m.name, m.description, m.scenario, cells, skipped, path, axis_keys, m.ensemble)
 
 
 def resolve_campaign_path(spec) -> Path:

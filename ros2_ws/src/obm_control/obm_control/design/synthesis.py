@@ -3,12 +3,18 @@
 Method (docs/hinf.md):
 
 1. γ_opt of ‖F_l(Paug, K)‖∞ by γ-iteration (bisection of slycot ``sb10ad``, job 1).
-2. The *suboptimal central controller* at γ = (1 + margin)·γ_opt (``sb10ad`` job 4).
-   Near γ_opt one controller pole runs off to −∞ (−1.6e8…−2.5e9 rad/s at γ_opt); a 10 %
-   margin keeps it below the Nyquist frequency π/Ts (≈ −190…−270 rad/s).
+2. The *suboptimal central controller* at γ = (1 + margin)·γ_opt rounded up to four significant
+   digits (``sb10ad`` job 4). Near γ_opt one controller pole runs off to −∞ (−1.6e8…−2.5e9 rad/s
+   at γ_opt); a 10 % margin keeps it below the Nyquist frequency π/Ts (≈ −190…−270 rad/s). The
+   rounding makes the γ the controller is computed at the same on every CPU and BLAS (the
+   bisection's γ_opt differs in its tenth digit between them).
 3. Any controller mode still faster than ``w_fast`` (default π/Ts) is residualised
    (singular perturbation: the low-frequency response, K(0) included, is kept).
-4. First-order-hold (triangle-hold) discretisation at Ts: poles map exactly (z = e^{λTs}, so
+4. The controller's realisation is balanced by a diagonal similarity of powers of two
+   (:func:`ss_balance`, exact in floating point): the central controller's A has entries from
+   1e-5 to 8e5, its balanced form spreads them over far fewer decades, so its frequency response
+   and discretisation are computed from well-scaled numbers.
+5. First-order-hold (triangle-hold) discretisation at Ts: poles map exactly (z = e^{λTs}, so
    the internal-model resonances stay at the base frequencies) and the frequency response
    matches the continuous one to −2 dB / 0.5° at π/(2Ts) (Tustin: −2.8 dB / 15°).
 
@@ -50,7 +56,7 @@ class HinfDesign:
     gamma_opt : float
         Optimal γ from the bisection (upper estimate within ``gtol``).
     gamma_bound : float
-        γ used for the central controller, (1 + margin)·γ_opt.
+        γ used for the central controller, (1 + margin)·γ_opt rounded up to 4 significant digits.
     gamma : float
         Achieved closed-loop H∞ norm ‖F_l(Paug, K_h)‖∞ of the (reduced) controller (ab13dd).
     K : control.StateSpace
@@ -155,6 +161,38 @@ def remove_fast_modes(K: control.StateSpace, w_fast: float) -> tuple[control.Sta
     return Kr, sort_roots(np.linalg.eigvals(A22))
 
 
+def ss_balance(K: control.StateSpace, max_iter: int = 100) -> control.StateSpace:
+    """The realisation T⁻¹AT, T⁻¹B, CT, D with T = diag(2^k) chosen by Osborne's iteration so that each
+    state's row of [A B] and column of [A; C] (off-diagonal 2-norms) are about equal (as MATLAB's
+    ``ssbal``). Powers of two: the similarity itself adds no rounding; the transfer function is the same."""
+    A, B, C, D = (np.array(X, float) for X in (K.A, K.B, K.C, K.D))
+    n = A.shape[0]
+    for _ in range(max_iter):
+        changed = False
+        for i in range(n):
+            r = np.hypot(np.linalg.norm(np.delete(A[i], i)), np.linalg.norm(B[i]))
+            c = np.hypot(np.linalg.norm(np.delete(A[:, i], i)), np.linalg.norm(C[:, i]))
+            if r == 0.0 or c == 0.0:
+                continue
+            f = 2.0 ** round(0.5 * np.log2(r / c))      # row i / f, column i · f
+            if f != 1.0 and (r / f + c * f) < 0.95 * (r + c):
+                A[i, :] /= f
+                B[i, :] /= f
+                A[:, i] *= f
+                C[:, i] *= f
+                changed = True
+        if not changed:
+            break
+    return control.ss(A, B, C, D)
+
+
+def round_up_sig(x: float, digits: int = 4) -> float:
+    """``x`` > 0 rounded up to ``digits`` significant digits (the γ of the central controller)."""
+    e = int(np.floor(np.log10(x))) - digits + 1
+    y = float(f"{np.ceil(x / 10.0 ** e - 1e-9) * 10.0 ** e:.{digits}g}")
+    return y if y >= x else float(f"{y + 10.0 ** e:.{digits}g}")
+
+
 def discretise(K: control.StateSpace, Ts: float, method: str = "foh") -> control.StateSpace:
     """Discrete controller for the Ts loop: 'foh' (default, triangle-hold equivalent), 'tustin' or 'zoh'."""
     return control.c2d(K, Ts, method=method)
@@ -170,7 +208,8 @@ def design_siso(name: str, margin: float = DEFAULT_MARGIN, Ts: float = DEFAULT_T
     name : str
         'K11' … 'K23'.
     margin : float
-        Suboptimality: the central controller is computed at (1 + margin)·γ_opt.
+        Suboptimality: the central controller is computed at (1 + margin)·γ_opt (rounded up to four
+        significant digits, :func:`round_up_sig`).
     Ts : float
         Sampling period of the discrete controller.
     w_fast : float, optional
@@ -181,10 +220,11 @@ def design_siso(name: str, margin: float = DEFAULT_MARGIN, Ts: float = DEFAULT_T
     w_fast = np.pi / Ts if w_fast is None else float(w_fast)
     P = CONFIGS[config](model, F)
     g_opt = gamma_iteration(P, gtol=gtol)
-    g_bound = (1.0 + margin) * g_opt
+    g_bound = round_up_sig((1.0 + margin) * g_opt)
     Kh_full, rcond = central_controller(P, g_bound)
     g_full = hinf_norm(lft_lower_ss(P, Kh_full, 1, 1))[0]
     Kh, removed = remove_fast_modes(Kh_full, w_fast)
+    Kh = ss_balance(Kh)
     cl = lft_lower_ss(P, Kh, 1, 1)
     if np.max(np.linalg.eigvals(cl.A).real) >= 0.0:
         raise RuntimeError(f"{name}: closed loop unstable after removing modes {removed}")
