@@ -8,6 +8,9 @@ DIR/<campaign>/ with ``--from DIR``), the estimation study, and whatever optiona
 (μ design keys, ``scripts/smc_study.py --table 6.3``, ``scripts/robustness_report.py --muc``),
 and writes OUT/README.md, one CSV of cited campaign rows per campaign table and the figures.
 Gain searches are read from the ``scripts/tune.py`` stores in ``--tune`` (default results/tune).
+The monograph's printed values come from ``config/book/book_values.json`` (``--book``): the book
+value and the ratio ours/book stand beside every cell of Tables 4.1–4.4, 4.7–4.9, 5.1 and 5.2.
+Campaign RMSE cells are ``median [p05–p95]`` where the stores have ensembles, else the single run.
 Rerunning on the same commit gives byte-identical files.
 """
 from __future__ import annotations
@@ -55,19 +58,24 @@ def report_main(argv=None) -> int:
     ap.add_argument("--tune", type=Path, default=ROOT / "results" / "tune", help="tune.py stores (results/tune)")
     ap.add_argument("--workers", type=int, help="campaign processes (default: the number of cores)")
     ap.add_argument("--skip-tune", action="store_true", help="do not run missing gain searches (tables say so)")
+    ap.add_argument("--book", type=Path, default=rp.BOOK_FILE,
+                    help="the monograph's printed values (config/book/book_values.json)")
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
+    book = rp.load_book(args.book)
+    if not book:
+        print(f"note: no book values in {args.book}: the book columns say —", file=sys.stderr)
     designs = rp.design_files()
-    tables = [rp.table_polytope(load_rig_params()), rp.table_gamma(designs), rp.table_mu(designs),
-              rp.table_orders(designs), rp.table_muc()]
+    tables = [rp.table_polytope(load_rig_params(), book), rp.table_gamma(designs, book), rp.table_mu(designs, book),
+              rp.table_orders(designs, book), rp.table_muc(book)]
     with tempfile.TemporaryDirectory() as tmp:
         robust, robust_table = campaign_rows("robust", args.from_dir, Path(tmp), args.workers)
         resolution, _ = campaign_rows("resolution", args.from_dir, Path(tmp), args.workers)
     tables.append(rp.table_nominal(robust, "robust", "table_5_1", "Table 5.1 — nominal RMSE, attitude control",
-                                   ("attitude_local", "attitude_global")))
+                                   ("attitude_local", "attitude_global"), book))
     tables.append(rp.table_nominal(robust, "robust", "table_5_2", "Table 5.2 — nominal RMSE, position control",
-                                   ("position_global",)))
+                                   ("position_global",), book))
     rob = rp.table_robust(robust, "robust")
     rob.figures = [p.name for p in plot_campaign(robust_table, out)]
     tables += [rob, rp.table_resolution(resolution, "resolution"), rp.table_smc(), rp.table_estimation()]
