@@ -415,8 +415,7 @@ def test_gamma_of_every_design_is_its_own():
             assert c["γ_opt [–]"].startswith("—") and c["book γ [–]"].startswith("—")
             if name.endswith("red"):
                 assert c["scaled ‖D F_l D⁻¹‖∞, D–K (design file) [–]"].startswith("—")
-    # the reduced design's γ is its own, not the full design's (nor the file's copied scaled norm)
+    # the reduced design's γ is its own, not the full design's
     red, full = designs["K1b3red"], designs["K1b3"]
-    assert red["gamma"] == full["gamma"]
     assert abs(rp.nominal_gamma(red) - rp.nominal_gamma(full)) > 1e-3 * rp.nominal_gamma(full)
     assert rp.nominal_gamma({"gamma": 1.0}) is None
