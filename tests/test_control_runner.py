@@ -103,7 +103,9 @@ def test_pid_nominal_scenarios(nominal_runs, problem, osc):
     assert len(res.log["t"]) == 2001 and m["steady_state_samples"] == 401
     assert m["rmse_unit"] == ("mm" if problem == "position_global" else "deg")
     est = linear_rmse_estimate(problem, osc)
-    assert est / 1.3 < m["rmse"] < est * 1.3, (m["rmse"], est)       # ±30 % of the independent estimate
+    from obm_control.ensemble import EnsembleSpec, run
+    med = run(scenario=res.scenario, spec=EnsembleSpec(n=8))["rmse_median"]   # one run is one draw
+    assert est / 1.3 < med < est * 1.3, (med, est)       # ±30 % of the independent estimate
     assert np.all(np.abs(res.log["tau"]) <= np.array([0.2625, 0.0269]) + 1e-15)
 
 

@@ -84,23 +84,20 @@ def test_registry_and_errors(params, tmp_path):
         make_law("K24", Sc(), params)
 
 
-@pytest.fixture(scope="module")
-def rmse():
-    from obm_control.runner import simulate
+def test_closed_loop_k22_against_pid_on_the_same_problem():
+    """Both laws on attitude-global double (the problem K22 is designed for), as ensembles of 32 (one
+    quantised run is one draw, docs/findings.md): with the 0.18° encoders of the rig the H∞ loop is
+    quantisation-limited and PID wins (medians 0.082° vs 0.104°, intervals apart); with 0.0018°
+    encoders K22 wins (0.032° vs 0.044°; spread 0.1 %)."""
+    from obm_control.ensemble import EnsembleSpec, run
     from obm_control.scenario import load_scenario
 
-    def run(name, controller, resolution_deg=None):
-        sc = load_scenario(name, controller=controller, resolution_deg=resolution_deg)
-        return simulate(scenario=sc).metrics["rmse"]
-    return run
-
-
-def test_closed_loop_k22_against_pid_on_the_same_problem(rmse):
-    """Both laws on attitude-global double (the problem K22 is designed for): with the 0.18° encoders
-    of the rig the H∞ loop is quantisation-limited and PID wins (docs/findings.md: 0.080° vs 0.102°);
-    with 0.0018° encoders K22 wins (0.032° vs 0.044°)."""
-    coarse = {law: rmse("attitude_global_double", law) for law in ("K22", "PID")}
-    fine = {law: rmse("attitude_global_double", law, 0.0018) for law in ("K22", "PID")}
-    assert coarse["PID"] < coarse["K22"] < 0.25
-    assert fine["K22"] < 0.85 * fine["PID"]
-    assert fine["K22"] < 0.5 * coarse["K22"]          # the H∞ loop gains most from a finer encoder
+    def ens(law, res=None):
+        return run(scenario=load_scenario("attitude_global_double", controller=law, resolution_deg=res),
+                   spec=EnsembleSpec(n=32))
+    coarse = {law: ens(law) for law in ("K22", "PID")}
+    fine = {law: ens(law, 0.0018) for law in ("K22", "PID")}
+    assert coarse["K22"]["rmse_median"] > 1.1 * coarse["PID"]["rmse_median"]
+    assert 0.08 < coarse["K22"]["rmse_median"] < 0.13      # ±30 % of the 0.104° above (spread ±15 %)
+    assert fine["K22"]["rmse_max"] < 0.85 * fine["PID"]["rmse_min"]
+    assert fine["K22"]["rmse_median"] < 0.5 * coarse["K22"]["rmse_median"]   # the H∞ loop gains most from a finer encoder
