@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Generate the reproduction report: the monograph's result tables as Markdown + PNG + CSV.
 
-    scripts/report.py [--out docs/results] [--from DIR] [--tune DIR] [--workers N]
+    scripts/report.py [--out docs/results] [--from DIR] [--tune DIR] [--workers N] [--ensemble N]
 
 Runs the campaigns it needs (robust, resolution; into a temporary directory, or reuses
 DIR/<campaign>/ with ``--from DIR``), the estimation study, and whatever optional studies exist
@@ -24,15 +24,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def campaign_rows(name: str, from_dir: Path | None, tmp: Path, workers):
-    """Rows of a campaign: the stored ones in FROM/<name> (resumed to completion) or a fresh run."""
+def campaign_rows(name: str, from_dir: Path | None, tmp: Path, workers, ensemble: int = 16):
+    """Rows of a campaign: the stored ones in FROM/<name> (resumed to completion) or a fresh run, each
+    cell with ``ensemble`` perturbed copies (obm_control.ensemble)."""
     from obm_control.campaign.analysis import ok_rows
     from obm_control.campaign.engine import run_campaign
     from obm_control.campaign.spec import load_campaign
     from obm_control.campaign.store import Store
     camp = load_campaign(name)
     out = (from_dir / name) if from_dir else tmp / name
-    run_campaign(camp, out, workers=workers, resume=True, progress=False)
+    run_campaign(camp, out, workers=workers, resume=True, progress=False, ensemble=ensemble)
     ids = {c.cell_id for c in camp.cells}
     table = Store(out).read()
     return [r for r in ok_rows(table) if r["cell_id"] in ids], table
@@ -60,7 +61,12 @@ def report_main(argv=None) -> int:
     ap.add_argument("--skip-tune", action="store_true", help="do not run missing gain searches (tables say so)")
     ap.add_argument("--book", type=Path, default=rp.BOOK_FILE,
                     help="the monograph's printed values (config/book/book_values.json)")
+    ap.add_argument("--ensemble", type=int, default=16, metavar="N",
+                    help="perturbed copies per campaign cell, N >= 16 (default 16): RMSE cells are median [p05–p95]")
     args = ap.parse_args(argv)
+    if args.ensemble < 16:
+        from obm_control.cli import CliError
+        raise CliError(f"--ensemble = {args.ensemble}: a report's intervals need N >= 16")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     book = rp.load_book(args.book)
@@ -70,8 +76,8 @@ def report_main(argv=None) -> int:
     tables = [rp.table_polytope(load_rig_params(), book), rp.table_gamma(designs, book), rp.table_mu(designs, book),
               rp.table_orders(designs, book), rp.table_muc(book)]
     with tempfile.TemporaryDirectory() as tmp:
-        robust, robust_table = campaign_rows("robust", args.from_dir, Path(tmp), args.workers)
-        resolution, _ = campaign_rows("resolution", args.from_dir, Path(tmp), args.workers)
+        robust, robust_table = campaign_rows("robust", args.from_dir, Path(tmp), args.workers, args.ensemble)
+        resolution, _ = campaign_rows("resolution", args.from_dir, Path(tmp), args.workers, args.ensemble)
     tables.append(rp.table_nominal(robust, "robust", "table_5_1", "Table 5.1 — nominal RMSE, attitude control",
                                    ("attitude_local", "attitude_global"), book))
     tables.append(rp.table_nominal(robust, "robust", "table_5_2", "Table 5.2 — nominal RMSE, position control",

@@ -34,14 +34,18 @@ def study_main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     ap.add_argument("--processes", type=int, metavar="N", help="worker processes (default: one per core)")
+    ap.add_argument("--ensemble", type=int, default=0, metavar="N",
+                    help="--table 6.3: also N perturbed copies per cell (rmse_median, rmse_p05, rmse_p95, ...)")
     args = ap.parse_args(argv)
+    if args.ensemble < 0:
+        raise CliError(f"--ensemble {args.ensemble} must be >= 0")
     if args.table is not None and args.table != "6.3":
         raise CliError(f"--table {args.table!r} is unknown; allowed: 6.3")
     if args.processes is not None and args.processes < 1:
         raise CliError(f"--processes {args.processes} must be >= 1")
     t0 = time.perf_counter()
     if args.table:
-        res = table_6_3(args.processes)
+        res = table_6_3(args.processes, ensemble=args.ensemble)
         text = format_table_6_3(res)
         plots = plot_table_6_3(res, args.plot) if args.plot else []
     elif args.compare_smci:

@@ -112,7 +112,7 @@ def test_optional_tables_are_detected_at_run_time(tmp_path, monkeypatch):
     monkeypatch.setattr(rp, "SCRIPTS", tmp_path)
     assert "Not available" in rp.table_smc().markdown()
     (tmp_path / "smc_study.py").write_text(
-        "import argparse, json\nap = argparse.ArgumentParser()\nap.add_argument('--table')\n"
+        "import argparse, json\nap = argparse.ArgumentParser()\nap.add_argument('--table')\nap.add_argument('--ensemble')\n"
         "ap.add_argument('--json', action='store_true')\na = ap.parse_args()\n"
         "print(json.dumps([{'controller': 'SMC-I', 'rmse': 0.0123456}]))\n")
     t = rp.table_smc()
@@ -373,7 +373,12 @@ def test_no_book_column_for_table_6_3_and_5_2_7():
         "SMC-RSSI, 0.0018° encoders, Ts = 1 ms: RMSE [deg; mm for position]",
         "K2j, 0.18° encoders, Ts = 10 ms: RMSE [deg; mm for position]",
         "K2j, 0.0018° encoders, Ts = 10 ms: RMSE [deg; mm for position]"]
-    assert smc.note == "Sampling periods differ: SMC-RSSI at Ts = 1 ms, K2j at Ts = 10 ms."
+    assert smc.note.endswith(" Sampling periods differ: SMC-RSSI at Ts = 1 ms, K2j at Ts = 10 ms.")
+    assert smc.note.startswith("**single run, no ensemble:**")
+    ens = [dict(c, ensemble_n=16, rmse_median=0.1, rmse_p05=0.09, rmse_p95=0.125) for c in smc_cells()]
+    t = rp.pivot_cells("table_6_3", "T", "c", ens)
+    assert all(r[3:] == ["0.1000 [0.09000–0.1250]"] * 4 for r in t.rows)
+    assert t.note.startswith("Each cell: median [p05–p95] over an ensemble of n = 16 runs")
     assert res.header[3] == "ideal encoder (0°): RMSE [deg; mm for position]"
 
 

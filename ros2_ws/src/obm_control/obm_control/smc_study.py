@@ -90,6 +90,10 @@ def run_job(j: dict) -> dict:
                      Ts=sc.Ts, check_Ts=False)
     else:
         sc = _scenario(j)
+    member = j["tags"].get("member")
+    if member is not None:                # an ensemble member (obm_control.ensemble)
+        from .ensemble import EnsembleSpec, member_scenarios
+        sc = member_scenarios(sc, EnsembleSpec(n=member + 1))[member]
     try:
         res = simulate(scenario=sc, nominal=nominal, law=law)
     except Exception as exc:          # a diverging run is a result of the study, not a crash of it
@@ -129,17 +133,30 @@ def run_jobs(jobs, processes: int | None = None) -> list[dict]:
 
 
 # ---------------------------------------------------------------- studies
-def table_6_3(processes: int | None = None) -> dict:
-    """Table 6.3: RMSE per problem × base motion × column (see :data:`TABLE_COLUMNS`)."""
+def table_6_3(processes: int | None = None, ensemble: int = 0) -> dict:
+    """Table 6.3: RMSE per problem × base motion × column (see :data:`TABLE_COLUMNS`).
+
+    With ``ensemble`` = N > 0 each cell also runs N perturbed copies (:mod:`obm_control.ensemble`) and
+    carries ``ensemble_n``, ``rmse_median``, ``rmse_p05``, ``rmse_p95``, ``rmse_min``, ``rmse_max``."""
+    from .ensemble import summarise
     jobs = []
     for p in PROBLEMS:
         for o in OSCILLATIONS:
             for col, (fam, Ts, res, tls) in TABLE_COLUMNS.items():
-                jobs.append(job(p, o, K2J[o] if fam == "K2j" else fam, Ts, res, tls, column=col))
-    cells = [{"problem": r["problem"], "oscillation": r["oscillation"], "column": r["tags"]["column"],
-              "rmse": r["rmse"], "rmse_unit": r["rmse_unit"], "sampling_period": r["Ts"],
-              "resolution_deg": r["resolution_deg"], "torque_limit_scale": r["torque_limit_scale"]}
-             for r in run_jobs(jobs, processes)]
+                for m in [None, *range(ensemble)]:
+                    jobs.append(job(p, o, K2J[o] if fam == "K2j" else fam, Ts, res, tls, column=col, member=m))
+    cells, members = [], {}
+    for r in run_jobs(jobs, processes):
+        key = (r["problem"], r["oscillation"], r["tags"]["column"])
+        if r["tags"]["member"] is not None:
+            members.setdefault(key, []).append(r["rmse"])
+            continue
+        cells.append({"problem": r["problem"], "oscillation": r["oscillation"], "column": r["tags"]["column"],
+                      "rmse": r["rmse"], "rmse_unit": r["rmse_unit"], "sampling_period": r["Ts"],
+                      "resolution_deg": r["resolution_deg"], "torque_limit_scale": r["torque_limit_scale"]})
+    if ensemble:
+        for c in cells:
+            c.update(summarise(members[(c["problem"], c["oscillation"], c["column"])]))
     return {"cells": cells}
 
 

@@ -493,13 +493,14 @@ def pivot_cells(key, title, command, cells: list) -> Table | None:
     for p, o in keys:
         unit = next((c.get("rmse_unit", "") for c in cells if c["problem"] == p and c["oscillation"] == o), "")
         t.rows.append([problem_label(p), osc_label(o), unit,
-                       *(f4(val[(p, o, c)]["rmse"]) if (p, o, c) in val else "—" for c in cols)])
+                       *(rmse_of(val[(p, o, c)]).text() if (p, o, c) in val else "—" for c in cols)])
     ts = {}
     for c in cells:
         if _num(c.get("sampling_period")) is not None:
             ts.setdefault(c["column"].split("_")[0], set()).add(c["sampling_period"])
     if len({x for v in ts.values() for x in v}) > 1:
-        t.note = "Sampling periods differ: " + ", ".join(
+        t.note = ensemble_note([rmse_of(c) for c in cells]).replace("; ratios are median/book", "") + " " + \
+            "Sampling periods differ: " + ", ".join(
             f"{fam} at Ts = {' / '.join(f'{1e3 * x:g}' for x in sorted(v))} ms" for fam, v in ts.items()) + "."
     return t
 
@@ -561,13 +562,13 @@ def table_muc(book: dict | None = None) -> Table:
 
 
 def table_smc() -> Table:
-    cmd = "scripts/smc_study.py --table 6.3 --json"
+    cmd = f"scripts/smc_study.py --table 6.3 --ensemble {SMC_ENSEMBLE} --json"
     h = _help("smc_study.py")
     if not h or "--table" not in h:
         return unavailable("table_6_3", "Table 6.3 — sliding-mode controllers", cmd,
                            "`scripts/smc_study.py` with `--table 6.3 --json` does not exist yet (SMC laws).")
     try:
-        data = _run_json([str(SCRIPTS / "smc_study.py"), "--table", "6.3", "--json"])
+        data = _run_json([str(SCRIPTS / "smc_study.py"), "--table", "6.3", "--ensemble", str(SMC_ENSEMBLE), "--json"])
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
         return unavailable("table_6_3", "Table 6.3 — sliding-mode controllers", cmd, f"the command failed: {exc}")
     title = "Table 6.3 — sliding-mode controllers"
@@ -598,6 +599,7 @@ def table_estimation() -> Table:
 # ------------------------------------------------------------------ campaign tables (5.1, 5.2, robustness, §5.2.7)
 #: ensemble columns of a campaign row (same unit as ``rmse``); ``ensemble_n`` = 0 or absent: no ensemble
 ENSEMBLE_KEYS = ("rmse_median", "rmse_p05", "rmse_p95")
+SMC_ENSEMBLE = 16          # perturbed copies per Table 6.3 cell
 SINGLE_RUN = "single run, no ensemble"
 
 
