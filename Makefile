@@ -11,7 +11,7 @@ SCENARIO ?= config/scenarios/default.yaml
 step = @printf 'setup: %s\n' "$(1)"; ( $(2) ) >>$(LOG) 2>&1 || { \
 	printf 'setup: FAILED: %s; last lines of %s:\n' "$(1)" "$(LOG)"; tail -n 40 $(LOG); exit 1; }
 
-.PHONY: setup run run-headless test test-ros-load bench designs clean
+.PHONY: setup run run-headless test test-fast test-ros-load bench designs clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,9 @@ run-headless: setup
 
 test: setup
 	$(PY) -m pytest -q tests
+
+test-fast: setup      # the inner loop: no ROS graphs, no slow tests (tests/conftest.py markers)
+	$(PY) -m pytest -q -m "not ros_graph and not slow" tests
 
 ROS_TESTS := tests/test_ros_graph.py tests/test_replay_bag.py tests/test_rig_intruder.py tests/test_fault_study.py
 

@@ -34,3 +34,25 @@ def node_ctx(monkeypatch, request):
     rclpy.init(context=c, domain_id=did)
     yield c
     c.try_shutdown()
+
+
+# ------------------------------------------------------------------ markers (make test-fast)
+#: test files that start ROS graphs (nodes in processes or threads, DDS discovery): not in test-fast
+ROS_GRAPH_FILES = {"test_ros_graph.py", "test_ros_smc.py", "test_replay_bag.py", "test_rig_intruder.py",
+                   "test_fault_study.py", "test_cli_graph.py", "test_msgs_network.py", "test_msgs_bag_rosbags.py"}
+#: single tests of more than ~10 s on an idle 2-core machine (in `make test`, not in `make test-fast`)
+SLOW_TESTS = ("test_msgs_bag_metadata.py::test_metadata_yaml_round_trips_any_string",
+              "test_law_smc.py::test_1khz_closed_loops_fine_encoders_all_nominal_scenarios",
+              "test_smc_study.py::", "test_smc_stability.py::test_cli_json_and_bad_set",
+              "test_cli_errors.py::", "test_bench.py::", "test_design_files.py::test_F_search",
+              "test_design_mu_files.py::", "test_campaign.py::", "test_campaign_tune.py::",
+              "test_estimation_study.py::", "test_fuzz_readers.py::", "test_control_scenario.py::test_cli")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        name = Path(str(item.fspath)).name
+        if name in ROS_GRAPH_FILES:
+            item.add_marker(pytest.mark.ros_graph)
+        if any(f"{name}::{item.name}".startswith(s) for s in SLOW_TESTS):
+            item.add_marker(pytest.mark.slow)

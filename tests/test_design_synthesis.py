@@ -56,7 +56,8 @@ def test_gamma_is_the_closed_loop_hinf_norm(designs, name):
     assert np.max(np.linalg.eigvals(cl.A).real) < 0
     assert d.gamma == pytest.approx(hinf_norm_bruinsma(cl), rel=1e-5)
     assert d.gamma_opt < d.gamma <= d.gamma_bound * (1 + 1e-9)
-    assert d.gamma_bound == pytest.approx((1 + syn.DEFAULT_MARGIN) * d.gamma_opt)
+    g = (1 + syn.DEFAULT_MARGIN) * d.gamma_opt           # rounded up to 4 significant digits
+    assert g <= d.gamma_bound < g + 10.0 ** (np.floor(np.log10(g)) - 3) and float(f"{d.gamma_bound:.4g}") == d.gamma_bound
 
 
 @pytest.mark.parametrize("name", ["K12", "K21"])
@@ -135,3 +136,33 @@ def test_parse_name():
     assert syn.parse_name("K23") == ("2", "bretschneider")
     with pytest.raises(ValueError, match="K11"):
         syn.parse_name("K1b2")
+
+
+def test_round_up_sig():
+    assert syn.round_up_sig(0.5342859774827957) == 0.5343
+    assert syn.round_up_sig(0.5343) == 0.5343 and syn.round_up_sig(1.0) == 1.0
+    assert syn.round_up_sig(0.09999999) == 0.1 and syn.round_up_sig(123456.0) == 123500.0
+
+
+def test_ss_balance_keeps_the_transfer_function_and_scales_the_realisation():
+    """Balancing K22 (an unbalanced realisation: a random diagonal similarity of 10^±4 applied first)
+    changes its frequency response by no more than the badly scaled input's own rounding (1e-8), and brings the spread of the
+    off-diagonal magnitudes of [A B; C 0] down by orders of magnitude; T is a power of two per state."""
+    import control
+    d = syn.design_siso("K22")
+    K = d.K
+    t = 10.0 ** np.random.default_rng(0).uniform(-4, 4, K.nstates)
+    Ku = control.ss(np.diag(1 / t) @ K.A @ np.diag(t), np.diag(1 / t) @ K.B, K.C @ np.diag(t), K.D)
+    Kb = syn.ss_balance(Ku)
+    w = np.logspace(-2, 2.5, 200)
+    a, b = np.asarray(Ku(1j * w)).ravel(), np.asarray(Kb(1j * w)).ravel()
+    assert np.max(np.abs(a - b) / np.abs(a)) < 1e-8
+
+    def decades(S):
+        M = np.block([[np.asarray(S.A), np.asarray(S.B)], [np.asarray(S.C), np.zeros((1, 1))]])
+        v = np.abs(M[(M != 0) & ~np.eye(M.shape[0], dtype=bool)])
+        return np.log10(v.max() / v.min())
+    assert decades(Kb) < decades(Ku) - 4
+    ratio = np.asarray(Kb.B).ravel() / np.asarray(Ku.B).ravel()
+    nz = np.asarray(Ku.B).ravel() != 0
+    assert np.allclose(np.log2(1 / ratio[nz]), np.round(np.log2(1 / ratio[nz])))
