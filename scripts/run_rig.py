@@ -5,10 +5,12 @@
                        [--base-source encoder|estimator] [--bag PATH] [--layout single-process|multi-process]
                        [--executor events|single|multi] [--params FILE] [--domain-id N]
                        [--sampling-period S] [--torque-limit-scale X] [--network localhost|subnet]
-                       [--realtime-priority P] [--json]
+                       [--realtime-priority P] [--ensemble N] [--json]
 
 The metrics are recomputed from the finished bag (as scripts/analyze_bag.py does). SIGINT/SIGTERM
-stop the run and finalise the bag.
+stop the run and finalise the bag. ``--ensemble N`` (lockstep) then runs N perturbed copies of the
+scenario (obm_control.ensemble), one graph and one bag each (``<bag>-memberNN.mcap``), and adds
+rmse_median, rmse_p05, rmse_p95, rmse_min, rmse_max beside the unperturbed rmse.
 """
 from __future__ import annotations
 
@@ -41,18 +43,29 @@ def rig_main(argv=None) -> int:
     ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
                     help="realtime, opt-in: SCHED_FIFO priority P for the rig (P+1 for the plant's sampling thread; "
                          "needs CAP_SYS_NICE); default 0 = normal scheduling")
+    ap.add_argument("--ensemble", type=int, metavar="N",
+                    help="lockstep: also run N perturbed copies (one graph and bag each) and report the RMSE spread")
     args = ap.parse_args(argv)
+    if args.ensemble is not None and (args.ensemble < 1 or args.mode != "lockstep"):
+        from obm_control.cli import CliError
+        raise CliError(f"--ensemble = {args.ensemble}: needs N >= 1 and --mode lockstep")
     params_file = args.params or config_dir() / "nodes" / "rig.yaml"
     if args.params or params_file.is_file():          # (the graph runs without the default file too)
         check_parameter_file(params_file)
     scenario, tmp = scenario_with_overrides(args.scenario, args.sampling_period, args.torque_limit_scale)
-    graph = RigGraph(GraphOptions(scenario=scenario, mode=args.mode, duration=args.duration,
-                                  controller=args.controller, base_source=args.base_source,
-                                  bag=args.bag, layout=args.layout,
-                                  executor=args.executor, params_file=args.params, domain_id=args.domain_id,
-                                  network=args.network, realtime_priority=args.realtime_priority))
+    opts = GraphOptions(scenario=scenario, mode=args.mode, duration=args.duration,
+                        controller=args.controller, base_source=args.base_source,
+                        bag=args.bag, layout=args.layout,
+                        executor=args.executor, params_file=args.params, domain_id=args.domain_id,
+                        network=args.network, realtime_priority=args.realtime_priority)
+    graph = RigGraph(opts)
     try:
         m = graph.run()
+        if args.ensemble:
+            from obm_control.ensemble import EnsembleSpec
+            from obm_control.graph.ensemble import run_graph_ensemble
+            m.update(run_graph_ensemble(opts=opts, scenario=graph.scenario, spec=EnsembleSpec(n=args.ensemble),
+                                        bag=graph.bag_path))
     finally:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
@@ -88,6 +101,10 @@ def print_summary(m: dict) -> None:
     if m.get("torque_limit_scale", 1.0) != 1.0:
         print(f"torque      limits scaled x{m['torque_limit_scale']:g} (study setting, not the motors)")
     print(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+    if "ensemble_n" in m:
+        from obm_control.ensemble import format_interval
+        print(f"ensemble    {format_interval(m)} {m['rmse_unit']}  (median [p05–p95] of {m['ensemble_n']} perturbed "
+              f"lockstep runs; bags {m['ensemble_bags'][0]} …)")
     print(f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m;  saturated "
           f"{100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} %")
     rtf = m.get("real_time_factor")

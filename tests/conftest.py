@@ -39,7 +39,8 @@ def node_ctx(monkeypatch, request):
 # ------------------------------------------------------------------ markers (make test-fast)
 #: test files that start ROS graphs (nodes in processes or threads, DDS discovery): not in test-fast
 ROS_GRAPH_FILES = {"test_ros_graph.py", "test_ros_smc.py", "test_replay_bag.py", "test_rig_intruder.py",
-                   "test_fault_study.py", "test_cli_graph.py", "test_msgs_network.py", "test_msgs_bag_rosbags.py"}
+                   "test_fault_study.py", "test_cli_graph.py", "test_msgs_network.py", "test_msgs_bag_rosbags.py",
+                   "test_ros_ensemble.py"}
 #: single tests of more than ~10 s on an idle 2-core machine (in `make test`, not in `make test-fast`)
 SLOW_TESTS = ("test_msgs_bag_metadata.py::test_metadata_yaml_round_trips_any_string",
               "test_law_smc.py::test_1khz_closed_loops_fine_encoders_all_nominal_scenarios",
