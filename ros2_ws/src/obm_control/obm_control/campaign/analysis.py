@@ -39,15 +39,22 @@ def _order(values, order):
     return sorted(values, key=lambda v: (order.index(v) if v in order else len(order), v))
 
 
+def rmse_value(row: dict) -> float:
+    """A row's RMSE figure: the ensemble median when the row has one (``ensemble_n`` > 0), else ``rmse``."""
+    if row.get("ensemble_n") and row.get("rmse_median") is not None:
+        return float(row["rmse_median"])
+    return float(row["rmse"])
+
+
 def worst_and_mean(rows, by=("problem", "controller")) -> dict:
-    """{group: {'worst', 'mean', 'n', 'unit', 'worst_at'}} of RMSE over the rows of each group."""
+    """{group: {'worst', 'mean', 'n', 'unit', 'worst_at'}} of RMSE (:func:`rmse_value`) over the rows of each group."""
     groups = defaultdict(list)
     for r in rows:
         groups[tuple(r[k] for k in by)].append(r)
     out = {}
     for key, rs in groups.items():
-        worst = max(rs, key=lambda r: r["rmse"])
-        out[key] = {"worst": worst["rmse"], "mean": math.fsum(r["rmse"] for r in rs) / len(rs), "n": len(rs),
+        worst = max(rs, key=rmse_value)
+        out[key] = {"worst": rmse_value(worst), "mean": math.fsum(map(rmse_value, rs)) / len(rs), "n": len(rs),
                     "unit": worst["rmse_unit"],
                     "worst_at": {k: worst.get(k) for k in ("oscillation", "payload_width_mm") if k in worst}}
     return dict(sorted(out.items(), key=lambda kv: tuple(
@@ -63,8 +70,9 @@ def save(fig, path: Path) -> Path:
 
 
 def plot_campaign(table, outdir) -> list[Path]:
-    """RMSE vs payload width (per problem, one panel per oscillation), heat maps width × controller,
-    worst-case and mean RMSE per controller. Returns the PNG paths."""
+    """RMSE vs payload width (per problem, one panel per oscillation; ensemble medians with their
+    [p05, p95] band where the rows have ensembles), heat maps width × controller, worst-case and
+    mean RMSE per controller. Returns the PNG paths."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -83,13 +91,18 @@ def plot_campaign(table, outdir) -> list[Path]:
         for ax, osc in zip(axes[0], oscs):
             sub = [r for r in pr if r.get("oscillation", "") == osc]
             for ctrl in sorted({r["controller"] for r in sub}, key=controller_key):
-                pts = sorted((r["payload_width_mm"], r["rmse"]) for r in sub if r["controller"] == ctrl)
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", ms=3, label=ctrl)
+                rs = sorted((r for r in sub if r["controller"] == ctrl), key=lambda r: r["payload_width_mm"])
+                line, = ax.plot([r["payload_width_mm"] for r in rs], [rmse_value(r) for r in rs], "o-", ms=3,
+                                label=ctrl)
+                if all(r.get("ensemble_n") and r.get("rmse_p05") is not None for r in rs):   # [p05, p95] band
+                    ax.fill_between([r["payload_width_mm"] for r in rs], [r["rmse_p05"] for r in rs],
+                                    [r["rmse_p95"] for r in rs], color=line.get_color(), alpha=0.15, lw=0)
             ax.set_title(f"{prob}, {osc}")
             ax.set_xlabel("payload width [mm]")
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7)
-        axes[0][0].set_ylabel(f"RMSE [{unit}]")
+        ens = any(r.get("ensemble_n") for r in pr)
+        axes[0][0].set_ylabel(f"RMSE {'median, band p05–p95 ' if ens else ''}[{unit}]")
         fig.tight_layout()
         paths.append(save(fig, out / f"rmse_vs_width_{prob}.png"))
 
@@ -100,7 +113,7 @@ def plot_campaign(table, outdir) -> list[Path]:
             widths = sorted({r["payload_width_mm"] for r in sub})
             Z = np.full((len(ctrls), len(widths)), np.nan)
             for r in sub:
-                Z[ctrls.index(r["controller"]), widths.index(r["payload_width_mm"])] = r["rmse"]
+                Z[ctrls.index(r["controller"]), widths.index(r["payload_width_mm"])] = rmse_value(r)
             im = ax.imshow(Z, aspect="auto", cmap="viridis", origin="lower")
             ax.set_yticks(range(len(ctrls)), ctrls)
             ax.set_xticks(range(len(widths)), [f"{w:g}" for w in widths], fontsize=7)
