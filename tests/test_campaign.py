@@ -113,21 +113,73 @@ SLOW = {  # per-sample path (estimator base source): slow enough to be killed ha
 }
 
 
+HANG = 300.0   # s: bounds a wait only; exceeded by a hung campaign, never by a slow machine
+
+
+def part_ids(out):
+    """cell_ids of the whole part files in ``out`` (a half-written part is a hidden .tmp file)."""
+    parts = sorted((out / "parts").glob("part-*.parquet")) if (out / "parts").is_dir() else []
+    return [c for f in parts for c in pq.read_table(f, columns=["cell_id"]).column("cell_id").to_pylist()]
+
+
+def wait_for_parts(proc, out, n, timeout=HANG):
+    """Poll until the running campaign has stored ``n`` part files; fails if it exits first."""
+    deadline = time.monotonic() + timeout
+    while not ((out / "parts").is_dir() and len(list((out / "parts").glob("part-*.parquet"))) >= n):
+        assert proc.poll() is None, f"campaign exited ({proc.returncode}) before storing {n} parts"
+        assert time.monotonic() < deadline, f"no {n} parts within {timeout} s: campaign hung"
+        time.sleep(0.01)                          # polling the directory
+
+
+def _state(pid):
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return "X"
+
+
+def _group(pgid):
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[2]) == pgid:
+                    pids.append(int(d.name))
+            except (FileNotFoundError, ProcessLookupError, IndexError, ValueError):
+                pass
+    return pids
+
+
+def stop_group(pid, group=True, timeout=HANG):
+    """SIGSTOP ``pid`` (its whole process group if ``group``) and wait until the kernel has stopped
+    every process of it: from then on nothing more is written."""
+    if group:
+        os.killpg(pid, signal.SIGSTOP)
+    else:
+        os.kill(pid, signal.SIGSTOP)
+    deadline = time.monotonic() + timeout
+    while not all(_state(q) in "TtZX" for q in (_group(pid) if group else [pid])):
+        assert time.monotonic() < deadline, "SIGSTOP not taken"
+        time.sleep(0.005)
+
+
 def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
     p = write(tmp_path, SLOW)
     out = tmp_path / "killed"
     proc = subprocess.Popen(CAMPAIGN + [str(p), "--out", str(out), "--workers", "1", "--chunk", "1", "--no-progress"],
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if len(list((out / "parts").glob("part-*.parquet"))) >= 4 if (out / "parts").is_dir() else False:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "campaign finished before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    try:
+        wait_for_parts(proc, out, 2)
+        stop_group(proc.pid)                      # frozen: the parts on disk are all it will ever write
+        seen = part_ids(out)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
     partial = Store(out).read()
-    assert 4 <= partial.num_rows < 20 and not (out / "results.parquet").exists()
+    # every part stored before the kill is kept, whole; nothing else: a kill loses no finished row
+    assert sorted(partial.column("cell_id").to_pylist()) == sorted(seen)
+    assert 2 <= partial.num_rows < 20 and not (out / "results.parquet").exists()
     r = subprocess.run(CAMPAIGN + [str(p), "--out", str(out), "--resume", "--json", "--no-progress"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -177,17 +229,24 @@ def test_sigterm_keeps_finished_rows(tmp_path):
     out = tmp_path / "term"
     proc = subprocess.Popen(CAMPAIGN + [str(p), "--out", str(out), "--workers", "2", "--chunk", "1", "--no-progress"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        if (out / "parts").is_dir() and len(list((out / "parts").glob("part-*.parquet"))) >= 2:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "campaign finished before it could be stopped"
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    try:
+        wait_for_parts(proc, out, 2)
+        stop_group(proc.pid, group=False)         # the parent (it alone writes parts) frozen, then signalled
+        seen = part_ids(out)
+        proc.send_signal(signal.SIGTERM)          # pending until SIGCONT: handled at once on resuming
+        os.kill(proc.pid, signal.SIGCONT)
+        _, err = proc.communicate(timeout=HANG)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 130 and "--resume" in err
     stored = Store(out).read()
-    assert 2 <= stored.num_rows < 20
+    ids = stored.column("cell_id").to_pylist()
+    # the rows stored before the signal are kept; it stops at once (at most the part being written
+    # when the signal came is added), and a part file is whole or absent
+    assert set(seen) <= set(ids) and len(ids) <= len(seen) + 1 and len(ids) < 20
+    assert sorted(ids) == sorted(part_ids(out))
     r = subprocess.run(CAMPAIGN + [str(p), "--out", str(out), "--resume", "--json", "--no-progress"],
                        capture_output=True, text=True)
     assert r.returncode == 0 and json.loads(r.stdout)["n_runs"] == 20 - stored.num_rows

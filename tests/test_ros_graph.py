@@ -14,6 +14,22 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 _ids = itertools.count()
+# s: bounds a wait (a lockstep command, a start-up, a handshake) that only a hung machine exceeds;
+# never the quantity a test checks
+HANG = 30.0
+
+
+def wait_until(cond, what, timeout=HANG, poll=0.005, progress=None):
+    """Poll ``cond`` until true; AssertionError after ``timeout`` s (a hang, not a slow machine).
+    With ``progress`` (a callable, e.g. the plant's sample index) the deadline restarts whenever its
+    value changes: only ``timeout`` s without any progress fail."""
+    deadline = time.monotonic() + timeout
+    mark = progress() if progress is not None else None
+    while not cond():
+        if progress is not None and progress() != mark:
+            mark, deadline = progress(), time.monotonic() + timeout
+        assert time.monotonic() < deadline, f"no progress for {timeout} s waiting for {what}"
+        time.sleep(poll)
 
 
 @pytest.fixture
@@ -55,15 +71,15 @@ def payloads(path, skip=("/diagnostics",)):
 def test_lockstep_single_process_equals_headless_and_is_deterministic(tmp_path, domain_id):
     from obm_control.graph import run_graph
     ref = headless(None, duration=12.0)
-    # generous command timeout: a loaded CI machine must not turn a slow sample into a missed period
-    m1 = run_graph(duration=12.0, bag=str(tmp_path / "a.mcap"), domain_id=domain_id, command_timeout=5.0)
+    # the command timeout only bounds a hang: a slow sample on a loaded machine is never a missed period
+    m1 = run_graph(duration=12.0, bag=str(tmp_path / "a.mcap"), domain_id=domain_id, command_timeout=HANG)
     assert_same_log(ref.log, bag_log(tmp_path / "a.mcap")["log"])
     assert m1["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
     assert m1["watchdog_trips"] == 0 and m1["missed_periods"] == 0
     assert m1["message_counts"]["/obm/joint_states"] == 1201
     # a second run: byte-identical payloads on every topic but the wall-clock diagnostics
     run_graph(duration=12.0, bag=str(tmp_path / "b.mcap"), domain_id=domain_id, executor="single",
-              command_timeout=5.0)
+              command_timeout=HANG)
     pa, pb = payloads(tmp_path / "a.mcap"), payloads(tmp_path / "b.mcap")
     assert pa.keys() == pb.keys() and len(pa) >= 7
     cmd = "/obm/joint_command"          # tagged with each run's own key (command_auth): compare the rest
@@ -86,7 +102,7 @@ def test_lockstep_multi_process_equals_headless(tmp_path, domain_id):
     from obm_control.graph import run_graph
     ref = headless("position_global_double", duration=6.0)
     m = run_graph(scenario="position_global_double", duration=6.0, layout="multi-process",
-                  bag=str(tmp_path / "m.mcap"), domain_id=domain_id, command_timeout=5.0)
+                  bag=str(tmp_path / "m.mcap"), domain_id=domain_id, command_timeout=HANG)
     assert_same_log(ref.log, bag_log(tmp_path / "m.mcap")["log"])
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
 
@@ -100,7 +116,7 @@ def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
     import yaml
     path.write_text(yaml.safe_dump(sc.to_dict()))
     ref = simulate(scenario=load_scenario(str(path)))
-    run_graph(scenario=str(path), bag=str(tmp_path / "e.mcap"), domain_id=domain_id, command_timeout=5.0)
+    run_graph(scenario=str(path), bag=str(tmp_path / "e.mcap"), domain_id=domain_id, command_timeout=HANG)
     run = bag_log(tmp_path / "e.mcap")
     assert_same_log(ref.log, run["log"])
     np.testing.assert_allclose(run["base_estimate"][:, 0], ref.log["qb_ctrl"], atol=1e-12)
@@ -114,8 +130,13 @@ def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
 
     def swap(graph):
         ctx = graph.nodes["controller_node"].context
-        while graph.nodes["plant_node"].k < 1100:          # t = 11 s, after the step at 10 s
-            time.sleep(0.005)
+        plant, ctrl = graph.nodes["plant_node"], graph.nodes["controller_node"]
+        try:                                               # t = 11 s, after the step at 10 s
+            wait_until(lambda: plant.k >= 1100 or plant.done, "sample 1100", progress=lambda: plant.k)
+        except AssertionError as exc:
+            results["error"] = str(exc)
+            return
+        results["k_request"] = plant.k
         results["unknown"] = set_parameters({"controller.type": "lqg"}, context=ctx)
         results["missing"] = set_parameters({"controller.type": "hinf", "controller.design": "/no/such.json"},
                                             context=ctx)
@@ -123,9 +144,17 @@ def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
         bad.write_text("{not json")
         results["corrupt"] = set_parameters({"controller.type": "hinf", "controller.design": str(bad)}, context=ctx)
         results["ok"] = set_parameters({"controller.type": "hinf", "controller.design": "K22"}, context=ctx)
+        try:
+            wait_until(lambda: ctrl.switches >= 1 or plant.done, "the switch", progress=lambda: plant.k)
+        except AssertionError as exc:
+            results["error"] = str(exc)
+        results["k_switched"] = plant.k
 
     m = run_graph(duration=20.0, bag=str(tmp_path / "s.mcap"), domain_id=domain_id, during_run=swap,
-                  node_params={"plant_node": {"command_timeout": 5.0}})
+                  node_params={"plant_node": {"command_timeout": HANG}})
+    assert "error" not in results, results
+    print("swap requested at sample", results["k_request"], "switched by sample", results["k_switched"])
+    assert 1100 <= results["k_request"] <= results["k_switched"] < 2000     # during the run, after the step
     assert results["ok"][0][0] is True
     for key in ("unknown", "missing", "corrupt"):
         ok, reason = results[key][0]
@@ -139,15 +168,19 @@ def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
 
 
 class _Responder:
-    """A stand-in controller: answers the plant with scripted commands (in-process)."""
+    """A stand-in controller: answers the plant with scripted commands (in-process). A sample the
+    script does not answer (None) is counted and ``on_decline`` is called: the test's event that the
+    sample's command deadline has passed."""
 
-    def __init__(self, ctx, script):
+    def __init__(self, ctx, script, on_decline=None):
         import rclpy.node
         from obm_msgs_py import convert, topics
         from obm_msgs_py.qos import publisher_qos, subscription_qos
         self.node = rclpy.node.Node("fake_controller", context=ctx)
         self.convert = convert
         self.script = script
+        self.on_decline = on_decline
+        self.received, self.sent, self.declined = [], 0, 0
         self.pub = self.node.create_publisher(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
                                               publisher_qos(topics.JOINT_COMMAND))
         self.node.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES, self.on,
@@ -157,29 +190,67 @@ class _Responder:
         from sensor_msgs.msg import JointState
         js = self.convert.parse_joint_states(msg)
         k = round(js.t_ns / 1e7)
+        self.received.append(k)
         effort = self.script(k)
-        if effort is None:
-            return                                     # stops answering
+        if effort is None:                             # stops answering
+            self.declined += 1
+            if self.on_decline is not None:
+                self.on_decline()
+            return
         cmd = JointState()
         cmd.header.stamp = msg.header.stamp
         cmd.name = ["q1", "q2"]
         cmd.effort = list(effort)
         self.pub.publish(cmd)
+        self.sent += 1
 
 
-def _spin_plant(ctx, script, duration=3.0, **params):
+class _TestClock:
+    """``time`` for plant_node: its monotonic clock, moved on by the test. The plant measures its
+    lockstep command deadline with it, so a sample times out exactly when the test says it has
+    (``expire``) and never because the machine was slow (``command_timeout`` is then HANG)."""
+
+    def __init__(self):
+        self.offset = 0.0
+
+    def monotonic(self):
+        return time.monotonic() + self.offset
+
+    def expire(self, seconds):
+        self.offset += seconds
+
+
+def _spin_plant(ctx, monkeypatch, script, duration=3.0, **params):
+    """Run a plant node against a _Responder, every count decided by the test: the plant starts once
+    its samples reach the responder and the responder's commands reach the plant (both matched), an
+    answered sample never times out (command_timeout HANG), a declined one times out at once (the
+    responder expires its deadline on the plant's clock)."""
+    import obm_plant.plant_node as plant_node
+    from rclpy.parameter import Parameter
+
     from obm_msgs_py.nodeutil import make_executor, overrides
-    from obm_plant.plant_node import PlantNode
-    plant = PlantNode(context=ctx, parameter_overrides=overrides(
-        {"duration": duration, "settle_time": 0.1, "command_timeout": 0.01, "watchdog_periods": 5, **params}))
-    fake = _Responder(ctx, script)
+    clock = _TestClock()
+    monkeypatch.setattr(plant_node, "time", clock)
+    plant = plant_node.PlantNode(context=ctx, parameter_overrides=overrides(
+        {"duration": duration, "autostart": False, "settle_time": 0.0, "command_timeout": HANG,
+         "watchdog_periods": 5, **params}))
+    fake = _Responder(ctx, script, on_decline=lambda: clock.expire(2 * plant.cfg["command_timeout"]))
     ex = make_executor("events", ctx)
     ex.add_node(plant)
     ex.add_node(fake.node)
-    deadline = time.monotonic() + 60
-    while not plant.done and time.monotonic() < deadline:
-        ex.spin_once(timeout_sec=0.05)
-    return plant
+
+    def spin_while(busy, what, progress=lambda: None):
+        deadline, mark = time.monotonic() + HANG, progress()
+        while busy():
+            if progress() != mark:                     # only HANG s without a new sample fail
+                mark, deadline = progress(), time.monotonic() + HANG
+            assert time.monotonic() < deadline, f"no progress for {HANG} s waiting for {what}"
+            ex.spin_once(timeout_sec=0.05)
+    spin_while(lambda: plant.pub_joint.get_subscription_count() < 1 or fake.pub.get_subscription_count() < 1,
+               "the responder and the plant to match both ways")
+    plant.set_parameters([Parameter("start", value=True)])
+    spin_while(lambda: not plant.done, "the end of the run", progress=lambda: plant.k)
+    return plant, fake
 
 
 @pytest.fixture
@@ -191,22 +262,28 @@ def ctx(domain_id):
     c.try_shutdown()
 
 
-def test_bad_commands_rejected_or_saturated(ctx):
+def test_bad_commands_rejected_or_saturated(ctx, monkeypatch):
     def script(k):
         return {10: [float("nan"), 0.0], 11: [0.0, float("inf")], 12: [0.0], 13: [5.0, -5.0]}.get(k, [0.0, 0.0])
-    plant = _spin_plant(ctx, script, duration=1.0)
+    plant, fake = _spin_plant(ctx, monkeypatch, script, duration=1.0)
     s = plant.status()
     assert plant.done and not plant.error and plant.k == 100
+    assert fake.received == list(range(101)) and fake.sent == 101          # each sample answered once
     assert s["commands_rejected_nonfinite"] == 2 and s["commands_rejected_length"] == 1
-    assert s["commands_saturated"] == 1
+    assert s["commands_saturated"] == 1 and s["commands_accepted"] == fake.sent - 3
+    assert s["missed_periods"] == 3 and s["stale_commands"] == 0            # a rejected command is a miss
+    assert s["watchdog_trips"] == 0
     assert np.all(np.isfinite(plant.plant.x))
 
 
-def test_watchdog_trips_and_run_continues(ctx):
-    plant = _spin_plant(ctx, lambda k: [0.01, 0.001] if k < 50 else None, duration=1.0, command_timeout=0.05)
+def test_watchdog_trips_and_run_continues(ctx, monkeypatch):
+    plant, fake = _spin_plant(ctx, monkeypatch, lambda k: [0.01, 0.001] if k < 50 else None, duration=1.0)
     s = plant.status()
-    assert plant.done and plant.k == 100                      # the run went on to the end
-    assert s["watchdog_trips"] == 1 and s["missed_periods"] == 51
+    assert plant.done and not plant.error and plant.k == 100  # the run went on to the end
+    assert fake.received == list(range(101)) and (fake.sent, fake.declined) == (50, 51)
+    # one missed period per unanswered sample (k = 50 ... 100), none for an answered one
+    assert s["missed_periods"] == fake.declined and s["commands_accepted"] == fake.sent
+    assert s["watchdog_trips"] == 1 and s["stale_commands"] == 0
     np.testing.assert_array_equal(plant.tau, [0.0, 0.0])      # safe state
 
 
@@ -220,10 +297,16 @@ def _run_rig_proc(tmp_path, domain_id, *args):
 def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
     from obm_msgs_py.bag import flushed_count
     bag = tmp_path / "int.mcap"
-    p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "60")
-    deadline = time.monotonic() + 120.0   # interrupt once samples are on disk (start-up is slow under load)
-    while time.monotonic() < deadline and p.poll() is None and flushed_count(bag, "/obm/ground_truth") < 100:
-        time.sleep(0.1)
+    # the run is longer than any wait here: it ends by the signal only
+    p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "600")
+    try:                                  # interrupt once samples are on disk (start-up is slow under load)
+        wait_until(lambda: p.poll() is not None or flushed_count(bag, "/obm/ground_truth") >= 100,
+                   "100 samples in the bag", timeout=10 * HANG, poll=0.1)
+    except AssertionError:
+        p.kill()
+        p.communicate()
+        raise
+    assert p.poll() is None, "run_rig.py ended before the signal: " + p.communicate()[1]
     p.send_signal(sig)
     p.communicate(timeout=60)
     if sig != signal.SIGKILL:
@@ -262,7 +345,7 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     import json
 
     from obm_control.graph import run_graph
-    m = run_graph(duration=3.0, bag=str(tmp_path / "r.mcap"), domain_id=domain_id)
+    m = run_graph(duration=3.0, bag=str(tmp_path / "r.mcap"), domain_id=domain_id, command_timeout=HANG)
     a = subprocess.run([sys.executable, str(ROOT / "scripts/analyze_bag.py"), str(tmp_path / "r.mcap"), "--json",
                         "--plot", str(tmp_path / "fig")], capture_output=True, text=True, env=dict(os.environ))
     assert a.returncode == 0, a.stderr
@@ -279,11 +362,15 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     from obm_estimation.estimator_node import EstimatorNode
     from obm_msgs_py import convert, topics
     from obm_msgs_py.nodeutil import make_executor, overrides
+    from obm_msgs_py.qos import subscription_qos
     from replay_bag import replay
     est = EstimatorNode(context=ctx, parameter_overrides=overrides({}))
     got = []
+    # the loop's own queue depth (1000 > 301): the estimator may answer a burst of queued gyro samples
+    # before this callback runs (a depth of 100 lost 112 of 301 estimates on a loaded machine)
     est.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
-                            lambda msg: got.append(convert.parse_base_estimate(msg)), 100)
+                            lambda msg: got.append(convert.parse_base_estimate(msg)),
+                            subscription_qos(topics.BASE_ESTIMATE))
     ex = make_executor("events", ctx)
     ex.add_node(est)
     import threading
@@ -292,9 +379,9 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     th.start()
     try:
         counts = replay(tmp_path / "r.mcap", rate=20.0, topic_names=[topics.GYRO], context=ctx)
-        deadline = time.monotonic() + 60.0            # every gyro sample is acknowledged: wait for its estimate
-        while len(got) < counts[topics.GYRO] and time.monotonic() < deadline:
-            time.sleep(0.01)
+        # every gyro sample is acknowledged: wait for its estimate (the deadline only bounds a hang)
+        wait_until(lambda: len(got) >= counts[topics.GYRO], "an estimate per replayed gyro sample",
+                   poll=0.01, progress=lambda: len(got))
     finally:
         stop.set()
         th.join()
@@ -304,22 +391,47 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     np.testing.assert_array_equal([g.qb for g in got], recorded[:, 0])
 
 
+def _flushed_status(bag, name):
+    """Key/values of the last /diagnostics status of node ``name`` in the bag on disk so far ({} if none)."""
+    from obm_msgs_py.bag import BagFileError, BagReader
+    last = {}
+    try:
+        with BagReader(bag) as r:
+            for m in r.messages("/diagnostics"):
+                for st in m.message.status:
+                    if st.name == name:
+                        last = {kv.key: kv.value for kv in st.values}
+    except (BagFileError, OSError):
+        pass
+    return last
+
+
 def test_set_controller_cli_against_a_running_rig(tmp_path, domain_id):
     """scripts/set_controller.py from another process: accepted swap, rejected unknown law."""
     import json
+
+    from obm_msgs_py.bag import flushed_count
     bag = tmp_path / "cli.mcap"
-    p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "40", "--json")
+    # longer than any wait here: the run ends by the SIGINT below, after the handshakes
+    p = _run_rig_proc(tmp_path, domain_id, "--bag", str(bag), "--mode", "realtime", "--duration", "600", "--json")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     cli = [sys.executable, str(ROOT / "scripts/set_controller.py")]
+    ok = bad = None
     try:
-        time.sleep(6.0)
-        ok = subprocess.run(cli + ["K22", "--timeout", "20"], capture_output=True, text=True, env=env)
-        bad = subprocess.run(cli + ["hinf", "--design", "/no/such/design.json", "--timeout", "20"],
-                             capture_output=True, text=True, env=env)
-        time.sleep(1.0)
+        # the rig is running: its samples are in the bag (start-up is slow under load)
+        wait_until(lambda: p.poll() is not None or flushed_count(bag, "/obm/ground_truth") > 0,
+                   "the rig's first samples in the bag", timeout=10 * HANG, poll=0.1)
+        if p.poll() is None:
+            ok = subprocess.run(cli + ["K22", "--timeout", str(HANG)], capture_output=True, text=True, env=env)
+            bad = subprocess.run(cli + ["hinf", "--design", "/no/such/design.json", "--timeout", str(HANG)],
+                                 capture_output=True, text=True, env=env)
+        if ok is not None and ok.returncode == 0:   # the law took over: its diagnostics say so, on disk
+            wait_until(lambda: p.poll() is not None or _flushed_status(bag, "controller_node").get("switches") == "1",
+                       "the controller's diagnostics after the switch", timeout=2 * HANG, poll=0.1)
     finally:
         p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=60)
+        out, err = p.communicate(timeout=4 * HANG)
+    assert ok is not None, "run_rig.py ended before the swap: " + err
     assert ok.returncode == 0 and ok.stdout.startswith("accepted"), ok.stdout + ok.stderr
     assert bad.returncode == 1 and "rejected" in bad.stdout and "does not exist" in bad.stdout
     m = json.loads(out)

@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 _ids = itertools.count()
+HANG = 30.0   # s: bounds a wait (a lockstep command, a swap) that only a hung machine exceeds
 
 
 @pytest.fixture
@@ -37,7 +38,7 @@ def test_lockstep_1khz_smc_equals_headless(tmp_path, domain_id):
     path = _scenario_file(tmp_path, "position_global_double", controller="SMC-RSSI", Ts=0.001, duration=6.5,
                           torque_limit_scale=5.0)
     ref = simulate(scenario=load_scenario(str(path)))
-    m = run_graph(scenario=str(path), bag=str(tmp_path / "smc.mcap"), domain_id=domain_id, command_timeout=5.0)
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "smc.mcap"), domain_id=domain_id, command_timeout=HANG)
     log = read_run(tmp_path / "smc.mcap")["log"]
     assert len(log["t"]) == len(ref.log["t"]) == 6501
     for k in ref.log:
@@ -52,26 +53,45 @@ def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
     path = _scenario_file(tmp_path, "attitude_global_double", Ts=0.001, duration=8.0, resolution_deg=0.0018)
     steps, results = [], {}
 
-    def wait(cond):
+    def wait(plant, cond, what):
+        """Poll until ``cond``; a run that ends first, or HANG s without a new sample (a hang, not a
+        slow machine: 1 kHz lockstep under load runs at ~0.2x real time), stop the hook with the reason."""
+        deadline, k = time.monotonic() + HANG, plant.k
         while not cond():
+            if plant.k != k:
+                deadline, k = time.monotonic() + HANG, plant.k
+            if plant.done or time.monotonic() > deadline:
+                raise AssertionError(f"{what}: not reached (sample {plant.k}, run {'ended' if plant.done else 'hung'})")
             time.sleep(0.002)
 
     def swap(graph):
+        try:
+            _swap(graph)
+        except AssertionError as exc:                  # a during_run thread's exception is not the test's
+            results["error"] = str(exc)
+
+    def _swap(graph):
         ctx = graph.nodes["controller_node"].context
         plant, ctrl = graph.nodes["plant_node"], graph.nodes["controller_node"]
-        wait(lambda: plant.k >= 6000)                      # base oscillating since 4 s
+        wait(plant, lambda: plant.k >= 6000, "sample 6000")  # base oscillating since 4 s
         results["bad_phi"] = set_parameters({"controller.boundary_layer": -1.0}, context=ctx)
         results["bad_set"] = set_parameters({"controller.type": "smc", "controller.design": "fast.yaml"}, context=ctx)
         results["to_smc"] = set_parameters({"controller.type": "smc", "controller.design": "SMC-RSSI"}, context=ctx)
-        wait(lambda: ctrl.switches >= 1 and ctrl.last_switch_torque_step is not None)
+        wait(plant, lambda: ctrl.switches >= 1 and ctrl.last_switch_torque_step is not None, "the switch to SMC")
         steps.append(list(ctrl.last_switch_torque_step))
-        wait(lambda: plant.k >= 7000)
+        results["k_smc"] = plant.k
+        wait(plant, lambda: plant.k >= 7000, "sample 7000")
         results["to_pid"] = set_parameters({"controller.type": "pid"}, context=ctx)
-        wait(lambda: ctrl.switches >= 2)
+        wait(plant, lambda: ctrl.switches >= 2, "the switch to PID")
+        n = ctrl.samples                               # the switching step sets the torque step, then counts
+        wait(plant, lambda: ctrl.samples > n, "the step after the switch to PID")
         steps.append(list(ctrl.last_switch_torque_step))
+        results["k_pid"] = plant.k
 
     m = run_graph(scenario=str(path), bag=str(tmp_path / "swap.mcap"), domain_id=domain_id, during_run=swap,
-                  node_params={"plant_node": {"command_timeout": 5.0}})
+                  node_params={"plant_node": {"command_timeout": HANG}})
+    assert "error" not in results, results
+    print("switched to SMC by sample", results["k_smc"], "back to PID by sample", results["k_pid"], "of 8000")
     assert results["to_smc"][0][0] and results["to_pid"][0][0]
     assert not results["bad_phi"][0][0] and not results["bad_set"][0][0]
     assert "allowed: nominal, robust, example" in results["bad_set"][0][1]
