@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from obm_control.design import dk
+from obm_control.design.compare import peak_gain
 from obm_control.design import mu as MU
 
 
@@ -32,11 +33,20 @@ def first_iteration():
 
 
 def test_verified_synthesis(first_iteration):
+    """The achieved norm that hinf_synthesis reports (slycot ab13dd) is the H∞ norm of the loop, computed
+    independently (compare.peak_gain: dense grid + scipy refinement, certified by Hamiltonian
+    eigenvalues, no slycot); the loop is stable and the controller meets its γ = 1.05 γ_min."""
     P, st, Kh, g, gmin, res, fit = first_iteration
     cl = dk.closed_loop(P, Kh)
     assert np.max(np.linalg.eigvals(cl.A).real) < 0
-    assert dk.hinf_norm(cl)[0] == pytest.approx(g, rel=1e-9)
-    assert gmin <= g <= 1.06 * gmin
+    g_ind, w_pk = peak_gain(cl)
+    assert g == pytest.approx(g_ind, rel=1e-6)
+    # the value is attained: σ̄ at the peak frequency, from the transfer function of the loop
+    assert np.linalg.svd(MU.freqresp(cl, [w_pk])[0], compute_uv=False)[0] == pytest.approx(g_ind, rel=1e-12)
+    # …and nowhere exceeded on an independent grid
+    w = np.logspace(-3, 4, 3000)
+    assert np.linalg.svd(MU.freqresp(cl, w), compute_uv=False)[:, 0].max() <= g_ind * (1 + 1e-9)
+    assert gmin <= g_ind <= 1.05 * gmin * (1 + 1e-6)
 
 
 def test_absorbed_plant_norm_matches_scaled_mu(first_iteration):
