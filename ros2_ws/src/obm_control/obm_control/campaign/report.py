@@ -499,7 +499,7 @@ def pivot_cells(key, title, command, cells: list) -> Table | None:
         if _num(c.get("sampling_period")) is not None:
             ts.setdefault(c["column"].split("_")[0], set()).add(c["sampling_period"])
     if len({x for v in ts.values() for x in v}) > 1:
-        t.note = ensemble_note([rmse_of(c) for c in cells]).replace("; ratios are median/book", "") + " " + \
+        t.note = ensemble_note([rmse_of(c) for c in cells], book=False) + " " + \
             "Sampling periods differ: " + ", ".join(
             f"{fam} at Ts = {' / '.join(f'{1e3 * x:g}' for x in sorted(v))} ms" for fam, v in ts.items()) + "."
     return t
@@ -655,13 +655,15 @@ def comparison_line(groups) -> str:
             "separate): " + "; ".join(parts) + ".")
 
 
-def ensemble_note(stats) -> str:
+def ensemble_note(stats, book: bool = True) -> str:
+    """The table note on its cells: ensemble size (``book``: the ratios are median/book) or single runs."""
     ns = sorted({s.n for s in stats if s.n})
     if not ns:
         return (f"**{SINGLE_RUN}:** each cell is the RMSE of the single unperturbed run (the store has no "
                 f"ensembles, or their statistics are undefined because a member stopped).")
     n = f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}–{ns[-1]}"
-    out = f"Each cell: median [p05–p95] over an ensemble of {n} runs (4 significant digits); ratios are median/book."
+    out = f"Each cell: median [p05–p95] over an ensemble of {n} runs (4 significant digits)" + \
+        ("; ratios are median/book." if book else ".")
     if any(not s.n for s in stats):
         out += (f" Cells marked † are a {SINGLE_RUN} (the unperturbed run; no ensemble, or one with a stopped "
                 "member, whose statistics are undefined).")
@@ -801,7 +803,7 @@ def table_robust(rows, campaign: str) -> Table:
     t.note = " ".join(x for x in (
         "Per problem and controller over every width and the oscillations the controller flies "
         "(Kij only on oscillation j); no book column (the monograph prints no such table).",
-        ensemble_note(stats), sampling_note(sel)) if x)
+        ensemble_note(stats, book=False), sampling_note(sel)) if x)
     t.comparison = comparison_line([(f"{problem_label(p)}, worst case", e) for p, e in worst_by.items()])
     return t
 
@@ -836,7 +838,7 @@ def table_resolution(rows, campaign: str, oscillation: str = "double") -> Table:
             groups.append((f"{problem_label(prob)}, {x:g}°",
                            [(c, cell[(prob, c, x)][0]) for c in ctrls if (prob, c, x) in cell]))
     t.note = " ".join(x for x in (
-        "Columns: encoder resolution (0 = ideal encoder); no book column.", ensemble_note(stats),
+        "Columns: encoder resolution (0 = ideal encoder); no book column.", ensemble_note(stats, book=False),
         sampling_note(sel)) if x)
     t.comparison = comparison_line(groups)
     return t
@@ -865,7 +867,8 @@ def table_tune(tune_dir: Path) -> list:
         out.append(t)
     else:
         out.append(unavailable("table_F", "F search [4.62]", "scripts/tune.py F --plot DIR",
-                               f"no stored F search in {fdir} (run the command, then rerun the report)."))
+                               f"no stored F search in {_shown(fdir)} (run the command, then rerun the report). "
+                               + TUNE_CAVEAT))
     if (pdir / "results.parquet").is_file():
         rows = [r for r in ok_rows(read_table(pdir))]
         best = min(rows, key=lambda r: r["rmse"])
@@ -880,8 +883,21 @@ def table_tune(tune_dir: Path) -> list:
         out.append(t)
     else:
         out.append(unavailable("table_pid", "PID gains (§8)", "scripts/tune.py pid --plot DIR",
-                               f"no stored PID search in {pdir} (run the command, then rerun the report)."))
+                               f"no stored PID search in {_shown(pdir)} (run the command, then rerun the report). "
+                               + TUNE_CAVEAT))
     return out
+
+
+TUNE_CAVEAT = ("The search minimises the cost of one quantised run, which is one draw of a chaotic loop "
+               "([findings](../findings.md#quantised-loop-chaotic)): its optimum is not an ensemble optimum.")
+
+
+def _shown(path: Path) -> str:
+    """A path relative to the checkout where it lies inside it (no machine-specific prefix in the report)."""
+    try:
+        return str(Path(path).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
 
 
 def _design_F(name: str) -> str:
