@@ -164,7 +164,12 @@ def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
     step = [float(x) for x in m["last_switch_torque_step"].strip("[]").split(",")]
     # bumpless: the torque step at the switch is a small fraction of the limits
     assert step[0] < 0.1 * 0.2625 and step[1] < 0.1 * 0.0269
-    assert m["rmse"] < 1.0                                 # still tracking after the switch
+    # tracking like K22 after the switch: within ±30 % of the [min, max] of K22's own ensemble (16 members,
+    # 0.091–0.118° today; a headless PID→K22 switch at samples 1100–1150 gives 0.090–0.121°)
+    from obm_control.ensemble import EnsembleSpec, run as run_ensemble
+    from obm_control.scenario import load_scenario
+    ens = run_ensemble(scenario=load_scenario(None, controller="K22"), spec=EnsembleSpec(n=16))
+    assert 0.7 * ens["rmse_min"] < m["rmse"] < 1.3 * ens["rmse_max"]
 
 
 class _Responder:
