@@ -163,6 +163,6 @@ def test_ss_balance_keeps_the_transfer_function_and_scales_the_realisation():
         v = np.abs(M[(M != 0) & ~np.eye(M.shape[0], dtype=bool)])
         return np.log10(v.max() / v.min())
     assert decades(Kb) < decades(Ku) - 4
-    ratio = np.asarray(Kb.B).ravel() / np.asarray(Ku.B).ravel()
-    nz = np.asarray(Ku.B).ravel() != 0
-    assert np.allclose(np.log2(1 / ratio[nz]), np.round(np.log2(1 / ratio[nz])))
+    bu, bb = np.asarray(Ku.B).ravel(), np.asarray(Kb.B).ravel()
+    nz = bu != 0
+    assert np.allclose(np.log2(bu[nz] / bb[nz]), np.round(np.log2(bu[nz] / bb[nz])))
