@@ -18,8 +18,8 @@ column.
 Usage: scripts/estimation_study.py [--case A1|…|C2|all] [--seed N] [--seeds N] [--method M|all]
                                    [--json] [--plot DIR]
 With ``--seeds N`` the seeds seed … seed + N − 1 are run and a summary per case and method is added
-(mean, std (ddof 1), min and max of each column over the seeds; JSON: ``{"runs": [...],
-"summary": {case: {method: {"mean", "std", "min", "max"}}}}``).
+(mean, std (ddof 1), min, max, median, p05 and p95 of each column over the seeds; JSON: ``{"runs":
+[...], "summary": {case: {method: {"mean", "std", "min", "max", "median", "p05", "p95", "n"}}}}``).
 With ``--json`` one JSON object per case (a list for ``all``) with keys ``case``, ``periods``,
 ``proposed``, ``best_single``, ``worst_single``, ``integral_only`` (lists of 6, deg),
 ``best_single_filter``, ``worst_single_filter`` (filter index m per column, β_m = (m/N)²),
@@ -107,16 +107,23 @@ def run_case(case: str, seed: int = 0, *, dt: float = DT, duration: float = DURA
 
 
 def summarize(results, methods) -> dict:
-    """Mean, std (ddof 1; 0 for one run), min and max per column over the runs, per case and method."""
+    """Mean, std (ddof 1; 0 for one run), min, max, median, p05 and p95 per column over the runs, per
+    case and method (and the best single, worst single filter and the integral-only reference)."""
     out = {}
     for c in dict.fromkeys(r["case"] for r in results):
         rows = [r for r in results if r["case"] == c]
         out[c] = {}
-        for m in ("proposed", *[m for m in methods if m != "proposed"]):
+        for m in ("proposed", *[m for m in methods if m != "proposed"], "best_single", "worst_single",
+                  "integral_only"):
+            if not all(m in r for r in rows):
+                continue
             a = np.array([r[m] for r in rows])
+            p05, p50, p95 = np.percentile(a, [5, 50, 95], axis=0)
             out[c][m] = {"mean": a.mean(0).round(4).tolist(),
                          "std": (a.std(0, ddof=1) if len(a) > 1 else np.zeros(a.shape[1])).round(4).tolist(),
-                         "min": a.min(0).round(4).tolist(), "max": a.max(0).round(4).tolist()}
+                         "min": a.min(0).round(4).tolist(), "max": a.max(0).round(4).tolist(),
+                         "median": p50.round(4).tolist(), "p05": p05.round(4).tolist(),
+                         "p95": p95.round(4).tolist(), "n": len(a)}
     return out
 
 

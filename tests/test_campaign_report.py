@@ -424,3 +424,15 @@ def test_gamma_of_every_design_is_its_own():
     red, full = designs["K1b3red"], designs["K1b3"]
     assert abs(rp.nominal_gamma(red) - rp.nominal_gamma(full)) > 1e-3 * rp.nominal_gamma(full)
     assert rp.nominal_gamma({"gamma": 1.0}) is None
+
+
+def test_estimation_table_prints_median_and_interval_over_seeds(tmp_path, monkeypatch):
+    monkeypatch.setattr(rp, "SCRIPTS", tmp_path)
+    summary = {"A1": {"proposed": {"median": [1.5, 2.0], "p05": [1.25, 1.75], "p95": [1.75, 2.5]}}}
+    (tmp_path / "estimation_study.py").write_text(
+        "import argparse, json\nap = argparse.ArgumentParser()\nap.add_argument('--seeds')\n"
+        "ap.add_argument('--json', action='store_true')\na = ap.parse_args()\nassert int(a.seeds) >= 16\n"
+        f"print(json.dumps({{'runs': [{{'periods': [1, 'all']}}], 'summary': {summary!r}}}))\n")
+    t = rp.table_estimation()
+    assert t.rows == [["A1", "proposed", "1.500 [1.250–1.750]", "2.000 [1.750–2.500]"]]
+    assert t.header[2:] == ["period 1: RMSE median [p05–p95] [deg]", "all periods: RMSE median [p05–p95] [deg]"]

@@ -48,3 +48,13 @@ def test_study_plot_writes_pngs(tmp_path):
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["estimation_C1_rmse.png", "estimation_C1_traces.png"]
     assert all((tmp_path / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+def test_summary_over_seeds_has_median_and_interval():
+    import estimation_study as es
+    rows = [{"case": "A1", "proposed": [float(i), 2.0 * i], "best_single": [1.0, 1.0]} for i in range(1, 21)]
+    s = es.summarize(rows, ["proposed"])["A1"]
+    assert set(s) == {"proposed", "best_single"}                         # absent methods are skipped
+    p = s["proposed"]
+    assert p["n"] == 20 and p["median"] == [10.5, 21.0] and p["min"] == [1.0, 2.0] and p["max"] == [20.0, 40.0]
+    assert p["p05"] == [1.95, 3.9] and p["p95"] == [19.05, 38.1]             # linear percentiles of 1 … 20

@@ -576,16 +576,30 @@ def table_smc() -> Table:
     return pivot_cells("table_6_3", title, cmd, cells) or generic_table("table_6_3", title, cmd, data)
 
 
+ESTIMATION_SEEDS = 16      # seeds (ship phases and gyro noise) per chapter-7 case
+
+
 def table_estimation() -> Table:
-    cmd = "scripts/estimation_study.py --json"
+    cmd = f"scripts/estimation_study.py --seeds {ESTIMATION_SEEDS} --json"
     title = "Chapter 7 — base-angle estimator RMSE per period [deg]"
     if not (SCRIPTS / "estimation_study.py").is_file():
         return unavailable("table_7", title, cmd, "`scripts/estimation_study.py` does not exist.")
     try:
-        cases = _run_json([str(SCRIPTS / "estimation_study.py"), "--json"])
+        data = _run_json([str(SCRIPTS / "estimation_study.py"), "--seeds", str(ESTIMATION_SEEDS), "--json"])
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
         return unavailable("table_7", title, cmd, f"the command failed: {exc}")
-    cases = cases if isinstance(cases, list) else [cases]
+    if isinstance(data, dict) and "summary" in data:          # seeds: median [p05–p95] per cell
+        periods = data["runs"][0]["periods"]
+        t = Table("table_7", title, cmd, ["case", "method", *(f"{'all periods' if p == 'all' else 'period ' + str(p)}: "
+                                                              "RMSE median [p05–p95] [deg]" for p in periods)],
+                  note=f"Each cell: median [p05–p95] over {ESTIMATION_SEEDS} seeds (Bretschneider phases of the ship "
+                       "roll and gyro noise), 4 significant digits.")
+        for case, methods in data["summary"].items():
+            for method, s in methods.items():
+                t.rows.append([case, method.replace("_", " "),
+                               *(f"{sig(m)} [{sig(a)}–{sig(b)}]" for m, a, b in zip(s["median"], s["p05"], s["p95"]))])
+        return t
+    cases = data if isinstance(data, list) else [data]
     periods = cases[0]["periods"]
     t = Table("table_7", title, cmd, ["case", "method", *(f"{'all periods' if p == 'all' else 'period ' + str(p)} [deg]"
                                                           for p in periods)])
