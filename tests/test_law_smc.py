@@ -261,17 +261,25 @@ SCENARIOS = [f"{p}_{o}" for p in ("attitude_local", "attitude_global", "position
              for o in ("single", "double", "bretschneider")]
 
 
+#: SMC-RSSI, 0.0018° encoders, Ts = 1 ms: ē [p05, p95] of 16 perturbed copies (deg; mm for position)
+SMC_FINE_ENSEMBLE = {
+    "attitude_local_single": (0.05434, 0.05456), "attitude_local_double": (0.002881, 0.003637),
+    "attitude_local_bretschneider": (0.002300, 0.002415), "attitude_global_single": (0.06018, 0.06082),
+    "attitude_global_double": (0.007126, 0.008293), "attitude_global_bretschneider": (0.004915, 0.005543),
+    "position_global_single": (0.08217, 0.08345), "position_global_double": (0.01370, 0.01500),
+    "position_global_bretschneider": (0.01828, 0.02116)}
+
+
 def test_1khz_closed_loops_fine_encoders_all_nominal_scenarios():
     from obm_control.batch import run_batch
     from obm_control.scenario import load_scenario
     scs = [load_scenario(n, controller="SMC-RSSI", Ts=1e-3, resolution_deg=0.0018) for n in SCENARIOS]
     for sc, m in zip(scs, run_batch(scs)):
         assert math.isfinite(m["rmse"]), sc.name
-        if m["rmse_unit"] == "deg":
-            # hundredths of a degree (single: 10° at 2π rad/s, q̈b ≈ 6.9 rad/s² exceeds k1 = 6: ~0.06°)
-            assert 1e-4 < m["rmse"] < 0.1, (sc.name, m["rmse"])
-        else:
-            assert 1e-4 < m["rmse"] < 0.1, (sc.name, m["rmse"])          # mm: ~0.1 m arm × 1e-4 rad
+        # the ensemble's [p05, p95] (16 members, docs/results Table 6.3) widened by ±30 %: thousandths of a
+        # degree, except the single motion (10° at 2π rad/s: q̈b ≈ 6.9 rad/s² exceeds k1 = 6, ~0.06°)
+        p05, p95 = SMC_FINE_ENSEMBLE[sc.name]
+        assert 0.7 * p05 < m["rmse"] < 1.3 * p95, (sc.name, m["rmse"])
         assert m["saturated_fraction_any"] < 0.03, sc.name               # the reference steps only
 
 

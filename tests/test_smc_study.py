@@ -28,15 +28,20 @@ def test_hf_rms_against_a_known_signal():
 def test_table_cells_layout(monkeypatch):
     monkeypatch.setattr(smc_study, "PROBLEMS", ("attitude_local",))
     monkeypatch.setattr(smc_study, "OSCILLATIONS", ("double",))
-    res = smc_study.table_6_3(processes=2)
+    res = smc_study.table_6_3(processes=2, ensemble=2)
     assert list(res) == ["cells"]
     cells = res["cells"]
     assert [c["column"] for c in cells] == ["SMC-RSSI_0.18deg_5xTorque", "SMC-RSSI_0.0018deg", "K2j_0.18deg",
                                             "K2j_0.0018deg"]
-    for c in cells:
+    # ē [p05, p95] of 16 perturbed copies (docs/results Table 6.3, attitude local, double), widened by ±30 %
+    bands = [(0.06870, 0.07259), (0.002881, 0.003637), (0.04592, 0.05084), (0.01296, 0.01303)]
+    for c, (p05, p95) in zip(cells, bands):
         assert set(c) == {"problem", "oscillation", "column", "rmse", "rmse_unit", "sampling_period",
-                          "resolution_deg", "torque_limit_scale"}
-        assert c["rmse_unit"] == "deg" and 0 < c["rmse"] < 1
+                          "resolution_deg", "torque_limit_scale", "ensemble_n", "rmse_median", "rmse_p05",
+                          "rmse_p95", "rmse_min", "rmse_max"}
+        assert c["rmse_unit"] == "deg" and 0.7 * p05 < c["rmse"] < 1.3 * p95, c
+        assert c["ensemble_n"] == 2 and c["rmse_min"] <= c["rmse_median"] <= c["rmse_max"]
+        assert 0.7 * p05 < c["rmse_median"] < 1.3 * p95, c
     assert [(c["sampling_period"], c["resolution_deg"], c["torque_limit_scale"]) for c in cells] == \
         [(0.001, 0.18, 5.0), (0.001, 0.0018, 1.0), (0.01, 0.18, 1.0), (0.01, 0.0018, 1.0)]
     # the finer encoder helps both families
