@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
 """Benchmark of the base-oscillation estimator (issue 4): per-sample cost and a 160 s study case.
 
-``bench() -> dict`` with
+    scripts/bench_estimation.py [--quick]          (prints one JSON object)
+
+``bench(quick=False) -> dict`` with
 * ``estimator_us_per_sample``: mean wall time of ``BaseEstimator.push`` [µs] at the study settings
   (Δt = 0.1 s, T_FFT = 11.2 s, Δt_FFT = 22.4 s, n = 5, N = 10 → 11 filters), averaged over 4800
-  samples (480 s, model rebuilds included), after a JIT warm-up;
+  samples (480 s, model rebuilds included; quick: 1200 samples, 120 s), after a JIT warm-up;
 * ``estimator_us_per_sample_max_rebuild``: the slowest single push (a model rebuild) [µs];
 * ``estimation_case_wall_s``: wall time of one 160 s study case (A1: ship roll, gyro, estimator,
   RMSE) [s].
 * ``estimator_model_us_per_sample``: the same for ``method: resonant`` (issue 15; the adaptive
   multi-resonator Kalman bank, spectrum refits included) [µs];
 * ``estimation_study_wall_s``: wall time of the six-case study (A1…C2, seed 0) with every method
-  (``scripts/estimation_study.py``: ship roll, gyro, all estimators, RMSE) [s].
+  (``scripts/estimation_study.py``: ship roll, gyro, all estimators, RMSE; quick: case A1 only) [s].
 Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s.
 """
 from __future__ import annotations
@@ -41,12 +43,12 @@ def _us_per_sample(cfg: dict, y, dt: float) -> float:
     return (time.perf_counter() - t0) / len(y) * 1e6
 
 
-def bench() -> dict:
+def bench(quick: bool = False) -> dict:
     import estimation_study
 
     dt = 0.1
     rng = np.random.default_rng(0)
-    t = np.arange(4800) * dt
+    t = np.arange(1200 if quick else 4800) * dt
     y = 0.3 * np.cos(2.2 * t) + 0.1 * np.cos(3.1 * t + 1.0) + np.deg2rad(8.0) * rng.standard_normal(t.size)
     model_us = _us_per_sample({"method": "resonant"}, y, dt)
     warm = make_estimator({}, dt)
@@ -66,7 +68,7 @@ def bench() -> dict:
     estimation_study.run_case("A1", seed=0)
     case = time.perf_counter() - c0
     s0 = time.perf_counter()
-    for c in estimation_study.CASES:
+    for c in estimation_study.CASES[:1] if quick else estimation_study.CASES:
         estimation_study.run_case(c, seed=0, methods=estimation_study.METHODS)
     study = time.perf_counter() - s0
     return {"estimator_us_per_sample": round(total / y.size * 1e6, 2),
@@ -77,4 +79,4 @@ def bench() -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(bench(), indent=1))
+    print(json.dumps(bench(quick="--quick" in sys.argv[1:]), indent=1))

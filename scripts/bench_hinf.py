@@ -1,9 +1,18 @@
 #!/usr/bin/env python3
 """Benchmark of the H∞ issue: six γ-iteration designs, the H∞ law step, the default scenario with K22.
 
-    scripts/bench_hinf.py [--json]
+    scripts/bench_hinf.py [--json] [--quick]
 
-``bench() -> dict`` is merged into scripts/bench.py (section 'hinf').
+``bench(quick=False) -> dict`` is merged into scripts/bench.py (section 'hinf'). Keys:
+
+* ``hinf_designs_wall_s``: wall time of the six γ-iteration designs K11…K23 after a warm-up design [s]
+  (quick: K11 and K21);
+* ``hinf_gamma``: achieved γ per design (dict: name → γ);
+* ``hinf_order``: controller order per design (dict: name → order);
+* ``hinf_law_step_us``: one K22 law step, mean of 20000 (quick: 2000) [µs];
+* ``hinf_default_K22_real_time_factor``: the 20 s default scenario with K22, headless, best of 3 after a
+  warm run (quick: 1);
+* ``pid_default_real_time_factor``: the same with PID.
 """
 from __future__ import annotations
 
@@ -14,7 +23,7 @@ import time
 import numpy as np
 
 
-def bench(n_steps: int = 20000) -> dict:
+def bench(n_steps: int = 20000, quick: bool = False) -> dict:
     from obm_control.design.synthesis import CONTROLLER_NAMES, design_siso
     from obm_control.laws import Observation
     from obm_control.laws.hinf import HinfLaw, design_path
@@ -22,9 +31,12 @@ def bench(n_steps: int = 20000) -> dict:
     from obm_control.scenario import load_scenario
     from obm_plant.params import load_rig_params
 
+    names = ("K11", "K21") if quick else CONTROLLER_NAMES
+    n_steps = min(n_steps, 2000) if quick else n_steps
+    repeats = 1 if quick else 3
     design_siso("K11")                                   # warm imports / slycot
     t0 = time.perf_counter()
-    designs = {n: design_siso(n) for n in CONTROLLER_NAMES}
+    designs = {n: design_siso(n) for n in names}
     wall = time.perf_counter() - t0
 
     params = load_rig_params()
@@ -41,9 +53,9 @@ def bench(n_steps: int = 20000) -> dict:
 
     sc = load_scenario(None, controller="K22")
     simulate(scenario=sc)                                # warm
-    rtf = max(simulate(scenario=sc).metrics["real_time_factor"] for _ in range(3))
+    rtf = max(simulate(scenario=sc).metrics["real_time_factor"] for _ in range(repeats))
     pid = load_scenario(None, controller="PID")
-    rtf_pid = max(simulate(scenario=pid).metrics["real_time_factor"] for _ in range(3))
+    rtf_pid = max(simulate(scenario=pid).metrics["real_time_factor"] for _ in range(repeats))
     return {
         "hinf_designs_wall_s": wall,
         "hinf_gamma": {n: d.gamma for n, d in designs.items()},
@@ -55,7 +67,7 @@ def bench(n_steps: int = 20000) -> dict:
 
 
 if __name__ == "__main__":
-    res = bench()
+    res = bench(quick="--quick" in sys.argv[1:])
     if "--json" in sys.argv[1:]:
         print(json.dumps(res, indent=1))
     else:

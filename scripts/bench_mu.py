@@ -1,13 +1,26 @@
 #!/usr/bin/env python3
 """Benchmark of the μ-synthesis issue: D–K designs, the 36 μc values, the SDC report.
 
-    scripts/bench_mu.py [--json] [--designs K1b1,K2b2 | --all-designs]
+    scripts/bench_mu.py [--json] [--quick] [--designs K1b1,K2b2 | --all-designs]
 
-``bench(designs=...) -> dict`` is merged into scripts/bench.py (section 'mu', skip with
+``bench(designs=None, quick=False) -> dict`` is merged into scripts/bench.py (section 'mu', skip with
 ``bench.py --skip mu``); by default it designs K1b1 only (the six designs take minutes;
 ``--all-designs`` or OBM_BENCH_MU_ALL=1 runs all six).  CPU times are reported next to wall times
 because the machine is shared.
-Each figure is measured once in this process; designs are written to a temporary directory.
+Each figure is measured once in this process; the designs stay in memory (no design file is written).
+Quick: one D–K iteration with first-order scalings, μc of one design file (robust stability only)
+and the SDC report of that one design at one payload width. Keys:
+
+* ``dk_design_wall_s``: wall time of each D–K design and its reduction (dict: name → s);
+* ``dk_design_cpu_s``: CPU time of the same (dict: name → s; this process, all threads);
+* ``muc_all_wall_s``: wall time of μc (constant scalings, LMI) of every design file present, three
+  analyses each [s];
+* ``muc_all_cpu_s``: CPU time of the same [s];
+* ``muc_n_values``: the number of μc values computed (3 per design file; 36 with all twelve);
+* ``sdc_wall_s``: wall time of the SDC report (state-dependent coefficient stability, every payload
+  width) of the same design files [s];
+* ``sdc_n_controllers``: the number of controllers in that report;
+* ``load_average_1min``: the machine's 1-minute load average at the end.
 """
 from __future__ import annotations
 
@@ -17,7 +30,7 @@ import sys
 import time
 
 
-def bench(designs=None) -> dict:
+def bench(designs=None, quick: bool = False) -> dict:
     import numpy as np
     from obm_control.design import dk, muc, sdc
     from obm_control.design.designfile import load_design
@@ -30,7 +43,7 @@ def bench(designs=None) -> dict:
     walls, cpus = {}, {}
     for name in designs:
         t0, c0 = time.perf_counter(), time.process_time()
-        d = dk.dk_iteration(name, progress=None)
+        d = dk.dk_iteration(name, progress=None, **({"max_iter": 1, "max_order": 1} if quick else {}))
         dk.reduce_design(d)
         walls[name] = time.perf_counter() - t0
         cpus[name] = time.process_time() - c0          # CPU of this process (all threads)
@@ -38,19 +51,22 @@ def bench(designs=None) -> dict:
     dI1, dI2 = vertex_matrices(params)
     twelve = [f"K{c}{j}" for c in "12" for j in "123"] + [f"K{c}b{j}red" for c in "12" for j in "123"]
     loaded = {n: load_design(design_path(n)) for n in twelve if design_path(n).is_file()}
+    if quick:
+        loaded = dict(list(loaded.items())[:1])
+    analyses = muc.ANALYSES[:1] if quick else muc.ANALYSES
     models = {n: d.data.get("oscillation_model") for n, d in loaded.items()}
     t0, c0 = time.perf_counter(), time.process_time()
-    muc.muc_all({n: (muc.as_mimo(d), models[n]) for n, d in loaded.items()}, dI1, dI2)
+    muc.muc_all({n: (muc.as_mimo(d), models[n]) for n, d in loaded.items()}, dI1, dI2, analyses=analyses)
     muc_wall, muc_cpu = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     Ks = {}
     for n, d in loaded.items():
         K = muc.as_mimo(d)
         Ks[n] = (K.A, K.B, K.C, K.D)
-    sdc.sdc_report(Ks, params)
+    sdc.sdc_report(Ks, params, **({"widths": sdc.WIDTHS_MM[:1]} if quick else {}))
     sdc_wall = time.perf_counter() - t0
     return {"dk_design_wall_s": walls, "dk_design_cpu_s": cpus, "muc_all_wall_s": muc_wall,
-            "muc_all_cpu_s": muc_cpu, "muc_n_values": 3 * len(loaded),
+            "muc_all_cpu_s": muc_cpu, "muc_n_values": len(analyses) * len(loaded),
             "sdc_wall_s": sdc_wall, "sdc_n_controllers": len(loaded),
             "load_average_1min": float(np.round(os.getloadavg()[0], 2))}
 
@@ -63,7 +79,7 @@ if __name__ == "__main__":
         names = list(MU_NAMES)
     if "--designs" in args:
         names = args[args.index("--designs") + 1].split(",")
-    res = bench(names)
+    res = bench(names, quick="--quick" in args)
     if "--json" in args:
         print(json.dumps(res, indent=1))
     else:

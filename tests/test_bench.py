@@ -1,0 +1,145 @@
+"""scripts/bench.py --quick --json: every key the benchmarks' docstrings promise is in the output and
+is a finite number (or a dict of them), or null with its reason; a renamed key fails here, not in
+``make bench``. No timing value is asserted: the performance goals live in the benchmarks."""
+from __future__ import annotations
+
+import ast
+import importlib.util
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = ROOT / "scripts"
+BENCHES = ("bench.py", "bench_campaign.py", "bench_estimation.py", "bench_hinf.py", "bench_mu.py", "bench_ros.py",
+           "bench_smc.py")
+META = {"null_reasons", "bench_quick", "bench_section_wall_s", "bench_errors"}   # bench.py's own, not figures
+BULLET = re.compile(r"^\* ``([A-Za-z][A-Za-z0-9_]*)``")
+MISSING = re.compile(r"^cannot run here: module '([\w.]+)' is missing")
+
+
+def documented(script: str) -> dict[str, str]:
+    """{key: its bullet's text} of a bench script's docstring (read, not imported): each line
+    ``* ``key``: ...`` and the indented lines after it."""
+    doc = ast.get_docstring(ast.parse((SCRIPTS / script).read_text()))
+    keys, key = {}, None
+    for line in (doc or "").splitlines():
+        m = BULLET.match(line)
+        if m:
+            key = m.group(1)
+            assert key not in keys, f"{script}: key {key} documented twice"
+            keys[key] = line
+        elif key and line.startswith(" ") and line.strip():
+            keys[key] += " " + line.strip()
+        else:
+            key = None
+    return keys
+
+
+def promised() -> dict[str, str]:
+    out = {}
+    for script in BENCHES:
+        keys = documented(script)
+        assert keys, f"{script}: its docstring lists no keys"
+        assert not set(keys) & set(out), f"{script}: keys documented in another script too: {set(keys) & set(out)}"
+        out.update(keys)
+    return out
+
+
+def _finite(v) -> bool:
+    if isinstance(v, dict):
+        return bool(v) and all(_finite(x) for x in v.values())
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def problems(out: dict, keys: dict[str, str]) -> list[str]:
+    """What is wrong with a bench.py JSON object against the documented ``keys`` ({key: bullet})."""
+    bad = []
+    reasons = out.get("null_reasons", {})
+    for k, text in keys.items():
+        if k not in out:
+            bad.append(f"{k}: promised, missing")
+        elif out[k] is None:
+            why = reasons.get(k)
+            m = MISSING.match(why or "")
+            if not why:
+                bad.append(f"{k}: null without a reason")
+            elif m:           # "cannot run here": only if the module really is missing here
+                if importlib.util.find_spec(m.group(1).split(".")[0]) is not None:
+                    bad.append(f"{k}: null ({why}), but {m.group(1)} is importable")
+            elif "null" not in text:
+                bad.append(f"{k}: null ({why}); its docstring does not say it can be")
+        elif not _finite(out[k]):
+            bad.append(f"{k}: {out[k]!r} is not a finite number (or a dict of them)")
+    bad += [f"{k}: printed, not in any docstring" for k in set(out) - set(keys) - META]
+    bad += [f"null_reasons names {k}, which is not null" for k in reasons if out.get(k, None) is not None]
+    return bad
+
+
+def test_every_bench_script_documents_its_keys():
+    import bench
+    assert sorted(p.name for p in SCRIPTS.glob("bench*.py")) == sorted(BENCHES)
+    assert {f"{m}.py" for m in bench.SECTIONS.values() if m} == set(BENCHES) - {"bench.py"}
+    keys = promised()
+    assert len(keys) >= 70
+    # the key whose rename broke ``make bench`` (issue 18) and its ROS sibling
+    assert {"smc_1khz_realtime_tick_lateness_us", "ros_realtime_tick_lateness_us"} <= set(keys)
+    assert bench.promised_keys(bench.__doc__) == list(documented("bench.py"))
+    import bench_smc
+    assert set(bench_smc.ROS_KEYS) <= set(documented("bench_smc.py"))
+
+
+def test_a_section_that_cannot_run_here_gives_nulls_with_the_reason():
+    import bench
+    import bench_ros
+    assert bench.missing_module("json") is None
+    reason = bench.missing_module("json", "obm_no_such_module")
+    assert reason == "cannot run here: module 'obm_no_such_module' is missing"
+    keys = documented("bench_ros.py")
+    res = bench.all_null(bench_ros.__doc__, reason)
+    assert set(res) - {"null_reasons"} == set(keys) and all(res[k] is None for k in keys)
+    assert problems(res, keys) == []
+
+
+def test_the_check_fails_a_renamed_or_broken_key():
+    keys = {"a_s": "* ``a_s``: a", "b_us": "* ``b_us``: b (dict)", "c": "* ``c``: c; null when empty"}
+    good = {"a_s": 1.5, "b_us": {"p50": 1, "p99": 2.0}, "c": None, "null_reasons": {"c": "empty"},
+            "bench_quick": True}
+    assert problems(good, keys) == []
+    renamed = {**good, "a_ms": good["a_s"]}
+    del renamed["a_s"]
+    assert problems(renamed, keys) == ["a_s: promised, missing", "a_ms: printed, not in any docstring"]
+    assert problems({**good, "a_s": float("nan")}, keys)
+    assert problems({**good, "a_s": True}, keys)
+    assert problems({**good, "b_us": {"p50": None}}, keys)
+    assert problems({**good, "null_reasons": {}}, keys) == ["c: null without a reason"]
+    assert problems({**good, "a_s": None, "null_reasons": {"a_s": "x", "c": "empty"}}, keys)
+    here = {"a_s": None, "null_reasons": {"a_s": "cannot run here: module 'json' is missing", "c": "empty"}}
+    assert problems({**good, **here}, keys) == ["a_s: null (cannot run here: module 'json' is missing), "
+                                                "but json is importable"]
+
+
+@pytest.fixture(scope="module")
+def quick_bench():
+    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
+    domain = base + (os.getpid() * 11 + zlib.crc32(b"test_bench")) % span
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    p = subprocess.run([sys.executable, str(SCRIPTS / "bench.py"), "--quick", "--json"], capture_output=True,
+                       text=True, env=env, cwd=ROOT, timeout=540)
+    return p
+
+
+def test_quick_bench_prints_every_promised_key(quick_bench):
+    p = quick_bench
+    assert p.returncode == 0, p.stderr[-4000:]
+    out = json.loads(p.stdout)
+    assert "bench_errors" not in out, out["bench_errors"]
+    assert out["bench_quick"] is True
+    assert problems(out, promised()) == []
