@@ -18,7 +18,11 @@ widths 0 and 1 mm (30 runs). Keys:
 * ``campaign_dask_startup_s``: the Dask cluster's start-up [s] (its shutdown is ``teardown_s`` in the
   spread; null where dask is missing);
 * ``campaign_runs_per_cpu_s``: runs per CPU second of the 1-worker campaign (about its runs/s on an
-  idle core).
+  idle core);
+* ``ensemble16_robust_campaign_wall_s``: the robust campaign with ``--ensemble 16`` (each cell's
+  unperturbed run and 16 perturbed copies, obm_control.ensemble) on the 2-worker pool, whole
+  campaign [s] (target ≤ 30 s on 2 cores);
+* ``ensemble16_robust_campaign_runs``: simulations in it (cells × 17).
 """
 from __future__ import annotations
 
@@ -106,7 +110,15 @@ def robust_pool_and_dask(repeat: int, quick: bool, tmp: Path) -> dict:
 #: figure (such as the planned ``ensemble16_robust_campaign_wall_s``) is one more function here, with
 #: its key in the docstring's list (tests/test_bench.py fails until the two agree); use
 #: ``campaign_config(name, quick, tmp)`` and ``run_once`` for a campaign in a fresh process.
-TIMED = [robust_pool_and_dask]
+def robust_ensemble16(repeat: int, quick: bool, tmp: Path) -> dict:
+    """The robust campaign with --ensemble 16 on the 2-worker pool (keys ensemble16_robust_campaign_*)."""
+    config = campaign_config("robust", quick, tmp)
+    runs = [run_once(config, "--workers", "2", "--ensemble", "16") for _ in range(repeat)]
+    return {"ensemble16_robust_campaign_wall_s": statistics.median(r["wall_s"] for r in runs),
+            "ensemble16_robust_campaign_runs": runs[0]["n_runs"] * 17}
+
+
+TIMED = [robust_pool_and_dask, robust_ensemble16]
 
 
 def bench(repeat: int = 1, quick: bool = False) -> dict:
