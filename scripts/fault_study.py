@@ -69,10 +69,14 @@ def _stale_beyond_watchdog(tau, answered) -> int:
 
 
 def _row(fault, expected, observed, ok, m, topic, expected_n, clean_rmse, **extra):
+    """One result row. ``bag_readable`` is True here because the metrics were just recomputed from
+    the bag (``run_graph`` reads it back); tests/test_fault_study.py opens every row's ``bag`` with
+    two readers and judges it again."""
     comp = m.get("completeness", {}).get(topic, {})
     return {"fault": fault, "expected": expected, "observed": observed, "topic": topic,
             "messages_expected": expected_n, "messages_recorded": comp.get("recorded"),
-            "bag_readable": True, "rmse_after": m["rmse"], "rmse_clean": clean_rmse, "ok": bool(ok), **extra}
+            "bag_readable": True, "rmse_after": m["rmse"], "rmse_clean": clean_rmse, "ok": bool(ok),
+            "bag": m["bag"], **extra}
 
 
 def rows(tmp, domain_id, duration=8.0):
@@ -85,11 +89,16 @@ def rows(tmp, domain_id, duration=8.0):
 
     m = _graph(tmp, "drop", domain_id, duration, {"fault.command_drop": 0.1, "fault.seed": 1}, timeout=LOSS_TIMEOUT)
     _, st = _plant_status(m["bag"])
-    dropped = int(st["commands_dropped"])
+    dropped, stale = int(st["commands_dropped"]), int(st["stale_commands"])
+    # every missed period is a dropped command or (a busy host) a command later than the timeout,
+    # which the plant then rejects as stale: missed == dropped + stale, whatever the load
     yield _row("commands dropped (10 % random)", "each loss is a missed period (torque held), counted",
-               f"dropped {dropped}, missed periods {m['missed_periods']}, watchdog trips {m['watchdog_trips']}",
-               dropped > 0 and dropped <= m["missed_periods"] <= dropped + 2 and m["rmse"] < 2 * c, m, "/obm/ground_truth", n1, c,
-               injected=dropped)
+               f"dropped {dropped}, missed periods {m['missed_periods']} (late, stale: {stale}), "
+               f"watchdog trips {m['watchdog_trips']}",
+               # (+1: the last sample's command, if late, arrives after the plant has finished)
+               dropped > 0 and dropped + stale <= m["missed_periods"] <= dropped + stale + 1
+               and m["rmse"] < 2 * c, m, "/obm/ground_truth",
+               n1, c, injected=dropped)
 
     m = _graph(tmp, "dup", domain_id, duration, {"fault.command_duplicate": 0.1, "fault.seed": 2})
     _, st = _plant_status(m["bag"])
@@ -103,13 +112,15 @@ def rows(tmp, domain_id, duration=8.0):
                                                    "fault.command_delay_fraction": 0.1, "fault.seed": 3},
                timeout=LOSS_TIMEOUT)
     _, st = _plant_status(m["bag"])
-    dl = int(st["commands_delayed"])
+    dl, stale, missed = int(st["commands_delayed"]), int(st["stale_commands"]), m["missed_periods"]
+    # each delayed command is a missed period and, once released, a stale command; a command late for
+    # another reason (a busy host) is both too. So missed - stale = the delayed commands still held
+    # when the run ends (never released: each costs a timeout, at most 3 fit in the 0.5 s delay),
+    # plus the last sample's command if it is late (it arrives after the plant has finished)
     yield _row("commands delayed past the deadline / out of order (10 %)",
-               "missed period, the late command rejected as stale", f"delayed {dl}, missed {m['missed_periods']}, "
-               f"stale {st['stale_commands']}", dl > 0 and dl <= m["missed_periods"] <= dl + 2
-               # a command still delayed when the run ends is never released: at most 3 (1.5 s of wall)
-               and dl - 3 <= int(st["stale_commands"]) <= dl and m["rmse"] < 2 * c, m, "/obm/ground_truth", n1, c,
-               injected=dl)
+               "missed period, the late command rejected as stale", f"delayed {dl}, missed {missed}, "
+               f"stale {stale}", dl > 0 and missed >= dl and 0 <= missed - stale <= 3 + 1 and m["rmse"] < 2 * c,
+               m, "/obm/ground_truth", n1, c, injected=dl)
 
     m = _graph(tmp, "spike", domain_id, duration, {"fault.torque_spike": [1.0, 1.05]})
     _, st = _plant_status(m["bag"])
@@ -121,27 +132,32 @@ def rows(tmp, domain_id, duration=8.0):
                f"spikes {st['torque_spikes']}, saturated {st['commands_saturated']}, peak {m['peak_torque']}",
                ok, m, "/obm/ground_truth", n1, c, injected=int(st["torque_spikes"]))
 
+    window = 50                         # samples in the 0.5 s fault windows below, [1.0, 1.5) s
     m = _graph(tmp, "gyro-drop", domain_id, duration, {"fault.gyro_dropout": [1.0, 1.5]})
+    _, st = _plant_status(m["bag"])
+    gyro = m["completeness"]["/obm/gyro"]
     yield _row("gyro dropout (0.5 s)", "no gyro messages; the encoder-based loop is unaffected",
-               f"gyro recorded {m['completeness']['/obm/gyro']['recorded']}, gaps {m['completeness']['/obm/gyro']['gaps']}",
-               m["completeness"]["/obm/gyro"]["recorded"] == n1 - 50 and m["rmse"] == c, m, "/obm/gyro", n1 - 50, c,
-               injected=50)
+               f"gyro dropped {st['gyro_dropped']}, recorded {gyro['recorded']}, gaps {gyro['gaps']}",
+               int(st["gyro_dropped"]) == window and gyro["recorded"] == n1 - window and m["rmse"] == c, m,
+               "/obm/gyro", n1 - window, c, injected=int(st["gyro_dropped"]))
 
     m = _graph(tmp, "gyro-nan", domain_id, duration, {"fault.gyro_nan": [1.0, 1.5]})
     from obm_control.baglog import last_status, read_run
-    est = last_status(read_run(m["bag"])["diagnostics"], "estimator_node")
+    run = read_run(m["bag"])
+    est, st = last_status(run["diagnostics"], "estimator_node"), last_status(run["diagnostics"], "plant_node")
     yield _row("gyro NaN burst (0.5 s)", "the estimator skips non-finite samples, counted",
-               f"estimator skipped {est.get('skipped_samples')}", int(est.get("skipped_samples", -1)) == 50
-               and m["rmse"] == c, m, "/obm/gyro", n1, c, injected=50)
+               f"NaN readings {st['gyro_nan']}, estimator skipped {est.get('skipped_samples')}",
+               int(st["gyro_nan"]) == window and int(est.get("skipped_samples", -1)) == window and m["rmse"] == c,
+               m, "/obm/gyro", n1, c, injected=int(st["gyro_nan"]))
 
     m = _graph(tmp, "enc-stuck", domain_id, duration, {"fault.encoder_stuck": [1.0, 1.5]})
     _, st = _plant_status(m["bag"])
     yield _row("encoder stuck (0.5 s)", "the loop acts on a frozen angle; recovers after",
                f"stuck samples {st['encoder_stuck_samples']}, rmse after {m['rmse']:.4f}",
-               int(st["encoder_stuck_samples"]) == 50 and m["rmse"] < 2 * c, m, "/obm/joint_states", n1, c,
-               injected=50)
+               int(st["encoder_stuck_samples"]) == window and m["rmse"] < 2 * c, m, "/obm/joint_states", n1, c,
+               injected=int(st["encoder_stuck_samples"]))
 
-    yield from _kill_rows(tmp, domain_id, duration, c, n1)
+    yield from _kill_rows(tmp, domain_id, duration, c, n1, clean["bag"])
     yield _disk_full_row(tmp, domain_id, duration, c, n1)
     yield _clock_jump_row(tmp, domain_id, duration, c, n1)
 
@@ -171,51 +187,104 @@ def _disk_full_row(tmp, domain_id, duration, c, n1):
                         f"({overruns} overruns: the rig ran on), the bag holds {held} (samples up to {last}), "
                         f"{lost} received but not in the bag",
             "topic": topic, "messages_expected": n1, "messages_recorded": held, "bag_readable": True,
-            "rmse_after": None, "rmse_clean": c, "ok": bool(ok), "injected": lost}
+            "rmse_after": None, "rmse_clean": c, "ok": bool(ok), "injected": lost, "bag": m["bag"]}
 
 
 def _wait_commands(graph, n: int, timeout: float = 120.0) -> None:
     """Block until the recorder has seen ``n`` commands (the loop is running), not a fixed sleep."""
+    _wait_counts(graph, lambda c: c.get("/obm/joint_command", 0) >= n, timeout)
+
+
+def _wait_counts(graph, ready, timeout: float = 120.0) -> None:
+    """Block until ``ready(recorder counts)`` holds (polled, the recorder's own counts)."""
     deadline = time.monotonic() + timeout
-    while graph.recorder.counts.get("/obm/joint_command", 0) < n and time.monotonic() < deadline:
+    while not ready(graph.recorder.counts) and time.monotonic() < deadline:
         time.sleep(0.01)
 
 
-def _kill_rows(tmp, domain_id, duration, c, n1):
+KILL_AT = 420       # commands recorded when the controller is killed: t = 4.2 s, 0.2 s after the base
+                    # starts rolling (onset 4 s), so the torque held at the kill is not zero
+
+
+def kill_sample_indices(tau, answered):
+    """(recorded, last, trip, restart) sample indices of a controller kill in a lockstep run, from the
+    applied torques ``tau`` and the samples with a recorded command ``answered``: ``recorded`` = the
+    last recorded command before the first ``WATCHDOG`` samples without one; ``trip`` = the first
+    sample from then on with zero torque (the watchdog); ``last = trip - WATCHDOG``, the last sample
+    the plant took a command for: ``recorded`` ± 1, as SIGKILL can land between the dying controller's
+    sends to the plant and to the recorder; ``restart`` = the restarted controller's first command
+    (``len(tau)`` if none)."""
+    have = set(answered)
+    recorded = next(k for k in sorted(have) if all(j not in have for j in range(k + 1, k + 1 + WATCHDOG)))
+    trip = next((k for k in range(max(recorded - 1, 0), len(tau)) if not any(tau[k])), len(tau))
+    restart = min((k for k in have if k > trip), default=len(tau))
+    return recorded, trip - WATCHDOG, trip, restart
+
+
+RECOVERY = 50       # samples after the restart before "after recovery" (the error is back by then)
+
+
+def _window_rmse(bag, t0):
+    """The scenario's tracking-error RMSE over [t0, end] of a recorded run (None if empty)."""
+    from obm_control.baglog import read_run
+    from obm_control.metrics import window_metrics
+    r = read_run(bag)
+    return window_metrics(r["scenario"].problem, r["true_params"], r["log"], (t0, r["scenario"].duration))["rmse"]
+
+
+def _kill_rows(tmp, domain_id, duration, c, n1, clean_bag):
     import numpy as np
 
     def kill_and_restart(graph):
-        _wait_commands(graph, 100)
+        _wait_commands(graph, KILL_AT)
         graph.kill_process("controller_node")
-        time.sleep(0.5)
+        # restart once the watchdog has tripped: the recorder holds the ground truth of WATCHDOG + 2
+        # samples past the last command (a handshake on what the plant published, not a sleep)
+        _wait_counts(graph, lambda c: c.get("/obm/ground_truth", 0)
+                     >= c.get("/obm/joint_command", 0) + WATCHDOG + 2)
         graph.restart_process("controller_node")
 
+    # command timeout 1 s: the restart costs (restart wall time) / 1 s samples, a few whatever the load
     m = _graph(tmp, "ctrl-kill", domain_id, duration, layout="multi-process", during_run=kill_and_restart,
-               timeout=KILL_TIMEOUT)
+               timeout=TIMEOUT)
     run, st = _plant_status(m["bag"])
     tau = _truth_tau(m["bag"])
-    zero = np.all(tau == 0.0, axis=1)
-    # the torque held at the kill: the last command before the first WATCHDOG unanswered samples;
-    # "stale" = that exact torque still applied WATCHDOG or more samples later (the recorder may
-    # miss the restarted controller's first commands, so the bag's commands cannot mark the end)
-    answered = set(run["sample_index"]["/obm/joint_command"])
-    last = next(k for k in range(len(tau)) if k in answered and
-                all(j not in answered for j in range(k + 1, k + 1 + WATCHDOG)))
+    answered = run["sample_index"]["/obm/joint_command"]
+    recorded_last, last, trip, restart = kill_sample_indices(tau, answered)
     held = tau[last]
-    stale = int(sum(1 for k in range(last + WATCHDOG, len(tau)) if any(held) and np.array_equal(tau[k], held)))
-    # the restarted controller answers only once the plant and the recorder both hear it
-    # (controller_node require_subscribers), so the bag holds every command the plant took
-    accepted, recorded = int(st["commands_accepted"]), m["completeness"]["/obm/joint_command"]["recorded"]
-    # the zero-torque stretch: the watchdog after WATCHDOG missed periods, until the restarted controller
-    ok = m["watchdog_trips"] >= 1 and zero.sum() >= 1 and stale == 0 and int(st["commands_foreign"]) == 0 \
-        and m["rmse"] < 2 * c and recorded >= accepted
+    # torque held through the missed periods before the trip, zero on every sample from the trip to the
+    # restart, then the restarted controller's (stale = the held torque still applied at or after the trip)
+    held_ok = bool(np.any(held != 0.0)) and all(np.array_equal(tau[k], held) for k in range(last + 1, trip))
+    zero = int(np.sum(np.all(tau[trip:restart] == 0.0, axis=1)))
+    stale = int(sum(1 for k in range(trip, len(tau)) if np.array_equal(tau[k], held)))
+    # every command the plant received is in the bag: recorded (distinct authentic samples) ==
+    # accepted + rejected + stale (late), counted by the plant, but for the dying controller's last
+    # command (recorded_last - last: +1 if only the recorder got it, -1 if only the plant did); the
+    # restarted controller answers only once its writers have paired with the plant's and the
+    # recorder's subscriptions (require_matched)
+    recorded = m["completeness"]["/obm/joint_command"]["recorded"]
+    taken = int(st["commands_accepted"]) + int(st["commands_rejected_nonfinite"]) + int(st["commands_rejected_length"])
+    received = m["messages_received"].get("/obm/joint_command")
+    # RMSE after recovery: from RECOVERY samples after the restart to the end, against the clean run's
+    t_after = (restart + RECOVERY) * run["scenario"].Ts
+    after, clean_after = _window_rmse(m["bag"], t_after), _window_rmse(clean_bag, t_after)
+    ok = m["watchdog_trips"] >= 1 and held_ok and restart < len(tau) and zero == restart - trip and stale == 0 \
+        and int(st["commands_foreign"]) == 0 and st.get("finished") == "true" \
+        and abs(recorded_last - last) <= 1 \
+        and recorded == taken + int(st["stale_commands"]) + recorded_last - last \
+        and after is not None and after < 2 * clean_after
     yield _row("controller SIGKILL + restart (rebind by the graph)",
-               f"watchdog: zero torque after {WATCHDOG} missed periods; the restarted controller (key handed over "
-               "again) resumes once the plant and the recorder hear it; every command the plant took is in the bag",
-               f"missed {m['missed_periods']}, trips {m['watchdog_trips']}, zero-torque samples "
-               f"{int(zero.sum())}, stale torque beyond the watchdog {stale}, foreign {st['commands_foreign']}, commands "
-               f"accepted {accepted} recorded {recorded}", ok, m,
-               "/obm/ground_truth", n1, c)
+               f"torque held {WATCHDOG - 1} missed periods, then the watchdog: zero torque until the restarted "
+               "controller (key handed over again) answers, once its writers have paired with the plant's and the "
+               "recorder's subscriptions; every command the plant took is in the bag",
+               f"killed after sample {last} (last recorded command {recorded_last}; torque {held.tolist()}), "
+               f"watchdog trip at sample {trip}, zero torque on {zero} of the {restart - trip} samples until the "
+               f"restart at sample {restart}, stale torque after the trip {stale}, missed {m['missed_periods']}, "
+               f"trips {m['watchdog_trips']}, foreign {st['commands_foreign']}; "
+               f"commands received by the plant {taken} (+{st['stale_commands']} late), "
+               f"by the recorder {received}, in the bag {recorded}; rmse from {t_after:.2f} s {after} (clean "
+               f"{clean_after})", ok, m, "/obm/joint_command", taken + int(st["stale_commands"]), clean_after,
+               kill=[recorded_last, last, trip, restart], rmse_after=after)
 
     def kill_estimator(graph):
         _wait_commands(graph, 100)
@@ -257,7 +326,7 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     yield {"fault": "recorder (run_rig.py) SIGKILL mid-run", "expected": "bag readable up to its last flush "
            "(0.5 s)", "observed": f"{n} complete samples readable, finalized {run.get('finalized')}",
            "topic": "/obm/ground_truth", "messages_expected": None, "messages_recorded": n, "bag_readable": readable,
-           "rmse_after": None, "rmse_clean": c, "ok": readable and n > 50}
+           "rmse_after": None, "rmse_clean": c, "ok": readable and n > 50, "bag": str(bag)}
 
 
 def _clock_jump_row(tmp, domain_id, duration, c, n1):

@@ -48,9 +48,19 @@ PARAMS = (
     Param("base_source", "", "base angle source ('' = from the scenario)", choices=("",) + BASE_SOURCES),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
     Param("require_subscribers", ["/obm/joint_command:1"],
-          "publish nothing until these 'topic:count' subscriber counts are matched (a restarted "
-          "controller waits for the plant and the recorder, so no command goes unrecorded)"),
+          "publish nothing until the graph shows these 'topic:count' subscribers (a restarted "
+          "controller waits for the plant and the recorder)"),
+    Param("require_matched", [""],
+          "publish nothing until this node's own publishers have matched these 'topic:count' "
+          "subscriptions (the writer has paired with them, so reliable delivery covers every message "
+          "from the first; the graph count can be ahead of the pairing, and a message published in "
+          "between never reaches that subscriber)"),
 )
+
+
+def _topic_counts(items) -> list[tuple[str, int]]:
+    """['topic:count', ...] -> [(topic, count), ...] ('' entries ignored)."""
+    return [(name, int(count)) for name, _, count in (item.rpartition(":") for item in items if item)]
 
 
 class ControllerNode(Node):
@@ -84,9 +94,9 @@ class ControllerNode(Node):
         self.bad_inputs = 0
         self.errors = 0
         self.unmatched_samples = 0      # samples left unanswered until require_subscribers matched
-        self._required = [(name, int(count)) for name, _, count in
-                          (item.rpartition(":") for item in self.cfg["require_subscribers"] if item)]
-        self._matched = not self._required
+        self._required = _topic_counts(self.cfg["require_subscribers"])
+        self._required_matched = _topic_counts(self.cfg["require_matched"])
+        self._matched = not (self._required or self._required_matched)
         self.gap_samples_filled = 0     # realtime: skipped sample instants the law was stepped through
         self.gap_resets = 0             # realtime: gaps too long to fill (law and differences restarted)
         self._last = None               # realtime: (k, t, encoders, base) of the last sample answered
@@ -97,6 +107,13 @@ class ControllerNode(Node):
         self.pub_ref = self._pub(topics.REFERENCE)
         self.pub_state = self._pub(topics.CONTROLLER_STATE)
         self.pub_diag = self._pub(topics.DIAGNOSTICS)
+        own = {topics.JOINT_COMMAND: self.pub_cmd, topics.REFERENCE: self.pub_ref,
+               topics.CONTROLLER_STATE: self.pub_state, topics.DIAGNOSTICS: self.pub_diag}
+        unknown = [name for name, _ in self._required_matched if name not in own]
+        if unknown:
+            raise ValueError(f"require_matched: {', '.join(unknown)} is not published by this node; "
+                             f"allowed: {', '.join(own)}")
+        self._own_publishers = own
         self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
                                  self._on_joint, subscription_qos(topics.JOINT_STATES))
         self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
@@ -197,9 +214,13 @@ class ControllerNode(Node):
         self._compute(js, base)
 
     def _outputs_matched(self) -> bool:
-        """True once every required subscriber of this node's outputs is matched (checked until then)."""
+        """True once every required subscriber of this node's outputs is seen in the graph
+        (require_subscribers) and matched by this node's own writer (require_matched); checked
+        until then. Only the writer's match guarantees delivery: a sample published before the
+        writer has paired with a volatile reader is never sent to it."""
         if not self._matched:
-            self._matched = all(self.count_subscribers(name) >= n for name, n in self._required)
+            self._matched = all(self.count_subscribers(name) >= n for name, n in self._required) and all(
+                self._own_publishers[name].get_subscription_count() >= n for name, n in self._required_matched)
         return self._matched
 
     def _compute(self, js, base) -> None:

@@ -100,9 +100,11 @@ def node_parameters(opts: GraphOptions, scenario_file: Path) -> dict:
     out["plant_node"].update(mode=opts.mode, autostart=False)
     if opts.command_timeout is not None:
         out["plant_node"]["command_timeout"] = float(opts.command_timeout)
-    # a controller (re)started mid-run answers only once the plant and the recorder hear it
-    out["controller_node"].update(lockstep=lockstep, require_subscribers=[
-        f"{topics.JOINT_COMMAND}:2", f"{topics.REFERENCE}:1", f"{topics.CONTROLLER_STATE}:1"])
+    # a controller (re)started mid-run answers only once its writers have paired with the plant's
+    # and the recorder's subscriptions (require_matched: the graph count of require_subscribers can
+    # run ahead of the pairing, and what is published in between never reaches the recorder)
+    outputs = [f"{topics.JOINT_COMMAND}:2", f"{topics.REFERENCE}:1", f"{topics.CONTROLLER_STATE}:1"]
+    out["controller_node"].update(lockstep=lockstep, require_subscribers=list(outputs), require_matched=list(outputs))
     for name, vals in opts.node_params.items():
         out.setdefault(name, {}).update(vals)
     return out

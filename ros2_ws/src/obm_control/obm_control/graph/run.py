@@ -22,6 +22,7 @@ from obm_msgs_py.nodeutil import make_executor, overrides, spin_until
 from ..baglog import RUN_RECORD, read_run, run_metrics
 from ..scenario import load_scenario
 from .compose import start_in_process
+from .domain import domain_lock
 from .handshake import StartHandshake
 from .options import GraphOptions, RunFiles, check_options, default_bag_path, node_parameters
 from .processes import ProcessControl
@@ -72,7 +73,8 @@ class RigGraph(ProcessControl):
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
         try:
-            counts = self._run()
+            with domain_lock(self.domain_id):       # one rig graph per domain on this machine
+                counts = self._run()
         finally:
             self.files.cleanup()            # also when the run raises before or during the spin
         metrics = run_metrics(read_run(self.bag_path))
