@@ -223,20 +223,16 @@ def supported(scenario, law) -> bool:
             and float(scenario.gyro.get("drift_deg_s_sqrt_s", 0.0)) == 0.0)
 
 
-def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
-    """:func:`obm_control.runner.simulate` through the compiled driver, or None when unsupported.
-
-    Same arguments and result (log and metrics equal bit for bit; wall times are this driver's).
-    """
-    nominal = nominal or load_rig_params()
+def _setup(scenario, nominal, law, gyro_column: bool):
+    """(true params, plant, torque limits, law, k_run arguments up to ``tau_max``) of a run, or None
+    when the compiled driver does not apply. ``gyro_column``: record the seeded gyro readings (a full
+    log), else the true rate (the loop does not use the gyro with the encoder base)."""
     true_params, plant, gyro, tau_max = build_rig(scenario, nominal)
-    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
-    law = ctrl.law
+    law = ControllerStep(scenario, nominal, tau_max, law=law).law
     if not supported(scenario, law):
         return None
-    Ts, n = scenario.Ts, scenario.n_steps
     QB, DQB, DDQB = _stages(scenario, plant)
-    y = _gyro_samples(gyro, DQB[:, 0])
+    y = _gyro_samples(gyro, DQB[:, 0]) if gyro_column else DQB[:, 0]
     if isinstance(law, PID):
         code, gains = LAW_PID, np.array(law._gains, dtype=float)
         Ad = Bd = Cd = Dd = _EMPTY
@@ -246,12 +242,26 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
         Ad, Bd, Cd, Dd = law._Ad, law._Bd, law._Cd, law._Dd
         F1, F2 = float(law.F1), float(law.F2)
     init, ts, val, m = _reference_arrays(scenario.problem)
+    args = (plant.p, nominal.packed(), plant.nsub, scenario.Ts, scenario.n_steps, float(plant.encoder_res),
+            QB, DQB, DDQB, y, PROBLEM_CODE[scenario.problem], init, ts, val, m, T_FILTER, _ik_constants(nominal),
+            code, gains, Ad, Bd, Cd, Dd, F1, F2, np.asarray(tau_max, dtype=float))
+    return true_params, plant, tau_max, law, args
+
+
+def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None):
+    """:func:`obm_control.runner.simulate` through the compiled driver, or None when unsupported.
+
+    Same arguments and result (log and metrics equal bit for bit; wall times are this driver's).
+    """
+    nominal = nominal or load_rig_params()
+    setup = _setup(scenario, nominal, law, gyro_column=True)
+    if setup is None:
+        return None
+    true_params, plant, tau_max, law, args = setup
+    Ts, n = scenario.Ts, scenario.n_steps
     rec = np.zeros((n + 1, LOG_WIDTH))
     wall0 = time.perf_counter()
-    status = k_run(plant.p, nominal.packed(), plant.nsub, Ts, n, float(plant.encoder_res), QB, DQB, DDQB, y,
-                   PROBLEM_CODE[scenario.problem], init, ts, val, m, T_FILTER, _ik_constants(nominal), code, gains,
-                   Ad, Bd, Cd, Dd, F1, F2, np.asarray(tau_max, dtype=float), plant.x.copy(),
-                   np.array(plant.encoder_offset, dtype=float), rec)
+    status = k_run(*args, plant.x.copy(), np.array(plant.encoder_offset, dtype=float), rec)
     if status != OK:
         return None
     log = _log_from_record(rec)
@@ -272,27 +282,11 @@ def ensemble_rmse_fast(*, scenario, members, nominal: RigParams | None = None, l
     :func:`simulate_fast` of the member; ``tests/test_ensemble.py``). A member that stops is None.
     """
     nominal = nominal or load_rig_params()
-    true_params, plant, gyro, tau_max = build_rig(scenario, nominal)
-    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
-    law = ctrl.law
-    if not supported(scenario, law):
+    setup = _setup(scenario, nominal, law, gyro_column=False)
+    if setup is None:
         return None
-    Ts, n = scenario.Ts, scenario.n_steps
-    QB, DQB, DDQB = _stages(scenario, plant)
-    y = DQB[:, 0]                                 # the gyro column is not used by the loop (encoder base)
-    if isinstance(law, PID):
-        code, gains = LAW_PID, np.array(law._gains, dtype=float)
-        Ad = Bd = Cd = Dd = _EMPTY
-        F1 = F2 = 0.0
-    else:
-        code, gains = (LAW_HINF_MIMO if getattr(law, "mimo", False) else LAW_HINF), np.zeros((2, 3))
-        Ad, Bd, Cd, Dd = law._Ad, law._Bd, law._Cd, law._Dd
-        F1, F2 = float(law.F1), float(law.F2)
-    init, ts, val, m = _reference_arrays(scenario.problem)
-    rec = np.zeros((n + 1, LOG_WIDTH))
-    args = (plant.p, nominal.packed(), plant.nsub, Ts, n, float(plant.encoder_res), QB, DQB, DDQB, y,
-            PROBLEM_CODE[scenario.problem], init, ts, val, m, T_FILTER, _ik_constants(nominal), code, gains,
-            Ad, Bd, Cd, Dd, F1, F2, np.asarray(tau_max, dtype=float))
+    true_params, _, tau_max, _, args = setup
+    rec = np.zeros((scenario.n_steps + 1, LOG_WIDTH))
     cols = {k: _LOG_COLUMNS[k] for k in ("t", "q", "qb", "goal", "tau", "tau_raw")}
     out = []
     for sc in members:
