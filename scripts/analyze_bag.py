@@ -14,7 +14,8 @@ import sys
 
 def analyze_main(argv=None) -> int:
     from obm_control.baglog import read_run, run_metrics
-    from obm_control.cli import CliError, dumps
+    from obm_msgs_py.errors import UsageError
+    from obm_msgs_py.jsonable import dumps
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("bag")
@@ -24,7 +25,7 @@ def analyze_main(argv=None) -> int:
     try:
         run = read_run(args.bag)
     except (OSError, ValueError) as exc:
-        raise CliError(str(exc)) from None
+        raise UsageError(str(exc)) from None
     m = run_metrics(run)
     m["bag"] = args.bag
     if args.plot:
@@ -83,5 +84,5 @@ def plot_bag(run: dict, outdir):
 
 if __name__ == "__main__":
     sys.path.insert(0, __import__("os").path.dirname(__file__))
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(analyze_main))

@@ -19,7 +19,8 @@ from pathlib import Path
 def campaign_main(argv=None) -> int:
     from obm_control.campaign.engine import CampaignInterrupted, run_campaign
     from obm_control.campaign.spec import load_campaign
-    from obm_control.cli import CliError, dumps
+    from obm_msgs_py.errors import UsageError
+    from obm_msgs_py.jsonable import dumps
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("config", help="campaign YAML path or name under config/campaigns/")
@@ -36,11 +37,11 @@ def campaign_main(argv=None) -> int:
                          "rmse_p95, rmse_min, rmse_max beside the unperturbed rmse")
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
-        raise CliError(f"--workers = {args.workers} must be >= 1")
+        raise UsageError(f"--workers = {args.workers} must be >= 1")
     if args.ensemble is not None and args.ensemble < 1:
-        raise CliError(f"--ensemble = {args.ensemble} must be >= 1")
+        raise UsageError(f"--ensemble = {args.ensemble} must be >= 1")
     if args.chunk is not None and args.chunk < 1:
-        raise CliError(f"--chunk = {args.chunk} must be >= 1")
+        raise UsageError(f"--chunk = {args.chunk} must be >= 1")
     camp = load_campaign(args.config)
     for msg, _ in camp.skipped:
         print(f"note: {msg}", file=sys.stderr)
@@ -65,5 +66,5 @@ def campaign_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(campaign_main))

@@ -16,7 +16,7 @@ from pathlib import Path
 def plots_main(argv=None) -> int:
     from obm_control.campaign.analysis import plot_campaign, worst_and_mean, ok_rows
     from obm_control.campaign.store import read_table
-    from obm_control.cli import dumps
+    from obm_msgs_py.jsonable import dumps
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("table", type=Path, help="campaign output directory or results.parquet")
@@ -38,5 +38,5 @@ def plots_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(plots_main))

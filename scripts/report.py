@@ -65,8 +65,8 @@ def report_main(argv=None) -> int:
                     help="perturbed copies per campaign cell, N >= 16 (default 16): RMSE cells are median [p05–p95]")
     args = ap.parse_args(argv)
     if args.ensemble < 16:
-        from obm_control.cli import CliError
-        raise CliError(f"--ensemble = {args.ensemble}: a report's intervals need N >= 16")
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--ensemble = {args.ensemble}: a report's intervals need N >= 16")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     book = rp.load_book(args.book)
@@ -100,5 +100,5 @@ def report_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(report_main))

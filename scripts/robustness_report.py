@@ -29,7 +29,8 @@ from pathlib import Path
 import control
 import numpy as np
 
-from obm_control.cli import CliError, run_main
+from obm_msgs_py.errors import UsageError
+from obm_control.cli.args import run_main
 from obm_control.design import sensitivity
 from obm_control.design.designfile import DesignFileError, load_design
 from obm_control.design.inertia import inertia_uncertainty
@@ -45,7 +46,7 @@ def load_controllers(directory: Path, names) -> dict:
         try:
             out[name] = load_design(directory / f"{name}.json")
         except DesignFileError as exc:
-            raise CliError(str(exc)) from None
+            raise UsageError(str(exc)) from None
     return out
 
 
@@ -189,7 +190,7 @@ def main(argv=None) -> int:
     names = [n.strip() for n in args.only.split(",")] if args.only else list(default)
     bad = [n for n in names if n not in HINF_NAMES]
     if bad:
-        raise CliError(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(HINF_NAMES)}")
+        raise UsageError(f"--only: unknown controller(s) {', '.join(bad)}; allowed: {', '.join(HINF_NAMES)}")
     directory = args.designs or config_dir() / "controllers"
     if robust and not args.only:                     # designs not generated yet are skipped
         names = [n for n in names if (directory / f"{n}.json").is_file()]

@@ -19,7 +19,7 @@ import sys
 
 
 def rig_main(argv=None) -> int:
-    from obm_control.cli import dumps
+    from obm_msgs_py.jsonable import dumps
     from obm_control.graph import EXECUTORS, LAYOUTS, MODES, GraphOptions, RigGraph
     from obm_control.node_params import check_parameter_file
     from obm_plant.paths import config_dir
@@ -47,8 +47,8 @@ def rig_main(argv=None) -> int:
                     help="lockstep: also run N perturbed copies (one graph and bag each) and report the RMSE spread")
     args = ap.parse_args(argv)
     if args.ensemble is not None and (args.ensemble < 1 or args.mode != "lockstep"):
-        from obm_control.cli import CliError
-        raise CliError(f"--ensemble = {args.ensemble}: needs N >= 1 and --mode lockstep")
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--ensemble = {args.ensemble}: needs N >= 1 and --mode lockstep")
     params_file = args.params or config_dir() / "nodes" / "rig.yaml"
     if args.params or params_file.is_file():          # (the graph runs without the default file too)
         check_parameter_file(params_file)
@@ -126,5 +126,5 @@ def print_summary(m: dict) -> None:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(rig_main))

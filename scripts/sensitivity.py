@@ -8,5 +8,5 @@ import sys
 
 if __name__ == "__main__":
     from obm_control.chaos import main
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(main))

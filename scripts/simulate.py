@@ -21,7 +21,7 @@ import sys
 
 
 def simulate_main(argv=None) -> int:
-    from obm_control.cli import dumps
+    from obm_msgs_py.jsonable import dumps
     from obm_control.runner import simulate
     from obm_control.scenario import load_scenario
 
@@ -42,8 +42,8 @@ def simulate_main(argv=None) -> int:
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
     args = ap.parse_args(argv)
     if args.ensemble is not None and args.ensemble < 1:
-        from obm_control.cli import CliError
-        raise CliError(f"--ensemble = {args.ensemble} must be >= 1")
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--ensemble = {args.ensemble} must be >= 1")
     sc = load_scenario(args.scenario, controller=args.controller, payload_width_mm=args.payload_width,
                        resolution_deg=args.resolution, duration=args.duration, base_source=args.base_source,
                        Ts=args.sampling_period, torque_limit_scale=args.torque_limit_scale)
@@ -94,5 +94,5 @@ def simulate_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(simulate_main))

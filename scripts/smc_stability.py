@@ -15,7 +15,7 @@ import sys
 
 
 def stability_main(argv=None) -> int:
-    from obm_control.cli import dumps
+    from obm_msgs_py.jsonable import dumps
     from obm_control.laws.smc import load_parameter_set
     from obm_control.smc_stability import analyse, plot_stability
 
@@ -56,5 +56,5 @@ def stability_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(stability_main))

@@ -24,7 +24,8 @@ from obm_control.smc_study import (compare_smci, format_rows, format_table_6_3, 
 
 
 def study_main(argv=None) -> int:
-    from obm_control.cli import CliError, dumps
+    from obm_msgs_py.errors import UsageError
+    from obm_msgs_py.jsonable import dumps
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     g = ap.add_mutually_exclusive_group(required=True)
@@ -38,11 +39,11 @@ def study_main(argv=None) -> int:
                     help="--table 6.3: also N perturbed copies per cell (rmse_median, rmse_p05, rmse_p95, ...)")
     args = ap.parse_args(argv)
     if args.ensemble < 0:
-        raise CliError(f"--ensemble {args.ensemble} must be >= 0")
+        raise UsageError(f"--ensemble {args.ensemble} must be >= 0")
     if args.table is not None and args.table != "6.3":
-        raise CliError(f"--table {args.table!r} is unknown; allowed: 6.3")
+        raise UsageError(f"--table {args.table!r} is unknown; allowed: 6.3")
     if args.processes is not None and args.processes < 1:
-        raise CliError(f"--processes {args.processes} must be >= 1")
+        raise UsageError(f"--processes {args.processes} must be >= 1")
     t0 = time.perf_counter()
     if args.table:
         res = table_6_3(args.processes, ensemble=args.ensemble)
@@ -78,5 +79,5 @@ def study_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(study_main))

@@ -29,14 +29,14 @@ N_STEADY = 802    # 2 links x 401 steady-state samples: ||e_s||_F = RMSE * sqrt(
 
 
 def parse_range(text: str) -> list[float]:
-    from obm_control.cli import CliError
+    from obm_msgs_py.errors import UsageError
     try:
         lo, hi, *step = (float(x) for x in text.split(":"))
     except ValueError:
-        raise CliError(f"range {text!r} must be LO:HI[:STEP]") from None
+        raise UsageError(f"range {text!r} must be LO:HI[:STEP]") from None
     step = step[0] if step else 1.0
     if step <= 0 or hi < lo:
-        raise CliError(f"range {text!r}: need LO <= HI and STEP > 0")
+        raise UsageError(f"range {text!r}: need LO <= HI and STEP > 0")
     return [float(x) for x in np.arange(lo, hi + 0.5 * step, step)]
 
 
@@ -77,8 +77,8 @@ def search_F(args) -> dict:
     rows = ev.run(grid)
     C = np.array([cost(r) for r in rows]).reshape(len(F1), len(F2))
     if np.all(np.isnan(C)):
-        from obm_control.cli import CliError
-        raise CliError("no admissible design on the F grid")
+        from obm_msgs_py.errors import UsageError
+        raise UsageError("no admissible design on the F grid")
     i, j = np.unravel_index(np.nanargmin(C), C.shape)
     best = (F1[i], F2[j])
     fine = None
@@ -208,7 +208,8 @@ def plot_pid(fp, fi, S, gains, history, args) -> Path:
 
 
 def tune_main(argv=None) -> int:
-    from obm_control.cli import CliError, dumps
+    from obm_msgs_py.errors import UsageError
+    from obm_msgs_py.jsonable import dumps
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("search", choices=("F", "pid"), help="F: H-infinity state feedback [4.62]; pid: PID gains")
     ap.add_argument("--scenario", default="attitude_global_double", help="scenario of the cost (default "
@@ -227,7 +228,7 @@ def tune_main(argv=None) -> int:
     ap.add_argument("--plot", metavar="DIR", help="write the cost-surface figure to DIR")
     args = ap.parse_args(argv)
     if args.refine < 0 or args.iterations < 0 or args.surface < 0:
-        raise CliError("--refine, --iterations and --surface must be >= 0")
+        raise UsageError("--refine, --iterations and --surface must be >= 0")
     res = search_F(args) if args.search == "F" else search_pid(args)
     if args.json:
         print(dumps(res))
@@ -241,5 +242,5 @@ def tune_main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from obm_control.cli import run_main
+    from obm_control.cli.args import run_main
     sys.exit(run_main(tune_main))

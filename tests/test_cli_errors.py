@@ -63,4 +63,4 @@ def test_one_line_error(tmp_path, script, args, start):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
-    assert p.stderr.startswith(start.format(t=t)), p.stderr
+    assert p.stderr.startswith(f"{script}: " + start.format(t=t)), p.stderr

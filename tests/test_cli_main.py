@@ -142,10 +142,42 @@ def test_param_value_parsing_follows_the_parameter_type():
     assert parse_value("[1, 2]", 8) == [1.0, 2.0]
 
 
-def test_legacy_cli_module_still_importable():
-    from obm_control.cli import CliError, dumps, run_main, to_jsonable   # noqa: F401  (scripts use these)
-    assert dumps({"a": np.float64(1.5), "b": np.arange(2)}) == '{"a": 1.5, "b": [0, 1]}'
+def test_expected_errors_are_one_line_with_their_status(capsys):
+    from obm_msgs_py.errors import RunFailed, UsageError
+    from obm_msgs_py.jsonable import dumps
+    from obm_control.cli.args import run_main
+    assert dumps({"a": np.float64(1.5), "b": np.arange(2), "c": 1 + 2j}) == '{"a": 1.5, "b": [0, 1], "c": [1.0, 2.0]}'
 
     def bad(_argv):
-        raise CliError("key 'x' must be one of a, b")
-    assert run_main(bad) == 2
+        raise UsageError("--payload-width -3: must be between 0 and 10 mm\nsecond line")
+
+    def failed(_argv):
+        raise RunFailed("the plant diverged at t = 1.2 s")
+
+    assert run_main(bad, prog="obm simulate") == 2
+    assert capsys.readouterr().err == "obm simulate: error: --payload-width -3: must be between 0 and 10 mm\n"
+    assert run_main(failed, prog="obm simulate") == 1
+    assert capsys.readouterr().err == "obm simulate: error: the plant diverged at t = 1.2 s\n"
+
+
+def test_every_project_error_is_a_user_error():
+    """Each error class a user can meet subclasses UserError, so the CLI reports it in one line."""
+    from obm_msgs_py.errors import RunFailed, UserError
+    from obm_msgs_py.bag.reader import BagFileError
+    from obm_msgs_py.nodeutil import ParameterFileError
+    from obm_msgs_py.validation import FileFormatError
+    from obm_plant.params import ParamError
+    from obm_plant.plant import NonFiniteStateError
+    from obm_plant.scenario import ScenarioError
+    from obm_control.baglog import BagError
+    from obm_control.campaign.spec import CampaignError
+    from obm_control.design.designfile import DesignFileError
+    from obm_control.design.dk import DesignError
+    from obm_control.ensemble import EnsembleError
+    from obm_control.laws import LawError
+    from obm_control.runner import SimulationError
+    for cls in (BagFileError, ParameterFileError, FileFormatError, ParamError, ScenarioError, BagError,
+                CampaignError, DesignFileError, EnsembleError, LawError, SimulationError):
+        assert issubclass(cls, UserError) and cls.status == 2, cls
+    for cls in (NonFiniteStateError, DesignError):
+        assert issubclass(cls, RunFailed) and cls.status == 1, cls

@@ -167,4 +167,4 @@ def test_cli_reports_bad_blocks_in_one_line(tmp_path, change, message):
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({**BASE, **change}))
     p = subprocess.run([sys.executable, str(ROOT / "scripts/simulate.py"), str(f)], capture_output=True, text=True)
-    assert p.returncode == 2 and p.stderr.startswith(f"error: {message}") and p.stderr.count("\n") == 1
+    assert p.returncode == 2 and p.stderr.startswith(f"simulate.py: error: {message}") and p.stderr.count("\n") == 1

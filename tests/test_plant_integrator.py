@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from obm_plant.dynamics import kinetic_energy, potential_energy
-from obm_plant.oscillation import make_base_motion
+from obm_plant.base_motion import make_base_motion
 from obm_plant.plant import NonFiniteStateError, Plant
 
 

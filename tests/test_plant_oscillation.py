@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from obm_plant.oscillation import bretschneider_components, make_base_motion
+from obm_plant.base_motion import make_base_motion
+from obm_plant.oscillation import bretschneider_components
 
 
 def test_bretschneider_amplitudes_match_note():

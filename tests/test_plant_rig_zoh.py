@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from obm_plant.dynamics import forward_dynamics
-from obm_plant.oscillation import make_base_motion
+from obm_plant.base_motion import make_base_motion
 from obm_plant.params import load_rig_params
 from obm_plant.plant import Plant
 from obm_plant.rig import advance_segments

@@ -88,7 +88,7 @@ def test_simulate_cli_sampling_and_torque_scale_in_json_and_summary():
 def test_study_cli_bad_table():
     p = subprocess.run([sys.executable, str(ROOT / "scripts" / "smc_study.py"), "--table", "6.4"],
                        capture_output=True, text=True)
-    assert p.returncode == 2 and p.stderr.strip() == "error: --table '6.4' is unknown; allowed: 6.3"
+    assert p.returncode == 2 and p.stderr.strip() == "smc_study.py: error: --table '6.4' is unknown; allowed: 6.3"
 
 
 def test_run_rig_scenario_overrides_file():

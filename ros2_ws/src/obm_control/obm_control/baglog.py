@@ -20,13 +20,14 @@ from obm_plant.scenario import parse_scenario
 
 from .metrics import compute_metrics
 from .runner import new_log
+from obm_msgs_py.errors import UserError
 
 SCENARIO_RECORD = "obm_scenario"     # metadata record: {'yaml': effective scenario, 'source': original text}
 RUN_RECORD = "obm_run"               # metadata record: mode, layout, executor, controller, ...
 RIG_ATTACHMENT = "config/rig.yaml"
 
 
-class BagError(ValueError):
+class BagError(UserError, ValueError):
     """A bag that lacks what an analysis needs (the message says what)."""
 
 

@@ -20,13 +20,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from obm_msgs_py.errors import UserError
 
 DEFAULT_N = 16
 #: keys of :func:`summarise` (and of ensemble rows in campaign stores)
 SUMMARY_KEYS = ("ensemble_n", "rmse_median", "rmse_p05", "rmse_p95", "rmse_min", "rmse_max")
 
 
-class EnsembleError(ValueError):
+class EnsembleError(UserError, ValueError):
     """An ensemble that cannot be formed (the message names the option)."""
 
 

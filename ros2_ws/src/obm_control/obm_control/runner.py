@@ -19,6 +19,7 @@ from obm_plant.rig import build_rig
 
 from .controller import ControllerStep
 from .metrics import compute_metrics
+from obm_msgs_py.errors import UserError
 
 LOG_FIELDS = {  # name: columns
     "t": 0, "q": 2, "dq": 2, "qb": 0, "dqb": 0, "ddqb": 0, "enc": 3, "gyro": 0,
@@ -26,7 +27,7 @@ LOG_FIELDS = {  # name: columns
 }
 
 
-class SimulationError(RuntimeError):
+class SimulationError(UserError, RuntimeError):
     """A run that cannot continue (non-finite state or torque); the message says where."""
 
 

@@ -14,9 +14,10 @@ from typing import Any, Sequence
 import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
+from .errors import UserError
 
 
-class ParameterFileError(ValueError):
+class ParameterFileError(UserError, ValueError):
     """A malformed node parameter file (message names the file and the problem)."""
 
 

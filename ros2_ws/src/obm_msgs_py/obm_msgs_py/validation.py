@@ -22,6 +22,7 @@ from typing import Any, Literal, Union, get_args, get_origin
 import annotated_types as at
 from pydantic import BaseModel, ConfigDict, ValidationError
 from pydantic.fields import FieldInfo
+from .errors import UserError
 
 __all__ = ["StrictModel", "ValidationError", "format_validation_error", "key_paths", "load_structured_text",
            "validate", "FileFormatError"]
@@ -33,7 +34,7 @@ class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_default=False)
 
 
-class FileFormatError(ValueError):
+class FileFormatError(UserError, ValueError):
     """A user file that cannot be read at all (missing, empty, not YAML/JSON); one-line message."""
 
 

@@ -3,15 +3,14 @@
 Every base motion offers ``profile(t, left=False) -> (qb, dqb, ddqb)`` [rad, rad/s, rad/s²] for
 scalar or array scenario time t [s]; ``left=True`` asks for the left limit where the profile jumps
 (the velocity jumps at the onset), used for the last RK4 stage of an interval ending there. The base rests until the onset time, after which the profile runs with time
-measured from onset. The ship-roll model of chapter 7 lives in :mod:`obm_plant.ship_roll`.
+measured from onset. The ship-roll model of chapter 7 lives in :mod:`obm_plant.ship_roll`; a motion by
+model name comes from :func:`obm_plant.base_motion.make_base_motion`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-
-OSCILLATION_MODELS = ("none", "single", "double", "bretschneider", "ship_roll")
 
 # Bretschneider construction [2.8]–[2.11]
 BRET_W0 = 0.24 * np.pi       # rad/s, modal frequency
@@ -84,26 +83,3 @@ class SinusoidMotion:
         if qb.ndim == 0:
             return float(qb), float(dqb), float(ddqb)
         return qb, dqb, ddqb
-
-
-def make_base_motion(model: str, *, onset: float = 0.0, seed: int = 0, **kw):
-    """Base motion by model name (one of ``OSCILLATION_MODELS``).
-
-    ``single``: 10° at 2π rad/s; ``double``: 5° at π and 5° at 2π rad/s; ``bretschneider``: [2.8]–[2.11]
-    with the seeded phases; ``ship_roll``: the chapter-7 ship model (keywords ``case`` 'A1'…'C2' and
-    the options of :func:`obm_plant.ship_roll.make_ship_roll`); ``none``: base at rest.
-    """
-    d = np.deg2rad
-    if model == "none":
-        return SinusoidMotion(np.zeros(0), np.zeros(0), np.zeros(0), onset)
-    if model == "single":
-        return SinusoidMotion(np.array([d(10.0)]), np.array([2 * np.pi]), np.zeros(1), onset)
-    if model == "double":
-        return SinusoidMotion(np.array([d(5.0), d(5.0)]), np.array([np.pi, 2 * np.pi]), np.zeros(2), onset)
-    if model == "bretschneider":
-        A, w, phi = bretschneider_components(seed)
-        return SinusoidMotion(A, BRET_TIME_SCALE * w, phi, onset)
-    if model == "ship_roll":
-        from .ship_roll import make_ship_roll  # chapter-7 model (estimator study)
-        return make_ship_roll(onset=onset, seed=seed, **kw)
-    raise ValueError(f"oscillation.model = {model!r} is unknown; allowed: {', '.join(OSCILLATION_MODELS)}")

@@ -17,11 +17,12 @@ import numpy as np
 import yaml
 
 from .paths import config_dir
+from obm_msgs_py.errors import UserError
 
 PHYSICAL_KEYS = ("J1", "J2", "m1", "m2", "a1", "a2", "l1", "l2", "D1", "D2", "Lx", "Ly", "g")
 
 
-class ParamError(ValueError):
+class ParamError(UserError, ValueError):
     """Invalid rig parameter or payload request (the message names the key and allowed values)."""
 
 

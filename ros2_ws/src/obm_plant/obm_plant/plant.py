@@ -12,9 +12,10 @@ from .actuators import saturate
 from .integrator import base_stages, k_rk4_interval
 from .params import RigParams
 from .sensors import quantize
+from obm_msgs_py.errors import RunFailed
 
 
-class NonFiniteStateError(RuntimeError):
+class NonFiniteStateError(RunFailed, RuntimeError):
     """The plant state became NaN/inf (the run is stopped with this message)."""
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .actuators import saturate, torque_limits
-from .oscillation import make_base_motion
+from .base_motion import make_base_motion
 from .params import RigParams, load_rig_params, with_payload
 from .plant import Plant
 from .sensors import RateGyro

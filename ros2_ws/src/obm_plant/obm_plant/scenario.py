@@ -17,12 +17,13 @@ from obm_msgs_py.validation import FileFormatError, load_structured_text, read_t
 
 from .paths import config_dir, resolve_config_file
 from .schema import BASE_SOURCES, PROBLEMS, ScenarioFile  # noqa: F401  (PROBLEMS, BASE_SOURCES re-exported)
+from obm_msgs_py.errors import UserError
 
 DEFAULT_ONSET = {"attitude_local": 4.0, "attitude_global": 4.0, "position_global": 10.0}   # §4
 TOP_KEYS = tuple(ScenarioFile.model_fields)
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError, ValueError):
     """A malformed or incomplete scenario (the message names the key and the allowed values)."""
 
 

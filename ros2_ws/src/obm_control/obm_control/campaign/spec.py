@@ -37,9 +37,10 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
 from obm_plant.paths import config_dir, resolve_config_file
 from obm_plant.scenario import TOP_KEYS
+from obm_msgs_py.errors import UserError
 
 
-class CampaignError(ValueError):
+class CampaignError(UserError, ValueError):
     """A malformed campaign file (the message names the key)."""
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import yaml
 
-from . import CliError
+from obm_msgs_py.errors import UsageError
 from .fields import csv_text, flatten, to_plain
 
 FORMATS = ("csv", "parquet")
@@ -22,11 +22,11 @@ def _open(path):
     from obm_msgs_py.bag import BagReader
     p = Path(path)
     if not p.is_file():
-        raise CliError(f"bag {path} does not exist" + (" (a bag here is one .mcap file)" if p.is_dir() else ""))
+        raise UsageError(f"bag {path} does not exist" + (" (a bag here is one .mcap file)" if p.is_dir() else ""))
     try:
         return BagReader(p)
     except Exception as exc:                       # noqa: BLE001 - any unreadable file: one line
-        raise CliError(f"{path} is not a readable MCAP bag: {exc}") from None
+        raise UsageError(f"{path} is not a readable MCAP bag: {exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------- info
@@ -135,7 +135,7 @@ def topic_table(bag, topic: str, type_name: str) -> tuple[list[str], list[dict]]
     try:
         cls = message_class(type_name)
     except LookupError as exc:
-        raise CliError(f"{topic}: {exc}") from None
+        raise UsageError(f"{topic}: {exc}") from None
     columns: dict[str, None] = {"log_time_ns": None}
     rows = []
     for rec in bag.messages([topic], decode=False):
@@ -164,13 +164,13 @@ def write_parquet(path: Path, columns, rows) -> None:
 def convert(args) -> int:
     out = Path(args.dir)
     if out.exists() and not out.is_dir():
-        raise CliError(f"{out} exists and is not a directory")
+        raise UsageError(f"{out} exists and is not a directory")
     with _open(args.bag) as bag:
         infos = bag.topics
         names = args.topics or list(infos)
         missing = [n for n in names if n not in infos]
         if missing:
-            raise CliError(f"topics not in the bag: {', '.join(missing)}; recorded: {', '.join(infos)}")
+            raise UsageError(f"topics not in the bag: {', '.join(missing)}; recorded: {', '.join(infos)}")
         out.mkdir(parents=True, exist_ok=True)
         for name in names:
             columns, rows = topic_table(bag, name, infos[name].type)

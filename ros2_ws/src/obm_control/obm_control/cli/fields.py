@@ -12,7 +12,7 @@ import math
 import numpy as np
 import yaml
 
-from . import CliError
+from obm_msgs_py.errors import UsageError
 
 
 def to_plain(value):
@@ -44,14 +44,14 @@ def select(plain, path: str | None):
         where = ".".join(path.split(".")[:i]) or "the message"
         if isinstance(value, dict):
             if part not in value:
-                raise CliError(f"field {part!r} is not in {where}; fields: {', '.join(value)}")
+                raise UsageError(f"field {part!r} is not in {where}; fields: {', '.join(value)}")
             value = value[part]
         elif isinstance(value, list) and part.lstrip("-").isdigit():
             if not -len(value) <= int(part) < len(value):
-                raise CliError(f"index {part} is out of range for {where} (length {len(value)})")
+                raise UsageError(f"index {part} is out of range for {where} (length {len(value)})")
             value = value[int(part)]
         else:
-            raise CliError(f"field path {path!r}: {where} has no field {part!r}")
+            raise UsageError(f"field path {path!r}: {where} has no field {part!r}")
     return value
 
 

@@ -12,19 +12,14 @@ import importlib
 import os
 import sys
 
-from . import expected_errors
+from obm_msgs_py.errors import expected_errors, report
+
+from .args import ArgumentParser
 from .registry import VERBS, Verb
 from .scripts import examples_text, run_script, script_path
 
 SECTIONS = (("runs and studies", None), ("a running graph (same domain and discovery as the rig)",
                                           ("node", "topic", "param", "controller")), ("bags", ("bag",)))
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse with the project's error style: one line, exit status 2."""
-
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def available(verb: Verb) -> bool:
@@ -73,7 +68,7 @@ def find_verb(argv: list[str]) -> tuple[Verb | None, list[str]]:
 def run_native(verb: Verb, argv: list[str]) -> int:
     module_name, func_name = verb.handler.split(":")
     module = importlib.import_module(f"{__package__}.{module_name}")
-    parser = OneLineParser(prog=f"obm {verb.name}", description=verb.summary, epilog=examples_text(verb),
+    parser = ArgumentParser(prog=f"obm {verb.name}", description=verb.summary, epilog=examples_text(verb),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
     getattr(module, f"{func_name}_arguments")(parser)
     args = parser.parse_args(argv)
@@ -117,7 +112,7 @@ def main(argv=None) -> int:
     except expected_errors() as exc:
         if os.environ.get("OBM_DEBUG"):
             raise
-        return _fail(prog, str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__, 2)
+        return report(prog, exc)
     except Exception as exc:             # noqa: BLE001 - the one error style: never a traceback
         if os.environ.get("OBM_DEBUG"):
             raise

@@ -6,7 +6,7 @@ import sys
 
 import yaml
 
-from . import CliError
+from obm_msgs_py.errors import UsageError
 from .ros import add_ros_arguments, call, cli_node, wait_for_node
 
 # ParameterType value -> (ros2 param get label, attribute of ParameterValue)
@@ -73,7 +73,7 @@ def get_param(args) -> int:
         fq = wait_for_node(node, args.node, args.timeout)
         values = _get(node, executor, fq, [args.name], args.timeout)
     if not values or values[0].type not in _TYPES:
-        raise CliError(f"parameter {args.name!r} is not set on {fq} (obm param list {args.node})")
+        raise UsageError(f"parameter {args.name!r} is not set on {fq} (obm param list {args.node})")
     label = _TYPES[values[0].type][0]
     value = python_value(values[0])
     print(value if args.hide_type else f"{label} {value}")
@@ -100,7 +100,7 @@ def parse_value(text: str, current_type: int | None):
     if current_type == 8 and isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
         return [float(v) for v in value]
     if value is None:
-        raise CliError(f"value {text!r} is empty")
+        raise UsageError(f"value {text!r} is empty")
     return value
 
 
@@ -114,7 +114,7 @@ def set_param(args) -> int:
         try:
             msg = Parameter(args.name, value=value).to_parameter_msg()
         except TypeError as exc:
-            raise CliError(f"value {args.value!r}: {exc}") from None
+            raise UsageError(f"value {args.value!r}: {exc}") from None
         res = call(node, executor, SetParameters, f"{fq}/set_parameters",
                    SetParameters.Request(parameters=[msg]), args.timeout).results[0]
     if not res.successful:

@@ -13,7 +13,7 @@ import threading
 import time
 from contextlib import contextmanager
 
-from . import CliError
+from obm_msgs_py.errors import UsageError
 
 DEFAULT_TIMEOUT = 5.0
 
@@ -47,7 +47,7 @@ def domain_id(value: int | None) -> int:
     try:
         return int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     except ValueError:
-        raise CliError(f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not an integer") from None
+        raise UsageError(f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']!r} is not an integer") from None
 
 
 @contextmanager
@@ -121,32 +121,32 @@ def node_name(name: str) -> str:
     """'controller_node' or '/controller_node' -> '/controller_node'."""
     name = name.strip()
     if not name or name == "/":
-        raise CliError("a node name is required (e.g. controller_node)")
+        raise UsageError("a node name is required (e.g. controller_node)")
     return name if name.startswith("/") else "/" + name
 
 
 def wait_for_node(node, name: str, timeout: float) -> str:
-    """Fully qualified ``name`` once discovered; CliError naming the nodes seen otherwise."""
+    """Fully qualified ``name`` once discovered; UsageError naming the nodes seen otherwise."""
     fq = node_name(name)
     if wait_for(lambda: fq in node.get_fully_qualified_node_names(), timeout):
         return fq
     seen = sorted(n for n in node.get_fully_qualified_node_names() if not n.split("/")[-1].startswith("_"))
-    raise CliError(f"node {fq} not found within {timeout:g} s (domain {node.context.get_domain_id()}); "
+    raise UsageError(f"node {fq} not found within {timeout:g} s (domain {node.context.get_domain_id()}); "
                    f"nodes seen: {', '.join(seen) if seen else 'none (is the rig running?)'}")
 
 
 def call(node, executor, srv_type, service: str, request, timeout: float):
-    """Call a service once it is available; the response, or CliError after ``timeout``."""
+    """Call a service once it is available; the response, or UsageError after ``timeout``."""
     client = node.create_client(srv_type, service)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
-            raise CliError(f"service {service} is not available within {timeout:g} s (is the node running?)")
+            raise UsageError(f"service {service} is not available within {timeout:g} s (is the node running?)")
         check_interrupt()
         future = client.call_async(request)
         executor.spin_until_future_complete(future, timeout_sec=timeout)
         check_interrupt()
         if not future.done():
-            raise CliError(f"no answer from {service} within {timeout:g} s")
+            raise UsageError(f"no answer from {service} within {timeout:g} s")
         return future.result()
     finally:
         node.destroy_client(client)

@@ -8,7 +8,7 @@ import types
 from contextlib import contextmanager
 from pathlib import Path
 
-from . import CliError
+from obm_msgs_py.errors import UsageError
 
 
 def scripts_dir() -> Path | None:
@@ -86,7 +86,7 @@ def run_script(verb, argv) -> int:
     prog = f"obm {verb.name}"
     if path is None:
         where = scripts_dir()
-        raise CliError(f"'{prog}' needs scripts/{verb.script}, which is not in "
+        raise UsageError(f"'{prog}' needs scripts/{verb.script}, which is not in "
                        + (str(where) if where else "any scripts/ directory found (set OBM_SCRIPTS_DIR)"))
     if verb.loop and "--loop" in argv and b"--loop" not in path.read_bytes():
         rest = [a for a in argv if a != "--loop"]

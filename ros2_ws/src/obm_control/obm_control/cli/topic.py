@@ -6,7 +6,7 @@ import math
 import sys
 import time
 
-from . import CliError
+from obm_msgs_py.errors import UsageError
 from .fields import select, to_plain, to_yaml
 from .ros import add_ros_arguments, cli_node, interrupted, settled, wait_for
 
@@ -42,7 +42,7 @@ def list_topics(args) -> int:
 
 # ---------------------------------------------------------------------------------------------- shared
 def topic_type(node, topic: str, timeout: float) -> str:
-    """The type of ``topic`` once one of its publishers is discovered (CliError after timeout)."""
+    """The type of ``topic`` once one of its publishers is discovered (UsageError after timeout)."""
     if not topic.startswith("/"):
         topic = "/" + topic
 
@@ -52,9 +52,9 @@ def topic_type(node, topic: str, timeout: float) -> str:
         return dict(node.get_topic_names_and_types()).get(topic)
     types = wait_for(found, timeout)
     if not types:
-        raise CliError(f"no publisher of {topic} within {timeout:g} s (obm topic list shows the graph's topics)")
+        raise UsageError(f"no publisher of {topic} within {timeout:g} s (obm topic list shows the graph's topics)")
     if len(types) > 1:
-        raise CliError(f"{topic} has more than one type: {', '.join(types)}")
+        raise UsageError(f"{topic} has more than one type: {', '.join(types)}")
     return types[0]
 
 
@@ -75,7 +75,7 @@ def _message_class(type_name: str):
     try:
         return message_class(type_name)
     except LookupError as exc:
-        raise CliError(str(exc)) from None
+        raise UsageError(str(exc)) from None
 
 
 def _topic_arg(parser) -> None:
@@ -119,7 +119,7 @@ def echo(args) -> int:
                     if args.once:
                         return 0
                 if args.once and not printed and time.monotonic() > deadline:
-                    raise CliError(f"no message on {topic} within {args.timeout:g} s")
+                    raise UsageError(f"no message on {topic} within {args.timeout:g} s")
         except KeyboardInterrupt:
             pass
         return 0
@@ -132,7 +132,7 @@ def _filter(expr: str | None):
     try:
         code = compile(expr, "--filter", "eval")
     except SyntaxError as exc:
-        raise CliError(f"--filter {expr!r} is not a Python expression: {exc.msg}") from None
+        raise UsageError(f"--filter {expr!r} is not a Python expression: {exc.msg}") from None
 
     def keep(m) -> bool:
         try:
@@ -190,7 +190,7 @@ def hz(args) -> int:
     not include this process's executor latency; without them, the steady clock at the callback."""
     topic = args.topic if args.topic.startswith("/") else "/" + args.topic
     if args.window < 2:
-        raise CliError(f"--window {args.window}: need at least 2 arrivals")
+        raise UsageError(f"--window {args.window}: need at least 2 arrivals")
     stats = RateStats(args.window)
 
     def on_message(_data, info):            # two arguments: rclpy passes the message info
@@ -219,7 +219,7 @@ def hz(args) -> int:
             return 0
     s = stats.summary()
     if s is None:
-        raise CliError(f"fewer than 2 messages on {topic} in {args.duration:g} s")
+        raise UsageError(f"fewer than 2 messages on {topic} in {args.duration:g} s")
     if stats.total != printed_total:                  # the figures at the end of --duration
         print(RateStats.format(s), flush=True)
     return 0

@@ -15,13 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from obm_msgs_py.errors import UserError
 
 FORMAT = "obm-hinf-design"
 VERSION = 1
 SIGN_CONVENTION = "u_bar = K e with e = r - q (error feedback), per joint, applied as diag(K, K) [4.89]"
 
 
-class DesignFileError(ValueError):
+class DesignFileError(UserError, ValueError):
     """Missing, unreadable, corrupt or inconsistent controller design file."""
 
 
@@ -151,7 +152,7 @@ def design_from_dict(data, where: str = "<design>", expected_Ts: float | None = 
     """Validate a design dictionary (the parsed file, or :func:`design_to_dict` output) and load it."""
     from obm_msgs_py.validation import validate
 
-    from ..cli import to_jsonable
+    from obm_msgs_py.jsonable import to_jsonable
     from .file_schema import DesignFile
     validate(DesignFile, to_jsonable(data), f"design file {where}", DesignFileError)
     try:

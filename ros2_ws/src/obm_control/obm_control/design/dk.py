@@ -40,6 +40,7 @@ from . import plants, weights as W
 from .inertia import vertex_matrices
 from .lft import lft_lower_ss
 from .synthesis import DEFAULT_TS, MODELS, discretise, hinf_norm, remove_fast_modes, sort_roots
+from obm_msgs_py.errors import RunFailed
 
 #: μ-synthesis controller names: K1b1…K1b3 (Paug1b), K2b1…K2b3 (Paug2b)
 MU_NAMES = tuple(f"K{c}b{j}" for c in ("1", "2") for j in MODELS)
@@ -48,7 +49,7 @@ REDUCED_ORDER = {"K1b1": 12, "K1b2": 16, "K1b3": 16, "K2b1": 14, "K2b2": 18, "K2
 NMEAS = NCON = 2
 
 
-class DesignError(RuntimeError):
+class DesignError(RunFailed, RuntimeError):
     """A design that cannot be completed (infeasible γ, unstable fit, destabilising reduction)."""
 
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from obm_msgs_py.errors import UserError
 
 
-class LawError(ValueError):
+class LawError(UserError, ValueError):
     """Unknown law name or an unusable law configuration (message names the allowed values)."""
 
 

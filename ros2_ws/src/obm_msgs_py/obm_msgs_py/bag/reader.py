@@ -20,6 +20,7 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from .metadata import ROSBAG2_METADATA_NAME, load_metadata_yaml
+from ..errors import UserError
 
 __all__ = ["BagFileError", "BagMessage", "BagReader", "BagRecord", "TopicInfo"]
 
@@ -27,7 +28,7 @@ __all__ = ["BagFileError", "BagMessage", "BagReader", "BagRecord", "TopicInfo"]
 _MAGIC = b"\x89MCAP0\r\n"         # MCAP magic, format version '0'
 
 
-class BagFileError(McapError, ValueError):
+class BagFileError(UserError, McapError, ValueError):
     """A file that cannot be read as a bag (missing, empty, not MCAP, corrupt); one-line message."""
 
 
