@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from rosdomain import release_all, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("OBM_CONFIG_DIR", str(ROOT / "config"))
@@ -20,15 +21,19 @@ def nominal():
     return load_rig_params()
 
 
+@pytest.fixture(autouse=True)
+def _release_ros_domains():
+    """Every ROS domain a test reserved (tests/rosdomain.py) is free again after it."""
+    yield
+    release_all()
+
+
 @pytest.fixture
 def node_ctx(monkeypatch, request):
     """One rclpy Context on a test-own ROS domain (OBM_TEST_DOMAIN_BASE/SPAN), LOCALHOST discovery;
     shut down after the test. For tests that drive a node's callbacks directly."""
-    import zlib
-
     import rclpy
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 11 + zlib.crc32(request.node.nodeid.encode())) % span
+    did = reserve(request.node.nodeid)
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     c = rclpy.Context()
     rclpy.init(context=c, domain_id=did)

@@ -11,10 +11,10 @@ import os
 import re
 import subprocess
 import sys
-import zlib
 from pathlib import Path
 
 import pytest
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
@@ -128,8 +128,7 @@ def test_the_check_fails_a_renamed_or_broken_key():
 
 @pytest.fixture(scope="module")
 def quick_bench():
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    domain = base + (os.getpid() * 11 + zlib.crc32(b"test_bench")) % span
+    domain = reserve("test_bench")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     p = subprocess.run([sys.executable, str(SCRIPTS / "bench.py"), "--quick", "--json"], capture_output=True,
                        text=True, env=env, cwd=ROOT, timeout=540)

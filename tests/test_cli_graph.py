@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import itertools
 import math
 import os
 import re
@@ -18,16 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
-_ids = itertools.count()
 NODES = ("plant_node", "controller_node", "estimator_node")
 STARTUP = 120.0        # s: node start-up (imports, compiled kernels) on a loaded 2-core machine
 
 
 def new_domain() -> int:
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    return base + (os.getpid() * 7 + next(_ids)) % span
+    return reserve("test_cli_graph")
 
 
 class Proc:

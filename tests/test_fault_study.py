@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -33,8 +34,7 @@ MAGIC = b"\x89MCAP0\r\n"
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     import fault_study
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 13 + 7) % span
+    did = reserve("test_fault_study")
     os.environ["ROS_DOMAIN_ID"] = str(did)
     return list(fault_study.rows(tmp_path_factory.mktemp("faults"), did, duration=6.0))
 

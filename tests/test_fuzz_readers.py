@@ -14,6 +14,7 @@ from obm_control.node_params import check_parameter_file
 from obm_msgs_py.bag import BagFileError, BagReader
 from obm_msgs_py.nodeutil import ParameterFileError
 from obm_plant.scenario import Scenario, ScenarioError, read_scenario
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -82,9 +83,8 @@ def test_design_file_reader(tmp_path, blob):
 @pytest.fixture(scope="module")
 def run_bag(tmp_path_factory):
     from obm_control.graph import run_graph
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
     path = tmp_path_factory.mktemp("fuzz") / "run.mcap"
-    run_graph(duration=1.0, bag=str(path), domain_id=base + (os.getpid() * 7 + 53) % span, command_timeout=5.0)
+    run_graph(duration=1.0, bag=str(path), domain_id=reserve("test_fuzz_readers"), command_timeout=5.0)
     with BagReader(path) as r:
         original = {(m.topic, m.log_time_ns, m.data) for m in r.messages(decode=False)}
     return path.read_bytes(), original

@@ -21,6 +21,7 @@ from sensor_msgs.msg import JointState
 
 from obm_msgs_py import bag, qos, schema, topics
 from obm_msgs_py import convert as cv
+from rosdomain import reserve
 
 PERIOD = 10_000_000  # 10 ms
 
@@ -447,7 +448,7 @@ def test_recorder_callbacks_times_errors_and_canonicalization(tmp_path):
 
 @pytest.fixture
 def ros_context(monkeypatch):
-    domain = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "1")) + (os.getpid() * 7 + 29) % int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "100"))
+    domain = reserve("test_msgs_bag")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     ctx = Context()

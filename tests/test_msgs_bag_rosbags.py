@@ -30,6 +30,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from obm_msgs_py import qos, topics  # noqa: E402
 from obm_msgs_py.bag import BagReader  # noqa: E402
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -37,8 +38,7 @@ MAGIC = b"\x89MCAP0\r\n"
 
 
 def _domain(i: int) -> int:
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    return base + (os.getpid() * 7 + 41 + i) % span
+    return reserve(f"test_msgs_bag_rosbags:{i}")
 
 
 def _killed_bag(path: Path, domain: int) -> Path:

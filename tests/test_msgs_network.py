@@ -7,6 +7,7 @@ import importlib
 import pytest
 
 from obm_msgs_py.network import ENV, closed_by_default
+from rosdomain import reserve
 
 
 def test_unset_becomes_localhost_explicit_wins_and_subnet_opt_in(monkeypatch):
@@ -36,9 +37,7 @@ def test_node_mains_run_with_localhost(monkeypatch, module):
 
 
 def _domain() -> int:
-    import os
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    return base + (os.getpid() * 5 + 9) % span
+    return reserve("test_msgs_network")
 
 
 def test_graph_and_its_processes_run_with_localhost(monkeypatch, tmp_path):

@@ -10,6 +10,7 @@ from rclpy.parameter import Parameter
 
 from obm_control.node_params import check_parameter_file, node_tables
 from obm_msgs_py.nodeutil import Param, ParameterFileError, declare, read_only
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "config/nodes/rig.yaml"
@@ -68,8 +69,7 @@ def test_unreadable_parameter_files(tmp_path, text, message):
 
 def test_unknown_override_and_read_only():
     import os
-    domain = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "1")) + (os.getpid() * 7 + 31) % int(
-        os.environ.get("OBM_TEST_DOMAIN_SPAN", "100"))
+    domain = reserve("test_msgs_nodeutil")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     table = read_only((Param("a", 1.0, "a", lo=0.0, hi=2.0), Param("b", True, "b")), writable=("b",))

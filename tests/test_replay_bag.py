@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -24,9 +25,7 @@ _ids = iter(range(1000))
 
 
 def _domain(offset: int) -> int:
-    import os
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    return base + (os.getpid() * 3 + offset) % span
+    return reserve(f"test_replay_bag:{offset}")
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ commands out. Without the binding the same attack takes the rig over (the test c
 """
 from __future__ import annotations
 
-import itertools
 import json
 import os
 import signal
@@ -15,15 +14,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
-_ids = itertools.count()
 
 
 @pytest.fixture
 def domain_id(monkeypatch):
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 11 + 3 + next(_ids)) % span
+    did = reserve("test_rig_intruder")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return did

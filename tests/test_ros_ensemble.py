@@ -2,13 +2,13 @@
 import os
 import subprocess
 import sys
-import zlib
 
 from obm_control.ensemble import EnsembleSpec, member_scenarios, summarise
 from obm_control.runner import simulate
 from obm_control.scenario import load_scenario
 
 from conftest import ROOT
+from rosdomain import reserve
 
 
 def test_rig_ensemble_members_equal_their_headless_runs(tmp_path, monkeypatch):
@@ -16,7 +16,7 @@ def test_rig_ensemble_members_equal_their_headless_runs(tmp_path, monkeypatch):
     reaches it), equal their headless runs; one bag per member beside the run's."""
     from obm_control.graph import GraphOptions, RigGraph
     from obm_control.graph.ensemble import run_graph_ensemble
-    did = 20 + (os.getpid() * 13 + zlib.crc32(b"ros_ensemble")) % 70
+    did = reserve("test_ros_ensemble")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     opts = GraphOptions(controller="K22", duration=5.0, bag=str(tmp_path / "e.mcap"), domain_id=did,
                         command_timeout=30.0)

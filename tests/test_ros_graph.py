@@ -1,7 +1,6 @@
 """Integration tests of the ROS 2 rig graph (real rclpy + Fast DDS, own Context and domain per test)."""
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
@@ -11,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
-_ids = itertools.count()
 # s: bounds a wait (a lockstep command, a start-up, a handshake) that only a hung machine exceeds;
 # never the quantity a test checks
 HANG = 30.0
@@ -34,8 +33,7 @@ def wait_until(cond, what, timeout=HANG, poll=0.005, progress=None):
 
 @pytest.fixture
 def domain_id(monkeypatch):
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 7 + next(_ids)) % span
+    did = reserve("test_ros_graph")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return did

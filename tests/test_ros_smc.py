@@ -1,22 +1,20 @@
 """The ROS 2 rig graph at 1 kHz with the sliding-mode laws: lockstep == headless, runtime swap to and from SMC."""
 from __future__ import annotations
 
-import itertools
 import os
 import time
 
 import numpy as np
 import pytest
 import yaml
+from rosdomain import reserve
 
-_ids = itertools.count()
 HANG = 30.0   # s: bounds a wait (a lockstep command, a swap) that only a hung machine exceeds
 
 
 @pytest.fixture
 def domain_id(monkeypatch):
-    base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
-    did = base + (os.getpid() * 7 + next(_ids) + 3) % span
+    did = reserve("test_ros_smc")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return did

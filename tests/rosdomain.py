@@ -1,0 +1,42 @@
+"""ROS domain ids for tests: each reservation is a domain no other test process on this machine holds.
+
+Two test sessions on one machine (two CI clones, or xdist workers) must never share a domain: each
+graph would answer the other's samples. :func:`reserve` takes an exclusive advisory lock (``flock``)
+on ``<tmp>/obm-test-domain-<id>.lock`` for the first free id in ``OBM_TEST_DOMAIN_BASE`` …
+``+ OBM_TEST_DOMAIN_SPAN`` (default 20 … 89), starting from a hash of the caller's key; the conftest
+releases every reservation after each test, and the kernel drops them when the process exits.
+The rig graph's own lock (``obm_control.graph.domain``) is another file, so a test that reserved a
+domain can start a graph on it.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+import zlib
+
+_held: list[int] = []
+
+
+def reserve(key: str = "") -> int:
+    """A free ROS domain id, held by this process until :func:`release_all`."""
+    base = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20"))
+    span = int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
+    lock_dir = os.environ.get("OBM_TEST_DOMAIN_LOCK_DIR", tempfile.gettempdir())
+    start = zlib.crc32(f"{os.getpid()}:{key}:{len(_held)}".encode()) % span
+    for i in range(span):
+        did = base + (start + i) % span
+        fd = os.open(os.path.join(lock_dir, f"obm-test-domain-{did}.lock"), os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _held.append(fd)
+        return did
+    raise RuntimeError(f"no free ROS domain in {base}…{base + span - 1}: every one is held by a test process")
+
+
+def release_all() -> None:
+    while _held:
+        os.close(_held.pop())
