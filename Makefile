@@ -30,11 +30,14 @@ run: setup
 run-headless: setup
 	$(PY) scripts/simulate.py $(SCENARIO)
 
+# one pytest worker per core; a file's tests stay on one worker (its module fixtures run once)
+PYTEST_PAR := -n auto --dist loadfile
+
 test: setup
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q $(PYTEST_PAR) tests
 
 test-fast: setup      # the inner loop: no ROS graphs, no slow tests (tests/conftest.py markers)
-	$(PY) -m pytest -q -m "not ros_graph and not slow" tests
+	$(PY) -m pytest -q $(PYTEST_PAR) -m "not ros_graph and not slow" tests
 
 ROS_TESTS := tests/test_ros_graph.py tests/test_replay_bag.py tests/test_rig_intruder.py tests/test_fault_study.py
 
