@@ -21,12 +21,30 @@ comp_fade_s     0.0     (not in the monograph) when the drift compensation first
 The sampling period Δt is not a key: it is the gyro rate given to :func:`make_estimator`.
 The block may also carry ``method: proposed`` (this method, the default) or ``method: resonant``
 (:mod:`obm_estimation.resonant`, whose own keys are in :class:`~obm_estimation.resonant.ResonantConfig`);
-``make_estimator`` strips ``method`` before building this config.
+``make_estimator`` strips ``method`` before building this config. :func:`finite_positive` and
+:func:`check_keys` are the validation rules both configurations share.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from numbers import Integral, Real
+
+
+def finite_positive(key: str, v) -> float:
+    """``v`` as a float when it is a finite real number > 0 (not a bool); else ValueError naming estimator.<key>."""
+    if isinstance(v, bool) or not isinstance(v, Real) or not (0.0 < float(v) < float("inf")):
+        raise ValueError(f"estimator.{key} must be a finite number > 0 (got {v!r})")
+    return float(v)
+
+
+def check_keys(cfg, cls, method: str | None = None) -> None:
+    """ValueError naming the first key of ``cfg`` that is not a field of dataclass ``cls``, and the allowed keys
+    (``method``: the estimator method the keys belong to, named in the message)."""
+    allowed = [f.name for f in fields(cls)]
+    where = "" if method is None else f" for method {method!r}"
+    for k in cfg:
+        if k not in allowed:
+            raise ValueError(f"estimator: unknown key {k!r}{where}; allowed keys: {', '.join(allowed)}")
 
 
 @dataclass(frozen=True)
@@ -42,10 +60,7 @@ class EstimatorConfig:
 
     def __post_init__(self):
         for k in ("t_fft", "dt_fft", "detect_pfa"):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, Real) or not (float(v) > 0.0) or v != v or v == float("inf"):
-                raise ValueError(f"estimator.{k} must be a finite number > 0 (got {v!r})")
-            object.__setattr__(self, k, float(v))
+            object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
         v = self.comp_fade_s
         if isinstance(v, bool) or not isinstance(v, Real) or not (0.0 <= float(v) < float("inf")):
             raise ValueError(f"estimator.comp_fade_s must be a finite number >= 0 (got {v!r})")
@@ -66,10 +81,7 @@ class EstimatorConfig:
         cfg = {} if cfg is None else cfg
         if not isinstance(cfg, dict):
             raise ValueError(f"estimator block must be a mapping (got {type(cfg).__name__})")
-        allowed = [f.name for f in fields(cls)]
-        for k in cfg:
-            if k not in allowed:
-                raise ValueError(f"estimator: unknown key {k!r}; allowed keys: {', '.join(allowed)}")
+        check_keys(cfg, cls)
         return cls(**cfg)
 
     def samples(self, dt: float) -> tuple[int, int]:

@@ -19,7 +19,8 @@ bank checks P_{k+1} ≻ 0 by a Cholesky factorisation at every step (and finiten
 failing the check is dropped (``active`` cleared) until the next model rebuild.
 
 :class:`FilterBank` runs all N + 1 filters in one compiled (numba) kernel on stacked arrays and uses
-the block-diagonal structure of Ā. :func:`hinf_reference` and :func:`kalman_reference` are plain
+the block-diagonal structure of Ā (:func:`blockdiag_matvec`, :func:`blockdiag_congruence`, shared with
+the resonant method's Kalman filter). :func:`hinf_reference` and :func:`kalman_reference` are plain
 transcriptions of the printed recursions (explicit Ψ_k and its inverse; textbook Kalman form) used as
 independent checks in the tests.
 """
@@ -37,6 +38,38 @@ def betas(N: int) -> np.ndarray:
 
 
 @nb.njit(cache=True, fastmath=False)
+def blockdiag_matvec(blk, u, out):
+    """out[:2K] = B u[:2K], B = blockdiag(blk[0], …, blk[K−1]) (blk (K, 2, 2)); out may be u, entries
+    from 2K on are left as they are (an identity tail)."""
+    for m in range(blk.shape[0]):
+        i0 = 2 * m
+        u0, u1 = u[i0], u[i0 + 1]
+        out[i0] = blk[m, 0, 0] * u0 + blk[m, 0, 1] * u1
+        out[i0 + 1] = blk[m, 1, 0] * u0 + blk[m, 1, 1] * u1
+
+
+@nb.njit(cache=True, fastmath=False)
+def blockdiag_congruence(blk, T):
+    """T ← B T Bᵀ in place, B = blockdiag(blk[0], …, blk[K−1], I) (blk (K, 2, 2), T (n, n), n ≥ 2K):
+    the rows of T times B first, then the columns, O(K n) instead of the dense O(n³)."""
+    n = T.shape[0]
+    for m in range(blk.shape[0]):
+        i0 = 2 * m
+        a00, a01, a10, a11 = blk[m, 0, 0], blk[m, 0, 1], blk[m, 1, 0], blk[m, 1, 1]
+        for j in range(n):                                   # rows: B T
+            t0, t1 = T[i0, j], T[i0 + 1, j]
+            T[i0, j] = a00 * t0 + a01 * t1
+            T[i0 + 1, j] = a10 * t0 + a11 * t1
+    for m in range(blk.shape[0]):
+        j0 = 2 * m
+        a00, a01, a10, a11 = blk[m, 0, 0], blk[m, 0, 1], blk[m, 1, 0], blk[m, 1, 1]
+        for i in range(n):                                   # columns: (B T) Bᵀ
+            t0, t1 = T[i, j0], T[i, j0 + 1]
+            T[i, j0] = a00 * t0 + a01 * t1
+            T[i, j0 + 1] = a10 * t0 + a11 * t1
+
+
+@nb.njit(cache=True, fastmath=False)
 def _bank_step(y, xs, Ps, blk, beta, R, active, innov, s_prior, rate_post, work):
     """One sample for every active filter; returns a bitmask of filters dropped at this step.
 
@@ -44,7 +77,6 @@ def _bank_step(y, xs, Ps, blk, beta, R, active, innov, s_prior, rate_post, work)
     and rate_post = C x̂_{k|k} for each filter; advances xs, Ps in place to k+1|k.
     """
     F, d = xs.shape
-    n = d // 2
     have_y = np.isfinite(y)
     dropped = 0
     pc = work[0]
@@ -93,23 +125,8 @@ def _bank_step(y, xs, Ps, blk, beta, R, active, innov, s_prior, rate_post, work)
                     T[i, j] = P[i, j]
         # x̂_{k+1|k} = Ā x̂_{k|k};  P_{k+1} = Ā T Āᵀ  (block diagonal Ā)
         ok = True
-        for m in range(n):
-            i0 = 2 * m
-            a00, a01, a10, a11 = blk[m, 0, 0], blk[m, 0, 1], blk[m, 1, 0], blk[m, 1, 1]
-            u0, u1 = xp[i0], xp[i0 + 1]
-            x[i0] = a00 * u0 + a01 * u1
-            x[i0 + 1] = a10 * u0 + a11 * u1
-            for j in range(d):                                   # rows: Ā T
-                t0, t1 = T[i0, j], T[i0 + 1, j]
-                T[i0, j] = a00 * t0 + a01 * t1
-                T[i0 + 1, j] = a10 * t0 + a11 * t1
-        for m in range(n):
-            j0 = 2 * m
-            a00, a01, a10, a11 = blk[m, 0, 0], blk[m, 0, 1], blk[m, 1, 0], blk[m, 1, 1]
-            for i in range(d):                                   # columns: (Ā T) Āᵀ
-                t0, t1 = T[i, j0], T[i, j0 + 1]
-                T[i, j0] = a00 * t0 + a01 * t1
-                T[i, j0 + 1] = a10 * t0 + a11 * t1
+        blockdiag_matvec(blk, xp, x)
+        blockdiag_congruence(blk, T)
         for i in range(d):
             if not np.isfinite(x[i]):
                 ok = False
