@@ -3,7 +3,7 @@
 
     scripts/host_jitter.py [--duration S] [--period S] [--priority P] [--json] [--out FILE]
 
-A bare loop sleeping to absolute deadlines (the plant's ``rig.sleep_until``: clock_nanosleep,
+A bare loop sleeping to absolute deadlines (the plant's ``realtime.sleep_until``: clock_nanosleep,
 CLOCK_MONOTONIC, TIMER_ABSTIME) with no work, no ROS and, with ``--priority``, SCHED_FIFO. Every
 wake-up later than 1 ms is listed with its time.monotonic(); ``stalls`` are wake-ups a whole period
 or more late (the sample instants a rig on this machine would skip however good its code).
@@ -19,7 +19,7 @@ import os
 import sys
 import time
 
-from obm_plant.rig import sleep_until
+from obm_plant.realtime import sleep_until
 
 LATE = 1e-3         # a wake-up later than this is listed [s]
 

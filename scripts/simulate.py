@@ -60,7 +60,7 @@ def simulate_main(argv=None) -> int:
                                       "ensemble", "ensemble_rmse")})
     if args.plot:
         from obm_control.plots import plot_run
-        from obm_plant.rig import build_rig
+        from obm_plant.build import build_rig
         true_params, _, _, tau_max = build_rig(sc)
         m["plots"] = [str(p) for p in plot_run(res.log, sc.problem, true_params, tau_max, args.plot, sc.name)]
     if args.json:

@@ -1,11 +1,12 @@
-"""Unit tests of the ROS-free realtime pieces of the rig (obm_plant.rig): the absolute-deadline
+"""Unit tests of the ROS-free realtime pieces of the rig (obm_plant.realtime, obm_plant.zoh): the absolute-deadline
 sample clock with a fake wall clock, and the zero-order-hold segmentation of an interval."""
 import math
 
 import numpy as np
 import pytest
 
-from obm_plant.rig import RealtimeClock, zoh_segments
+from obm_plant.realtime import RealtimeClock
+from obm_plant.zoh import zoh_segments
 
 Ts = 0.01
 

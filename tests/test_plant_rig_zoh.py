@@ -1,4 +1,4 @@
-"""obm_plant.rig.advance_segments (the realtime zero-order hold of the plant node) against a
+"""obm_plant.zoh.advance_segments (the realtime zero-order hold of the plant node) against a
 hand-integrated reference: an RK4 written here with the step counts the realtime path must take,
 and scipy's DOP853 at tight tolerance on the same piecewise-constant torque."""
 import math
@@ -11,7 +11,7 @@ from obm_plant.dynamics import forward_dynamics
 from obm_plant.oscillation import make_base_motion
 from obm_plant.params import load_rig_params
 from obm_plant.plant import Plant
-from obm_plant.rig import advance_segments
+from obm_plant.zoh import advance_segments
 
 # irregular arrival intervals [s] and the torque held from each arrival [N m]; one empty interval
 SEGMENTS = [(0.0123, (0.05, 0.004)), (0.0, (9.0, 9.0)), (0.0077, (-0.03, 0.01)), (0.0101, (0.0, -0.008)),

@@ -15,7 +15,7 @@ import numpy as np
 
 from obm_plant.integrator import base_stages, k_rk4_interval
 
-from obm_plant.rig import build_rig
+from obm_plant.build import build_rig
 
 from .runner import simulate
 

@@ -15,7 +15,7 @@ import numpy as np
 from obm_plant.params import RigParams, load_rig_params
 from obm_plant.plant import NonFiniteStateError
 from obm_plant.plant_side import PlantSide
-from obm_plant.rig import build_rig
+from obm_plant.build import build_rig
 
 from .controller import ControllerStep
 from .metrics import compute_metrics

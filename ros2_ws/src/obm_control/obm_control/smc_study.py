@@ -104,7 +104,7 @@ def run_job(j: dict) -> dict:
            "wall_time_s": m["wall_time_s"]}
     if j["keep_log"]:
         step = max(1, int(round(0.005 / sc.Ts)))
-        from obm_plant.rig import build_rig
+        from obm_plant.build import build_rig
         e = np.asarray(tracking_error(sc.problem, build_rig(sc, nominal)[0], res.log))
         t = res.log["t"]
         tr = (t >= TRANSIENT[sc.problem][0]) & (t < TRANSIENT[sc.problem][1])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
-from obm_plant.rig import build_rig
+from obm_plant.build import build_rig
 
 from .controller import ControllerStep
 

@@ -8,10 +8,10 @@ t_{k+1} with the same :class:`~obm_plant.plant.Plant` step and the same precompu
 the headless runner, so both give identical trajectories.
 
 Realtime: a dedicated thread sleeps to the absolute deadline t0 + k Ts of each sample
-(:class:`~obm_plant.rig.RealtimeClock`); the sample index comes from wall-clock time, so a late
+(:class:`~obm_plant.realtime.RealtimeClock`); the sample index comes from wall-clock time, so a late
 wake-up skips the instants it passed (counted as ``overruns``) instead of drifting. Each sample
 integrates the plant from the previous sample to k Ts with the commands in their order of arrival
-(zero-order hold from arrival, :func:`~obm_plant.rig.zoh_segments`) and is stamped k Ts. Tick
+(zero-order hold from arrival, :func:`~obm_plant.zoh.zoh_segments`) and is stamped k Ts. Tick
 lateness, command latency, deadline misses and overruns are reported on /diagnostics.
 """
 from __future__ import annotations
@@ -34,8 +34,12 @@ from .faults import FaultConfig, FaultInjector
 from .plant_side import PlantSide
 from .params import load_rig_params
 from .plant import NonFiniteStateError
-from .rig import (CommandGate, RealtimeClock, TimingStats, Watchdog, advance_segments, build_rig,
-                  set_realtime_priority, sleep_until, zoh_segments)
+from .build import build_rig
+from .command_gate import CommandGate
+from .realtime import RealtimeClock, set_realtime_priority, sleep_until
+from .timing import TimingStats
+from .watchdog import Watchdog
+from .zoh import advance_segments, zoh_segments
 from .scenario import read_scenario
 
 PARAMS = (
@@ -376,7 +380,7 @@ class PlantNode(Node):
 
     def _realtime_tick(self, k: int, now: float) -> None:
         """Sample k: integrate from the previous sample to t_k = k Ts with ZOH from each command's
-        arrival (rig.zoh_segments), then publish sample k (stamped k Ts)."""
+        arrival (zoh.zoh_segments), then publish sample k (stamped k Ts)."""
         t_k = k * self.Ts
         with self._lock:
             answered, answer_time = self._answered, self._answer_time

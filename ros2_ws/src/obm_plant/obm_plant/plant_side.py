@@ -18,7 +18,7 @@ class PlantSide:
     Parameters
     ----------
     plant : Plant
-        The rig plant (``obm_plant.rig.build_rig``); its base motion is prescribed.
+        The rig plant (``obm_plant.build.build_rig``); its base motion is prescribed.
     gyro : Gyro
         The base-rate gyro.
     Ts : float

@@ -24,7 +24,7 @@ import numpy as np
 
 from obm_plant.integrator import base_stages, k_rk4_interval
 from obm_plant.params import RigParams, load_rig_params
-from obm_plant.rig import build_rig
+from obm_plant.build import build_rig
 
 from ..controller import ControllerStep
 from ..laws.hinf import HinfLaw, k_feedback_torque, k_hinf_step

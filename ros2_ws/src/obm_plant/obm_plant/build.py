@@ -1,0 +1,36 @@
+"""The rig of a scenario: true parameters, plant, rate gyro and torque limits (shared by the headless
+runner and plant_node, so both integrate the same plant)."""
+from __future__ import annotations
+
+import math
+
+from .actuators import torque_limits
+from .oscillation import make_base_motion
+from .params import RigParams, load_rig_params, with_payload
+from .plant import Plant
+from .sensors import RateGyro
+
+
+def build_rig(scenario, nominal: RigParams | None = None):
+    """True parameters, plant, gyro and torque limits of a scenario (shared by runner and plant_node).
+
+    Returns ``(true_params, plant, gyro, tau_max)``; the plant carries the scenario's payload, base
+    motion, encoder resolution and zero offsets, initial state, integrator substeps and torque limits
+    (motor limits × scale).
+    """
+    nominal = nominal or load_rig_params()
+    true_params = with_payload(nominal, scenario.payload_width_mm)
+    osc = dict(scenario.oscillation)
+    model = osc.pop("model")
+    osc.pop("onset", None)
+    if model == "ship_roll":      # the ship roll is precomputed over the run (plus a margin for realtime)
+        osc.setdefault("duration", max(scenario.duration - scenario.onset, 0.0) + 1.0)
+    base = make_base_motion(model, onset=scenario.onset, **osc)
+    plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res,
+                  q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
+    g = scenario.gyro
+    gyro = RateGyro(scenario.gyro_sigma, seed=int(g.get("seed", 1)), bias=math.radians(g.get("bias_deg_s", 0.0)),
+                    drift=math.radians(g.get("drift_deg_s_sqrt_s", 0.0)))
+    tau_max = torque_limits(nominal, scenario.torque_limit_scale)
+    plant.tau_max = tau_max
+    return true_params, plant, gyro, tau_max
