@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from obm_plant.integrator import base_stages, k_rk4_interval
-
 from obm_plant.build import build_rig
+from obm_plant.integrator import base_stages, k_rk4_interval
 
 from .runner import simulate
 
@@ -43,9 +42,3 @@ def closed_loop_error(scenario, nsub: int, ref_factor: int = 10) -> float:
     q = simulate(scenario=ideal.replace(substeps=nsub)).log["q"]
     q_ref = simulate(scenario=ideal.replace(substeps=nsub * ref_factor)).log["q"]
     return float(np.abs(q - q_ref).max())
-
-
-def convergence_study(scenario, substeps=(1, 2, 4), ref_factor: int = 10) -> dict:
-    """Both error measures per substep count."""
-    return {ns: {"step_error_rad": step_error(scenario, ns, ref_factor),
-                 "closed_loop_error_rad": closed_loop_error(scenario, ns, ref_factor)} for ns in substeps}

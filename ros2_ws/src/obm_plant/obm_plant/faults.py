@@ -1,4 +1,4 @@
-"""Fault injection at the plant's boundary (issue 11.3), ROS-free so it is unit-testable.
+"""Fault injection at the plant's boundary, ROS-free so it is unit-testable.
 
 The plant node applies these to what it receives (commands: dropped, duplicated, delayed, a torque
 spike request far beyond the limits) and to what it publishes (gyro dropout or NaN burst, encoder stuck at its

@@ -47,13 +47,6 @@ def k_rk4_interval(p, x, tau1, tau2, qb, dqb, ddqb, h, nsub):
     return out
 
 
-@nb.njit(**_JIT)
-def k_rk4_interval_batch(P, X, TAU, QB, DQB, DDQB, h, nsub):
-    """Batch form of :func:`k_rk4_interval` over rows (scenarios); X is updated in place."""
-    for n in range(X.shape[0]):
-        X[n, :] = k_rk4_interval(P[n], X[n], TAU[n, 0], TAU[n, 1], QB[n], DQB[n], DDQB[n], h, nsub)
-
-
 def stage_times(t0, dt: float, nsub: int) -> np.ndarray:
     """RK4 stage times t0 + k·h/2, k = 0…2·nsub, h = dt/nsub [s] (t0 scalar, or an array: one row each)."""
     return np.add.outer(t0, np.arange(2 * nsub + 1) * (0.5 * dt / nsub))

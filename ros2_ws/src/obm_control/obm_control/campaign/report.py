@@ -2,12 +2,12 @@
 
 Every table names the command that produced it and, for campaign tables, the rows: the Markdown
 shows the values, ``<table>.csv`` next to it lists (row, column, value, campaign, cell_id) for each
-entry, so a value can be traced to its stored run. What the project cannot reproduce yet is
-detected at run time and reported as such (design files without ``mu_upper``, no
-``scripts/smc_study.py``, no ``--muc`` in ``scripts/robustness_report.py``); once those exist a
-rerun fills the tables without code changes.
+entry, so a value can be traced to its stored run. A table or value whose inputs are absent (no
+design file with ``mu_upper``, a missing study result) is detected at run time and reported as
+unavailable with the reason (:func:`unavailable`, or a — cell with a footnote); a rerun fills it once
+the inputs exist, without code changes.
 
-The book beside every number (issue 18): Tables 4.1–4.4, 4.7–4.9, 5.1 and 5.2 carry the
+The book beside every number: Tables 4.1–4.4, 4.7–4.9, 5.1 and 5.2 carry the
 monograph's printed value (``config/book/book_values.json``) and the ratio ours/book next to each
 cell; every ratio outside [0.67, 1.5] gets a sentence under its table linking to
 ``docs/findings.md``. Values are recomputed, not copied: γ of every design is its own closed-loop

@@ -301,10 +301,6 @@ def _delta_from(structure, zin, bout, gain):
     return D
 
 
-def _rho(X):
-    return float(np.max(np.abs(np.linalg.eigvals(X))))
-
-
 def mu_lower_one(M, structure, n_iter: int = 30, starts=None, seed: int = 0, n_random: int = 1) -> tuple[float, np.ndarray]:
     """Lower bound ρ(M Δ) for one matrix; Δ (returned) is in the unit ball of the structure.
 

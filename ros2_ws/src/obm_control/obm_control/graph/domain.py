@@ -3,8 +3,8 @@
 Two graphs in one domain (two test sessions, or a CI run beside an engineer's, whose domain ids
 collide) do not fail cleanly: each controller answers the other plant's samples, the plants count
 the other controller's commands as foreign, a restarted controller's subscriber gate is satisfied by
-the other graph's subscribers, and the recorders record the mixture (issue 18: a foreign
-``controller_node`` and ``intruder`` joined a fault-study run's domain on the shared test machine).
+the other graph's subscribers, and the recorders record the mixture (a foreign
+``controller_node`` or ``intruder`` in a fault-study run's domain makes its judgement meaningless).
 :func:`domain_lock` is an exclusive advisory lock (``flock``) on ``/tmp/obm-ros-domain-<id>.lock``
 (``OBM_DOMAIN_LOCK_DIR`` overrides the directory), held by :class:`~obm_control.graph.run.RigGraph`
 for its run: a second graph on the same domain waits until the first has finished. The kernel
