@@ -119,7 +119,7 @@ def bench_headless(quick: bool = False) -> dict:
     from obm_control.batch import run_batch
     from obm_control.convergence import closed_loop_error, step_error
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
 
     sc = load_scenario(None)
     simulate(scenario=sc)                                   # warm (JIT cache, imports)

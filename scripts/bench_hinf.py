@@ -28,7 +28,7 @@ def bench(n_steps: int = 20000, quick: bool = False) -> dict:
     from obm_control.laws import Observation
     from obm_control.laws.hinf import HinfLaw, design_path
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     from obm_plant.params import load_rig_params
 
     names = ("K11", "K21") if quick else CONTROLLER_NAMES

@@ -67,7 +67,7 @@ def headless_rtf(repeats: int = 5, duration: float | None = None) -> tuple[list[
     """Wall-clock real-time factors (the runner's) and CPU-time ones (simulated s / process CPU s of the
     whole simulate call: what an unloaded core gives on a shared machine)."""
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario(None, controller="SMC-RSSI", Ts=0.001, duration=duration)
     simulate(scenario=sc)
     wall, cpu = [], []

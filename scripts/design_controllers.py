@@ -110,7 +110,7 @@ def search_F(F1_values, F2_values, name: str = "K22", scenario: str = "attitude_
     from obm_control.design.designfile import design_from_dict, design_to_dict
     from obm_control.laws.hinf import HinfLaw
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     from obm_plant.params import load_rig_params
 
     sc = load_scenario(scenario, controller=name)

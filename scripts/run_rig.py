@@ -86,7 +86,7 @@ def scenario_with_overrides(spec, Ts, torque_limit_scale):
 
     import yaml
 
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario(spec, Ts=Ts, torque_limit_scale=torque_limit_scale)
     fd, path = tempfile.mkstemp(prefix=f"{sc.name}-", suffix=".yaml")
     with open(fd, "w") as fh:

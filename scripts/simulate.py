@@ -23,7 +23,7 @@ import sys
 def simulate_main(argv=None) -> int:
     from obm_control.cli import dumps
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")

@@ -5,7 +5,7 @@ import pytest
 from obm_control.campaign.fast import simulate_any, simulate_fast
 from obm_control.laws.pid import PID
 from obm_control.runner import simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 TIMING = ("wall_time_s", "real_time_factor")
 

@@ -218,6 +218,17 @@ def test_param_list_and_get(hand_graph):
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "no_such_node" in bad.stderr
 
 
+def test_param_get_shows_the_running_law_before_any_swap(hand_graph):
+    """The hand-started controller runs the default scenario's PID; its swap parameters say so from
+    the start, before any `param set`."""
+    domain, _ = hand_graph
+    for name, value in (("controller.type", "String value is: pid"), ("controller.design", "String value is: "),
+                        ("controller.boundary_layer", "Double value is: 0.0"),
+                        ("base_source", "String value is: encoder")):
+        g = obm(domain, "param", "get", "controller_node", name, "--timeout", "30")
+        assert g.returncode == 0 and g.stdout == value + "\n", (name, g.stdout, g.stderr)
+
+
 # ---------------------------------------------------------------------------------------------- stopping
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_nodes_stop_cleanly_on_signal_with_final_log_and_diagnostics(sig):

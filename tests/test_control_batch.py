@@ -1,6 +1,6 @@
 """obm_control.batch: forked workers (after obm_control.warmup.warm_up) give the serial results."""
 from obm_control.batch import run_batch
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 
 def test_batch_equals_serial():

@@ -4,9 +4,9 @@ import pytest
 
 from obm_control.metrics import compute_metrics
 from obm_control.runner import simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 from obm_plant.params import load_rig_params
-from obm_plant.scenario import ScenarioError, parse_scenario
+from obm_plant.scenario import ScenarioError, load_scenario
 
 
 def _data(**kw):
@@ -14,14 +14,14 @@ def _data(**kw):
 
 
 def test_parse_rmse_window_and_errors():
-    assert parse_scenario(_data()).rmse_window is None
-    assert parse_scenario(_data(rmse_window=[4, 20])).rmse_window == (4.0, 20.0)
+    assert load_scenario(_data()).rmse_window is None
+    assert load_scenario(_data(rmse_window=[4, 20])).rmse_window == (4.0, 20.0)
     for bad in ([5.0], [10.0, 5.0], [-1.0, 5.0], "4-20", [True, 5.0], [0.0, float("nan")], [1, 2, 3]):
         with pytest.raises(ScenarioError, match="scenario key 'rmse_window"):
-            parse_scenario(_data(rmse_window=bad))
-    sc = parse_scenario(_data(rmse_window=[4, 20]))
+            load_scenario(_data(rmse_window=bad))
+    sc = load_scenario(_data(rmse_window=[4, 20]))
     assert sc.to_dict()["rmse_window"] == [4.0, 20.0]
-    assert "rmse_window" not in parse_scenario(_data()).to_dict()     # absent key stays absent
+    assert "rmse_window" not in load_scenario(_data()).to_dict()     # absent key stays absent
 
 
 def test_window_metric_against_a_direct_computation():

@@ -5,7 +5,7 @@ import pytest
 from obm_control.laws import PID
 from obm_control.references import Reference, filtered_steps
 from obm_control.runner import simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 PROBLEMS = ("attitude_local", "attitude_global", "position_global")
 OSCS = ("single", "double", "bretschneider")

@@ -6,8 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from obm_control.scenario import ScenarioError, load_scenario
-from obm_plant.scenario import parse_scenario
+from obm_plant.scenario import ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = yaml.safe_load((ROOT / "config/scenarios/default.yaml").read_text())
@@ -19,6 +18,8 @@ def test_default_is_attitude_global_double():
     assert sc.onset == 4.0 and sc.n_steps == 2000
 
 
+LAWS = ("PID, K11, K12, K13, K21, K22, K23, K1b1, K1b2, K1b3, K2b1, K2b2, K2b3, K1b1red, K1b2red, K1b3red, "
+        "K2b1red, K2b2red, K2b3red, SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I")
 TOP = ("name, description, problem, duration, Ts, payload_width_mm, oscillation, sensors, controller, "
        "base_source, estimator, integrator, perturbation, torque_limit_scale, rmse_window")
 
@@ -70,9 +71,30 @@ BAD = [
      "(input should be less than 1); allowed: a number > 0 and < 1"),
     ({"controller": {"name": "PID", "gains": {"FX": [1, 2]}}}, "scenario key 'controller.gains.FX' is unknown; "
      "allowed: FP, FD, FI"),
-    ({"controller": {"name": "PID", "boundary_layer": -1}}, "scenario key 'controller.boundary_layer' = -1 is "
+    ({"controller": {"name": "SMC-RSSI", "boundary_layer": -1}}, "scenario key 'controller.boundary_layer' = -1 is "
      "not allowed (input should be greater than or equal to 0); allowed: a number ≥ 0 and ≤ 1e+06"),
-    ({"controller": {}}, "scenario key 'controller.name' is missing; allowed: a string"),
+    ({"controller": {"name": "PID", "boundary_layer": 0.01}},
+     "scenario key 'controller.boundary_layer' is unknown; allowed: name, gains"),
+    ({"controller": {"name": "K22", "gains": {"FP": [1, 2]}}},
+     "scenario key 'controller.gains' is unknown; allowed: name, design"),
+    ({"controller": {"name": "SMC-I", "parameters": "strong"}}, "scenario key 'controller.parameters': 'strong' is "
+     "unknown; allowed: nominal, robust, example or the path of an obm-smc-parameters YAML file (.yaml, .yml)"),
+    ({"controller": {"name": "LQG"}}, f"scenario key 'controller.name' = 'LQG' is unknown; allowed: {LAWS}"),
+    ({"controller": "LQG"}, f"scenario key 'controller.name' = 'LQG' is unknown; allowed: {LAWS}"),
+    ({"controller": {}}, f"scenario key 'controller.name' is missing; allowed: {LAWS}"),
+    ({"estimator": {"method": "kalman"}}, "scenario key 'estimator.method' = 'kalman' is unknown; "
+     "allowed: proposed, resonant"),
+    ({"estimator": {"n_res": 8}}, "scenario key 'estimator.n_res': not used by method proposed; allowed with it: "
+     "method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s"),
+    ({"estimator": {"method": "resonant", "t_fft": 5.0}}, "scenario key 'estimator.t_fft': not used by method "
+     "resonant; allowed with it: method, omega_lo, omega_hi, n_res, zeta, t_psd, t_avg, t_update, t_lik, "
+     "bias_bw_ratio, t_first"),
+    ({"estimator": {"method": "resonant", "omega_lo": 4.0, "omega_hi": 3.0}},
+     "scenario key 'estimator': estimator.omega_hi = 3 rad/s must be > omega_lo = 4 rad/s"),
+    ({"Ts": 0.1, "estimator": {"method": "resonant", "omega_lo": 20.0, "omega_hi": 30.0}},
+     "scenario key 'estimator': estimator.omega_lo = 20 rad/s is above 0.45 π/Ts = 14.1 rad/s"),
+    ({"estimator": {"t_fft": 0.05}}, "scenario key 'estimator': estimator.t_fft = 0.05 s gives 5 samples at "
+     "Ts = 0.01 s; 11 are needed for n_modes = 5"),
     ({"rmse_window": [5, 2]}, "scenario key 'rmse_window': must be [t0, t1] with 0 ≤ t0 < t1 s, got [5.0, 2.0]"),
     ({"rmse_window": [1]}, "scenario key 'rmse_window' = [1] is not allowed (list should have at least 2 items "
      "after validation, not 1); allowed: a list of 2 × (a number) (or null)"),
@@ -84,18 +106,19 @@ def test_bad_keys(change, message):
     data = {**BASE, **change}
     data = {k: v for k, v in data.items() if v is not None}
     with pytest.raises(ScenarioError) as err:
-        parse_scenario(data)
+        load_scenario(data)
     assert str(err.value) == message
 
 
 def test_new_keys_keep_todays_behaviour():
     """Optional keys added for other work (rmse_window, estimator.method, controller.boundary_layer,
     Ts down to 1 ms) are accepted; absent, the scenario is what it was."""
-    sc = parse_scenario({**BASE, "rmse_window": [16, 20], "Ts": 0.001,
-                         "controller": {"name": "PID", "boundary_layer": 0.01}, "estimator": {"method": "proposed"}})
+    sc = load_scenario({**BASE, "rmse_window": [16, 20], "Ts": 0.001,
+                        "controller": {"name": "SMC-RSSI", "boundary_layer": 0.01},
+                        "estimator": {"method": "proposed"}})
     assert sc.rmse_window == (16.0, 20.0) and sc.Ts == 0.001
-    assert sc.controller == {"name": "PID", "boundary_layer": 0.01} and sc.estimator == {"method": "proposed"}
-    plain = parse_scenario(BASE)
+    assert sc.controller == {"name": "SMC-RSSI", "boundary_layer": 0.01} and sc.estimator == {"method": "proposed"}
+    plain = load_scenario(BASE)
     assert plain.rmse_window is None and plain.controller == {"name": "PID"} and plain.estimator == {}
 
 
@@ -109,7 +132,7 @@ def test_estimator_cross_check_is_a_scenario_error(tmp_path):
 
 def test_not_a_mapping():
     with pytest.raises(ScenarioError, match="mapping"):
-        parse_scenario([1, 2])
+        load_scenario([1, 2])
 
 
 def test_unknown_controller():

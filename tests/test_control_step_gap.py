@@ -9,7 +9,7 @@ import pytest
 
 from obm_control.controller import ControllerStep
 from obm_control.laws import make_law
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 from obm_plant.actuators import torque_limits
 
 

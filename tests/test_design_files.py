@@ -130,7 +130,7 @@ def test_F_search_single_point_flies_like_committed_K22():
     the band, not equality (a fresh design differs by ~1e-9 between CPUs and flies differently)."""
     import design_controllers as mod
     from obm_control.ensemble import EnsembleSpec, run as run_ensemble
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     res = mod.search_F([66.0], [24.0])
     ens = run_ensemble(scenario=load_scenario("attitude_global_double", controller="K22"), spec=EnsembleSpec(n=16))
     assert res["F_best"] == [66.0, 24.0]

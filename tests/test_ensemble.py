@@ -10,7 +10,7 @@ from obm_control.campaign.cells import cached_law, _nominal
 from obm_control.campaign.fast import ensemble_rmse_fast, simulate_any
 from obm_control.ensemble import EnsembleError, EnsembleSpec, member_perturbation, member_scenarios, run, summarise
 from obm_control.runner import simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 from conftest import ROOT
 

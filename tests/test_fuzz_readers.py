@@ -13,7 +13,7 @@ from obm_control.design.designfile import ControllerDesign, DesignFileError, loa
 from obm_control.node_params import check_parameter_file
 from obm_msgs_py.bag import BagFileError, BagReader
 from obm_msgs_py.nodeutil import ParameterFileError
-from obm_plant.scenario import Scenario, ScenarioError, read_scenario
+from obm_plant.scenario import Scenario, ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -46,7 +46,7 @@ def test_scenario_reader(tmp_path, blob):
     f = tmp_path / "s.yaml"
     f.write_bytes(blob)
     try:
-        sc = read_scenario(f)
+        sc = load_scenario(f)
     except ScenarioError as exc:
         _one_line(exc)
     else:

@@ -58,7 +58,7 @@ def test_child_parameters_round_trip_through_a_parameter_file(private_tmp, tmp_p
 
 def test_smc_parameter_sets_are_attached(tmp_path):
     from obm_control.graph import attach_designs
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     from obm_plant.paths import config_dir
 
     class Writer:

@@ -90,7 +90,7 @@ def test_closed_loop_k22_against_pid_on_the_same_problem():
     quantisation-limited and PID wins (medians 0.082° vs 0.104°, intervals apart); with 0.0018°
     encoders K22 wins (0.032° vs 0.044°; spread 0.1 %)."""
     from obm_control.ensemble import EnsembleSpec, run
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
 
     def ens(law, res=None):
         return run(scenario=load_scenario("attitude_global_double", controller=law, resolution_deg=res),

@@ -63,7 +63,7 @@ def test_controller_node_path_loads_mimo_file(tmp_path):
     import json
 
     from obm_control.laws import law_from_parameters
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     path = tmp_path / "K22mimo.json"
     path.write_text(json.dumps(_mimo_from_siso(load_design(design_path("K22")).data)))
     law = law_from_parameters("hinf", str(path), load_scenario(None), load_rig_params())

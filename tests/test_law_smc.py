@@ -111,7 +111,7 @@ def test_sliding_condition_on_the_exact_nominal_plant(nominal, setname, phi):
 def test_smci_equals_rssi_with_constant_gains(nominal, nominal_set):
     """SMC-I (constant-gain kernel) == SMC-RSSI (cosh kernel) with a_min = a_max, b_min = b_max, closed loop."""
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario("attitude_local_single", Ts=1e-3, duration=12.0, resolution_deg=0.0018)
     const = nominal_set.constant()
     assert all(g.a_min == g.a_max and g.b_min == g.b_max for g in const.joints)
@@ -216,7 +216,7 @@ def test_bad_gains_fail_with_the_key(example, changes, match):
 
 
 def test_bad_set_file_and_controller_block(tmp_path, nominal):
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     with pytest.raises(LawError, match="'nope' is unknown; allowed: nominal, robust, example"):
         load_parameter_set("nope")
     bad = tmp_path / "bad.yaml"
@@ -225,16 +225,18 @@ def test_bad_set_file_and_controller_block(tmp_path, nominal):
     with pytest.raises(LawError, match="joint 1: key 'a_min' = 5 exceeds 'a_max' = 4"):
         load_parameter_set(str(bad))
     sc = load_scenario(None, Ts=1e-3)
-    with pytest.raises(LawError, match="'gains' is not used by SMC-RSSI; allowed: name, boundary_layer, parameters"):
+    with pytest.raises(LawError, match=r"^scenario key 'controller.gains' is unknown; allowed: name, boundary_layer, "
+                                       r"parameters$"):
         make_law("SMC-RSSI", sc.replace(controller={"name": "SMC-RSSI", "gains": {}}), nominal)
-    with pytest.raises(LawError, match="'boundary_layer' = -0.1 must be a number >= 0"):
+    with pytest.raises(LawError, match=r"^scenario key 'controller.boundary_layer' = -0.1 is not allowed \(input "
+                                       r"should be greater than or equal to 0\)"):
         make_law("SMC-RSSI", sc.replace(controller={"name": "SMC-RSSI", "boundary_layer": -0.1}), nominal)
     law = make_law("SMC-RSSI", sc.replace(controller={"name": "SMC-RSSI", "parameters": "robust"}), nominal)
     assert law.parameters.set == "robust"
 
 
 def test_node_parameter_mapping(nominal):
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario(None, Ts=1e-3)
     assert law_parameters("SMC-RSSI-robust") == ("smc", "SMC-RSSI-robust")
     law = law_from_parameters("smc", "", sc, nominal, 0.01)
@@ -272,7 +274,7 @@ SMC_FINE_ENSEMBLE = {
 
 def test_1khz_closed_loops_fine_encoders_all_nominal_scenarios():
     from obm_control.batch import run_batch
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     scs = [load_scenario(n, controller="SMC-RSSI", Ts=1e-3, resolution_deg=0.0018) for n in SCENARIOS]
     for sc, m in zip(scs, run_batch(scs)):
         assert math.isfinite(m["rmse"]), sc.name

@@ -68,7 +68,7 @@ def _killed_bag(path: Path, domain: int) -> Path:
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
     from obm_control.graph import run_graph
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     d = tmp_path_factory.mktemp("bags")
     sc = load_scenario(None, duration=3.0).replace(base_source="estimator")
     import yaml

@@ -64,6 +64,38 @@ def test_key_paths_merge_union_members():
     assert key_paths(Axis) == {"key", "sweep", "sweep.kind", "sweep.values", "sweep.n"}
 
 
+class Small(StrictModel):
+    name: Literal["a", "b"]                  # one member, several tags
+    size: Annotated[int, Field(ge=0)] = 0
+
+
+class Large(StrictModel):
+    name: Literal["c"]
+    weight: Annotated[float, Field(gt=0)] | Annotated[list[float], Field(min_length=1, max_length=2)] = 1.0
+
+
+class Shop(StrictModel):
+    item: Annotated[Union[Small, Large], Field(discriminator="name")]
+
+
+@pytest.mark.parametrize("data,message", [
+    ({"item": {"name": "b", "weight": 2}}, "shop key 'item.weight' is unknown; allowed: name, size"),
+    ({"item": {"name": "b", "size": -1}}, "shop key 'item.size' = -1 is not allowed (input should be greater than "
+     "or equal to 0); allowed: an integer ≥ 0"),
+    ({"item": {"name": "d"}}, "shop key 'item.name' = 'd' is unknown; allowed: a, b, c"),
+    ({"item": {}}, "shop key 'item.name' is missing; allowed: a, b, c"),
+    ({"item": 3}, "shop key 'item' = 3 is not allowed (input should be a valid dictionary or object to extract "
+     "fields from); allowed: a mapping whose 'name' is one of: a, b, c"),
+    ({"item": {"name": "c", "weight": [1.0, 2.0, 3.0]}}, "shop key 'item.weight' = [1.0, 2.0, 3.0] is not allowed; "
+     "allowed: a number > 0 or a list of 1…2 × (a number) (and 1 more error)"),
+])
+def test_tags_of_a_member_and_unions_of_plain_types(data, message):
+    """A Literal of several tags selects one member; a number-or-list union is one key with both forms."""
+    with pytest.raises(CampaignError) as err:
+        validate(Shop, data, "shop", CampaignError)
+    assert str(err.value) == message
+
+
 @pytest.mark.parametrize("text,fmt,message", [
     ("", "yaml", "f is empty"), ("  \n", "json", "f is empty"),
     ("a: [1,", "yaml", "f is not valid YAML: expected the node content, but found '<stream end>' (line 1, column 7)"),

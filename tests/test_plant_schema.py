@@ -4,7 +4,7 @@ from pathlib import Path
 import yaml
 
 from obm_msgs_py.validation import key_paths
-from obm_plant.scenario import parse_scenario, read_scenario
+from obm_plant.scenario import load_scenario
 from obm_plant.schema import ScenarioFile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +34,7 @@ def test_default_yaml_documents_exactly_the_schema():
 
 def test_every_committed_scenario_validates():
     for f in sorted((ROOT / "config/scenarios").glob("*.yaml")):
-        sc = read_scenario(f)
+        sc = load_scenario(f)
         assert sc.name in (f.stem, "attitude_global_double") and sc.source == f.read_text()
 
 
@@ -46,6 +46,6 @@ def test_default_values_in_the_documentation_are_the_schema_defaults():
     j = next(j for j in range(i + 1, len(lines)) if not lines[j].startswith("#~   "))
     est = yaml.safe_load("\n".join(line.split("#~ ", 1)[1] for line in lines[i:j]))["estimator"]
     assert est == {k: f.default for k, f in ScenarioFile.model_fields["estimator"].annotation.model_fields.items()}
-    sc = parse_scenario({"problem": "attitude_global"})
+    sc = load_scenario({"problem": "attitude_global"})
     assert (sc.duration, sc.Ts, sc.payload_width_mm, sc.substeps, sc.torque_limit_scale, sc.base_source) == \
         (20.0, 0.01, 5.0, 2, 1.0, "encoder")

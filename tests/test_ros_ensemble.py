@@ -6,7 +6,7 @@ import zlib
 
 from obm_control.ensemble import EnsembleSpec, member_scenarios, summarise
 from obm_control.runner import simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 from conftest import ROOT
 

@@ -43,7 +43,7 @@ def domain_id(monkeypatch):
 
 def headless(scenario, **kw):
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     return simulate(scenario=load_scenario(scenario, **kw))
 
 
@@ -110,7 +110,7 @@ def test_lockstep_multi_process_equals_headless(tmp_path, domain_id):
 def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
     from obm_control.graph import run_graph
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario(None, controller="K22", duration=8.0).replace(base_source="estimator")
     path = tmp_path / "sc.yaml"
     import yaml
@@ -167,7 +167,7 @@ def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
     # tracking like K22 after the switch: within ±30 % of the [min, max] of K22's own ensemble (16 members,
     # 0.091–0.118° today; a headless PID→K22 switch at samples 1100–1150 gives 0.090–0.121°)
     from obm_control.ensemble import EnsembleSpec, run as run_ensemble
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     ens = run_ensemble(scenario=load_scenario(None, controller="K22"), spec=EnsembleSpec(n=16))
     assert 0.7 * ens["rmse_min"] < m["rmse"] < 1.3 * ens["rmse_max"]
 

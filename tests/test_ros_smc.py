@@ -23,7 +23,7 @@ def domain_id(monkeypatch):
 
 
 def _scenario_file(tmp_path, name, **kw):
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario(name, **kw)
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(sc.to_dict()))
@@ -34,7 +34,7 @@ def test_lockstep_1khz_smc_equals_headless(tmp_path, domain_id):
     from obm_control.baglog import read_run
     from obm_control.graph import run_graph
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     path = _scenario_file(tmp_path, "position_global_double", controller="SMC-RSSI", Ts=0.001, duration=6.5,
                           torque_limit_scale=5.0)
     ref = simulate(scenario=load_scenario(str(path)))

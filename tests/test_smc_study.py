@@ -58,7 +58,7 @@ def test_beyond_the_admissible_period_the_loop_diverges():
 def test_1khz_pipeline_samples_reference_window(nominal):
     from obm_control.references import filtered_steps
     from obm_control.runner import simulate
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     sc = load_scenario("attitude_local_double", controller="SMC-RSSI", Ts=0.001, resolution_deg=0.18)
     res = simulate(scenario=sc)
     log = res.log
@@ -92,7 +92,7 @@ def test_study_cli_bad_table():
 
 
 def test_run_rig_scenario_overrides_file():
-    from obm_control.scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     from run_rig import scenario_with_overrides
     assert scenario_with_overrides("attitude_local_double", None, None) == ("attitude_local_double", None)
     path, tmp = scenario_with_overrides("attitude_local_double", 0.001, 5.0)

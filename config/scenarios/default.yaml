@@ -25,8 +25,9 @@ sensors:
     bias_deg_s: 0.0                   # constant bias, deg/s
     drift_deg_s_sqrt_s: 0.0           # random-walk drift, deg/s/sqrt(s), >= 0
     seed: 1
-controller:
-  name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/)
+controller:               # the law and its own options (a key of another law is an error)
+  name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/) | K1b1 .. K2b3, K1b1red ..
+                          #   K2b3red (mu-synthesis) | SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I (sliding mode)
   #~ gains: {FP: [2.3, 0.32], FD: [0.05, 0.01], FI: [2.9, 0.19]}   # PID only: [joint 1, joint 2] [5.1]
   #~ design: controllers/K22_alt.json   # H-infinity only: another design file (absolute, or under config/)
   #~ boundary_layer: 0.0  # sliding-mode laws only: boundary-layer width, >= 0 (0 = sign function)
@@ -35,14 +36,14 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~ estimator:             # obm_estimation (docs/estimation.md, Table 7.3); used with base_source: estimator
 #~   method: proposed     # proposed (§10, the keys below) | resonant (adaptive multi-resonator Kalman bank;
 #~                        #   its keys: omega_lo, omega_hi, n_res, zeta, t_psd, t_avg, t_update, t_lik,
-#~                        #   bias_bw_ratio, t_first: docs/estimation.md)
-#~   t_fft: 11.2          # s, FFT window T_FFT, > 0
+#~                        #   bias_bw_ratio, t_first: docs/estimation.md); a key of the other method is an error
+#~   t_fft: 11.2          # s, FFT window T_FFT, > 0, at least 2 n_modes + 1 samples of Ts
 #~   dt_fft: 22.4         # s, model rebuild period, > 0
 #~   n_modes: 5           # dominant modes n, >= 1
 #~   n_hinf: 10           # H-infinity filters N, 1..61
 #~   detect_pfa: 0.05     # false-detection probability of the FFT threshold, (0, 1)
 #~   comp_fade_s: 0.0     # s, fade-in of the drift compensation, >= 0 (3 s advisable in closed loop)
-#~   omega_lo: 1.0        # resonant only: rad/s, lowest resonator frequency, > 0
+#~   omega_lo: 1.0        # resonant only: rad/s, lowest resonator frequency, > 0, below 0.45 pi/Ts
 #~   omega_hi: 15.0       # resonant only: rad/s, highest resonator frequency, > omega_lo
 #~   n_res: 16            # resonant only: resonators on the log grid, 2..64
 #~   zeta: 0.0            # resonant only: damping ratio, 0 = grid rule, else 0 < zeta < 1

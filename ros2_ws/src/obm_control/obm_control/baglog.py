@@ -16,7 +16,7 @@ from obm_msgs_py.bag import BagReader
 from obm_msgs_py.command_auth import CommandSigner
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params, with_payload
-from obm_plant.scenario import parse_scenario
+from obm_plant.scenario import load_scenario
 
 from .metrics import compute_metrics
 from .runner import new_log
@@ -41,7 +41,10 @@ def read_run(path) -> dict:
         if meta is None:
             raise BagError(f"{path}: no '{SCENARIO_RECORD}' metadata record (not written by run_rig.py?)")
         try:
-            scenario = parse_scenario(yaml.safe_load(meta.get("yaml", "")), source=meta.get("source", ""))
+            data = yaml.safe_load(meta.get("yaml", ""))
+            if not isinstance(data, dict):            # a str would be taken for a scenario file name
+                raise ValueError(f"a {type(data).__name__}, not a mapping")
+            scenario = load_scenario(data, source=meta.get("source", ""))
         except (yaml.YAMLError, ValueError) as exc:
             raise BagError(f"{path}: the '{SCENARIO_RECORD}' record does not hold a valid scenario "
                            f"({str(exc).splitlines()[0]})") from None

@@ -56,7 +56,7 @@ def divergence(scenario, delta0: float) -> dict:
 def run(*, scenario: str = "attitude_global_double", controllers=("K22", "PID"), n: int = 16,
         sizes=(1e-12, 1e-9, 1e-6, 1e-3), resolutions=(0.18, 0.0018, 0.0), periods=(0.01, 0.005, 0.002)) -> dict:
     """The sensitivity study; one dict per controller (see the module docstring)."""
-    from .scenario import load_scenario
+    from obm_plant.scenario import load_scenario
     out = {"scenario": scenario, "n": n, "controllers": {}}
     for c in controllers:
         sc = load_scenario(scenario, controller=c)

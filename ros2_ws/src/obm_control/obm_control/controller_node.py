@@ -7,8 +7,10 @@ controller's internal view (base angle/rate used, unsaturated torque).
 Runtime swap: ``controller.type`` (pid | hinf | smc), ``controller.design`` (design name such as K22, or a
 design file path; for smc an SMC law name or parameter-set file), ``controller.boundary_layer`` (smc φ)
 and ``base_source`` (encoder | estimator) can be set while running through the
-standard parameter services. A request is validated and the new law built in the parameter callback;
-an invalid one is rejected with the reason and the running law continues. An accepted law takes over
+standard parameter services. From the start they hold the running values (the scenario's law, or
+the one the node was started with), so a parameter get shows the law that runs. A request is
+validated and the new law built in the parameter callback; an invalid one is rejected with the
+reason and the running law continues. An accepted law takes over
 at the next sample, reset bumplessly from the operating point; the torque step at the switch is
 reported in /diagnostics.
 """
@@ -19,6 +21,7 @@ import sys
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
@@ -26,11 +29,10 @@ from obm_msgs_py.nodeutil import Param, declare, log_final, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
-from obm_plant.scenario import BASE_SOURCES
+from obm_plant.scenario import BASE_SOURCES, load_scenario
 
 from .controller import ControllerStep
 from .laws import LawError, law_from_parameters, law_parameters
-from .scenario import load_scenario
 from .warmup import warm_up_law
 
 CONTROLLER_TYPES = ("pid", "hinf", "smc")
@@ -40,12 +42,14 @@ MAX_GAP_FILL = 50          # periods: longer realtime gaps restart the law inste
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name under config/scenarios/ ('' = default)"),
     Param("lockstep", True, "sample times are k*Ts of the plant's simulated clock (exact replay of headless)"),
-    Param("controller.type", "", "control law family ('' = from the scenario)", choices=("",) + CONTROLLER_TYPES),
+    Param("controller.type", "", "control law family ('' = the scenario's; holds the running one from the start)",
+          choices=("",) + CONTROLLER_TYPES),
     Param("controller.design", "", "H-infinity design name (K11..K23) or design file path; smc: SMC-RSSI, "
           "SMC-RSSI-robust, SMC-RSSI-example, SMC-I or a parameter-set file"),
-    Param("controller.boundary_layer", 0.0, "smc boundary layer phi, sgn(s) -> sat(s/phi) (0 = off / the scenario's)",
-          lo=0.0, hi=1e6),
-    Param("base_source", "", "base angle source ('' = from the scenario)", choices=("",) + BASE_SOURCES),
+    Param("controller.boundary_layer", 0.0, "smc boundary layer phi, sgn(s) -> sat(s/phi) (0 = off / the scenario's; "
+          "holds the running one from the start)", lo=0.0, hi=1e6),
+    Param("base_source", "", "base angle source ('' = the scenario's; holds the running one from the start)",
+          choices=("",) + BASE_SOURCES),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
     Param("require_subscribers", ["/obm/joint_command:1"],
           "publish nothing until the graph shows these 'topic:count' subscribers (a restarted "
@@ -82,6 +86,7 @@ class ControllerNode(Node):
         if not self.cfg["lockstep"]:
             self._warm_up_families()
         self.active = {"controller.type": ctype, "controller.design": design, "controller.boundary_layer": phi}
+        self._show_running()
         tau_max = torque_limits(self.nominal, self.scenario.torque_limit_scale)
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
         self.Ts_ns = convert.s_to_ns(self.scenario.Ts)
@@ -123,6 +128,15 @@ class ControllerNode(Node):
             f"law {self.step.law.name} (controller.type {ctype}, design {design or '-'}), base source "
             f"{self.base_source}, {'lockstep' if self.cfg['lockstep'] else 'realtime'} at "
             f"{1.0 / self.scenario.Ts:g} Hz, scenario {self.scenario.name}")
+
+    def _show_running(self) -> None:
+        """Set the parameters whose default means 'from the scenario' to the values running, so
+        ``param get`` shows the running law from the start (before the swap callback exists)."""
+        running = {**self.active, "base_source": self.base_source}
+        results = self.set_parameters([Parameter(name, value=value) for name, value in running.items()])
+        failed = [f"{name}: {r.reason}" for name, r in zip(running, results) if not r.successful]
+        if failed:
+            raise ValueError(f"cannot show the running values: {'; '.join(failed)}")
 
     def _warm_up(self, ctype, design, phi=None) -> None:
         """Run one step of a throwaway copy of the law, so compiled kernels load before the first

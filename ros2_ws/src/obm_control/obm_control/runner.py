@@ -73,7 +73,7 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
     Parameters
     ----------
     scenario : Scenario
-        Validated scenario (``obm_control.scenario.load_scenario``).
+        Validated scenario (``obm_plant.scenario.load_scenario``).
     nominal : RigParams, optional
         Nominal parameters (default ``config/rig.yaml``); the plant gets the scenario's payload.
     law : object, optional

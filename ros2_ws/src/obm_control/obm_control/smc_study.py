@@ -30,7 +30,7 @@ from .forking import fork_context, worker_init
 from .laws.smc import SMC_NAMES, SmcLaw, load_parameter_set, sampling_period_limit
 from .metrics import steady_state_slice, tracking_error
 from .runner import simulate
-from .scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 PROBLEMS = ("attitude_local", "attitude_global", "position_global")
 OSCILLATIONS = ("single", "double", "bretschneider")

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from obm_msgs_py import convert, topics
 from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
-from obm_plant.scenario import read_scenario
+from obm_plant.scenario import load_scenario
 
 from . import make_estimator, warm_up_estimator
 
@@ -34,7 +34,7 @@ class EstimatorNode(Node):
     def __init__(self, *, context=None, parameter_overrides=None, node_name: str = "estimator_node"):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides or [])
         self.cfg = declare(self, PARAMS)
-        sc = read_scenario(self.cfg["scenario"] or None)
+        sc = load_scenario(self.cfg["scenario"] or None)
         est_cfg = dict(sc.estimator)
         if self.cfg["method"]:
             est_cfg["method"] = self.cfg["method"]

@@ -73,12 +73,17 @@ def _union_models(ann) -> list | None:
     return None
 
 
-def _tag_of(model, discriminator: str):
+def _tags_of(model, discriminator: str) -> tuple:
+    """The discriminator values a union member accepts (a Literal may list several)."""
     f = model.model_fields.get(discriminator)
     if f is None:
-        return None
+        return ()
     args = get_args(_strip(f.annotation)[0])
-    return args[0] if args else f.default
+    return tuple(args) if args else (f.default,)
+
+
+def _all_tags(members, discriminator: str) -> str:
+    return ", ".join(str(t) for m in members for t in _tags_of(m, discriminator))
 
 
 def _discriminator(finfo, members) -> str | None:
@@ -107,11 +112,13 @@ def _walk(model, loc):
         members = _union_models(base)
         if members is not None:
             disc = _discriminator(finfo, members)
-            chosen = [m for m in members if disc and _tag_of(m, disc) == el]
+            chosen = [m for m in members if disc and el in _tags_of(m, disc)]
             if chosen:              # the tag pydantic inserted
                 ann, i = chosen[0], i + 1
                 continue
             base = members[0]
+        elif get_origin(base) in (Union, types.UnionType):     # e.g. number | list: the rest of the
+            return path, ann, finfo, owner                     # location is pydantic's member label
         if _is_model(base):
             owner = base
             f = base.model_fields.get(el) if isinstance(el, str) else None
@@ -160,7 +167,9 @@ def allowed_values(ann, finfo=None) -> str:
     members = _union_models(base)
     if members is not None:
         disc = _discriminator(finfo, members)
-        return f"a mapping whose '{disc}' is one of: " + ", ".join(str(_tag_of(m, disc)) for m in members)
+        return f"a mapping whose '{disc}' is one of: " + _all_tags(members, disc)
+    if get_origin(base) in (Union, types.UnionType):
+        return " or ".join(allowed_values(a) for a in get_args(base) if a is not type(None)) + suffix
     if get_origin(base) is Literal:
         return ", ".join(str(a) if a != "" else "''" for a in get_args(base)) + suffix
     if _is_model(base):
@@ -210,7 +219,7 @@ def _one(err: dict, model, what: str) -> str:
     if typ in ("union_tag_invalid", "union_tag_not_found"):
         disc = ctx.get("discriminator", "").strip("'")
         members = _union_models(_strip(ann)[0]) if ann is not None else None
-        tags = ", ".join(str(_tag_of(m, disc)) for m in members) if members else \
+        tags = _all_tags(members, disc) if members else \
             str(ctx.get("expected_tags", "")).replace("'", "")
         full = f"{what} key '{key + '.' if key else ''}{disc}'"
         if typ == "union_tag_not_found":
@@ -225,6 +234,9 @@ def _one(err: dict, model, what: str) -> str:
     if typ in ("model_type", "model_attributes_type", "dict_type") and not key:
         return f"{what} must be a mapping, got {type(err.get('input')).__name__}; allowed: {allowed_values(model)}"
     allowed = allowed_values(ann, finfo) if ann is not None else ""
+    base = _strip(ann)[0] if ann is not None else None
+    if get_origin(base) in (Union, types.UnionType) and _union_models(base) is None:
+        return f"{where} = {_short(err.get('input'))} is not allowed; allowed: {allowed}"   # msg: one member's
     if typ == "literal_error":
         return f"{where} = {_short(err.get('input'))} is unknown; allowed: {allowed}"
     return f"{where} = {_short(err.get('input'))} is not allowed ({msg}); allowed: {allowed}"

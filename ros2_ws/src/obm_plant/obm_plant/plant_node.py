@@ -36,7 +36,7 @@ from .params import load_rig_params
 from .plant import NonFiniteStateError
 from .rig import (CommandGate, RealtimeClock, TimingStats, Watchdog, advance_segments, build_rig,
                   set_realtime_priority, sleep_until, zoh_segments)
-from .scenario import read_scenario
+from .scenario import load_scenario
 
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name under config/scenarios/ ('' = default)"),
@@ -82,9 +82,7 @@ class PlantNode(Node):
         self.signer = CommandSigner(key) if key else None
         self.commands_foreign = 0
         self.cfg = declare(self, PARAMS)
-        self.scenario = read_scenario(self.cfg["scenario"] or None)
-        if self.cfg["duration"] > 0:
-            self.scenario = self.scenario.replace(duration=self.cfg["duration"])
+        self.scenario = load_scenario(self.cfg["scenario"] or None, duration=self.cfg["duration"] or None)
         sc = self.scenario
         self.true_params, self.plant, self.gyro, self.tau_max = build_rig(sc, load_rig_params())
         self.plant.warmup()

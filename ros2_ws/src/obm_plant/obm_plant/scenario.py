@@ -1,22 +1,28 @@
-"""Scenario files (OBM_SPEC §4–§6): problem, base motion, payload, sensors, sampling, controller.
+"""Scenario files (OBM_SPEC §4–§10): problem, base motion, payload, sensors, sampling, perturbation,
+estimator, controller.
 
 A scenario is a YAML mapping; see ``config/scenarios/default.yaml`` for every key with comments.
-:func:`parse_scenario` validates every block against the schema of :mod:`obm_plant.schema` and
-fails with one :class:`ScenarioError` line naming the full key path and the allowed values. The
-controller name and the law's own options are checked by the law registry, the estimator's
-cross-checks (window against Ts) by obm_estimation (``obm_control.scenario.load_scenario`` does both).
+:func:`load_scenario` is THE loader (the runner, the three nodes, campaigns and scripts call it): it
+reads a file (or takes a mapping), applies the command-line overrides and validates every block
+against :mod:`obm_plant.schema`, including the controller's name and the law's options and the
+estimator's window against Ts; any problem is one :class:`ScenarioError` line naming the full key
+path and the allowed values. :func:`controller_options` validates a controller block on its own
+(the laws of ``obm_control.laws`` build themselves from it).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from obm_msgs_py.validation import FileFormatError, load_structured_text, read_text, validate
+from obm_msgs_py.validation import FileFormatError, StrictModel, load_structured_text, read_text, validate
 
 from .paths import config_dir, resolve_config_file
-from .schema import BASE_SOURCES, PROBLEMS, ScenarioFile  # noqa: F401  (PROBLEMS, BASE_SOURCES re-exported)
+from .schema import (BASE_SOURCES, LAW_NAMES, PROBLEMS, ControllerBlock,  # noqa: F401  (PROBLEMS, BASE_SOURCES
+                     ScenarioFile)                                      # re-exported)
 
 DEFAULT_ONSET = {"attitude_local": 4.0, "attitude_global": 4.0, "position_global": 10.0}   # §4
 TOP_KEYS = tuple(ScenarioFile.model_fields)
@@ -91,13 +97,10 @@ class Scenario:
                 **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {})}
 
 
-def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
-    """Validate a scenario mapping against :class:`obm_plant.schema.ScenarioFile` (every block) and
-    return a :class:`Scenario`; any problem raises one :class:`ScenarioError` line."""
-    f = validate(ScenarioFile, data, "scenario", ScenarioError)
+def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
+    """The :class:`Scenario` of a validated file."""
     osc = f.oscillation.model_dump(exclude_unset=True)
     osc.setdefault("seed", f.oscillation.seed)
-    controller = f.controller.model_dump(exclude_unset=True)
     return Scenario(
         name=f.name if f.name is not None else str(name),
         problem=f.problem,
@@ -107,7 +110,7 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         oscillation=osc,
         encoder_resolution_deg=f.sensors.encoder_resolution_deg,
         gyro=f.sensors.gyro.model_dump(exclude_unset=True),
-        controller=controller,
+        controller=f.controller.model_dump(exclude_unset=True),
         base_source=f.base_source,
         estimator=f.estimator.model_dump(exclude_unset=True),
         substeps=f.integrator.substeps,
@@ -126,12 +129,78 @@ def resolve_scenario_path(spec: str | Path | None) -> Path:
     return resolve_config_file(spec, "scenarios", "scenario", ScenarioError)
 
 
-def read_scenario(spec: str | Path | None = None) -> Scenario:
-    """Read and validate a scenario file (path or name; None = the embedded default)."""
+def _read(spec) -> tuple[object, str, str]:
+    """(parsed mapping, name, text) of a scenario file."""
     path = resolve_scenario_path(spec)
     try:
         text = read_text(path, "scenario file")
         data = load_structured_text(text, f"scenario file {path}")
     except FileFormatError as exc:
         raise ScenarioError(str(exc)) from None
-    return parse_scenario(data, name=path.stem, source=text)
+    return data, path.stem, text
+
+
+def _controller_block(block) -> dict:
+    """A controller block as a mapping (``controller: K22`` is ``{name: K22}``; absent: the default)."""
+    if block is None:
+        return {"name": "PID"}
+    return {"name": block} if isinstance(block, str) else block
+
+
+def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | None = None,
+                  controller: str | None = None, payload_width_mm: float | None = None,
+                  resolution_deg: float | None = None, duration: float | None = None,
+                  base_source: str | None = None, Ts: float | None = None,
+                  torque_limit_scale: float | None = None) -> Scenario:
+    """Read a scenario, apply the overrides and validate every block.
+
+    Parameters
+    ----------
+    spec : path, str, mapping or None
+        A scenario file (path, or a name under ``config/scenarios/``), None for the embedded default,
+        or an already parsed mapping (a bag's record, a campaign cell).
+    source : str, optional
+        The text recorded as the scenario's source (default: the file's text; '' for a mapping).
+    controller, payload_width_mm, resolution_deg, duration, base_source, Ts, torque_limit_scale
+        Overrides of the scenario keys ``controller.name`` (a law other than the file's replaces the
+        whole controller block), ``payload_width_mm``, ``sensors.encoder_resolution_deg``,
+        ``duration``, ``base_source``, ``Ts`` and ``torque_limit_scale``; None keeps the file's.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the key path and the allowed values.
+    """
+    if spec is None or isinstance(spec, (str, os.PathLike)):
+        data, name, text = _read(spec)
+    else:                                            # parsed data (anything but a mapping is reported)
+        data, name, text = spec, "scenario", ""
+    if controller is not None and controller not in LAW_NAMES:
+        raise ScenarioError(f"controller {controller!r} is unknown; allowed: {', '.join(LAW_NAMES)}")
+    if isinstance(data, Mapping):
+        data = dict(data)
+        if controller is not None:
+            block = _controller_block(data.get("controller"))
+            same = isinstance(block, dict) and block.get("name") == controller
+            data["controller"] = dict(block) if same else {"name": controller}
+        if resolution_deg is not None:
+            sensors = data.get("sensors")
+            if sensors is None or isinstance(sensors, dict):
+                data["sensors"] = {**(sensors or {}), "encoder_resolution_deg": resolution_deg}
+        for key, value in (("payload_width_mm", payload_width_mm), ("duration", duration),
+                           ("base_source", base_source), ("Ts", Ts), ("torque_limit_scale", torque_limit_scale)):
+            if value is not None:
+                data[key] = value
+    f = validate(ScenarioFile, data, "scenario", ScenarioError)
+    return _scenario(f, name, text if source is None else source)
+
+
+class _Controller(StrictModel):
+    controller: ControllerBlock
+
+
+def controller_options(block):
+    """The validated options of a controller block (a mapping or a law name): a
+    :class:`~obm_plant.schema.PIDController`, :class:`~obm_plant.schema.HinfController` or
+    :class:`~obm_plant.schema.SMCController`; :class:`ScenarioError` (one line) otherwise."""
+    return validate(_Controller, {"controller": _controller_block(block)}, "scenario", ScenarioError).controller

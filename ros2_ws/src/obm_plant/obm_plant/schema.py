@@ -1,23 +1,33 @@
-"""Schema of a scenario file (OBM_SPEC §4–§6, §10), on :mod:`obm_msgs_py.validation`.
+"""Schema of a scenario file (OBM_SPEC §4–§10), on :mod:`obm_msgs_py.validation`: the structure
+of EVERY block, including the controller block (the law names and each law's options) and the
+estimator block's checks against the sampling period.
 
 Every block is a :class:`~obm_msgs_py.validation.StrictModel`: unknown keys are rejected at every
 level and each error is one line with the full key path and the allowed values.
-``config/scenarios/default.yaml`` documents every key (a test checks the two agree).
+``config/scenarios/default.yaml`` documents every key (a test checks the two agree). The one loader
+of scenario files is :func:`obm_plant.scenario.load_scenario`; ``obm_control.laws`` builds a law
+from the validated options of its block (a test checks that :data:`LAW_NAMES` are the names the law
+registry knows, and that the estimator keys and defaults are obm_estimation's).
 
 Extending the schema
 --------------------
 A new scenario key is a new field on the model of its block below (``ScenarioFile`` for a top-level
-key, ``EstimatorBlock`` for estimator tuning, ``ControllerBlock``, ``GyroBlock``, …, or a new
-member of ``Oscillation`` for a new base-motion model), with its type, range and a default that
+key, ``EstimatorBlock`` for estimator tuning (and its method's entry in ``ESTIMATOR_KEYS``),
+``PIDController`` / ``HinfController`` / ``SMCController`` for a law's option, ``GyroBlock``, …, or a
+new member of ``Oscillation`` for a new base-motion model), with its type, range and a default that
 keeps today's behaviour; then document it in ``config/scenarios/default.yaml`` (commented out with
 ``#~`` if it is optional) and, if the rest of the code needs it, map it onto a
-:class:`obm_plant.scenario.Scenario` field in ``obm_plant.scenario.parse_scenario``.
+:class:`obm_plant.scenario.Scenario` field in ``obm_plant.scenario``. A new law is a name in one
+of the ``*_NAMES`` tuples (or a new member of ``ControllerBlock``) and its factory in
+``obm_control.laws``.
 """
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Union
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic_core import InitErrorDetails
 
 from obm_msgs_py.validation import StrictModel
 
@@ -92,6 +102,14 @@ class SensorsBlock(StrictModel):
 
 
 # ----------------------------------------------------------------------------- controller (§8, §9)
+#: the law names a scenario may give (the registry of obm_control.laws registers exactly these)
+PID_NAMES = ("PID",)
+MU_NAMES = tuple(f"K{c}b{j}{r}" for r in ("", "red") for c in "12" for j in "123")   # μ-synthesis (§7.5)
+HINF_NAMES = ("K11", "K12", "K13", "K21", "K22", "K23") + MU_NAMES     # design files in config/controllers/
+SMC_NAMES = ("SMC-RSSI", "SMC-RSSI-robust", "SMC-RSSI-example", "SMC-I")  # sliding mode (§9)
+LAW_NAMES = PID_NAMES + HINF_NAMES + SMC_NAMES
+SMC_PARAMETER_SETS = ("nominal", "robust", "example")                    # config/controllers/SMC-RSSI-<set>.yaml
+
 Gain = Pair                                           # per joint [joint 1, joint 2]
 
 
@@ -101,40 +119,105 @@ class PIDGains(StrictModel):
     FI: Gain | None = None
 
 
-class ControllerBlock(StrictModel):
-    """The law's name and its options; each law still rejects the options it does not use."""
+class PIDController(StrictModel):
+    """PID [5.1]: the gains (absent ones keep the defaults of :mod:`obm_control.laws.pid`)."""
 
-    name: Annotated[str, Field(min_length=1)]
-    gains: PIDGains | None = None                        # PID [5.1]
-    design: str | None = None                            # H∞: another design file
-    boundary_layer: Annotated[float, Field(ge=0.0, le=1e6)] = 0.0   # SMC boundary-layer width (0 = sign)
-    parameters: Annotated[str, Field(min_length=1)] | None = None  # SMC: parameter-set name or file
+    name: Literal[PID_NAMES]                                               # type: ignore[valid-type]
+    gains: PIDGains | None = None
+
+
+class HinfController(StrictModel):
+    """An H∞ or μ-synthesis law; ``design`` names another design file (absolute, or under config/)."""
+
+    name: Literal[HINF_NAMES]                                              # type: ignore[valid-type]
+    design: str | None = None
+
+
+class SMCController(StrictModel):
+    """A sliding-mode law; ``parameters`` overrides the parameter set its name implies."""
+
+    name: Literal[SMC_NAMES]                                               # type: ignore[valid-type]
+    boundary_layer: Annotated[float, Field(ge=0.0, le=1e6)] = 0.0   # boundary-layer width φ (0 = sign)
+    parameters: Annotated[str, Field(min_length=1)] | None = None  # a set name or an obm-smc-parameters file
+
+    @field_validator("parameters")
+    @classmethod
+    def _set_or_file(cls, v):
+        if v is not None and v not in SMC_PARAMETER_SETS and not v.endswith((".yaml", ".yml")):
+            raise ValueError(f"{v!r} is unknown; allowed: {', '.join(SMC_PARAMETER_SETS)} or the path of an "
+                             "obm-smc-parameters YAML file (.yaml, .yml)")
+        return v
+
+
+#: the controller block: ``name`` selects the law, and with it the options the block may hold
+ControllerBlock = Annotated[Union[PIDController, HinfController, SMCController], Field(discriminator="name")]
 
 
 # ----------------------------------------------------------------------------- estimator (§10)
+ESTIMATOR_METHODS = ("proposed", "resonant")
+#: the keys of each method besides ``method`` (obm_estimation.config.EstimatorConfig, .resonant.ResonantConfig)
+ESTIMATOR_KEYS = {
+    "proposed": ("t_fft", "dt_fft", "n_modes", "n_hinf", "detect_pfa", "comp_fade_s"),
+    "resonant": ("omega_lo", "omega_hi", "n_res", "zeta", "t_psd", "t_avg", "t_update", "t_lik", "bias_bw_ratio",
+                 "t_first"),
+}
+Window = Annotated[float, Field(gt=0.0, le=1e5)]
+
+
+def _not_used(key: str, method: str, value) -> ValidationError:
+    """The error of a key the chosen method has no use for, at its own key path."""
+    allowed = ", ".join(("method",) + ESTIMATOR_KEYS[method])
+    return ValidationError.from_exception_data("EstimatorBlock", [InitErrorDetails(
+        type="value_error", loc=(key,), input=value,
+        ctx={"error": f"not used by method {method}; allowed with it: {allowed}"})])
+
+
 class EstimatorBlock(StrictModel):
     """The ``estimator:`` block (Table 7.3); one place for every estimator key (see
-    :mod:`obm_estimation.config` for meaning). ``method`` names an estimator of obm_estimation;
-    unknown names are rejected by ``make_estimator``."""
+    :mod:`obm_estimation.config` for meaning). ``method`` names the estimator of obm_estimation;
+    each method accepts its own keys (:data:`ESTIMATOR_KEYS`)."""
 
-    method: Annotated[str, Field(min_length=1)] = "proposed"
+    method: Literal[ESTIMATOR_METHODS] = "proposed"                        # type: ignore[valid-type]
     t_fft: Annotated[float, Field(gt=0.0, le=1e5)] = 11.2
     dt_fft: Annotated[float, Field(gt=0.0, le=1e5)] = 22.4
     n_modes: Annotated[int, Field(ge=1, le=1000)] = 5
     n_hinf: Annotated[int, Field(ge=1, le=61)] = 10
     detect_pfa: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.05
     comp_fade_s: Annotated[float, Field(ge=0.0, le=1e5)] = 0.0
-    # method: resonant (obm_estimation.resonant.ResonantConfig checks the ranges and the combination)
+    # method: resonant (obm_estimation.resonant.ResonantConfig)
     omega_lo: Annotated[float, Field(gt=0.0, le=1e4)] = 1.0
     omega_hi: Annotated[float, Field(gt=0.0, le=1e4)] = 15.0
     n_res: Annotated[int, Field(ge=2, le=64)] = 16
     zeta: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
-    t_psd: Annotated[float, Field(gt=0.0, le=1e5)] | Annotated[list[Annotated[float, Field(gt=0.0, le=1e5)]], Field(min_length=1, max_length=4)] = [6.4, 12.8]
-    t_avg: Annotated[float, Field(gt=0.0, le=1e5)] | Annotated[list[Annotated[float, Field(gt=0.0, le=1e5)]], Field(min_length=1, max_length=4)] = [1.0, 4.0]
+    t_psd: Window | Annotated[list[Window], Field(min_length=1, max_length=4)] = [6.4, 12.8]
+    t_avg: Window | Annotated[list[Window], Field(min_length=1, max_length=4)] = [1.0, 4.0]
     t_update: Annotated[float, Field(gt=0.0, le=1e5)] = 1.0
     t_lik: Annotated[float, Field(gt=0.0, le=1e5)] = 5.0
     bias_bw_ratio: Annotated[float, Field(gt=0.0, le=1e3)] = 0.05
     t_first: Annotated[float, Field(gt=0.0, le=1e5)] = 3.0
+
+    @model_validator(mode="after")
+    def _method_keys(self):
+        used = ("method",) + ESTIMATOR_KEYS[self.method]
+        for key in (k for k in type(self).model_fields if k in self.model_fields_set and k not in used):
+            raise _not_used(key, self.method, getattr(self, key))
+        if self.method == "resonant" and not self.omega_hi > self.omega_lo:
+            raise ValueError(f"estimator.omega_hi = {self.omega_hi:g} rad/s must be > "
+                             f"omega_lo = {self.omega_lo:g} rad/s")
+        return self
+
+    def check_sampling(self, Ts: float) -> None:
+        """The block against the gyro period Ts [s]: the FFT window must hold 2n + 1 samples
+        (proposed, §10), the resonator band must start below 0.45 π/Ts (resonant). ValueError otherwise."""
+        if self.method == "proposed":
+            Nw, need = int(round(self.t_fft / Ts)), 2 * self.n_modes + 1
+            if Nw < need:
+                raise ValueError(f"estimator.t_fft = {self.t_fft:g} s gives {Nw} samples at Ts = {Ts:g} s; "
+                                 f"{need} are needed for n_modes = {self.n_modes}")
+        else:
+            hi = min(self.omega_hi, 0.45 * math.pi / Ts)
+            if not hi > self.omega_lo:
+                raise ValueError(f"estimator.omega_lo = {self.omega_lo:g} rad/s is above 0.45 π/Ts = {hi:.3g} rad/s")
 
 
 # ----------------------------------------------------------------------------- perturbation (ensembles)
@@ -166,7 +249,7 @@ class ScenarioFile(StrictModel):
     payload_width_mm: Annotated[float, Field(ge=0.0, le=10.0)] = 5.0
     oscillation: Oscillation = OscDouble(model="double")
     sensors: SensorsBlock = SensorsBlock()
-    controller: ControllerBlock = ControllerBlock(name="PID")
+    controller: ControllerBlock = PIDController(name="PID")
     base_source: BaseSource = "encoder"
     estimator: EstimatorBlock = EstimatorBlock()
     integrator: IntegratorBlock = IntegratorBlock()
@@ -180,6 +263,13 @@ class ScenarioFile(StrictModel):
         if isinstance(data, dict) and isinstance(data.get("controller"), str):   # controller: K22
             data = {**data, "controller": {"name": data["controller"]}}
         return data
+
+    @field_validator("estimator")
+    @classmethod
+    def _estimator_at_Ts(cls, v, info: ValidationInfo):
+        if "Ts" in info.data:                        # Ts itself valid (it is validated before)
+            v.check_sampling(info.data["Ts"])
+        return v
 
     @field_validator("rmse_window")
     @classmethod

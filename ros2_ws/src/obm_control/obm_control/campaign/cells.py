@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from obm_plant.paths import config_dir
-from obm_plant.scenario import ScenarioError, parse_scenario, read_scenario
+from obm_plant.scenario import ScenarioError, load_scenario
 
 from .spec import CampaignError, scenario_path
 
@@ -43,7 +43,7 @@ class Task:
 
 @functools.lru_cache(maxsize=256)
 def _base_scenario(spec: str):
-    return read_scenario(spec)
+    return load_scenario(spec)
 
 
 @functools.lru_cache(maxsize=256)
@@ -115,7 +115,7 @@ def cell_scenario(template: str, values: dict):
             continue
         _set(data, path, val)
     data["description"] = sc.description
-    return parse_scenario(data, name=sc.name, source=sc.source)
+    return load_scenario(data, source=sc.source)
 
 
 def scenario_sha256(sc) -> str:

@@ -18,9 +18,9 @@ from obm_msgs_py import convert, topics
 from obm_msgs_py.command_auth import new_key
 from obm_msgs_py.network import closed_by_default
 from obm_msgs_py.nodeutil import make_executor, overrides, spin_until
+from obm_plant.scenario import load_scenario
 
 from ..baglog import RUN_RECORD, read_run, run_metrics
-from ..scenario import load_scenario
 from .compose import start_in_process
 from .domain import domain_lock
 from .handshake import StartHandshake

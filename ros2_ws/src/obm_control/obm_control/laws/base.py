@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from obm_plant.scenario import ScenarioError, controller_options
+
 
 class LawError(ValueError):
     """Unknown law name or an unusable law configuration (message names the allowed values)."""
@@ -63,6 +65,19 @@ def register_law(name: str, factory) -> None:
 
 def law_names() -> list[str]:
     return sorted(_REGISTRY)
+
+
+def law_options(name: str, scenario):
+    """The validated options of law ``name`` (a model of :mod:`obm_plant.schema`): the scenario's
+    controller block when it names this law, else the law's defaults. :class:`LawError` (one line)
+    for a bad block."""
+    block = getattr(scenario, "controller", None) if scenario is not None else None
+    if not isinstance(block, dict) or block.get("name") != name:
+        block = {"name": name}
+    try:
+        return controller_options(block)
+    except ScenarioError as exc:
+        raise LawError(str(exc)) from None
 
 
 def make_law(name: str, scenario, params):

@@ -22,14 +22,10 @@ import numpy as np
 from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
 from obm_plant.paths import config_dir
 from obm_plant.params import RigParams
+from obm_plant.schema import HINF_NAMES, MU_NAMES  # noqa: F401  (the scenario schema's names: H∞, μ-synthesis §7.5)
 
 from ..design.designfile import ControllerDesign, DesignFileError, load_design
-from .base import LawError, Observation, register_law
-
-HINF_NAMES = ("K11", "K12", "K13", "K21", "K22", "K23")
-#: μ-synthesis designs (2×2 controllers, ū = K e) and their balanced truncations (spec §7.5)
-MU_NAMES = tuple(f"K{c}b{j}{r}" for r in ("", "red") for c in "12" for j in "123")
-HINF_NAMES = HINF_NAMES + MU_NAMES
+from .base import LawError, Observation, law_options, register_law
 
 
 @nb.njit(cache=True)
@@ -160,18 +156,15 @@ def design_path(name: str, directory=None) -> Path:
 def hinf_factory(name, scenario, params):
     """``factory(name, scenario, params)`` for the law registry: K11…K23.
 
-    ``scenario.controller['design']`` may name another design file (absolute, relative to the
-    working directory or to config/); the problem
+    The validated block (:func:`~.base.law_options`) may name another design file in ``design``
+    (absolute, relative to the working directory or to config/); the problem
     'attitude_local' selects the G_l compensator [4.38].
     """
     if name not in HINF_NAMES:
         raise LawError(f"H-infinity controller {name!r} is unknown; allowed: {', '.join(HINF_NAMES)}")
-    cfg = dict(getattr(scenario, "controller", None) or {}) if scenario is not None else {}
-    unknown = set(cfg) - {"name", "design"}
-    if unknown:
-        raise LawError(f"controller key {sorted(unknown)[0]!r} is not used by {name}; allowed: name, design")
-    if cfg.get("design"):
-        path = Path(cfg["design"])
+    design = law_options(name, scenario).design
+    if design:
+        path = Path(design)
         if not path.is_absolute() and not path.exists():
             path = config_dir() / path                  # e.g. 'controllers/K22_alt.json'
     else:

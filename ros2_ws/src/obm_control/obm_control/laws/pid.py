@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import LawError, Observation
+from .base import LawError, Observation, law_options
 
 DEFAULT_GAINS = {"FP": (2.3, 0.32), "FD": (0.05, 0.01), "FI": (2.9, 0.19)}
 
@@ -50,8 +50,7 @@ class PID:
 
 
 def pid_factory(name, scenario, params):
-    gains = dict(scenario.controller.get("gains") or {}) if scenario is not None else {}
-    unknown = set(gains) - set(DEFAULT_GAINS)
-    if unknown:
-        raise LawError(f"controller.gains key {sorted(unknown)[0]!r} is unknown; allowed: FP, FD, FI")
-    return PID(**{k: gains.get(k, v) for k, v in DEFAULT_GAINS.items()})
+    """``factory(name, scenario, params)`` for the law registry: the block's gains, the defaults for the rest."""
+    gains = law_options(name, scenario).gains
+    given = gains.model_dump(exclude_none=True) if gains is not None else {}
+    return PID(**{k: given.get(k, v) for k, v in DEFAULT_GAINS.items()})

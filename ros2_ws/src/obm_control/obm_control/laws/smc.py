@@ -37,13 +37,14 @@ import yaml
 from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
 from obm_plant.paths import config_dir
 from obm_plant.params import RigParams
+from obm_plant.schema import SMC_PARAMETER_SETS
 
-from .base import LawError, Observation, register_law
+from .base import LawError, Observation, law_options, register_law
 
-SET_NAMES = ("nominal", "robust", "example")
+SET_NAMES = SMC_PARAMETER_SETS
+#: law name -> the parameter set it runs (the names are the scenario schema's, obm_plant.schema.SMC_NAMES)
 SMC_NAMES = {"SMC-RSSI": "nominal", "SMC-RSSI-robust": "robust", "SMC-RSSI-example": "example", "SMC-I": "nominal"}
 JOINT_KEYS = ("a_min", "a_max", "sigma_a", "b_min", "b_max", "sigma_b", "k")
-CONTROLLER_KEYS = ("name", "boundary_layer", "parameters")
 FILE_FORMAT = "obm-smc-parameters"
 
 
@@ -369,18 +370,16 @@ class SmcLaw:
 def smc_factory(name, scenario, params):
     """``factory(name, scenario, params)`` for the registry: SMC-RSSI[-robust|-example], SMC-I.
 
-    Controller-block keys: ``boundary_layer`` (φ ≥ 0, default 0 = off) and ``parameters`` (a parameter
-    set name or file overriding the one the name implies).
+    The validated block (:func:`~.base.law_options`, schema ``SMCController``): ``boundary_layer``
+    (φ ≥ 0, default 0 = off) and ``parameters`` (a parameter set name or file overriding the one the
+    name implies).
     """
     if name not in SMC_NAMES:
         raise LawError(f"SMC controller {name!r} is unknown; allowed: {', '.join(SMC_NAMES)}")
-    cfg = dict(getattr(scenario, "controller", None) or {}) if scenario is not None else {}
-    for key in cfg:
-        if key not in CONTROLLER_KEYS:
-            raise LawError(f"controller key {key!r} is not used by {name}; allowed: {', '.join(CONTROLLER_KEYS)}")
-    parameters = load_parameter_set(cfg.get("parameters") or SMC_NAMES[name])
+    opts = law_options(name, scenario)
+    parameters = load_parameter_set(opts.parameters or SMC_NAMES[name])
     Ts = getattr(scenario, "Ts", None) if scenario is not None else None
-    return SmcLaw(parameters, params, constant=(name == "SMC-I"), boundary_layer=cfg.get("boundary_layer", 0.0),
+    return SmcLaw(parameters, params, constant=(name == "SMC-I"), boundary_layer=opts.boundary_layer,
                   name=name, Ts=Ts)
 
 
