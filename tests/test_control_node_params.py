@@ -76,6 +76,22 @@ def test_start_parameters_are_shown_and_a_swap_updates_them(node_ctx):
         node.destroy_node()
 
 
+@pytest.mark.parametrize("params,shown_law", [
+    ({"controller.type": "pid"}, ("pid", "", "PID")),
+    ({"controller.type": "smc", "scenario_Ts": 0.001}, ("smc", "SMC-RSSI", "SMC-RSSI")),
+])
+def test_another_family_than_the_scenario_shows_its_own_design(node_ctx, tmp_path, params, shown_law):
+    """Started with controller.type of another family than the scenario's K22, the design shown is
+    that family's, not the scenario's K22."""
+    params = dict(params)
+    spec = _scenario(tmp_path, controller="K22", Ts=params.pop("scenario_Ts", 0.01))
+    node, shown = _start(node_ctx, scenario=spec, **params)
+    try:
+        assert (shown["controller.type"], shown["controller.design"], node.step.law.name) == shown_law
+    finally:
+        node.destroy_node()
+
+
 def test_a_bad_start_parameter_is_refused(node_ctx):
     with pytest.raises(Exception, match="K99"):
         ControllerNode(context=node_ctx, parameter_overrides=overrides({"controller.type": "hinf",

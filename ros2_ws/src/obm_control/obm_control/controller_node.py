@@ -76,9 +76,13 @@ class ControllerNode(Node):
         self.cfg = declare(self, PARAMS)
         self.scenario = load_scenario(self.cfg["scenario"] or None)
         self.nominal = load_rig_params()
-        ctype, design = law_parameters(self.scenario.controller["name"])
-        ctype = self.cfg["controller.type"] or ctype
-        design = self.cfg["controller.design"] or design
+        sc_type, sc_design = law_parameters(self.scenario.controller["name"])
+        ctype = self.cfg["controller.type"] or sc_type
+        # another family than the scenario's without a design: that family's default ('' for pid and
+        # hinf, which then asks for one; SMC-RSSI for smc), not the scenario's design
+        design = self.cfg["controller.design"] or (sc_design if ctype == sc_type else "")
+        if ctype == "smc" and not design:
+            design = "SMC-RSSI"
         self.base_source = self.cfg["base_source"] or self.scenario.base_source
         phi = self.cfg["controller.boundary_layer"] or float(self.scenario.controller.get("boundary_layer", 0.0))
         law = law_from_parameters(ctype, design, self.scenario, self.nominal, phi)
