@@ -5,7 +5,7 @@ import sys
 
 from obm_control.ensemble import EnsembleSpec, member_scenarios, summarise
 from obm_control.runner import simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 from conftest import ROOT
 from rosdomain import reserve
