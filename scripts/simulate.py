@@ -52,7 +52,7 @@ def simulate_main(argv=None) -> int:
     res = simulate(scenario=sc)
     m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
     if args.ensemble is not None:
-        from obm_control.campaign.fast import simulate_any
+        from obm_control.fast import simulate_any
         from obm_control.ensemble import EnsembleSpec, run as run_ensemble
         spec = EnsembleSpec(n=args.ensemble, seed=args.ensemble_seed)
         ens = run_ensemble(scenario=sc, spec=spec, simulate=lambda **kw: simulate_any(**kw)[0])

@@ -1,8 +1,8 @@
-"""Compiled batch driver (obm_control.campaign.fast) against the per-sample runner, bit for bit."""
+"""The campaigns' compiled driver (obm_control.fast) against the per-sample runner, bit for bit."""
 import numpy as np
 import pytest
 
-from obm_control.campaign.fast import simulate_any, simulate_fast
+from obm_control.fast import simulate_any, simulate_fast
 from obm_control.laws.pid import PID
 from obm_control.runner import simulate
 from obm_control.scenario import load_scenario
@@ -33,24 +33,23 @@ def test_batch_driver_equals_per_sample_runner(name, kw):
     sc = load_scenario(name, **kw)
     fast = simulate_fast(scenario=sc)
     assert fast is not None
-    assert_same_run(simulate(scenario=sc), fast)
+    assert_same_run(simulate(scenario=sc, engine="python"), fast)
 
 
 def test_batch_driver_with_saturation_and_custom_gains():
     """A tenth of the torque limits (saturation active most of the run) and non-default PID gains."""
     sc = load_scenario("attitude_global_double")
     sc = sc.replace(torque_limit_scale=0.1, controller={"name": "PID", "gains": {"FP": [5.0, 0.7], "FI": [0.0, 0.3]}})
-    ref = simulate(scenario=sc)
+    ref = simulate(scenario=sc, engine="python")
     assert ref.metrics["saturated_fraction_any"] > 0.2
     assert_same_run(ref, simulate_fast(scenario=sc))
 
 
 def test_unsupported_cases_fall_back_to_the_per_sample_path():
     sc = load_scenario("attitude_global_double", duration=3.0, base_source="estimator")
-    assert simulate_fast(scenario=sc) is None
-    res, path = simulate_any(scenario=sc)
-    assert path == "per-sample"
-    assert_same_run(simulate(scenario=sc), res)
+    res, path = simulate_any(scenario=sc)         # the estimator's base: the compiled driver covers it
+    assert path == "batch"
+    assert_same_run(simulate(scenario=sc, engine="python"), res)
 
     class Other(PID):            # any law class other than PID / HinfLaw itself is not compiled
         name = "other"
@@ -80,4 +79,4 @@ def test_batch_driver_equals_per_sample_for_every_design_present(name, Ts):
         sc = load_scenario(problem, controller=name, payload_width_mm=width, duration=8.0).replace(Ts=Ts)
         fast = simulate_fast(scenario=sc)
         assert fast is not None
-        assert_same_run(simulate(scenario=sc), fast)
+        assert_same_run(simulate(scenario=sc, engine="python"), fast)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from obm_control.campaign.cells import cached_law, _nominal
-from obm_control.campaign.fast import ensemble_rmse_fast, simulate_any
+from obm_control.fast import ensemble_rmse_fast, simulate_any
 from obm_control.ensemble import EnsembleError, EnsembleSpec, member_perturbation, member_scenarios, run, summarise
 from obm_control.runner import simulate
 from obm_control.scenario import load_scenario
@@ -82,7 +82,7 @@ def test_compiled_ensemble_equals_the_members_run_one_by_one():
         law, nom = cached_law(sc), _nominal()
         ms = member_scenarios(sc, EnsembleSpec(n=4, encoder_offset_quanta=0.3, q0_rad=1e-4))
         fast = ensemble_rmse_fast(scenario=sc, members=ms, nominal=nom, law=law)
-        assert fast == [simulate(scenario=m, nominal=nom).metrics["rmse"] for m in ms]
+        assert fast == [simulate(scenario=m, nominal=nom, engine="python").metrics["rmse"] for m in ms]
         assert fast == [simulate_any(scenario=m, nominal=nom, law=law)[0].metrics["rmse"] for m in ms]
 
 

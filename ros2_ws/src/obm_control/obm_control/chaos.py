@@ -25,8 +25,8 @@ from .ensemble import EnsembleSpec, run as run_ensemble
 
 
 def _simulate(sc):
-    from .campaign.fast import simulate_any
-    return simulate_any(scenario=sc)[0]
+    from .runner import simulate
+    return simulate(scenario=sc)
 
 
 def spread(s: dict) -> float:

@@ -116,8 +116,8 @@ def run(*, scenario, spec: EnsembleSpec | None = None, nominal=None, law=None, s
     spec : EnsembleSpec, optional
         The members (default :class:`EnsembleSpec`).
     simulate : callable, optional
-        ``simulate(scenario=, nominal=, law=) -> SimResult``; default the compiled driver where it
-        applies, else the per-sample runner (``obm_control.campaign.fast.simulate_any``).
+        ``simulate(scenario=, nominal=, law=) -> SimResult``; default :func:`obm_control.runner.simulate`
+        (the compiled engine where it covers the law, else the per-sample loop).
 
     Returns
     -------
@@ -127,10 +127,7 @@ def run(*, scenario, spec: EnsembleSpec | None = None, nominal=None, law=None, s
     """
     spec = spec or EnsembleSpec()
     if simulate is None:
-        from .campaign.fast import simulate_any
-
-        def simulate(**kw):
-            return simulate_any(**kw)[0]
+        from .runner import simulate
     base = simulate(scenario=scenario, nominal=nominal, law=law)
     rmses = [_rmse(simulate(scenario=m, nominal=nominal, law=law).metrics) for m in member_scenarios(scenario, spec)]
     return dict(base.metrics, **summarise(rmses), ensemble=spec.as_dict(), ensemble_rmse=rmses)

@@ -1,9 +1,15 @@
 """Headless closed-loop runner: plant + sensors + (estimator) + ControllerStep, sample by sample.
 
-``simulate`` is the reference implementation of a run; the ROS graph in lockstep reproduces it.
-Order within sample k (t_k = k·Ts): sensors read the plant (encoders, gyro), the estimator takes the
-gyro sample (if ``base_source: estimator``), the controller computes τ_k, the plant integrates to
-t_{k+1} holding τ_k. The log has n_steps + 1 samples (t = 0 … duration inclusive).
+``simulate`` is the one entry point of a headless run. Its per-sample loop (:func:`run_samples`) is
+the reference implementation; the ROS graph in lockstep reproduces it. Order within sample k
+(t_k = k·Ts): sensors read the plant (encoders, gyro), the estimator takes the gyro sample (if
+``base_source: estimator``), the controller computes τ_k, the plant integrates to t_{k+1} holding
+τ_k. The log has n_steps + 1 samples (t = 0 … duration inclusive).
+
+Engines (``simulate(engine=...)``): ``"python"`` runs every sample through :func:`run_samples`;
+``"compiled"`` runs sample 0 that way and the rest in one Numba kernel (:mod:`obm_control.fast`), with
+the same log and metrics bit for bit; ``"auto"`` (the default) takes the compiled engine whenever it
+covers the law and falls back to the per-sample loop otherwise.
 """
 from __future__ import annotations
 
@@ -24,17 +30,26 @@ LOG_FIELDS = {  # name: columns
     "t": 0, "q": 2, "dq": 2, "qb": 0, "dqb": 0, "ddqb": 0, "enc": 3, "gyro": 0,
     "qb_ctrl": 0, "dqb_ctrl": 0, "r": 2, "goal": 2, "tau": 2, "tau_raw": 2,
 }
+#: ``simulate(engine=...)`` values
+ENGINES = ("auto", "compiled", "python")
 
 
 class SimulationError(RuntimeError):
     """A run that cannot continue (non-finite state or torque); the message says where."""
 
 
+class EngineError(ValueError):
+    """An unknown engine, or ``engine="compiled"`` for a law the compiled engine does not cover."""
+
+
 @dataclass
 class SimResult:
+    """A run: its scenario, log (:data:`LOG_FIELDS`), metrics and the engine that ran it."""
+
     scenario: object
     log: dict
     metrics: dict
+    engine: str = "python"
 
 
 def new_log(n: int) -> dict:
@@ -54,9 +69,17 @@ LOG_COLUMNS = _log_columns()
 LOG_WIDTH = sum(max(c, 1) for c in LOG_FIELDS.values())
 
 
-def _log_from_record(rec: np.ndarray) -> dict:
-    """The log (one contiguous array per field) from the per-sample rows of :func:`_record_row`."""
-    return {k: np.ascontiguousarray(rec[:, sl] if LOG_FIELDS[k] else rec[:, sl.start]) for k, sl in LOG_COLUMNS.items()}
+def new_record(n_steps: int) -> np.ndarray:
+    """The (n_steps + 1, :data:`LOG_WIDTH`) record of a run: one row per sample, the log fields in
+    :data:`LOG_FIELDS` order (:data:`LOG_COLUMNS`)."""
+    return np.zeros((n_steps + 1, LOG_WIDTH))
+
+
+def log_from_record(rec: np.ndarray, fields=None) -> dict:
+    """The log (one contiguous array per field; ``fields``: only these) from a run's record."""
+    names = LOG_COLUMNS if fields is None else fields
+    return {k: np.ascontiguousarray(rec[:, LOG_COLUMNS[k]] if LOG_FIELDS[k] else rec[:, LOG_COLUMNS[k].start])
+            for k in names}
 
 
 def make_base_estimator(scenario):
@@ -67,7 +90,65 @@ def make_base_estimator(scenario):
     return make_estimator(scenario.estimator, scenario.Ts)
 
 
-def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResult:
+@dataclass
+class Run:
+    """The objects of one run (:func:`prepare_run`): rig, controller step, estimator, plant side."""
+
+    scenario: object
+    true_params: RigParams
+    plant: object
+    gyro: object
+    tau_max: np.ndarray
+    ctrl: ControllerStep
+    estimator: object
+    side: PlantSide
+
+
+def prepare_run(scenario, nominal: RigParams, law=None, *, stages=None, base_motion=None) -> Run:
+    """Build the rig, controller step and estimator of a run (nothing sampled yet).
+
+    ``stages``: the run's base stages (:class:`~obm_plant.plant_side.PlantSide`) and ``base_motion``
+    its base motion, when already evaluated (runs with the same oscillation share them).
+    """
+    true_params, plant, gyro, tau_max = build_rig(scenario, nominal, base_motion=base_motion)
+    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
+    side = PlantSide(plant, gyro, scenario.Ts, scenario.n_steps, stages=stages)
+    return Run(scenario, true_params, plant, gyro, tau_max, ctrl, make_base_estimator(scenario), side)
+
+
+def run_samples(run: Run, rec: np.ndarray, k0: int, k1: int) -> None:
+    """Samples k0 … k1 − 1 of a run into rows of ``rec`` (sense, estimate, control, integrate).
+
+    Raises :class:`SimulationError` when the state or the torque becomes non-finite.
+    """
+    Ts, n = run.scenario.Ts, run.scenario.n_steps
+    plant, side, estimator, ctrl = run.plant, run.side, run.estimator, run.ctrl
+    sample, advance = side.sample, side.advance
+    try:
+        for k in range(k0, k1):
+            t = k * Ts
+            enc, y = sample(k)               # sense: encoders and gyro at t_k (sets plant.t = t_k)
+            est = estimator.push(y) if estimator is not None else None
+            out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
+            rec[k] = _record_row(t, plant, *side.base, enc, y, out)
+            if k < n:
+                advance(out.tau, k)          # t_k -> t_{k+1} holding tau_k
+    except (NonFiniteStateError, FloatingPointError) as exc:
+        raise SimulationError(f"{run.scenario.name}: run stopped: {exc}") from None
+
+
+def run_result(run: Run, log: dict, wall: float, engine: str) -> SimResult:
+    """The :class:`SimResult` of a finished run: metrics (§6) of its log, ``wall`` [s] the loop's time."""
+    sc = run.scenario
+    metrics = compute_metrics(sc.problem, run.true_params, log, run.tau_max,
+                              rmse_window=getattr(sc, "rmse_window", None))
+    sim = sc.n_steps * sc.Ts
+    metrics.update(sim_time_s=sim, wall_time_s=wall, real_time_factor=sim / wall if wall > 0 else float("inf"),
+                   controller=run.ctrl.law.name, scenario=sc.name)
+    return SimResult(scenario=sc, log=log, metrics=metrics, engine=engine)
+
+
+def simulate(*, scenario, nominal: RigParams | None = None, law=None, engine: str = "auto") -> SimResult:
     """Run a scenario headless.
 
     Parameters
@@ -78,35 +159,29 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
         Nominal parameters (default ``config/rig.yaml``); the plant gets the scenario's payload.
     law : object, optional
         Control-law instance overriding ``scenario.controller``.
+    engine : {"auto", "compiled", "python"}
+        ``"python"``: every sample through :func:`run_samples`. ``"compiled"``: the compiled engine
+        (:func:`obm_control.fast.simulate_fast`); :class:`EngineError` for a law it does not cover.
+        ``"auto"``: compiled where covered, else per-sample. Both engines give the same log and
+        metrics (wall times aside); a run the kernel stops (a non-finite state or torque) is rerun
+        per sample, which raises :class:`SimulationError` with the sample's message. ``SimResult.engine`` says which engine produced the result.
+        With the compiled engine ``law`` is advanced by the first sample only.
     """
+    if engine not in ENGINES:
+        raise EngineError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     nominal = nominal or load_rig_params()
-    true_params, plant, gyro, tau_max = build_rig(scenario, nominal)
-    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
-    estimator = make_base_estimator(scenario)
-    Ts, n = scenario.Ts, scenario.n_steps
-    rec = np.zeros((n + 1, LOG_WIDTH))
-    side = PlantSide(plant, gyro, Ts, n)     # the base is prescribed: evaluated once, every stage time
-    plant.warmup()
-    sample, advance = side.sample, side.advance
+    if engine != "python":
+        from .fast import simulate_fast
+        res = simulate_fast(scenario=scenario, nominal=nominal, law=law, require=engine == "compiled")
+        if res is not None:
+            return res
+    run = prepare_run(scenario, nominal, law)
+    rec = new_record(scenario.n_steps)
+    run.plant.warmup()
     wall0 = time.perf_counter()
-    try:
-        for k in range(n + 1):
-            t = k * Ts
-            enc, y = sample(k)               # sense: encoders and gyro at t_k (sets plant.t = t_k)
-            est = estimator.push(y) if estimator is not None else None
-            out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
-            rec[k] = _record_row(t, plant, *side.base, enc, y, out)
-            if k < n:
-                advance(out.tau, k)          # t_k -> t_{k+1} holding tau_k
-    except (NonFiniteStateError, FloatingPointError) as exc:
-        raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
-    log = _log_from_record(rec)
-    wall = time.perf_counter() - wall0
-    metrics = compute_metrics(scenario.problem, true_params, log, tau_max,
-                              rmse_window=getattr(scenario, "rmse_window", None))
-    metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
-                   controller=ctrl.law.name, scenario=scenario.name)
-    return SimResult(scenario=scenario, log=log, metrics=metrics)
+    run_samples(run, rec, 0, scenario.n_steps + 1)
+    log = log_from_record(rec)
+    return run_result(run, log, time.perf_counter() - wall0, "python")
 
 
 def _record_row(t, plant, qb, dqb, ddqb, enc, y, out) -> tuple:

@@ -3,7 +3,8 @@ what a run needs warm.
 
 * the plant's RK4 interval: :meth:`obm_plant.plant.Plant.warmup`;
 * a control law's step: :func:`warm_up_law` (a throwaway copy, so the law in use keeps its state);
-* the base estimator: :func:`obm_estimation.warm_up_estimator` (start-up, a model build, filtering).
+* the base estimator: :func:`obm_estimation.warm_up_estimator` (start-up, a model build, filtering);
+* the compiled engine's kernel (headless runs): :func:`obm_control.fast.warm_up_compiled`.
 
 :func:`warm_up` does all a scenario needs (batch runs call it before forking their workers; the
 nodes call the part they run).
@@ -24,12 +25,14 @@ def warm_up_law(law, scenario, nominal) -> None:
 
 
 def warm_up(scenario, nominal=None) -> None:
-    """Every kernel a run of ``scenario`` uses: plant, its control law, and the estimator when the
-    base angle comes from it."""
+    """Every kernel a headless run of ``scenario`` uses: plant, its control law, the compiled engine,
+    and the estimator when the base angle comes from it."""
+    from .fast import warm_up_compiled
     nominal = nominal or load_rig_params()
     _, plant, _, _ = build_rig(scenario, nominal)
     plant.warmup()
     warm_up_law(None, scenario, nominal)
+    warm_up_compiled(scenario, nominal)
     if scenario.base_source == "estimator":
         from obm_estimation import warm_up_estimator
         warm_up_estimator(scenario.estimator, scenario.Ts)

@@ -25,6 +25,8 @@ class PlantSide:
         Sampling period [s].
     n : int
         Number of periods; samples 0 … n.
+    stages : tuple of ndarray, optional
+        The base stages below when already evaluated (runs with the same base motion share them).
 
     Attributes
     ----------
@@ -36,9 +38,10 @@ class PlantSide:
         (q_b, q̇_b, q̈_b) of the last sample read.
     """
 
-    def __init__(self, plant, gyro, Ts: float, n: int) -> None:
+    def __init__(self, plant, gyro, Ts: float, n: int, stages=None) -> None:
         self.plant, self.gyro, self.Ts, self.n = plant, gyro, Ts, n
-        self.stages = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub)
+        self.stages = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub) if stages is None \
+            else stages
         QB, DQB, DDQB = self.stages
         self.base_now = list(zip(QB[:, 0].tolist(), DQB[:, 0].tolist(), DDQB[:, 0].tolist()))
         self.base = self.base_now[0]

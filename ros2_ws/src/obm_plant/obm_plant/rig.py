@@ -115,21 +115,17 @@ def advance_segments(plant: Plant, segments, h_max: float) -> None:
             plant.advance(tau, dt, nsub=max(1, int(math.ceil(dt / h_max - 1e-9))))
 
 
-def build_rig(scenario, nominal: RigParams | None = None):
+def build_rig(scenario, nominal: RigParams | None = None, base_motion=None):
     """True parameters, plant, gyro and torque limits of a scenario (shared by runner and plant_node).
 
     Returns ``(true_params, plant, gyro, tau_max)``; the plant carries the scenario's payload, base
     motion, encoder resolution and zero offsets, initial state, integrator substeps and torque limits
-    (motor limits × scale).
+    (motor limits × scale). ``base_motion``: this scenario's base motion when already built (runs
+    that share the oscillation block, onset and duration share it; a ship roll takes ~0.2 s to build).
     """
     nominal = nominal or load_rig_params()
     true_params = with_payload(nominal, scenario.payload_width_mm)
-    osc = dict(scenario.oscillation)
-    model = osc.pop("model")
-    osc.pop("onset", None)
-    if model == "ship_roll":      # the ship roll is precomputed over the run (plus a margin for realtime)
-        osc.setdefault("duration", max(scenario.duration - scenario.onset, 0.0) + 1.0)
-    base = make_base_motion(model, onset=scenario.onset, **osc)
+    base = make_scenario_base_motion(scenario) if base_motion is None else base_motion
     plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res,
                   q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
     g = scenario.gyro
@@ -138,6 +134,16 @@ def build_rig(scenario, nominal: RigParams | None = None):
     tau_max = torque_limits(nominal, scenario.torque_limit_scale)
     plant.tau_max = tau_max
     return true_params, plant, gyro, tau_max
+
+
+def make_scenario_base_motion(scenario):
+    """The base motion of a scenario's ``oscillation`` block, onset and duration."""
+    osc = dict(scenario.oscillation)
+    model = osc.pop("model")
+    osc.pop("onset", None)
+    if model == "ship_roll":      # the ship roll is precomputed over the run (plus a margin for realtime)
+        osc.setdefault("duration", max(scenario.duration - scenario.onset, 0.0) + 1.0)
+    return make_base_motion(model, onset=scenario.onset, **osc)
 
 
 @dataclass

@@ -1,3 +1,3 @@
 """Campaigns (docs/campaigns.md): sweeps as data (:mod:`.spec`), cells and provenance (:mod:`.cells`),
-engines (:mod:`.engine`: pool, Dask), the Parquet store (:mod:`.store`), the compiled batch driver
-(:mod:`.fast`), figures (:mod:`.analysis`) and the generated report (:mod:`.report`)."""
+engines (:mod:`.engine`: pool, Dask), the Parquet store (:mod:`.store`), figures (:mod:`.analysis`) and
+the generated report (:mod:`.report`). Runs go through :func:`obm_control.runner.simulate`."""

@@ -2,8 +2,8 @@
 
 :func:`cell_scenario` applies a cell's axis values to its base scenario exactly as
 ``scripts/simulate.py`` applies its flags (a controller other than the file's replaces the whole
-controller block); :func:`run_task` runs it through the compiled driver or the per-sample runner
-(:mod:`.fast`) and returns the row: every axis value, every metric of ``simulate.py --json``, wall
+controller block); :func:`run_task` runs it through :func:`obm_control.runner.simulate` (the compiled engine
+:mod:`obm_control.fast` where it covers the law) and returns the row: every axis value, every metric of ``simulate.py --json``, wall
 times and the hashes of the scenario and design file that ran.
 """
 from __future__ import annotations
@@ -173,7 +173,7 @@ def run_task(task: Task, commit: str = "") -> dict:
     """Run one cell; its row (metrics None and ``error`` set when the run stops)."""
     from ..laws import LawError
     from ..runner import SimulationError
-    from .fast import simulate_any
+    from ..fast import simulate_any
     t0 = time.perf_counter()
     error, metrics, path = "", {}, ""
     try:
@@ -204,7 +204,7 @@ def ensemble_metrics(sc, n: int, law) -> dict:
     """The ensemble columns of a row: :func:`obm_control.ensemble.summarise` of ``n`` perturbed copies
     (member RMSEs in ``ensemble_rmse``)."""
     from ..ensemble import EnsembleSpec, member_scenarios, summarise
-    from .fast import ensemble_rmse_fast, simulate_any
+    from ..fast import ensemble_rmse_fast, simulate_any
     members = member_scenarios(sc, EnsembleSpec(n=int(n)))
     rmses = ensemble_rmse_fast(scenario=sc, members=members, nominal=_nominal(), law=law)
     if rmses is not None:
@@ -234,7 +234,7 @@ def run_chunk(tasks, commit: str = "") -> list[dict]:
 
 def warm_up(tasks) -> None:
     """Load the compiled kernels each (law, base source, problem) needs with a 10-sample run."""
-    from .fast import simulate_any
+    from ..fast import simulate_any
     seen = set()
     for t in tasks:
         sc = t.scenario

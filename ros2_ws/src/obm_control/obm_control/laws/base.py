@@ -6,10 +6,15 @@ A law is an object with ``name``, ``reset(obs, tau0=None)`` and ``step(obs) -> t
 * ``reset`` (re)initialises internal state from the current operating point; with ``tau0`` (the torque
   applied so far) a law that can do so chooses its state so that its first output continues it
   (bumpless switch).
+
+A law the compiled engine (:mod:`obm_control.fast`) can run also has ``compiled_state() ->``
+:class:`CompiledLaw` (or None): its kernel family, parameters and a copy of its current state, from
+which the engine's kernel continues ``step`` sample by sample with the same arithmetic.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,6 +56,54 @@ class Observation:
     e: np.ndarray
     Ts: float
     problem: str
+
+
+#: ``CompiledLaw.kind`` values: the kernel families of the compiled engine
+COMPILED_KINDS = ("pid", "hinf", "hinf_mimo", "smc_rssi", "smc_i")
+
+_NONE1, _NONE2 = np.zeros(0), np.zeros((0, 0))
+
+
+class CompiledLaw(NamedTuple):
+    """What the compiled engine needs of a law (``law.compiled_state()``); unused fields are empty.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`COMPILED_KINDS`: PID [5.1]–[5.2], the H∞ law per joint or with one 2×2
+        controller ([4.32] + [4.62] + [4.89]), SMC-RSSI [6.3]–[6.19], SMC-I (constant gains).
+    p : ndarray
+        Packed nominal parameters of the model-based laws (``RigParams.packed``).
+    gains : ndarray
+        Per-joint gain rows (2, m): PID (FP, FD, FI); SMC-RSSI ``JointGains.row()``; SMC-I (a, b, k).
+    state : ndarray
+        Copy of the law's state vector: PID (e_prev1, e_prev2, ∫e1, ∫e2, started); SMC
+        (∫e1, ∫e2, e_prev1, e_prev2, s1, s2); the 2×2 H∞ controller's x.
+    state2 : ndarray
+        Copy of the per-joint H∞ controller states x (2, n).
+    Ad, Bd, Cd, Dd : ndarray
+        Discrete H∞ controller matrices.
+    F1, F2 : float
+        Linear state-feedback gains [4.62].
+    phi : float
+        SMC boundary layer φ (0: sgn).
+    local : bool
+        H∞ attitude-local gravity compensator [4.38].
+    """
+
+    kind: str
+    p: np.ndarray = _NONE1
+    gains: np.ndarray = _NONE2
+    state: np.ndarray = _NONE1
+    state2: np.ndarray = _NONE2
+    Ad: np.ndarray = _NONE2
+    Bd: np.ndarray = _NONE2
+    Cd: np.ndarray = _NONE2
+    Dd: np.ndarray = _NONE2
+    F1: float = 0.0
+    F2: float = 0.0
+    phi: float = 0.0
+    local: bool = False
 
 
 _REGISTRY: dict[str, object] = {}

@@ -24,7 +24,7 @@ from obm_plant.paths import config_dir
 from obm_plant.params import RigParams
 
 from ..design.designfile import ControllerDesign, DesignFileError, load_design
-from .base import LawError, Observation, register_law
+from .base import CompiledLaw, LawError, Observation, register_law
 
 HINF_NAMES = ("K11", "K12", "K13", "K21", "K22", "K23")
 #: μ-synthesis designs (2×2 controllers, ū = K e) and their balanced truncations (spec §7.5)
@@ -150,6 +150,16 @@ class HinfLaw:
         t1, t2 = self._kernel(self._p, self._Ad, self._Bd, self._Cd, self._Dd, self.x, self._xn,
                              self.F1, self.F2, q[0], q[1], dq[0], dq[1], obs.qb, e[0], e[1], self.local)
         return np.array((t1, t2))
+
+    def compiled_state(self) -> CompiledLaw | None:
+        """Matrices, gains and a copy of the controller state for the compiled engine (None for a subclass)."""
+        if type(self) is not HinfLaw:
+            return None
+        common = dict(p=self._p, Ad=self._Ad, Bd=self._Bd, Cd=self._Cd, Dd=self._Dd, F1=float(self.F1),
+                      F2=float(self.F2), local=self.local)
+        if self.mimo:
+            return CompiledLaw("hinf_mimo", state=self.x.copy(), **common)
+        return CompiledLaw("hinf", state2=self.x.copy(), **common)
 
 
 def design_path(name: str, directory=None) -> Path:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import LawError, Observation
+from .base import CompiledLaw, LawError, Observation
 
 DEFAULT_GAINS = {"FP": (2.3, 0.32), "FD": (0.05, 0.01), "FI": (2.9, 0.19)}
 
@@ -47,6 +47,15 @@ class PID:
         s1, s2 = self.integral
         self.integral = s1, s2 = s1 + e1 * Ts, s2 + e2 * Ts
         return np.array((P1 * e1 + D1 * de1 + I1 * s1, P2 * e2 + D2 * de2 + I2 * s2))
+
+    def compiled_state(self) -> CompiledLaw | None:
+        """Gains and a copy of the state for the compiled engine (None for a subclass, whose step may differ)."""
+        if type(self) is not PID:
+            return None
+        started = self.e_prev is not None
+        e1, e2 = self.e_prev if started else (0.0, 0.0)
+        return CompiledLaw("pid", gains=np.array(self._gains, dtype=float),
+                           state=np.array((e1, e2, *self.integral, float(started))))
 
 
 def pid_factory(name, scenario, params):

@@ -38,7 +38,7 @@ from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
 from obm_plant.paths import config_dir
 from obm_plant.params import RigParams
 
-from .base import LawError, Observation, register_law
+from .base import CompiledLaw, LawError, Observation, register_law
 
 SET_NAMES = ("nominal", "robust", "example")
 SMC_NAMES = {"SMC-RSSI": "nominal", "SMC-RSSI-robust": "robust", "SMC-RSSI-example": "example", "SMC-I": "nominal"}
@@ -364,6 +364,13 @@ class SmcLaw:
         (q1, q2), (dq1, dq2), (e1, e2) = obs.q.tolist(), obs.dq.tolist(), obs.e.tolist()   # floats unbox fastest
         t1, t2 = self._kernel(self._p, self._g, self._st, q1, q2, dq1, dq2, obs.qb, -e1, -e2, obs.Ts, self.phi)
         return np.array((t1, t2))
+
+    def compiled_state(self) -> CompiledLaw | None:
+        """Gains, φ and a copy of the state for the compiled engine (None for a subclass)."""
+        if type(self) is not SmcLaw:
+            return None
+        return CompiledLaw("smc_i" if self.constant else "smc_rssi", p=self._p, gains=self._g, state=self._st.copy(),
+                           phi=self.phi)
 
 
 def smc_factory(name, scenario, params):
