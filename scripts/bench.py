@@ -24,8 +24,20 @@ the others still run, and the exit status is 1. Besides the figures: ``bench_qui
 
 Keys of the headless section:
 
-* ``headless_real_time_factor``: simulated / wall time of the 20 s default scenario (no ROS), best
-  of 5 after a warm run (quick: 1);
+* ``headless_real_time_factor``: the runner's ``real_time_factor`` (simulated / wall time of the
+  sample loop) of the 20 s default scenario (no ROS, the default engine), best of 5 after a warm run
+  (quick: 1);
+* ``headless_default_realtime_factor_compiled``: simulated / wall time of whole ``simulate()`` calls
+  (rig, law, base stages, engine, metrics) of the 20 s default scenario with ``engine="compiled"``, in
+  3 fresh processes × 5 calls after each process's first (quick: 2 × 2) (dict: min, median, max);
+* ``headless_default_cpu_realtime_factor_compiled``: the same calls on process CPU time (simulated s /
+  CPU s: what an unloaded core gives on a shared machine) (dict: min, median, max);
+* ``headless_default_realtime_factor_python``: as ``headless_default_realtime_factor_compiled`` with
+  ``engine="python"`` (the per-sample loop) (dict: min, median, max);
+* ``headless_compiled_first_call_s``: the first ``simulate()`` call of each of those fresh processes
+  (the compiled kernels loaded from the Numba cache, then the run) [s] (dict: min, median, max);
+* ``headless_compiled_compile_s``: the first ``simulate()`` call of a fresh process with an empty
+  Numba cache (``NUMBA_CACHE_DIR`` a new directory: every kernel of the run compiled) [s];
 * ``batch100_wall_s``: wall time of a 100-scenario batch (obm_control.batch, 3 problems × 3
   oscillations × 11 payload widths + the default) on the process pool [s] (quick: 6 of them, scaled
   to 100);
@@ -115,6 +127,58 @@ def ros_graph_lock():
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+_ENGINE_RUNS = r"""
+import json, sys, time
+from obm_control.fast import clear_base_cache
+from obm_control.runner import simulate
+from obm_control.scenario import load_scenario
+a = json.loads(sys.argv[1])
+sc = load_scenario(a["scenario"], **a["overrides"])
+t0 = time.perf_counter()
+simulate(scenario=sc, engine=a["engine"])
+first, wall, cpu = time.perf_counter() - t0, [], []
+for _ in range(a["repeats"]):
+    clear_base_cache()                         # each call evaluates its base motion, as a single run does
+    c0, t0 = time.process_time(), time.perf_counter()
+    res = simulate(scenario=sc, engine=a["engine"])
+    wall.append(time.perf_counter() - t0)
+    cpu.append(time.process_time() - c0)
+    assert res.engine == a["engine"], res.engine
+print(json.dumps({"first_s": first, "wall_s": wall, "cpu_s": cpu, "sim_s": sc.n_steps * sc.Ts}))
+"""
+
+
+def spread(values) -> dict:
+    """{min, median, max} of a list of numbers."""
+    import statistics
+    return {"min": min(values), "median": statistics.median(values), "max": max(values)}
+
+
+def engine_runs(scenario, overrides: dict, engine: str, processes: int, repeats: int,
+                cache_dir: str | None = None) -> dict:
+    """Whole ``simulate(engine=...)`` calls in ``processes`` fresh processes, ``repeats`` each after its
+    first: {"first_s": [...], "rtf": [...] (simulated / wall s), "cpu_rtf": [...] (simulated / CPU s)}.
+    ``cache_dir``: the processes' ``NUMBA_CACHE_DIR`` (a new directory: everything compiles)."""
+    env = dict(os.environ, **({"NUMBA_CACHE_DIR": cache_dir} if cache_dir else {}))
+    arg = json.dumps({"scenario": scenario, "overrides": overrides, "engine": engine, "repeats": repeats})
+    out = {"first_s": [], "rtf": [], "cpu_rtf": []}
+    for _ in range(processes):
+        p = subprocess.run([sys.executable, "-c", _ENGINE_RUNS, arg], capture_output=True, text=True, env=env)
+        if p.returncode != 0:
+            raise RuntimeError(f"simulate(engine={engine!r}) in a fresh process failed: {p.stderr.strip()[-2000:]}")
+        r = json.loads(p.stdout.strip().splitlines()[-1])
+        out["first_s"].append(r["first_s"])
+        out["rtf"] += [r["sim_s"] / w for w in r["wall_s"]]
+        out["cpu_rtf"] += [r["sim_s"] / c for c in r["cpu_s"]]
+    return out
+
+
+def compile_s(scenario, overrides: dict) -> float:
+    """The first compiled ``simulate()`` call of a fresh process with an empty Numba cache [s]."""
+    with tempfile.TemporaryDirectory() as d:
+        return engine_runs(scenario, overrides, "compiled", 1, 0, cache_dir=d)["first_s"][0]
+
+
 def bench_headless(quick: bool = False) -> dict:
     from obm_control.batch import run_batch
     from obm_control.convergence import closed_loop_error, step_error
@@ -137,8 +201,16 @@ def bench_headless(quick: bool = False) -> dict:
     run_batch(scenarios[:n_serial], processes=1)
     serial = (time.perf_counter() - t0) * len(scenarios) / n_serial
     err_sc = load_scenario(None, duration=5.0) if quick else sc     # the arm moves from about 4 s on
+    procs, reps = (2, 2) if quick else (3, 5)
+    comp = engine_runs(None, {}, "compiled", procs, reps)
+    py = engine_runs(None, {}, "python", procs, reps)
     return {
         "headless_real_time_factor": rtf,
+        "headless_default_realtime_factor_compiled": spread(comp["rtf"]),
+        "headless_default_cpu_realtime_factor_compiled": spread(comp["cpu_rtf"]),
+        "headless_default_realtime_factor_python": spread(py["rtf"]),
+        "headless_compiled_first_call_s": spread(comp["first_s"]),
+        "headless_compiled_compile_s": compile_s(None, {}),
         "batch100_wall_s": batch_s,
         "batch100_serial_estimate_s": serial,
         "integrator_substeps": sc.substeps,

@@ -8,12 +8,21 @@ machine is shared; quick: 2000 steps, 2 repeats, 2 s runs, the 4 table cells of 
 single, 1 s graph runs):
 
 * ``smc_law_step_us``: one SMC-RSSI sample [µs], process CPU time, mean of 20000, best of 5;
-* ``smc_1khz_real_time_factor``: the 20 s default scenario with SMC-RSSI at Ts = 1 ms headless, median
-  of 5 after a warm run (wall clock);
+* ``smc_1khz_real_time_factor``: the 20 s default scenario with SMC-RSSI at Ts = 1 ms headless (the
+  default engine), median of 5 after a warm run (the runner's ``real_time_factor``: the sample loop);
 * ``smc_1khz_real_time_factor_min``: the smallest of those 5;
 * ``smc_1khz_real_time_factor_max``: the largest of those 5;
 * ``smc_1khz_cpu_real_time_factor``: the median on process CPU time (simulated s / CPU s);
-* ``smc_table_6_3_wall_s``: scripts/smc_study.py --table 6.3 in a fresh process, the study call only [s].
+* ``smc_table_6_3_wall_s``: scripts/smc_study.py --table 6.3 in a fresh process, the study call only [s];
+* ``smc_1khz_realtime_factor_compiled``: simulated / wall time of whole ``simulate(engine="compiled")``
+  calls of the Table 6.3 cell attitude_global / double, SMC-RSSI at Ts = 1 ms, 0.18° encoders, 5×
+  torque limits (20 s), in 3 fresh processes × 5 calls after each one's first (quick: 2 × 2, 2 s runs)
+  (dict: min, median, max);
+* ``smc_1khz_cpu_realtime_factor_compiled``: the same calls on process CPU time (dict: min, median, max);
+* ``smc_1khz_realtime_factor_python``: as ``smc_1khz_realtime_factor_compiled`` with ``engine="python"``
+  (dict: min, median, max);
+* ``smc_1khz_compiled_first_call_s``: the first call of each of those fresh processes (kernels loaded
+  from the Numba cache, then the run) [s] (dict: min, median, max).
 
 From fresh ``scripts/run_rig.py`` processes (SMC-RSSI, Ts = 1 ms, 10 s each; not with ``--no-ros``;
 null where rclpy is missing):
@@ -103,13 +112,33 @@ ROS_KEYS = ("smc_1khz_lockstep_real_time_factor", "smc_1khz_realtime_deadline_mi
             "smc_1khz_realtime_latency_us", "smc_1khz_realtime_tick_lateness_us", "smc_1khz_realtime_watchdog_trips")
 
 
+#: the Table 6.3 cell of the engine figures (column SMC-RSSI_0.18deg_5xTorque)
+TABLE_CELL = ("attitude_global_double", {"controller": "SMC-RSSI", "Ts": 0.001, "resolution_deg": 0.18,
+                                         "torque_limit_scale": 5.0})
+
+
+def engine_figures(quick: bool = False) -> dict:
+    """The ``smc_1khz_*_compiled`` / ``_python`` keys (fresh processes, bench.engine_runs)."""
+    sys.path.insert(0, str(HERE))
+    from bench import engine_runs, spread
+    name, kw = TABLE_CELL
+    kw = dict(kw, duration=2.0) if quick else kw
+    procs, reps = (2, 2) if quick else (3, 5)
+    comp = engine_runs(name, kw, "compiled", procs, reps)
+    py = engine_runs(name, kw, "python", procs, reps)
+    return {"smc_1khz_realtime_factor_compiled": spread(comp["rtf"]),
+            "smc_1khz_cpu_realtime_factor_compiled": spread(comp["cpu_rtf"]),
+            "smc_1khz_realtime_factor_python": spread(py["rtf"]),
+            "smc_1khz_compiled_first_call_s": spread(comp["first_s"])}
+
+
 def bench(ros: bool = True, quick: bool = False) -> dict:
     rtf, cpu = headless_rtf(2 if quick else 5, 2.0 if quick else None)
     out = {"smc_law_step_us": law_step_us(2000, 2) if quick else law_step_us(),
            "smc_1khz_real_time_factor": statistics.median(rtf),
            "smc_1khz_real_time_factor_min": min(rtf), "smc_1khz_real_time_factor_max": max(rtf),
            "smc_1khz_cpu_real_time_factor": statistics.median(cpu),
-           "smc_table_6_3_wall_s": table_wall_s(quick)}
+           "smc_table_6_3_wall_s": table_wall_s(quick), **engine_figures(quick)}
     if not ros:
         return out
     from bench import all_null, missing_module, quantiles

@@ -91,6 +91,14 @@ def test_every_bench_script_documents_its_keys():
     assert len(keys) >= 70
     # the key whose rename broke ``make bench`` (issue 18) and its ROS sibling
     assert {"smc_1khz_realtime_tick_lateness_us", "ros_realtime_tick_lateness_us"} <= set(keys)
+    # the engines' figures: whole simulate() calls in fresh processes (min, median, max)
+    assert {"headless_default_realtime_factor_compiled", "headless_default_cpu_realtime_factor_compiled",
+            "headless_default_realtime_factor_python", "headless_compiled_first_call_s", "headless_compiled_compile_s",
+            "smc_1khz_realtime_factor_compiled", "smc_1khz_cpu_realtime_factor_compiled",
+            "smc_1khz_realtime_factor_python", "smc_1khz_compiled_first_call_s"} <= set(keys)
+    for k in keys:
+        if k.endswith(("_compiled", "_python", "_first_call_s")):
+            assert "(dict: min, median, max)" in keys[k], k
     assert bench.promised_keys(bench.__doc__) == list(documented("bench.py"))
     import bench_smc
     assert set(bench_smc.ROS_KEYS) <= set(documented("bench_smc.py"))

@@ -106,7 +106,7 @@ def test_three_random_cells_equal_simulate_json(tmp_path):
                                         __import__("hashlib").sha256((ROOT / row["design_file"]).read_bytes()).hexdigest())
 
 
-SLOW = {  # per-sample path (estimator base source): slow enough to be killed half-way
+SLOW = {  # estimator base source (its streaming code runs per sample): slow enough to be killed half-way
     "name": "slow", "scenario": "attitude_global_double",
     "axes": {"controller": ["PID", "K22"], "payload_width_mm": {"start": 0, "stop": 9, "step": 1},
              "base_source": ["estimator"], "duration": [4.0]},
@@ -220,7 +220,7 @@ def test_dask_local_equals_process_pool(tmp_path):
     a, b = pq.read_table(tmp_path / "pool" / "results.parquet"), pq.read_table(tmp_path / "dask" / "results.parquet")
     assert a.schema == b.schema
     assert rows(a) == rows(b)
-    assert {r["driver"] for r in a.to_pylist()} == {"batch", "per-sample"}
+    assert {r["driver"] for r in a.to_pylist()} == {"batch"}        # every law and base source is compiled
 
 
 def test_sigterm_keeps_finished_rows(tmp_path):

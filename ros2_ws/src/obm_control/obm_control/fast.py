@@ -239,6 +239,11 @@ def _prepare(scenario, nominal: RigParams, law):
     return run
 
 
+def clear_base_cache() -> None:
+    """Forget the shared base motions and stages (memory; benchmarks that time a run's whole setup)."""
+    _BASE.clear()
+
+
 def compiled_law(law):
     """``law.compiled_state()``, or None for a law the compiled engine does not cover."""
     export = getattr(law, "compiled_state", None)

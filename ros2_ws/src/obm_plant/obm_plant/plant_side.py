@@ -43,13 +43,22 @@ class PlantSide:
         self.stages = base_stages(plant.base_motion, np.arange(n + 1) * Ts, Ts, plant.nsub) if stages is None \
             else stages
         QB, DQB, DDQB = self.stages
-        self.base_now = list(zip(QB[:, 0].tolist(), DQB[:, 0].tolist(), DDQB[:, 0].tolist()))
-        self.base = self.base_now[0]
+        self._base0 = (float(QB[0, 0]), float(DQB[0, 0]), float(DDQB[0, 0]))
+        self._base_now = None
+        self.base = self._base0
+
+    @property
+    def base_now(self) -> list:
+        """(q_b, q̇_b, q̈_b) at every t_k as Python floats (listed at the first sample after t_0)."""
+        if self._base_now is None:
+            QB, DQB, DDQB = self.stages
+            self._base_now = list(zip(QB[:, 0].tolist(), DQB[:, 0].tolist(), DDQB[:, 0].tolist()))
+        return self._base_now
 
     def sample(self, k: int):
         """Sensors at t_k: (encoder angles [rad] (q1, q2, q_b), gyro reading [rad/s])."""
         self.plant.t = k * self.Ts           # exact sample times (no accumulated rounding)
-        self.base = qb, dqb, _ = self.base_now[k]
+        self.base = qb, dqb, _ = self.base_now[k] if k else self._base0
         return self.plant.measure(qb), self.gyro.sample(dqb, self.Ts)
 
     def advance(self, tau, k: int) -> None:

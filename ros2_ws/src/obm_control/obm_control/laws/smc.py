@@ -26,6 +26,7 @@ Parameter sets are data: ``config/controllers/SMC-RSSI-<set>.yaml`` (sets ``nomi
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -163,12 +164,28 @@ def parameter_set_path(spec: str) -> Path:
                    "or the path of an obm-smc-parameters YAML file")
 
 
+_PARSED: dict = {}     # (path, text) -> SmcParameters of files already read (the sets are immutable)
+
+
 def load_parameter_set(spec: str = "nominal") -> SmcParameters:
     """Read and validate a parameter set (name or file); :class:`LawError` with one clear line otherwise."""
     path = parameter_set_path(str(spec))
     try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+        text = path.read_text()
+    except OSError as exc:
+        raise LawError(f"SMC parameter file {path}: cannot be read: {exc}") from None
+    key = (str(path), text)
+    if key not in _PARSED:
+        if len(_PARSED) > 32:
+            _PARSED.clear()
+        _PARSED[key] = _parse_parameter_set(path, text)
+    return _PARSED[key]
+
+
+def _parse_parameter_set(path: Path, text: str) -> SmcParameters:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
         raise LawError(f"SMC parameter file {path}: cannot be read: {exc}") from None
     if not isinstance(data, dict) or data.get("format") != FILE_FORMAT:
         raise LawError(f"SMC parameter file {path}: key 'format' must be {FILE_FORMAT!r}")
@@ -207,6 +224,7 @@ def max_sampling_period(a: float, b: float) -> float:
     return lo
 
 
+@functools.lru_cache(maxsize=64)
 def sampling_period_limit(parameters: SmcParameters) -> float:
     """The longest sampling period both joints' linearised loops (gains a(0), b(0)) run at [s]."""
     return min(max_sampling_period(float(g.a(0.0)), float(g.b(0.0))) for g in parameters.joints)
