@@ -18,7 +18,8 @@ estimator's own streaming code (``estimator.run``), any method (``proposed``, ``
 Covered: PID [5.1]–[5.2], the H∞ laws [4.32] + [4.62] + [4.89] (per joint and 2×2 ``mimo``),
 SMC-RSSI (every parameter set, any boundary layer) and SMC-I [6.3]–[6.19]; base from the encoder or an
 estimator; any gyro. A law without ``compiled_state`` (or one returning None: a subclass) is not
-covered; a run the kernel cannot finish (non-finite torque or state) returns None, and :func:`~obm_control.runner.simulate` reruns it per sample.
+covered; a run the kernel cannot finish (non-finite torque or state) returns None, and
+:func:`~obm_control.runner.simulate` reruns it per sample.
 """
 from __future__ import annotations
 
@@ -76,8 +77,9 @@ def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_i
     ``p``: packed true parameters; ``QB``, ``DQB``, ``DDQB``: base stages (PlantSide); ``est``: the
     controller's base is ``QBC``, ``DQBC`` (estimator output per sample), else the base encoder and its
     difference; ``ik`` = (L, β, l1², l2², 2 l1 l2, l1, l2, Lx, Ly) of the nominal inverse kinematics
-    [5.4]–[5.5] (a target out of reach goes to :func:`reachable_joint_reference`); ``law`` a :data:`LAW_CODE` with the :class:`~obm_control.laws.base.CompiledLaw`
-    fields ``pn`` … ``local`` (``st``, ``x2`` are advanced in place); ``x0`` the plant state at t_k0,
+    [5.4]–[5.5] (a target out of reach goes to :func:`reachable_joint_reference`); ``law`` a
+    :data:`LAW_CODE` with the :class:`~obm_control.laws.base.CompiledLaw` fields ``pn`` … ``local``
+    (``st``, ``x2`` are advanced in place); ``x0`` the plant state at t_k0,
     ``enc_off`` the encoders' zero offsets (qb, q1, q2), ``enc_prev`` the readings of sample k0 − 1.
     Writes columns t, q, dq, enc, qb_ctrl, dqb_ctrl, r, goal, tau, tau_raw (the true base and the gyro
     are the caller's). Returns -1, or the sample at which the run cannot go on (non-finite torque or

@@ -164,8 +164,9 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None, engine: st
         (:func:`obm_control.fast.simulate_fast`); :class:`EngineError` for a law it does not cover.
         ``"auto"``: compiled where covered, else per-sample. Both engines give the same log and
         metrics (wall times aside); a run the kernel stops (a non-finite state or torque) is rerun
-        per sample, which raises :class:`SimulationError` with the sample's message. ``SimResult.engine`` says which engine produced the result.
-        With the compiled engine ``law`` is advanced by the first sample only.
+        per sample, which raises :class:`SimulationError` with the sample's message.
+        ``SimResult.engine`` says which engine produced the result. With the compiled engine ``law``
+        is advanced by the first sample only.
     """
     if engine not in ENGINES:
         raise EngineError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
