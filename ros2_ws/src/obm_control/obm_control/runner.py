@@ -1,74 +1,27 @@
 """Headless closed-loop runner: plant + sensors + (estimator) + ControllerStep, sample by sample.
 
-``simulate`` is the reference implementation of a run; the ROS graph in lockstep reproduces it.
-Order within sample k (t_k = k·Ts): sensors read the plant (encoders, gyro), the estimator takes the
-gyro sample (if ``base_source: estimator``), the controller computes τ_k, the plant integrates to
-t_{k+1} holding τ_k. The log has n_steps + 1 samples (t = 0 … duration inclusive).
+``simulate`` is the one entry point of a headless run. Its per-sample loop (:func:`run_samples`) is
+the reference implementation; the ROS graph in lockstep reproduces it. Order within sample k
+(t_k = k·Ts): sensors read the plant (encoders, gyro), the estimator takes the gyro sample (if
+``base_source: estimator``), the controller computes τ_k, the plant integrates to t_{k+1} holding
+τ_k. The log has n_steps + 1 samples (t = 0 … duration inclusive).
+
+Engines (``simulate(engine=...)``): ``"python"`` runs every sample through :func:`run_samples`;
+``"compiled"`` runs sample 0 that way and the rest in one Numba kernel (:mod:`obm_control.fast`), with
+the same log and metrics bit for bit; ``"auto"`` (the default) takes the compiled engine whenever it
+covers the law and falls back to the per-sample loop otherwise.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-
-import numpy as np
 
 from obm_plant.params import RigParams, load_rig_params
-from obm_plant.plant import NonFiniteStateError
-from obm_plant.plant_side import PlantSide
-from obm_plant.build import build_rig
 
-from .controller import ControllerStep
-from .metrics import compute_metrics
-from obm_msgs_py.errors import UserError
-
-LOG_FIELDS = {  # name: columns
-    "t": 0, "q": 2, "dq": 2, "qb": 0, "dqb": 0, "ddqb": 0, "enc": 3, "gyro": 0,
-    "qb_ctrl": 0, "dqb_ctrl": 0, "r": 2, "goal": 2, "tau": 2, "tau_raw": 2,
-}
+from .loop import (ENGINES, LOG_FIELDS, EngineError, SimResult, SimulationError, log_from_record,  # noqa: F401
+                   new_log, new_record, prepare_run, run_result, run_samples)
 
 
-class SimulationError(UserError, RuntimeError):
-    """A run that cannot continue (non-finite state or torque); the message says where."""
-
-
-@dataclass
-class SimResult:
-    scenario: object
-    log: dict
-    metrics: dict
-
-
-def new_log(n: int) -> dict:
-    return {k: np.zeros((n, c)) if c else np.zeros(n) for k, c in LOG_FIELDS.items()}
-
-
-def _log_columns() -> dict:
-    """Column slice of every log field in a row of the run's (n, 22) record (fields in LOG_FIELDS order)."""
-    cols, j = {}, 0
-    for k, c in LOG_FIELDS.items():
-        cols[k] = slice(j, j + max(c, 1))
-        j += max(c, 1)
-    return cols
-
-
-LOG_COLUMNS = _log_columns()
-LOG_WIDTH = sum(max(c, 1) for c in LOG_FIELDS.values())
-
-
-def _log_from_record(rec: np.ndarray) -> dict:
-    """The log (one contiguous array per field) from the per-sample rows of :func:`_record_row`."""
-    return {k: np.ascontiguousarray(rec[:, sl] if LOG_FIELDS[k] else rec[:, sl.start]) for k, sl in LOG_COLUMNS.items()}
-
-
-def make_base_estimator(scenario):
-    """The base estimator of ``base_source: estimator`` (None for the encoder)."""
-    if scenario.base_source != "estimator":
-        return None
-    from obm_estimation import make_estimator
-    return make_estimator(scenario.estimator, scenario.Ts)
-
-
-def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResult:
+def simulate(*, scenario, nominal: RigParams | None = None, law=None, engine: str = "auto") -> SimResult:
     """Run a scenario headless.
 
     Parameters
@@ -79,39 +32,64 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None) -> SimResu
         Nominal parameters (default ``config/rig.yaml``); the plant gets the scenario's payload.
     law : object, optional
         Control-law instance overriding ``scenario.controller``.
+    engine : {"auto", "compiled", "python"}
+        ``"python"``: every sample through :func:`run_samples`. ``"compiled"``: the compiled engine
+        (:func:`obm_control.fast.simulate_fast`); :class:`EngineError` for a law it does not cover.
+        ``"auto"``: compiled where covered, else per-sample. Both engines give the same log and
+        metrics (wall times aside); a run the kernel stops (a non-finite state or torque) is rerun
+        per sample, which raises :class:`SimulationError` with the sample's message.
+        ``SimResult.engine`` says which engine produced the result. With the compiled engine ``law``
+        is advanced by the first sample only.
     """
+    if engine not in ENGINES:
+        raise EngineError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     nominal = nominal or load_rig_params()
-    true_params, plant, gyro, tau_max = build_rig(scenario, nominal)
-    ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
-    estimator = make_base_estimator(scenario)
-    Ts, n = scenario.Ts, scenario.n_steps
-    rec = np.zeros((n + 1, LOG_WIDTH))
-    side = PlantSide(plant, gyro, Ts, n)     # the base is prescribed: evaluated once, every stage time
-    plant.warmup()
-    sample, advance = side.sample, side.advance
+    if engine != "python":
+        from .fast import simulate_fast
+        res = simulate_fast(scenario=scenario, nominal=nominal, law=law, require=engine == "compiled")
+        if res is not None:
+            return res
+    run = prepare_run(scenario, nominal, law)
+    rec = new_record(scenario.n_steps)
+    run.plant.warmup()
     wall0 = time.perf_counter()
-    try:
-        for k in range(n + 1):
-            t = k * Ts
-            enc, y = sample(k)               # sense: encoders and gyro at t_k (sets plant.t = t_k)
-            est = estimator.push(y) if estimator is not None else None
-            out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
-            rec[k] = _record_row(t, plant, *side.base, enc, y, out)
-            if k < n:
-                advance(out.tau, k)          # t_k -> t_{k+1} holding tau_k
-    except (NonFiniteStateError, FloatingPointError) as exc:
-        raise SimulationError(f"{scenario.name}: run stopped: {exc}") from None
-    log = _log_from_record(rec)
-    wall = time.perf_counter() - wall0
-    metrics = compute_metrics(scenario.problem, true_params, log, tau_max,
-                              rmse_window=getattr(scenario, "rmse_window", None))
-    metrics.update(sim_time_s=n * Ts, wall_time_s=wall, real_time_factor=n * Ts / wall if wall > 0 else float("inf"),
-                   controller=ctrl.law.name, scenario=scenario.name)
-    return SimResult(scenario=scenario, log=log, metrics=metrics)
+    run_samples(run, rec, 0, scenario.n_steps + 1)
+    log = log_from_record(rec)
+    return run_result(run, log, time.perf_counter() - wall0, "python")
 
 
-def _record_row(t, plant, qb, dqb, ddqb, enc, y, out) -> tuple:
-    """One log row of sample k, the fields in LOG_FIELDS order (t, q, dq, qb, …, tau_raw)."""
-    obs = out.obs
-    return (t, *plant.x.tolist(), qb, dqb, ddqb, *enc.tolist(), y, obs.qb, obs.dqb, *out.r.tolist(), *out.goal,
-            *out.tau.tolist(), *out.tau_raw.tolist())
+def ensemble_rmse_fast(*, scenario, members, nominal: RigParams | None = None, law=None):
+    """ē of each perturbed copy in ``members`` (scenarios that differ from ``scenario`` only in their
+    ``perturbation`` block and gyro seed, :func:`obm_control.ensemble.member_scenarios`), or None when
+    the compiled engine does not cover the law.
+
+    One law for all members (``law``, else the scenario's), one base motion (shared stages); each member
+    is one :func:`simulate` (a member the kernel stops is rerun per sample, one that
+    stops there is None).
+    """
+    from .fast import compiled_law
+    from .laws import make_law
+    nominal = nominal or load_rig_params()
+    law = law if law is not None else make_law(scenario.controller["name"], scenario, nominal)
+    if compiled_law(law) is None:
+        return None
+    out = []
+    for m in members:
+        try:
+            out.append(simulate(scenario=m, nominal=nominal, law=law).metrics["rmse"])
+        except SimulationError:
+            out.append(None)
+    return out
+
+
+def simulate_any(*, scenario, nominal: RigParams | None = None, law=None):
+    """(SimResult, path) of :func:`simulate`: path 'batch' when the compiled engine ran
+    it, 'per-sample' otherwise (the campaign rows' ``driver``)."""
+    res = simulate(scenario=scenario, nominal=nominal, law=law)
+    return res, "batch" if res.engine == "compiled" else "per-sample"
+
+
+def warm_up_compiled(scenario, nominal: RigParams | None = None) -> None:
+    """Load :func:`k_run` (and the kernels it calls) with a three-sample run of ``scenario``'s law."""
+    sc = scenario.replace(duration=3 * scenario.Ts, base_source="encoder")
+    simulate(scenario=sc, nominal=nominal)
