@@ -45,7 +45,8 @@ CASES = [
     ("run_rig.py", ["--params", "{t}/empty.yaml"], "error: parameter file {t}/empty.yaml is empty"),
     ("analyze_bag.py", ["{t}/missing.mcap"], "error: bag {t}/missing.mcap does not exist"),
     ("analyze_bag.py", ["{t}/empty.mcap"], "error: bag {t}/empty.mcap is empty"),
-    ("analyze_bag.py", ["{t}/text.mcap"], "error: bag {t}/text.mcap is not an MCAP file"),
+    ("analyze_bag.py", ["{t}/text.mcap"], "error: {t}/text.mcap is not an MCAP file (it starts with \"problem: attitud\"..., "
+     "not the MCAP magic)"),
     ("analyze_bag.py", ["{t}/v1.mcap"], "error: bag {t}/v1.mcap: MCAP format version '1' is not supported"),
     ("analyze_bag.py", ["{t}"], "error: bag {t} is a directory; give the .mcap file"),
     ("robustness_report.py", ["--designs", "{t}", "--only", "K11"],

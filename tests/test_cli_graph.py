@@ -345,11 +345,11 @@ def test_param_set_switches_the_law_and_bag_verbs_agree_with_rosbags(tmp_path):
     dur = re.search(r"^Duration:\s+(\d+)\.(\d{9})s$", info.stdout, re.M)
     assert int(dur.group(1)) * 10**9 + int(dur.group(2)) == t1 - t0
 
-    # bag convert: every topic's values round-trip (checked against rosbags' decoding)
+    # bag export: every topic's values round-trip (checked against rosbags' decoding)
     import pyarrow.parquet as pq
     for fmt in ("csv", "parquet"):
         out = tmp_path / fmt
-        c = obm(domain, "bag", "convert", str(bag), "--to", fmt, str(out))
+        c = obm(domain, "bag", "export", str(bag), "--to", fmt, str(out))
         assert c.returncode == 0, c.stderr
         for topic, recs in rb_msgs.items():
             path = out / f"{topic.strip('/').replace('/', '_')}.{fmt}"

@@ -60,9 +60,9 @@ def test_script_output_equals_running_the_script():
     (["simulate", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
     (["simulate", "no_such_scenario"], "no_such_scenario"),
     (["frobnicate"], "unknown command 'frobnicate'"),
-    (["bag", "frobnicate"], "allowed: info, analyze, play, convert"),
+    (["bag", "frobnicate"], "allowed: info, analyze, play, export, recover, reindex"),
     (["bag", "info", "/no/such/bag.mcap"], "does not exist"),
-    (["bag", "convert", "/no/such/bag.mcap", "--to", "xlsx", "out"], "invalid choice: 'xlsx'"),
+    (["bag", "export", "/no/such/bag.mcap", "--to", "xlsx", "out"], "invalid choice: 'xlsx'"),
     (["topic", "echo"], "the following arguments are required: topic"),
 ])
 def test_errors_are_one_line(args, needle):
@@ -181,3 +181,28 @@ def test_every_project_error_is_a_user_error():
         assert issubclass(cls, UserError) and cls.status == 2, cls
     for cls in (NonFiniteStateError, DesignError):
         assert issubclass(cls, RunFailed) and cls.status == 1, cls
+
+
+def test_native_verbs_document_every_option_and_have_real_examples():
+    """Each ros2cli-style verb: help text on every option, at least one example that is not --help,
+    and every example parses with the verb's own parser."""
+    import importlib
+    import shlex
+
+    from obm_control.cli.args import ArgumentParser
+    from obm_control.cli.registry import VERBS
+    native = [v for v in VERBS if v.handler]
+    assert {v.name for v in native} >= {"topic info", "node info", "param dump", "bag play", "bag export",
+                                         "bag recover", "bag reindex"}
+    for v in native:
+        module, func = v.handler.split(":")
+        parser = ArgumentParser(prog=f"obm {v.name}")
+        getattr(importlib.import_module(f"obm_control.cli.{module}"), f"{func}_arguments")(parser)
+        for action in parser._actions:
+            assert action.help and action.help.strip(), (v.name, action.dest)
+        real = [e for e in v.examples if "--help" not in e.split()]
+        assert real and real == list(v.examples), v.name
+        for e in real:
+            words = shlex.split(e.split(">")[0])
+            assert words[:1 + len(v.words)] == ["obm", *v.words], e
+            parser.parse_args(words[1 + len(v.words):])

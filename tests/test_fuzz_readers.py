@@ -122,8 +122,7 @@ def test_bag_reader_messages_for_non_bags(tmp_path):
     assert messages == {
         "missing.mcap": "bag missing.mcap does not exist",
         "empty.mcap": "bag empty.mcap is empty",
-        "text.mcap": "bag text.mcap is not an MCAP file (starts with b'hello\\n', not the MCAP magic "
-                     "b'\\x89MCAP0\\r\\n')",
+        "text.mcap": 'text.mcap is not an MCAP file (it starts with "hello\\n", not the MCAP magic)',
         "v1.mcap": "bag v1.mcap: MCAP format version '1' is not supported (allowed: 0)",
         "magic_only.mcap": "bag magic_only.mcap is not an MCAP file (no MCAP header) (EndOfFile)",
     }

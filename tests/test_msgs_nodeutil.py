@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "config/nodes/rig.yaml"
 PLANT_KEYS = ("scenario, mode, duration, command_timeout, watchdog_periods, diagnostics_period, "
               "require_subscribers, autostart, start, start_timeout, settle_time, gc_freeze, switch_interval, "
-              "lateness_trace, fault, realtime_priority")
+              "lateness_trace, fault, realtime_priority, use_sim_time, start_type_description_service")
 
 
 def test_committed_parameter_files_validate():
@@ -41,7 +41,8 @@ def test_committed_parameter_files_validate():
      "key 'lidar_node' is unknown; allowed: /**, plant_node, estimator_node, controller_node"),
     (lambda d: d["plant_node"].update(params={}), "key 'plant_node.params' is unknown; allowed: ros__parameters"),
     (lambda d: d.update({"/**": {"ros__parameters": {"mode": "lockstep"}}}),
-     "key '/**.ros__parameters.mode' is unknown; allowed: scenario, diagnostics_period"),
+     "key '/**.ros__parameters.mode' is unknown; allowed: scenario, diagnostics_period, use_sim_time, "
+     "start_type_description_service"),
     (lambda d: d["controller_node"]["ros__parameters"].update(controller={"type": "lqr"}),
      "key 'controller_node.ros__parameters.controller.type' = 'lqr' is unknown; allowed: '', pid, hinf, smc"),
 ])

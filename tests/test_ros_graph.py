@@ -368,7 +368,7 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     from obm_msgs_py import convert, topics
     from obm_msgs_py.nodeutil import make_executor, overrides
     from obm_msgs_py.qos import subscription_qos
-    from replay_bag import replay
+    from obm_msgs_py.bag import play
     est = EstimatorNode(context=ctx, parameter_overrides=overrides({}))
     got = []
     # the loop's own queue depth (1000 > 301): the estimator may answer a burst of queued gyro samples
@@ -383,7 +383,7 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
     th.start()
     try:
-        counts = replay(tmp_path / "r.mcap", rate=20.0, topic_names=[topics.GYRO], context=ctx)
+        counts = play(bag=tmp_path / "r.mcap", rate=20.0, topics=[topics.GYRO], context=ctx)["published"]
         # every gyro sample is acknowledged: wait for its estimate (the deadline only bounds a hang)
         wait_until(lambda: len(got) >= counts[topics.GYRO], "an estimate per replayed gyro sample",
                    poll=0.01, progress=lambda: len(got))

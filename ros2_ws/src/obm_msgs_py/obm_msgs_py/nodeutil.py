@@ -42,6 +42,11 @@ class Param:
         return d
 
 
+#: parameters every rclpy node has besides its own table (a parameter file may set them)
+ROS_NODE_PARAMS = (Param("use_sim_time", False, "follow /clock (the ROS time source)"),
+                   Param("start_type_description_service", True, "offer the type description service (start-up)"))
+
+
 def read_only(params: Sequence[Param], *, writable: Sequence[str] = ()) -> tuple:
     """The table with every parameter except ``writable`` declared read-only (for nodes that read
     their parameters once, at start-up: a runtime change would be accepted and then ignored)."""
@@ -52,7 +57,7 @@ def declare(node, params: Sequence[Param]) -> dict:
     """Declare every parameter on ``node``; returns {name: value}. Choices are checked here, and an
     override (parameter file, ``--ros-args -p``) naming no parameter of the table is an error
     instead of being ignored."""
-    known = {p.name for p in params} | {"use_sim_time", "start_type_description_service"}
+    known = {p.name for p in params} | {p.name for p in ROS_NODE_PARAMS}
     unknown = sorted(set(getattr(node, "_parameter_overrides", {}) or {}) - known)
     if unknown:
         raise ParameterFileError(f"parameter {node.get_name()}.{unknown[0]} is unknown; allowed: "
@@ -151,6 +156,7 @@ def validate_parameter_file(path: str | Path, tables: dict) -> dict:
         data = load_structured_text(read_text(path, "parameter file"), f"parameter file {path}")
     except FileFormatError as exc:
         raise ParameterFileError(str(exc)) from None
+    tables = {name: (*params, *ROS_NODE_PARAMS) for name, params in tables.items()}
     every = [p for params in tables.values() for p in params]
     common = {p.name: p for p in every if all(p.name in {q.name for q in t} for t in tables.values())}
     blocks = {"/**": list(common.values())} | dict(tables)

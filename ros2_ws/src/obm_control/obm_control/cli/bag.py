@@ -1,11 +1,14 @@
-"""``obm bag info | convert``: a bag's summary as ``ros2 bag info`` prints it (plus the run's
-provenance), and one CSV or Parquet file per topic for pandas / MATLAB users.
+"""``obm bag info | export | recover | play``: a bag's summary as ``ros2 bag info`` prints it (plus
+the run's provenance), one CSV or Parquet file per topic for pandas / MATLAB users, a killed
+recording rewritten so every rosbag2 tool reads it, and the recorded topics republished with their
+timing (``ros2 bag play``).
 
 Bags are read with the project's reader (:class:`obm_msgs_py.bag.BagReader`), which also reads a
 bag whose writer was killed (no summary: counts from a scan).
 """
 from __future__ import annotations
 
+import argparse
 import csv
 import time
 from pathlib import Path
@@ -18,20 +21,41 @@ from .fields import csv_text, flatten, to_plain
 FORMATS = ("csv", "parquet")
 
 
-def _open(path):
-    from obm_msgs_py.bag import BagReader
+def bag_file(path) -> Path:
+    """The .mcap file of a bag argument: the file itself, or the one .mcap file of a bag directory
+    (what ``ros2 bag`` takes)."""
     p = Path(path)
-    if not p.is_file():
-        raise UsageError(f"bag {path} does not exist" + (" (a bag here is one .mcap file)" if p.is_dir() else ""))
+    if p.is_dir():
+        found = sorted(p.glob("*.mcap"))
+        if len(found) != 1:
+            raise UsageError(f"{path} is a directory with {len(found) or 'no'} .mcap file{'s' * (len(found) != 1)}; "
+                             "give the bag's .mcap file")
+        return found[0]
+    if not p.exists():
+        raise UsageError(f"bag {path} does not exist")
+    return p
+
+
+def _open(path):
+    from obm_msgs_py.bag import BagFileError, BagReader
+    p = bag_file(path)
     try:
         return BagReader(p)
-    except Exception as exc:                       # noqa: BLE001 - any unreadable file: one line
-        raise UsageError(f"{path} is not a readable MCAP bag: {exc}") from None
+    except BagFileError:                           # one line naming the file and what is wrong
+        raise
+    except Exception as exc:                       # noqa: BLE001 - a decoder's own error: still one line
+        text = str(exc).strip().splitlines()
+        raise UsageError(f"{p} cannot be read as an MCAP bag ({type(exc).__name__}"
+                         + (f": {text[0]}" if text else "") + ")") from None
+
+
+def _bag_arg(parser, what: str = "MCAP bag: the .mcap file, or a bag directory holding one") -> None:
+    parser.add_argument("bag", help=what)
 
 
 # ---------------------------------------------------------------------------------------------- info
 def info_arguments(parser) -> None:
-    parser.add_argument("bag", help="MCAP bag file")
+    _bag_arg(parser)
 
 
 def _size(n: int) -> str:
@@ -93,7 +117,7 @@ def provenance(bag) -> list[tuple[str, str]]:
 
 
 def info(args) -> int:
-    path = Path(args.bag)
+    path = bag_file(args.bag)
     with _open(path) as bag:
         s = bag_summary(bag)
         md = bag.rosbag2_metadata() or {}
@@ -114,11 +138,13 @@ def info(args) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------------- convert
-def convert_arguments(parser) -> None:
-    parser.add_argument("bag", help="MCAP bag file")
-    parser.add_argument("--to", required=True, choices=FORMATS, help="output format")
-    parser.add_argument("dir", help="output directory (created); one file per topic")
+# ---------------------------------------------------------------------------------------------- export
+def export_arguments(parser) -> None:
+    _bag_arg(parser)
+    parser.add_argument("--to", required=True, choices=FORMATS,
+                        help="file format: csv (floats written exactly) or parquet (typed columns)")
+    parser.add_argument("dir", help="output directory (created); one file per topic, named after it "
+                                    "(/obm/joint_states -> obm_joint_states.csv)")
     parser.add_argument("--topics", nargs="+", metavar="T", help="only these topics (default: all)")
 
 
@@ -161,7 +187,7 @@ def write_parquet(path: Path, columns, rows) -> None:
     pq.write_table(table, path)
 
 
-def convert(args) -> int:
+def export(args) -> int:
     out = Path(args.dir)
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out} exists and is not a directory")
@@ -177,4 +203,97 @@ def convert(args) -> int:
             path = out / f"{file_stem(name)}.{args.to}"
             (write_csv if args.to == "csv" else write_parquet)(path, columns, rows)
             print(f"{name} -> {path} ({len(rows)} rows, {len(columns)} columns)")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- recover
+def recover_arguments(parser) -> None:
+    _bag_arg(parser, "the recording whose writer was killed (.mcap file)")
+    parser.add_argument("-o", "--output", metavar="PATH",
+                        help="write the recovered bag to PATH (default: rewrite BAG in place; the new file "
+                             "replaces it only once complete)")
+
+
+def recover(args) -> int:
+    """A killed recording (no summary, no footer) rewritten as a finalised bag (obm_msgs_py.bag.recover)."""
+    from obm_msgs_py.bag import recover as rewrite
+    src = bag_file(args.bag)
+    with _open(src) as bag:
+        finalized = bag.finalized
+    if finalized and args.output is None:
+        print(f"{src} is finalised already; nothing to recover")
+        return 0
+    r = rewrite(src, args.output)
+    topics = ", ".join(f"{t} {n}" for t, n in r["topics"].items())
+    print(f"{r['output']}: {r['messages']} messages ({topics or 'no topics'})")
+    if r["dropped_bytes"] or r["tail_error"]:
+        why = f" ({r['tail_error']})" if r["tail_error"] else ""
+        print(f"dropped the incomplete tail of {src}: {r['dropped_bytes']} bytes after the last complete "
+              f"record{why}; what the writer had not yet written is not in the file")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- play
+def _rate(text: str):
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"--rate {text!r}: a positive speed factor or 'max'")
+    return value
+
+
+def _hz(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"--clock {text!r}: a positive frequency in Hz "
+                                         "(give the bag before a bare --clock)")
+    return value
+
+
+def play_arguments(parser) -> None:
+    _bag_arg(parser)
+    parser.add_argument("-r", "--rate", type=_rate, default=1.0, metavar="RATE",
+                        help="speed factor (2 = twice as fast; default 1) or 'max' (as fast as the "
+                             "subscribers acknowledge)")
+    parser.add_argument("-l", "--loop", action="store_true",
+                        help="play again from the start when the end is reached, until Ctrl-C")
+    parser.add_argument("--topics", nargs="+", metavar="T",
+                        help="replay only these topics (default: every recorded topic but /clock)")
+    parser.add_argument("--clock", nargs="?", const=True, default=False, type=_hz, metavar="HZ",
+                        help="publish /clock (the playback time): alone, before each new log time; with HZ, "
+                             "HZ times per second (as ros2 bag play --clock HZ). Default: no /clock")
+    parser.add_argument("--subscribers", type=int, default=1, metavar="N",
+                        help="matched subscriptions every replayed topic (and /clock) needs before the first "
+                             "message (default 1; 0 = publish without waiting)")
+    parser.add_argument("--match-timeout", type=float, default=10.0, metavar="S",
+                        help="wait at most S s for the subscribers (default 10)")
+    parser.add_argument("--ack-timeout", type=float, default=10.0, metavar="S",
+                        help="wait at most S s for the subscribers to acknowledge the reliable messages (default 10)")
+    parser.add_argument("--domain-id", type=int, metavar="N", help="ROS_DOMAIN_ID (default: the environment's)")
+
+
+def play(args) -> int:
+    """Republish the bag (obm_msgs_py.bag.play); Ctrl-C ends it (exit status 0)."""
+    from obm_msgs_py.bag import play as replay
+    from .ros import cli_node, interrupted
+    path = bag_file(args.bag)
+    with _open(path):                              # a file that is not a bag: said before joining the graph
+        pass
+    with cli_node(args, name="bag_play") as (node, _executor):
+        r = replay(bag=path, rate=args.rate, topics=args.topics, clock=args.clock, loops=None if args.loop else 1,
+                   subscribers=args.subscribers, match_timeout=args.match_timeout, ack_timeout=args.ack_timeout,
+                   node=node, should_stop=interrupted)
+    published = ", ".join(f"{k} {v}" for k, v in r["published"].items()) or "nothing"
+    print(f"published {published}" + (f", /clock {r['clock']}" if args.clock is not False else "")
+          + (f" ({r['loops']} loops)" if args.loop else "") + (" (stopped)" if r["stopped"] else ""))
+    if r["delivered"]:
+        print("delivered " + ", ".join(f"{k} {v}" for k, v in r["delivered"].items())
+              + "  (acknowledged by every matched subscriber)")
     return 0

@@ -1,5 +1,5 @@
 """ROS messages as plain data: nested dicts/lists for YAML (``topic echo``), flat columns
-(``bag convert``), and field selection by path (``--field header.stamp.sec``, ``position.1``).
+(``bag export``), and field selection by path (``--field header.stamp.sec``, ``position.1``).
 
 Works on any rclpy message (``get_fields_and_field_types``); arrays (``array.array``, NumPy) become
 lists of Python numbers, so the YAML is what ``ros2 topic echo`` prints.

@@ -123,3 +123,60 @@ def set_param(args) -> int:
         return 1
     print("Set parameter successful" + (f": {res.reason}" if res.reason else ""))
     return 0
+
+
+# ---------------------------------------------------------------------------------------------- dump
+def dump_arguments(parser) -> None:
+    parser.add_argument("nodes", nargs="+", metavar="node",
+                        help="node name(s), e.g. controller_node; several nodes make one file with a block each")
+    parser.add_argument("-o", "--output", metavar="FILE", help="write the YAML to FILE (default: standard output)")
+    add_ros_arguments(parser)
+
+
+def _nest(params: dict) -> dict:
+    """Dotted parameter names as nested mappings (``controller.type`` -> ``controller: {type: }``),
+    as ros2 param dump writes them."""
+    out: dict = {}
+    for name in sorted(params):
+        branch = out
+        *parents, leaf = name.split(".")
+        for part in parents:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = params[name]
+    return out
+
+
+def node_parameters(node, executor, fq: str, timeout: float) -> dict:
+    """{name: value} of every set parameter of the node ``fq`` (parameter services)."""
+    from rcl_interfaces.srv import ListParameters
+    names = sorted(call(node, executor, ListParameters, f"{fq}/list_parameters",
+                        ListParameters.Request(depth=0), timeout).result.names)
+    values = _get(node, executor, fq, names, timeout) if names else []
+    out = {}
+    for n, v in zip(names, values):
+        if v.type in _TYPES:
+            value = python_value(v)
+            out[n] = [b[0] if isinstance(b, bytes) else int(b) for b in value] if v.type == 5 else value
+    return out
+
+
+def dump_yaml(blocks: dict) -> str:
+    """``<node>: ros__parameters: {...}`` YAML of {fully qualified node name: {name: value}}."""
+    doc = {fq: {"ros__parameters": _nest(params)} for fq, params in blocks.items()}
+    return yaml.safe_dump(doc, default_flow_style=False, sort_keys=False, allow_unicode=True)
+
+
+def dump(args) -> int:
+    """Every parameter of the nodes in the standard parameter-file layout (as ros2 param dump)."""
+    blocks = {}
+    with cli_node(args) as (node, executor):
+        for name in args.nodes:
+            fq = wait_for_node(node, name, args.timeout)
+            blocks[fq] = node_parameters(node, executor, fq, args.timeout)
+    text = dump_yaml(blocks)
+    if args.output:
+        from pathlib import Path
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0

@@ -223,3 +223,77 @@ def hz(args) -> int:
     if stats.total != printed_total:                  # the figures at the end of --duration
         print(RateStats.format(s), flush=True)
     return 0
+
+
+# ---------------------------------------------------------------------------------------------- info
+def info_arguments(parser) -> None:
+    _topic_arg(parser)
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="also list every publisher and subscription: node, endpoint type, type hash, GID, QoS")
+    parser.add_argument("--spin-time", type=float, default=1.0, metavar="S",
+                        help="discovery has settled when the topic's endpoints have not changed for S s (default 1.0)")
+    add_ros_arguments(parser, timeout=3.0)
+
+
+def _duration(d) -> str:
+    """A QoS duration as ros2 topic info -v prints it ('Infinite', or nanoseconds)."""
+    ns = getattr(d, "nanoseconds", None)
+    if ns is None or ns >= 0x7FFFFFFFFFFFFFFF or ns == 0x7FFFFFFF * 10**9 + 999999999:
+        return "Infinite"
+    return f"{ns} nanoseconds"
+
+
+def _endpoint_text(info) -> list[str]:
+    q = info.qos_profile
+    gid = ".".join(f"{b:02x}" for b in info.endpoint_gid)
+    thash = str(getattr(info, "topic_type_hash", "") or "")
+    return [f"Node name: {info.node_name}", f"Node namespace: {info.node_namespace}",
+            f"Topic type: {info.topic_type}", f"Topic type hash: {thash}",
+            f"Endpoint type: {info.endpoint_type.name}", f"GID: {gid}", "QoS profile:",
+            f"  Reliability: {q.reliability.name}", f"  History (Depth): {q.history.name} ({q.depth})",
+            f"  Durability: {q.durability.name}", f"  Lifespan: {_duration(q.lifespan)}",
+            f"  Deadline: {_duration(q.deadline)}", f"  Liveliness: {q.liveliness.name}",
+            f"  Liveliness lease duration: {_duration(q.liveliness_lease_duration)}", ""]
+
+
+def topic_endpoints(node, topic: str, timeout: float, quiet: float):
+    """(types, publishers, subscriptions) of ``topic`` once discovery has settled (the endpoints
+    have not changed for ``quiet`` s); this process's own endpoints are left out. UsageError if
+    the topic is not in the graph within ``timeout``."""
+    own = (node.get_name(), node.get_namespace())
+    latest: dict = {}
+
+    def read():
+        types = dict(node.get_topic_names_and_types()).get(topic)
+        pubs = [i for i in node.get_publishers_info_by_topic(topic) if (i.node_name, i.node_namespace) != own]
+        subs = [i for i in node.get_subscriptions_info_by_topic(topic) if (i.node_name, i.node_namespace) != own]
+        if not types or not (pubs or subs):
+            return None
+        latest.update(types=sorted(types), pubs=pubs, subs=subs)
+        return (tuple(sorted(types)), tuple(sorted(bytes(i.endpoint_gid) for i in pubs)),
+                tuple(sorted(bytes(i.endpoint_gid) for i in subs)))
+
+    if settled(read, timeout, quiet) is None:
+        seen = sorted(n for n, _ in node.get_topic_names_and_types())
+        raise UsageError(f"topic {topic} is not in the graph within {timeout:g} s (domain "
+                         f"{node.context.get_domain_id()}); topics seen: {', '.join(seen) if seen else 'none'}")
+    return latest["types"], latest["pubs"], latest["subs"]
+
+
+def info(args) -> int:
+    """ros2 topic info's lines: Type, Publisher count, Subscription count (-v: every endpoint)."""
+    topic = args.topic if args.topic.startswith("/") else "/" + args.topic
+    with cli_node(args) as (node, _executor):
+        types, pubs, subs = topic_endpoints(node, topic, args.timeout, args.spin_time)
+    lines = [f"Type: {', '.join(types)}"]
+    if args.verbose:
+        lines += ["", f"Publisher count: {len(pubs)}", ""]
+        for i in pubs:
+            lines += _endpoint_text(i)
+        lines += [f"Subscription count: {len(subs)}", ""]
+        for i in subs:
+            lines += _endpoint_text(i)
+    else:
+        lines += [f"Publisher count: {len(pubs)}", f"Subscription count: {len(subs)}"]
+    print("\n".join(lines).rstrip("\n"))
+    return 0

@@ -4,6 +4,8 @@
 * :mod:`.metadata` — the rosbag2 ``BagMetadata`` (version 9) and its YAML (PyYAML)
 * :mod:`.reader`   — :class:`BagReader` (no ROS import; also reads killed-writer files)
 * :mod:`.recorder` — :class:`BagRecorder` (rclpy raw subscriptions feeding a BagWriter)
+* :mod:`.recovery` — :func:`recover` (a killed writer's file rewritten as a finalised bag)
+* :mod:`.player`   — :func:`playback` (ROS-free timing of a replay) and :func:`play` (rclpy publishers)
 
 Every public name is importable from here (``from obm_msgs_py.bag import BagWriter, BagReader``);
 the submodules are imported on first use, so ``from obm_msgs_py.bag import BagReader`` does not
@@ -20,6 +22,8 @@ _WHERE = {
     "BagReader": "reader", "BagMessage": "reader", "BagRecord": "reader", "TopicInfo": "reader",
     "BagFileError": "reader", "flushed_count": "reader",
     "BagRecorder": "recorder",
+    "recover": "recovery",
+    "playback": "player", "play": "player", "PlaybackError": "player",
 }
 
 __all__ = sorted(_WHERE)

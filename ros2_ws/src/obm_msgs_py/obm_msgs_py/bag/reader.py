@@ -8,6 +8,7 @@ first incomplete record (``truncated``, ``tail_error`` say so).
 """
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,6 +67,30 @@ class TopicInfo:
 _TAIL_ERRORS = (Exception,)
 
 
+# formats a user may take for a bag: (magic, what the error says)
+_OTHER_FORMATS = ((b"SQLite format 3\x00", "it is an SQLite database, e.g. a rosbag2 .db3 bag; obm reads MCAP bags"),
+                  (b"#ROSBAG V", "it is a ROS 1 bag; obm reads ROS 2 MCAP bags"))
+
+
+def what_it_is(head: bytes, width: int = 16) -> str:
+    """What the first bytes of a non-MCAP file are, for an error message: a known other format, a
+    printable excerpt of text (JSON string escapes, at most ``width`` characters), or "binary data";
+    never the raw bytes."""
+    for magic, text in _OTHER_FORMATS:
+        if head.startswith(magic):
+            return text
+    for cut in range(4):                         # a multi-byte UTF-8 character cut by the read
+        try:
+            text = head[:len(head) - cut].decode("utf-8")
+        except UnicodeDecodeError:
+            continue
+        if text and all(c.isprintable() or c in "\n\r\t" for c in text):
+            shown = json.dumps(text[:width], ensure_ascii=False) + ("..." if len(text) > width else "")
+            return f"it starts with {shown}, not the MCAP magic"
+        break
+    return "it starts with binary data, not the MCAP magic"
+
+
 def _reason(exc: BaseException) -> str:
     text = str(exc).splitlines()[0] if str(exc) else ""
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
@@ -99,14 +124,15 @@ class BagReader:
     def _open(self) -> None:
         if os.fstat(self._stream.fileno()).st_size == 0:
             raise BagFileError(f"bag {self._path} is empty")
-        magic = self._stream.read(8)
+        head = self._stream.read(32)
         self._stream.seek(0)
+        magic = head[:8]
         if magic[:5] != _MAGIC[:5] or magic[6:] != _MAGIC[6:]:
-            raise BagFileError(f"bag {self._path} is not an MCAP file (starts with {magic!r}, "
-                               f"not the MCAP magic {_MAGIC!r})")
+            raise BagFileError(f"{self._path} is not an MCAP file ({what_it_is(head)})")
         if magic[5:6] != _MAGIC[5:6]:
-            raise BagFileError(f"bag {self._path}: MCAP format version {magic[5:6].decode('latin-1')!r} is not "
-                               f"supported (allowed: 0)")
+            v = magic[5:6].decode("latin-1")
+            raise BagFileError(f"bag {self._path}: MCAP format version "
+                               f"{repr(v) if v.isprintable() else f'byte 0x{magic[5]:02x}'} is not supported (allowed: 0)")
         self._seeking: SeekingReader | None = None
         self.truncated = False
         self.tail_error: str | None = None         # why the linear scan stopped (unfinalised files)
