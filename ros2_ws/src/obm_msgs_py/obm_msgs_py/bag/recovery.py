@@ -23,9 +23,10 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from .metadata import ROSBAG2_METADATA_NAME, bag_metadata, dump_metadata_yaml
 from .reader import BagFileError, BagReader
-from .writer import _DEFAULT_CHUNK_SIZE
 
 __all__ = ["complete_length", "recover"]
+
+_CHUNK_SIZE = 768 * 1024           # mcap::McapWriterOptions default chunkSize, as BagWriter writes
 
 
 def _qos_list(text: str) -> list:
@@ -81,7 +82,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike | None = None) -> dic
             old = {}
         try:
             with open(tmp, "wb") as fh:
-                w = Writer(fh, chunk_size=_DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD,
+                w = Writer(fh, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD,
                            index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
                            use_chunking=True, use_statistics=True, use_summary_offsets=True, enable_crcs=True)
                 w.start(profile=bag.profile, library=header_library)
