@@ -238,6 +238,7 @@ def info_arguments(parser) -> None:
 def _duration(d) -> str:
     """A QoS duration as ros2 topic info -v prints it ('Infinite', or nanoseconds)."""
     ns = getattr(d, "nanoseconds", None)
+    # infinite: rmw's int64 maximum, or DDS's {sec 0x7FFFFFFF, nanosec 999999999}
     if ns is None or ns >= 0x7FFFFFFFFFFFFFFF or ns == 0x7FFFFFFF * 10**9 + 999999999:
         return "Infinite"
     return f"{ns} nanoseconds"
