@@ -25,10 +25,10 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 	@echo "setup: done (details in $(LOG))"
 
 run: setup
-	$(PY) scripts/run_rig.py $(SCENARIO)
+	$(PY) -m obm_control.apps.rig $(SCENARIO)
 
 run-headless: setup
-	$(PY) scripts/simulate.py $(SCENARIO)
+	$(PY) -m obm_control.apps.simulate $(SCENARIO)
 
 test: setup
 	$(PY) -m pytest -q tests
@@ -39,13 +39,13 @@ test-fast: setup      # the inner loop: no ROS graphs, no slow tests (tests/conf
 ROS_TESTS := tests/test_ros_graph.py tests/test_replay_bag.py tests/test_rig_intruder.py tests/test_fault_study.py
 
 test-ros-load: setup     # the ROS integration tests with a CPU burner on every core
-	$(PY) scripts/under_load.py -- $(PY) -m pytest -q $(ROS_TESTS)
+	$(PY) -m obm_control.apps.under_load -- $(PY) -m pytest -q $(ROS_TESTS)
 
 bench: setup
-	$(PY) scripts/bench.py
+	$(PY) -m obm_control.apps.bench
 
 designs: setup
-	$(PY) scripts/design_controllers.py
+	$(PY) -m obm_control.apps.design
 
 clean:
 	rm -rf .venv runs

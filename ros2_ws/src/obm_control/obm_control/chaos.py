@@ -1,7 +1,7 @@
 """How sensitive is the quantised closed loop? Spread against perturbation size, encoder resolution and
 sampling period, and the divergence of two runs that start 1e-12 … 1e-3 rad apart.
 
-    scripts/sensitivity.py [--controller K22,PID] [--scenario attitude_global_double] [--n 16] [--json]
+    obm sensitivity [--controller K22,PID] [--scenario attitude_global_double] [--n 16] [--json]
 
 Definitions (``docs/findings.md``, "The quantised loop is sensitive"):
 
@@ -16,7 +16,6 @@ Definitions (``docs/findings.md``, "The quantised loop is sensitive"):
 """
 from __future__ import annotations
 
-import argparse
 import math
 
 import numpy as np
@@ -79,34 +78,3 @@ def run(*, scenario: str = "attitude_global_double", controllers=("K22", "PID"),
             r["divergence"].append(divergence(sc, eps))
         out["controllers"][c] = r
     return out
-
-
-def main(argv=None) -> int:
-    from .cli import dumps
-    ap = argparse.ArgumentParser(description="Sensitivity of the quantised closed loop (ensemble spread, divergence).")
-    ap.add_argument("--scenario", default="attitude_global_double")
-    ap.add_argument("--controller", default="K22,PID", help="comma-separated laws (default K22,PID)")
-    ap.add_argument("--n", type=int, default=16, help="ensemble members per point (default 16)")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    res = run(scenario=args.scenario, controllers=tuple(args.controller.split(",")), n=args.n)
-    if args.json:
-        print(dumps(res))
-        return 0
-    for c, r in res["controllers"].items():
-        print(f"{c} on {res['scenario']}, N = {res['n']}")
-        for x in r["by_size"]:
-            print(f"  q0 ±{x['q0_rad']:.0e} rad    ē median {x['rmse_median']:.4f} [{x['rmse_p05']:.4f}–"
-                  f"{x['rmse_p95']:.4f}]  spread {100 * x['spread']:.1f} %")
-        for x in r["by_resolution"]:
-            print(f"  encoder {x['encoder_resolution_deg']:g} deg  ē median {x['rmse_median']:.5f} "
-                  f"[{x['rmse_p05']:.5f}–{x['rmse_p95']:.5f}]  spread {100 * x['spread']:.2f} %")
-        for x in r["by_period"]:
-            print(f"  Ts {x['Ts']:g} s         ē median {x['rmse_median']:.4f} [{x['rmse_p05']:.4f}–"
-                  f"{x['rmse_p95']:.4f}]  spread {100 * x['spread']:.1f} %")
-        for x in r["divergence"]:
-            ff = "none" if x["first_flip_s"] is None else f"{x['first_flip_s']:.2f} s"
-            g = "—" if x["growth_before_flip_1_s"] is None else f"{x['growth_before_flip_1_s']:.1f}"
-            print(f"  δ0 {x['delta0_rad']:.0e} rad: first encoder flip {ff}, growth before it {g} 1/s, "
-                  f"final |Δq| {x['final_separation_rad']:.2e} rad, λ(20 s) = {x['lyapunov_1_s']:.2f} 1/s")
-    return 0

@@ -69,3 +69,41 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def plot_bag(run: dict, outdir) -> list[Path]:
+    """The figures of a recorded run (``obm_control.baglog.read_run``): :func:`plot_run`'s, the base
+    angle with its estimate and encoder reading, and the PSD of the steady-state error."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.signal import welch
+
+    from .metrics import steady_state_slice
+
+    sc, log = run["scenario"], run["log"]
+    tau_max = np.asarray(run["nominal"].tau_max) * sc.torque_limit_scale
+    paths = plot_run(log, sc.problem, run["true_params"], tau_max, outdir, sc.name)
+    t = log["t"]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(t, np.rad2deg(log["qb"]), label="qb (true)")
+    ax.plot(t, np.rad2deg(run["base_estimate"][:, 0]), "--", label="q̂b (estimator)")
+    ax.plot(t, np.rad2deg(log["enc"][:, 0]), ":", label="qb (encoder)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("deg")
+    ax.legend(loc="best")
+    ax.set_title(f"{sc.name} base angle and its estimate")
+    paths.append(_save(fig, Path(outdir) / "base.png"))
+    sl = steady_state_slice(t)
+    e = tracking_error(sc.problem, run["true_params"], {k: log[k][sl] for k in ("q", "qb")} | {"goal": log["goal"][sl]})
+    fig, ax = plt.subplots(figsize=(8, 4))
+    cols = [e] if e.ndim == 1 else [e[:, 0], e[:, 1]]
+    for i, col in enumerate(cols):
+        f, P = welch(col - col.mean(), fs=1.0 / sc.Ts, nperseg=min(256, len(col)))
+        ax.semilogy(f, P, label=f"e{i + 1}" if len(cols) > 1 else "e")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("PSD [unit²/Hz]")
+    ax.legend(loc="best")
+    ax.set_title(f"{sc.name} steady-state error PSD")
+    paths.append(_save(fig, Path(outdir) / "error_psd.png"))
+    return paths

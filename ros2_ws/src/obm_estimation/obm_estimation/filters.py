@@ -245,3 +245,11 @@ def kalman_reference(Abar, C, x0, P0, R: float, ys):
         x = Abar @ x
         Ps[k + 1] = P
     return rate, Ps
+
+
+def kalman_update(x, P, C, y: float, R: float):
+    """Kalman measurement update [7.9]–[7.10] for one scalar measurement y = C x + v, E[v²] = R:
+    K = P Cᵀ / (C P Cᵀ + R), x + K (y − C x), P − K (C P). ``x`` (d,), ``P`` (d, d), ``C`` (d,)."""
+    S = C @ P @ C + R
+    K = P @ C / S
+    return x + K * (y - C @ x), P - np.outer(K, C @ P)

@@ -18,10 +18,16 @@ class ArgumentParser(argparse.ArgumentParser):
 
 def run_main(main, argv=None, prog: str | None = None) -> int:
     """Call ``main(argv)``; an expected error becomes one line on stderr and its exit status
-    (2 bad input, 1 failed run); Ctrl-C exits 130, a closed output pipe quietly."""
+    (2 bad input, 1 failed run); Ctrl-C exits 130, a closed output pipe quietly; argparse's exit
+    (``--help``, a bad argument, already reported) its status, so the caller always gets an int."""
     prog = prog or os.path.basename(sys.argv[0] or "obm")
     try:
         return int(main(argv) or 0)
+    except SystemExit as exc:
+        if exc.code is None or isinstance(exc.code, int):
+            return int(exc.code or 0)
+        print(f"{prog}: error: {exc.code}", file=sys.stderr)
+        return 1
     except expected_errors() as exc:
         if os.environ.get("OBM_DEBUG"):
             raise

@@ -1,6 +1,6 @@
 """``obm``: the rig, its studies and a running ROS 2 graph from one command, ros2cli-style.
 
-    obm <command> [<args>]        obm <command> --help        obm --help
+    obm <command> [<args>]        obm <command> --help        obm --help        obm --version
 
 Every command reports an error as one line on stderr (``obm <command>: error: …``) with a non-zero
 exit status, never a traceback (set ``OBM_DEBUG=1`` to get one).
@@ -15,48 +15,42 @@ import sys
 from obm_msgs_py.errors import expected_errors, report
 
 from .args import ArgumentParser
-from .registry import VERBS, Verb
-from .scripts import examples_text, run_script, script_path
-
-SECTIONS = (("runs and studies", None), ("a running graph (same domain and discovery as the rig)",
-                                          ("node", "topic", "param", "controller")), ("bags", ("bag",)))
+from .registry import SECTIONS, VERBS, Verb, examples_text
 
 
-def available(verb: Verb) -> bool:
-    return verb.handler is not None or script_path(verb) is not None
-
-
-def _section(verb: Verb) -> str:
-    for title, firsts in SECTIONS[1:]:
-        if verb.words[0] in firsts:
-            return title
-    return SECTIONS[0][0]
+def version() -> str:
+    """The installed obm_control package's version ("unknown" when it is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version as pkg_version
+    try:
+        return pkg_version("obm_control")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def top_help() -> str:
     lines = ["usage: obm <command> [<args>]", "",
              "The OBM rig emulator and robust-control toolkit, ros2-style. `obm <command> --help` shows a",
-             "command's options and examples.", ""]
-    for title, _ in SECTIONS:
-        verbs = [v for v in VERBS if _section(v) == title and available(v)]
+             "command's options and examples; `obm --version` the package version.", ""]
+    for title in SECTIONS:
+        verbs = [v for v in VERBS if v.section == title]
         if verbs:
             lines.append(f"{title}:")
             lines += [f"  {v.name:<18} {v.summary}" for v in verbs]
             lines.append("")
     lines += ["environment: ROS_DOMAIN_ID (the graph's domain), ROS_AUTOMATIC_DISCOVERY_RANGE (default",
-              "LOCALHOST), OBM_CONFIG_DIR (config/), OBM_SCRIPTS_DIR (scripts/), OBM_DEBUG=1 (tracebacks)."]
+              "LOCALHOST), OBM_CONFIG_DIR (config/), OBM_DEBUG=1 (tracebacks)."]
     return "\n".join(lines) + "\n"
 
 
 def group_help(first: str) -> str:
-    verbs = [v for v in VERBS if v.words[0] == first and available(v)]
+    verbs = [v for v in VERBS if v.words[0] == first and len(v.words) > 1]
     lines = [f"usage: obm {first} <{'|'.join(v.words[1] for v in verbs)}> [<args>]", ""]
     lines += [f"  {v.name:<18} {v.summary}" for v in verbs]
     return "\n".join(lines) + "\n"
 
 
 def find_verb(argv: list[str]) -> tuple[Verb | None, list[str]]:
-    """The longest verb whose words start ``argv`` (offered or not), and the remaining arguments."""
+    """The longest verb whose words start ``argv``, and the remaining arguments."""
     best = None
     for v in VERBS:
         n = len(v.words)
@@ -68,11 +62,16 @@ def find_verb(argv: list[str]) -> tuple[Verb | None, list[str]]:
 def run_native(verb: Verb, argv: list[str]) -> int:
     module_name, func_name = verb.handler.split(":")
     module = importlib.import_module(f"{__package__}.{module_name}")
-    parser = ArgumentParser(prog=f"obm {verb.name}", description=verb.summary, epilog=examples_text(verb),
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog=f"obm {verb.name}", description=verb.summary,
+                            epilog=examples_text(f"obm {verb.name}"),
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     getattr(module, f"{func_name}_arguments")(parser)
     args = parser.parse_args(argv)
     return int(getattr(module, func_name)(args) or 0)
+
+
+def run_module(verb: Verb, argv: list[str]) -> int:
+    return int(importlib.import_module(verb.module).main(argv) or 0)
 
 
 def _fail(prog: str, message: str, code: int) -> int:
@@ -85,22 +84,23 @@ def main(argv=None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         sys.stdout.write(top_help())
         return 0
+    if argv[0] == "--version":
+        print(f"obm {version()}")
+        return 0
     verb, rest = find_verb(argv)
-    if verb is None or not available(verb):
-        group = [v for v in VERBS if v.words[0] == argv[0] and available(v)]
+    if verb is None:
+        group = [v for v in VERBS if v.words[0] == argv[0] and len(v.words) > 1]
         if group and (len(argv) == 1 or argv[1] in ("-h", "--help")):
             sys.stdout.write(group_help(argv[0]))
             return 0
-        if verb is not None:
-            return _fail(f"obm {verb.name}", f"needs scripts/{verb.script}, which does not exist here", 2)
         if group:
             return _fail(f"obm {argv[0]}", f"unknown command {argv[1]!r}; allowed: "
                          + ", ".join(v.words[1] for v in group), 2)
-        firsts = dict.fromkeys(v.words[0] for v in VERBS if available(v))
+        firsts = dict.fromkeys(v.words[0] for v in VERBS)
         return _fail("obm", f"unknown command {argv[0]!r}; allowed: {', '.join(firsts)} (obm --help)", 2)
     prog = f"obm {verb.name}"
     try:
-        return run_script(verb, rest) if verb.script else run_native(verb, rest)
+        return run_module(verb, rest) if verb.module else run_native(verb, rest)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

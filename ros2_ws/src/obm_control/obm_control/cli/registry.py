@@ -2,13 +2,13 @@
 
 Two kinds of verb:
 
-* script verbs run ``scripts/<script>`` as ``__main__`` with the remaining arguments passed through
-  unchanged, so a flag added to the script is a flag of the verb with no edit here; a script verb
-  is offered only when its file exists (``obm campaign`` appears once ``scripts/campaign.py`` does);
+* module verbs (``module = "obm_control.apps.simulate"``) call that module's ``main(argv)`` with the
+  remaining arguments; the module declares its options (``prog = "obm <verb>"``) and shows the row's
+  examples in its ``--help``;
 * native verbs (``handler = "module:function"`` in this package) are the ros2cli-style tools; the
   module also has ``<function>_arguments(parser)`` declaring their options.
 
-Adding a command is one row.
+Adding a command is one row (and its module).
 """
 from __future__ import annotations
 
@@ -19,70 +19,127 @@ from dataclasses import dataclass
 class Verb:
     words: tuple[str, ...]          # ("bag", "analyze")
     summary: str                    # one line, shown by `obm --help`
-    script: str | None = None       # file name under scripts/ (script verb)
+    module: str | None = None       # importable module with main(argv) -> int (module verb)
     handler: str | None = None      # "module:function" in obm_control.cli (native verb)
-    examples: tuple[str, ...] = ()
-    loop: bool = False              # offer --loop (run the script again until Ctrl-C) if it has none
+    examples: tuple[str, ...] = ()  # real invocations, shown by `obm <verb> --help`
+    section: str = "runs and studies"
 
     @property
     def name(self) -> str:
         return " ".join(self.words)
 
 
+GRAPH = "a running graph (same domain and discovery as the rig)"
+BENCH = "benchmarks"
+TOOLS = "machine and test tools"
+BAGS = "bags"
+SECTIONS = ("runs and studies", BENCH, GRAPH, BAGS, TOOLS)
+A = "obm_control.apps."
+B = "obm_control.bench."
+
 VERBS: tuple[Verb, ...] = (
-    # ---- runs and studies (today's scripts) ----------------------------------------------------
-    Verb(("simulate",), "run a scenario headless (no ROS) and print its metrics", script="simulate.py",
+    # ---- runs and studies ----------------------------------------------------------------------
+    Verb(("simulate",), "run a scenario headless (no ROS) and print its metrics", A + "simulate",
          examples=("obm simulate", "obm simulate attitude_local_single --controller K22 --json",
                    "obm simulate position_global_double --base-source estimator --plot figs/")),
-    Verb(("rig",), "start the ROS 2 graph (plant, estimator, controller, recorder), record a bag",
-         script="run_rig.py",
+    Verb(("rig",), "start the ROS 2 graph (plant, estimator, controller, recorder), record a bag", A + "rig",
          examples=("obm rig", "obm rig --mode realtime --duration 30 --bag runs/rt.mcap",
                    "obm rig attitude_global_double --layout multi-process --controller K22")),
-    Verb(("design",), "synthesise the H-infinity controllers into config/controllers/",
-         script="design_controllers.py", examples=("obm design", "obm design --help")),
-    Verb(("robustness",), "robustness report of the designed controllers", script="robustness_report.py",
-         examples=("obm robustness", "obm robustness --help")),
-    Verb(("estimate",), "base-angle estimation study", script="estimation_study.py",
-         examples=("obm estimate", "obm estimate --help")),
-    Verb(("bench",), "benchmarks (headless, H-infinity, estimation, ROS graph)", script="bench.py",
-         examples=("obm bench", "obm bench --json --skip ros")),
-    Verb(("campaign",), "batch campaign of scenario runs", script="campaign.py",
-         examples=("obm campaign --help",)),
-    Verb(("report",), "report of a campaign or study", script="report.py", examples=("obm report --help",)),
-    Verb(("smc", "study"), "sliding-mode controller study", script="smc_study.py",
-         examples=("obm smc study --help",)),
-    Verb(("smc", "stability"), "sliding-mode controller stability analysis", script="smc_stability.py",
-         examples=("obm smc stability --help",)),
-    Verb(("faults",), "fault-injection study", script="fault_study.py", examples=("obm faults --help",)),
+    Verb(("design",), "synthesise the H-infinity controllers into config/controllers/", A + "design",
+         examples=("obm design --only K22 --out /tmp/designs --json", "obm design --only K1b2,K2b2 --max-iter 4")),
+    Verb(("robustness",), "robustness report of the designed controllers", A + "robustness",
+         examples=("obm robustness --only K22", "obm robustness --muc --sdc --json", "obm robustness --plot figs/")),
+    Verb(("estimate",), "base-angle estimation study (chapter 7)", A + "estimation_study",
+         examples=("obm estimate --case A1 --method resonant", "obm estimate --seeds 4 --json")),
+    Verb(("estimate", "bounds"), "reference points for the base-angle estimators (tuned and exact-model filters)",
+         A + "estimation_bounds", examples=("obm estimate bounds --case A1", "obm estimate bounds --json")),
+    Verb(("tune",), "gain searches: F of the H-infinity laws, PID gains", A + "tune",
+         examples=("obm tune F --F1 40:60:10 --F2 20:40:10 --refine 0", "obm tune pid --iterations 5 --surface 0")),
+    Verb(("sensitivity",), "ensemble spread against perturbation, resolution and Ts; divergence of nearby runs",
+         A + "sensitivity", examples=("obm sensitivity --controller K22 --n 8", "obm sensitivity --json")),
+    Verb(("campaign",), "batch campaign of scenario runs into a Parquet table", A + "campaign",
+         examples=("obm campaign robust --workers 2", "obm campaign smc --list", "obm campaign robust --resume --json")),
+    Verb(("campaign", "plots"), "figures and worst/mean RMSE of a campaign table", A + "campaign_plots",
+         examples=("obm campaign plots results/campaigns/robust --out figs/",)),
+    Verb(("report",), "the reproduction report: the monograph's tables as Markdown, PNG and CSV", A + "report",
+         examples=("obm report --out /tmp/results --skip-tune", "obm report --from results/campaigns")),
+    Verb(("smc", "study"), "sliding-mode controller studies (Table 6.3, SMC-I, resolution)", A + "smc_study",
+         examples=("obm smc study --table 6.3 --workers 2", "obm smc study --compare-smci --plot figs/")),
+    Verb(("smc", "stability"), "sliding-mode surface stability analysis (Lemma 6.1, Theorems 6.1-6.2)",
+         A + "smc_stability", examples=("obm smc stability", "obm smc stability --set robust --json")),
+    Verb(("faults",), "fault-injection study on a running graph", A + "faults",
+         examples=("obm faults --duration 6", "obm faults --json --plot figs/")),
+    # ---- benchmarks ----------------------------------------------------------------------------
+    Verb(("bench",), "every benchmark, each section in a fresh process", A + "bench", section=BENCH,
+         examples=("obm bench", "obm bench --json --skip ros mu", "obm bench --quick")),
+    Verb(("bench", "headless"), "headless runner, batch and integrator figures", B + "headless", section=BENCH,
+         examples=("obm bench headless --quick",)),
+    Verb(("bench", "hinf"), "H-infinity designs, law step, K22 and PID real-time factors", B + "hinf", section=BENCH,
+         examples=("obm bench hinf --quick --json",)),
+    Verb(("bench", "estimation"), "base estimator cost per sample and study wall time", B + "estimation",
+         section=BENCH, examples=("obm bench estimation --quick",)),
+    Verb(("bench", "ros"), "ROS graph real-time factors, realtime overruns and latency", B + "ros", section=BENCH,
+         examples=("obm bench ros --quick", "obm bench ros --realtime-duration 30")),
+    Verb(("bench", "smc"), "sliding-mode law step, 1 kHz runs, Table 6.3 wall time", B + "smc", section=BENCH,
+         examples=("obm bench smc --no-ros", "obm bench smc --quick --json")),
+    Verb(("bench", "mu"), "D-K designs, the mu_c values, the SDC report", B + "mu", section=BENCH,
+         examples=("obm bench mu --quick", "obm bench mu --designs K1b1,K2b2")),
+    Verb(("bench", "campaign"), "robust campaign on the process pool and Dask", B + "campaign", section=BENCH,
+         examples=("obm bench campaign --quick", "obm bench campaign --repeat 3 --json")),
     # ---- a running graph (ros2cli-style) -------------------------------------------------------
-    Verb(("node", "list"), "nodes of the running graph", handler="node:list_nodes",
+    Verb(("node", "list"), "nodes of the running graph", handler="node:list_nodes", section=GRAPH,
          examples=("obm node list", "obm node list --all")),
-    Verb(("topic", "list"), "topics of the running graph", handler="topic:list_topics",
+    Verb(("topic", "list"), "topics of the running graph", handler="topic:list_topics", section=GRAPH,
          examples=("obm topic list", "obm topic list -t")),
-    Verb(("topic", "echo"), "print the messages of a topic as YAML", handler="topic:echo",
+    Verb(("topic", "echo"), "print the messages of a topic as YAML", handler="topic:echo", section=GRAPH,
          examples=("obm topic echo /obm/joint_states --once", "obm topic echo /obm/gyro --field angular_velocity.z",
                    "obm topic echo /diagnostics --once")),
     Verb(("topic", "hz"), "publishing rate of a topic (average, min, max, std dev of the period)",
-         handler="topic:hz", examples=("obm topic hz /obm/joint_states", "obm topic hz /obm/gyro --duration 5")),
-    Verb(("param", "list"), "parameters of a node", handler="param:list_params",
+         handler="topic:hz", section=GRAPH,
+         examples=("obm topic hz /obm/joint_states", "obm topic hz /obm/gyro --duration 5")),
+    Verb(("param", "list"), "parameters of a node", handler="param:list_params", section=GRAPH,
          examples=("obm param list controller_node", "obm param list plant_node --param-type")),
-    Verb(("param", "get"), "value of a node's parameter", handler="param:get_param",
+    Verb(("param", "get"), "value of a node's parameter", handler="param:get_param", section=GRAPH,
          examples=("obm param get controller_node controller.type",)),
     Verb(("param", "set"), "set a node's parameter (the node validates it)", handler="param:set_param",
-         examples=("obm param set controller_node controller.design K22",
-                   "obm param set controller_node base_source estimator")),
+         section=GRAPH, examples=("obm param set controller_node controller.design K22",
+                                  "obm param set controller_node base_source estimator")),
     Verb(("controller", "set"), "swap the running controller (type, design, base source) atomically",
-         script="set_controller.py",
+         A + "controller_set", section=GRAPH,
          examples=("obm controller set K22", "obm controller set PID --base-source estimator",
                    "obm controller set hinf --design config/controllers/K13.json")),
     # ---- bags ------------------------------------------------------------------------------------
-    Verb(("bag", "info"), "what `ros2 bag info` prints, plus the run's provenance", handler="bag:info",
+    Verb(("bag", "info"), "what `ros2 bag info` prints, plus the run's provenance", handler="bag:info", section=BAGS,
          examples=("obm bag info runs/run.mcap",)),
-    Verb(("bag", "analyze"), "recompute a run's metrics from its bag, draw the figures", script="analyze_bag.py",
-         examples=("obm bag analyze runs/run.mcap", "obm bag analyze runs/run.mcap --json --plot figs/")),
-    Verb(("bag", "play"), "republish a bag's topics with their recorded timing", script="replay_bag.py",
-         loop=True, examples=("obm bag play runs/run.mcap", "obm bag play runs/run.mcap --rate 5 --topics /obm/gyro",
-                              "obm bag play runs/run.mcap --loop")),
+    Verb(("bag", "analyze"), "recompute a run's metrics from its bag, draw the figures", A + "bag_analyze",
+         section=BAGS, examples=("obm bag analyze runs/run.mcap", "obm bag analyze runs/run.mcap --json --plot figs/")),
+    Verb(("bag", "play"), "republish a bag's topics with their recorded timing", A + "bag_play", section=BAGS,
+         examples=("obm bag play runs/run.mcap", "obm bag play runs/run.mcap --rate 5 --topics /obm/gyro",
+                   "obm bag play runs/run.mcap --loop")),
     Verb(("bag", "convert"), "one CSV or Parquet file per topic, flattened fields", handler="bag:convert",
-         examples=("obm bag convert runs/run.mcap --to csv out/", "obm bag convert runs/run.mcap --to parquet out/")),
+         section=BAGS, examples=("obm bag convert runs/run.mcap --to csv out/",
+                                 "obm bag convert runs/run.mcap --to parquet out/")),
+    # ---- machine and test tools ----------------------------------------------------------------
+    Verb(("host", "jitter"), "how late this machine wakes a bare absolute-deadline loop", A + "host_jitter",
+         section=TOOLS, examples=("obm host jitter --duration 120 --priority 30", "obm host jitter --duration 10 --json")),
+    Verb(("rt", "attribution"), "realtime overruns of the rig: the host's or the rig's own", A + "rt_attribution",
+         section=TOOLS, examples=("obm rt attribution --runs 3 --duration 60",
+                                  "obm rt attribution --runs 1 --duration 10 -- --layout multi-process")),
+    Verb(("under-load",), "run a command with a CPU burner on every core", A + "under_load", section=TOOLS,
+         examples=("obm under-load -- python -m pytest -q tests/test_ros_graph.py",)),
+    Verb(("intruder",), "a hostile participant answering every sample first (arbitration tests)", A + "intruder",
+         section=TOOLS, examples=("obm intruder --mode nan --domain-id 7",)),
 )
+
+
+def verb_named(name: str) -> Verb | None:
+    """The row whose name is ``name`` (``"bag play"``), or None."""
+    return next((v for v in VERBS if v.name == name), None)
+
+
+def examples_text(prog: str) -> str:
+    """The ``examples:`` block of the verb ``prog`` (``"obm bag play"``), empty if it has none."""
+    verb = verb_named(prog[4:] if prog.startswith("obm ") else prog)
+    if verb is None or not verb.examples:
+        return ""
+    return "examples:\n" + "".join(f"  {e}\n" for e in verb.examples)

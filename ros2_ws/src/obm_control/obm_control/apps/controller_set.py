@@ -1,0 +1,118 @@
+"""``obm controller set``: swap the running controller through the controller node's standard parameter service.
+
+    obm controller set NAME [--design D] [--boundary-layer PHI] [--base-source encoder|estimator]
+                            [--node controller_node] [--domain-id N] [--timeout S]
+
+NAME: pid | hinf | smc, or a law name (PID, K11..K23, SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I)
+that implies type and design. The node validates the request (atomically); a rejected one is printed
+with its reason (exit status 1) and the running law continues.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+from obm_msgs_py.errors import UsageError, UserError
+
+from ..cli.args import run_main
+from . import flags
+
+PROG = "obm controller set"
+
+
+class NoAnswer(UserError):
+    """The node's parameter service is not there or did not answer (status 2: is the rig running?)."""
+
+
+def set_parameters(values: dict, *, node_name: str = "controller_node", domain_id: int | None = None,
+                   timeout: float = 5.0, context=None) -> list[tuple[bool, str]]:
+    """Set parameters on a running node; returns (successful, reason) per parameter (atomically)."""
+    import rclpy
+    from rcl_interfaces.srv import SetParametersAtomically
+    from rclpy.parameter import Parameter
+
+    own = context is None
+    ctx = context or rclpy.Context()
+    if own:
+        from obm_msgs_py.network import closed_by_default
+        closed_by_default()
+        rclpy.init(context=ctx, domain_id=domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    node = rclpy.create_node(f"set_controller_{os.getpid()}", context=ctx)
+    try:
+        cli = node.create_client(SetParametersAtomically, f"/{node_name}/set_parameters_atomically")
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise NoAnswer(f"/{node_name}/set_parameters_atomically is not available (is the rig running?)")
+        req = SetParametersAtomically.Request()
+        req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        future = cli.call_async(req)
+        executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        executor.spin_until_future_complete(future, timeout_sec=timeout)
+        if not future.done():
+            raise NoAnswer(f"no answer from /{node_name} within {timeout} s")
+        res = future.result().result
+        return [(res.successful, res.reason)]
+    finally:
+        node.destroy_node()
+        if own:
+            ctx.try_shutdown()
+
+
+def request_for(name: str, design: str | None, base_source: str | None, boundary_layer: float | None = None) -> dict:
+    """The parameter values that switch to ``name`` (a type pid | hinf | smc, or a law name)."""
+    from obm_control.laws import law_parameters
+    if name in ("pid", "hinf", "smc"):
+        values = {"controller.type": name}
+        if design:
+            values["controller.design"] = design
+    else:
+        ctype, d = law_parameters(name)          # an unknown name: LawError, one line, status 2
+        values = {"controller.type": ctype, "controller.design": design or d}
+    if base_source:
+        values["base_source"] = base_source
+    if boundary_layer is not None:
+        values["controller.boundary_layer"] = float(boundary_layer)
+    return values
+
+
+def run(*, name: str, design=None, boundary_layer=None, base_source=None, node: str = "controller_node",
+        domain_id=None, timeout: float = 5.0) -> dict:
+    """{"values": the request, "accepted": bool, "reason": the node's reason when rejected}."""
+    if boundary_layer is not None and not boundary_layer >= 0:
+        raise UsageError(f"--boundary-layer {boundary_layer:g}: must be >= 0")
+    if not timeout > 0:
+        raise UsageError(f"--timeout {timeout:g}: must be > 0 s")
+    values = request_for(name, design, base_source, boundary_layer)
+    ok, reason = set_parameters(values, node_name=node, domain_id=domain_id, timeout=timeout)[0]
+    return {"values": values, "accepted": bool(ok), "reason": reason}
+
+
+def parser():
+    ap = flags.parser_for(PROG, __doc__)
+    ap.add_argument("name", help="pid | hinf | smc | PID | K11..K23 | SMC-RSSI[-robust|-example] | SMC-I")
+    ap.add_argument("--design", help="design name or file (hinf); SMC law name or parameter-set file (smc)")
+    ap.add_argument("--boundary-layer", type=float, metavar="PHI", help="smc boundary layer phi >= 0 (0 = off)")
+    flags.add_base_source(ap)
+    ap.add_argument("--node", default="controller_node", help="the controller node's name (default controller_node)")
+    flags.add_domain_id(ap)
+    ap.add_argument("--timeout", type=float, default=5.0, metavar="S",
+                    help="wait at most S s for the node's parameter service and its answer (default 5)")
+    return ap
+
+
+def _main(argv) -> int:
+    args = parser().parse_args(argv)
+    flags.check_common(args)
+    res = run(name=args.name, design=args.design, boundary_layer=args.boundary_layer, base_source=args.base_source,
+              node=args.node, domain_id=args.domain_id, timeout=args.timeout)
+    values = ", ".join(f"{k}={v}" for k, v in res["values"].items())
+    print(("accepted: " if res["accepted"] else f"rejected: {res['reason']}: ") + values)
+    return 0 if res["accepted"] else 1
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

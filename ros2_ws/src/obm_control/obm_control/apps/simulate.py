@@ -1,0 +1,104 @@
+"""``obm simulate``: run a scenario headless (no ROS) and print its metrics.
+
+    obm simulate [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG] [--duration S]
+                 [--base-source encoder|estimator] [--sampling-period S] [--torque-limit-scale X]
+                 [--estimator-method proposed|resonant] [--ensemble N [--seed S]] [--json] [--plot DIR]
+
+SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
+attitude_global_double). ``--ensemble N`` also runs N perturbed copies of the scenario
+(:mod:`obm_control.ensemble`: encoder zero offsets within 1e-3 quantum, initial angles within 1e-9
+rad, gyro seeds) and reports rmse_median, rmse_p05, rmse_p95, rmse_min, rmse_max beside the
+unperturbed rmse: the quantised loop is chaotic, one run is one draw (docs/findings.md).
+"""
+from __future__ import annotations
+
+import sys
+
+from obm_msgs_py.errors import UsageError
+
+from ..cli.args import run_main
+from . import flags
+
+PROG = "obm simulate"
+ENSEMBLE_KEYS = ("ensemble_n", "rmse_median", "rmse_p05", "rmse_p95", "rmse_min", "rmse_max", "ensemble",
+                 "ensemble_rmse")
+
+
+def run(*, scenario, ensemble: int | None = None, seed: int = 0, plot: str | None = None) -> dict:
+    """Metrics of one headless run of ``scenario`` (a validated Scenario), plus its ensemble spread
+    (``ensemble`` perturbed copies drawn with ``seed``) and the figure paths (``plot``)."""
+    from obm_control.runner import simulate
+    sc = scenario
+    res = simulate(scenario=sc)
+    m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
+    if ensemble is not None:
+        from obm_control.campaign.fast import simulate_any
+        from obm_control.ensemble import EnsembleSpec, run as run_ensemble
+        ens = run_ensemble(scenario=sc, spec=EnsembleSpec(n=ensemble, seed=seed),
+                           simulate=lambda **kw: simulate_any(**kw)[0])
+        m.update({k: ens[k] for k in ENSEMBLE_KEYS})
+    if plot:
+        from obm_control.plots import plot_run
+        from obm_plant.rig import build_rig
+        true_params, _, _, tau_max = build_rig(sc)
+        m["plots"] = [str(p) for p in plot_run(res.log, sc.problem, true_params, tau_max, plot, sc.name)]
+    return m
+
+
+def format_text(sc, m: dict) -> str:
+    lines = [f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']} from {sc.base_source}, payload "
+             f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s)",
+             f"controller  {m['controller']}"]
+    if sc.torque_limit_scale != 1.0:
+        lines.append(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
+    lines.append(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+    if "ensemble_n" in m:
+        from obm_control.ensemble import format_interval
+        lines.append(f"ensemble    {format_interval(m)} {m['rmse_unit']}  (median [p05–p95] of {m['ensemble_n']} "
+                     f"perturbed copies; min {m['rmse_min']:.4f}, max {m['rmse_max']:.4f})"
+                     if m["rmse_median"] is not None else "ensemble    a member stopped (see --json ensemble_rmse)")
+    if "rmse_window" in m:
+        w = m["rmse_window"]
+        if w["rmse"] is None:
+            lines.append(f"RMSE window none (no sample in {w['t0']:g}–{w['t1']:g} s)")
+        else:
+            lines.append(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle "
+                         f"error {w.get('base_rmse_deg', float('nan')):.3f} deg)")
+    lines += [f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m",
+              f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of "
+              "samples",
+              f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.3f} s "
+              f"({m['real_time_factor']:.0f}x real time)"]
+    lines += [f"figure      {p}" for p in m.get("plots", [])]
+    return "\n".join(lines)
+
+
+def parser():
+    ap = flags.parser_for(PROG, __doc__)
+    ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
+    flags.add_scenario_overrides(ap)
+    ap.add_argument("--ensemble", type=int, metavar="N", help="also run N perturbed copies and report the RMSE spread")
+    flags.add_seed(ap, help="seed of the ensemble's draws, >= 0 (default 0)")
+    flags.add_json(ap)
+    flags.add_plot(ap)
+    return ap
+
+
+def _main(argv) -> int:
+    from obm_msgs_py.jsonable import dumps
+    args = parser().parse_args(argv)
+    flags.check_common(args)
+    if args.ensemble is not None and args.ensemble < 1:
+        raise UsageError(f"--ensemble {args.ensemble}: must be >= 1")
+    sc = flags.load_scenario_from_args(args)
+    m = run(scenario=sc, ensemble=args.ensemble, seed=args.seed, plot=args.plot)
+    print(dumps(m) if args.json else format_text(sc, m))
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

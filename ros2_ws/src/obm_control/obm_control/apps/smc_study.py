@@ -1,0 +1,101 @@
+"""``obm smc study``: the chapter-6 sliding-mode studies, one command each (OBM_SPEC §9; docs/smc.md).
+
+    obm smc study --table 6.3 [--json] [--plot DIR] [--workers N] [--ensemble N]
+    obm smc study --compare-smci [--json] [--plot DIR] [--workers N]
+    obm smc study --resolution [--json] [--plot DIR] [--workers N]
+
+--table 6.3: 3 problems x 3 base motions x {SMC-RSSI 0.18 deg with 5x torque limits, SMC-RSSI 0.0018 deg,
+K2j 0.18 deg, K2j 0.0018 deg}; SMC at 1 kHz, H-infinity at 100 Hz. JSON: {"cells": [{"problem",
+"oscillation", "column", "rmse", "rmse_unit", "sampling_period", "resolution_deg", "torque_limit_scale"}]}.
+--compare-smci: SMC-I (nominal set's maximal gains as constants) against SMC-RSSI: RMSE, peak torque,
+torque rms above 20 Hz (chattering), time responses (--plot).
+--resolution: K12, K22, SMC-RSSI at 0.18 and 0.0018 deg encoders on the three problems (double base
+motion), and SMC-RSSI at Ts = 1, 2, 5, 10 ms. The study functions live in :mod:`obm_control.smc_study`.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from obm_msgs_py.errors import UsageError
+
+from ..cli.args import run_main
+from . import flags
+
+PROG = "obm smc study"
+TABLES = ("6.3",)
+
+
+def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None) -> dict:
+    """One study, ``study`` = "table_6_3", "compare_smci" or "resolution": its result dict, with
+    ``text`` (the printed table), ``plots`` (figure paths) and ``wall_s``."""
+    from obm_control import smc_study as s
+    if ensemble < 0:
+        raise UsageError(f"--ensemble {ensemble}: must be >= 0")
+    t0 = time.perf_counter()
+    if study == "table_6_3":
+        res = s.table_6_3(workers, ensemble=ensemble)
+        text = s.format_table_6_3(res)
+        plots = s.plot_table_6_3(res, plot) if plot else []
+    elif study == "compare_smci":
+        res = s.compare_smci(processes=workers)
+        g = res["smci_gains"]
+        text = (s.format_rows(res["rows"], ("rmse_transient",))
+                + f"\nSMC-I gains (constants): joint 1 a = {g[0]['a']:g}, b = {g[0]['b']:g}; "
+                f"joint 2 a = {g[1]['a']:g}, b = {g[1]['b']:g}. hf rms: torque rms above {res['hf_cutoff_hz']:g} Hz "
+                "(16-20 s) [N m]; rmse_transient: RMSE over "
+                f"{res['transient_window_s'][0]:g}-{res['transient_window_s'][1]:g} s (after the step).")
+        plots = s.plot_compare(res, plot) if plot else []
+    elif study == "resolution":
+        res = s.resolution_study(processes=workers)
+        text = ("encoder resolution (double base motion):\n" + s.format_rows(res["resolution"])
+                + f"\n\nsampling period (SMC-RSSI, attitude_global double; admissible Ts < "
+                  f"{1e3 * res['sampling_period_limit']:.3f} ms):\n" + s.format_rows(res["sampling"], ("admissible",)))
+        plots = s.plot_resolution(res, plot) if plot else []
+    else:
+        raise UsageError(f"study {study!r} is unknown; allowed: table_6_3, compare_smci, resolution")
+    if plots:
+        res["plots"] = plots
+    return {"result": res, "text": text, "wall_s": time.perf_counter() - t0}
+
+
+def parser():
+    ap = flags.parser_for(PROG, __doc__)
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--table", metavar="N", help="a table of chapter 6: 6.3")
+    g.add_argument("--compare-smci", action="store_true", help="SMC-I against SMC-RSSI")
+    g.add_argument("--resolution", action="store_true", help="encoder-resolution and sampling-period study")
+    flags.add_json(ap)
+    flags.add_plot(ap)
+    flags.add_workers(ap)
+    ap.add_argument("--ensemble", type=int, default=0, metavar="N",
+                    help="--table 6.3: also N perturbed copies per cell (rmse_median, rmse_p05, rmse_p95, ...)")
+    return ap
+
+
+def _main(argv) -> int:
+    from obm_msgs_py.jsonable import dumps
+    args = parser().parse_args(argv)
+    flags.check_common(args)
+    if args.table is not None and args.table not in TABLES:
+        raise UsageError(f"--table {args.table!r} is unknown; allowed: {', '.join(TABLES)}")
+    study = "table_6_3" if args.table else "compare_smci" if args.compare_smci else "resolution"
+    out = run(study=study, workers=args.workers, ensemble=args.ensemble, plot=args.plot)
+    res = out["result"]
+    if args.json:
+        print(dumps(res))
+        return 0
+    res.pop("logs", None)
+    print(out["text"])
+    print(f"wall time {out['wall_s']:.1f} s")
+    for p in res.get("plots", []):
+        print(f"figure  {p}")
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

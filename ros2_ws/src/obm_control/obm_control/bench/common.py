@@ -1,0 +1,87 @@
+"""What the benchmarks share: the keys a docstring promises, null figures with their reason, the
+quantiles of a plant timing summary, and the one ROS domain (and its lock) of their graphs."""
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+_KEY_LINE = re.compile(r"^\* ``([A-Za-z][A-Za-z0-9_]*)``", re.M)
+
+
+def promised_keys(doc: str) -> list[str]:
+    """The keys a benchmark's docstring promises: its bullet lines ``* ``key``: ...``."""
+    return _KEY_LINE.findall(doc or "")
+
+
+def missing_module(*names: str) -> str | None:
+    """``cannot run here: ...`` if one of the modules ``names`` cannot be imported, else None."""
+    for name in names:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            return f"cannot run here: module {name!r} is missing"
+    return None
+
+
+def all_null(doc: str, reason: str, keys=None) -> dict:
+    """Every key of ``doc`` (or ``keys``) null, with ``reason`` (a section that cannot run here)."""
+    keys = promised_keys(doc) if keys is None else list(keys)
+    print(f"note: {reason}; {len(keys)} figures are null", file=sys.stderr)
+    return {**{k: None for k in keys}, "null_reasons": {k: reason for k in keys}}
+
+
+def quantiles(summary: dict, key: str, reasons: dict, what: str) -> dict | None:
+    """{p50, p99, max} of a plant timing summary (``obm rig``'s ``latency_us``, ``tick_lateness_us``), or
+    None with ``reasons[key]`` when the run measured none (e.g. every command came after its sample)."""
+    q = {k: summary.get(k) for k in ("p50", "p99", "max")}
+    if any(v is None for v in q.values()):
+        reasons[key] = f"no {what} was measured in the run"
+        return None
+    return q
+
+
+def ros_domain() -> str:
+    """The ROS domain of the benchmark's graphs: the environment's, else 90 + pid % 10."""
+    return os.environ.get("ROS_DOMAIN_ID") or str(90 + os.getpid() % 10)
+
+
+@contextlib.contextmanager
+def ros_graph_lock():
+    """Held while one of the benchmark's ROS graphs runs: two graphs on one domain would hear each
+    other (sections running side by side, or two bench runs on this machine)."""
+    import fcntl
+    with open(Path(tempfile.gettempdir()) / f"obm-bench-ros-domain-{ros_domain()}.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def section_main(prog: str, doc: str, bench, argv, add_arguments=None, bench_kwargs=None) -> int:
+    """The command line of one benchmark section: ``--quick``, ``--json`` and the section's own options
+    (``add_arguments(parser)``, passed to ``bench`` by ``bench_kwargs(args) -> dict``); prints the
+    figures as JSON or one ``key value`` line each."""
+    import json
+
+    from ..apps import flags
+    ap = flags.parser_for(prog, doc)
+    ap.add_argument("--quick", action="store_true", help="the same keys from tiny sizes (seconds, for the tests)")
+    flags.add_json(ap)
+    if add_arguments is not None:
+        add_arguments(ap)
+    args = ap.parse_args(argv)
+    res = bench(quick=args.quick, **(bench_kwargs(args) if bench_kwargs else {}))
+    if args.json:
+        print(json.dumps(res, indent=1))
+    else:
+        for k, v in res.items():
+            print(f"{k:40s} {v}")
+    return 0

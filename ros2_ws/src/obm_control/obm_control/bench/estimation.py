@@ -1,0 +1,86 @@
+"""Benchmark of the base-oscillation estimator: per-sample cost and a 160 s study case.
+
+    obm bench estimation [--json] [--quick]
+
+``bench(quick=False) -> dict`` with
+* ``estimator_us_per_sample``: mean wall time of ``BaseEstimator.push`` [µs] at the study settings
+  (Δt = 0.1 s, T_FFT = 11.2 s, Δt_FFT = 22.4 s, n = 5, N = 10 → 11 filters), averaged over 4800
+  samples (480 s, model rebuilds included; quick: 1200 samples, 120 s), after a JIT warm-up;
+* ``estimator_us_per_sample_max_rebuild``: the slowest single push (a model rebuild) [µs];
+* ``estimation_case_wall_s``: wall time of one 160 s study case (A1: ship roll, gyro, estimator,
+  RMSE) [s].
+* ``estimator_model_us_per_sample``: the same for ``method: resonant`` (the adaptive
+  multi-resonator Kalman bank, spectrum refits included) [µs];
+* ``estimation_study_wall_s``: wall time of the six-case study (A1…C2, seed 0) with every method
+  (``obm estimate``: ship roll, gyro, all estimators, RMSE; quick: case A1 only) [s].
+Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from obm_estimation import make_estimator
+
+from ..cli.args import run_main
+from .common import section_main
+
+PROG = "obm bench estimation"
+
+
+def _us_per_sample(cfg: dict, y, dt: float) -> float:
+    """Mean wall time of one ``push`` [µs] over ``y`` after a warm-up on its first 400 samples."""
+    warm = make_estimator(cfg, dt)
+    for v in y[:400]:
+        warm.push(v)
+    est = make_estimator(cfg, dt)
+    push = est.push
+    t0 = time.perf_counter()
+    for v in y:
+        push(v)
+    return (time.perf_counter() - t0) / len(y) * 1e6
+
+
+def bench(quick: bool = False) -> dict:
+    from obm_estimation import study as estimation_study
+
+    dt = 0.1
+    rng = np.random.default_rng(0)
+    t = np.arange(1200 if quick else 4800) * dt
+    y = 0.3 * np.cos(2.2 * t) + 0.1 * np.cos(3.1 * t + 1.0) + np.deg2rad(8.0) * rng.standard_normal(t.size)
+    model_us = _us_per_sample({"method": "resonant"}, y, dt)
+    warm = make_estimator({}, dt)
+    for v in y[:400]:
+        warm.push(v)
+    est = make_estimator({}, dt)
+    push = est.push
+    worst = 0.0
+    t0 = time.perf_counter()
+    for v in y:
+        a = time.perf_counter()
+        push(v)
+        worst = max(worst, time.perf_counter() - a)
+    total = time.perf_counter() - t0
+    estimation_study.run_case("A1", seed=1)          # warm (imports, caches)
+    c0 = time.perf_counter()
+    estimation_study.run_case("A1", seed=0)
+    case = time.perf_counter() - c0
+    s0 = time.perf_counter()
+    for c in estimation_study.CASES[:1] if quick else estimation_study.CASES:
+        estimation_study.run_case(c, seed=0, methods=estimation_study.METHODS)
+    study = time.perf_counter() - s0
+    return {"estimator_us_per_sample": round(total / y.size * 1e6, 2),
+            "estimator_us_per_sample_max_rebuild": round(worst * 1e6, 1),
+            "estimation_case_wall_s": round(case, 3),
+            "estimator_model_us_per_sample": round(model_us, 2),
+            "estimation_study_wall_s": round(study, 3)}
+
+
+def main(argv=None) -> int:
+    return run_main(lambda a: section_main(PROG, __doc__, bench, a), argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

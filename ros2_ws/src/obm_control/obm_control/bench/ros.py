@@ -1,0 +1,169 @@
+"""ROS graph benchmarks (merged into ``obm bench``, section 'ros'): lockstep real-time factors per
+executor and layout, and a 60 s real-time run (overruns, split into the host's and the rig's by the
+bare-loop probe of ``obm rt attribution``, command latency, tick lateness, samples, RMSE over lockstep).
+
+    obm bench ros [--realtime-duration S] [--quick] [--json]
+
+Each figure comes from a fresh ``obm rig --json`` process, as a user runs it (inside one
+long-lived benchmark process earlier runs' threads and DDS participants slow later ones down), on
+the domain ``ROS_DOMAIN_ID`` (else 90 + pid % 10) with LOCALHOST discovery; default scenario, PID.
+``bench(realtime_s=60.0, quick=False) -> dict``; quick: 1 s lockstep runs (the events one 5 s),
+5 s realtime runs whose own RMSE is the realtime RMSE. Every key is null where rclpy is missing.
+
+Lockstep real-time factors (simulated / wall time of the run proper):
+
+* ``ros_lockstep_single_process_events_rtf``: one process, the events executor (the default), 20 s;
+* ``ros_lockstep_single_process_single_rtf``: one process, SingleThreadedExecutor;
+* ``ros_lockstep_single_process_multi_rtf``: one process, MultiThreadedExecutor (2 s: ~100× slower);
+* ``ros_lockstep_single_process_rtf``: the same as the events one (the default configuration);
+* ``ros_lockstep_multi_process_rtf``: one process per node.
+
+Realtime, ``--mode realtime`` beside the host probe (``rt_attribution.one_run``), one process,
+default scheduling; the ``ros_realtime_fifo_mp_*`` keys are the same figures for one process per
+node with ``--realtime-priority 10`` (SCHED_FIFO; silently the default policy without CAP_SYS_NICE):
+
+* ``ros_realtime_duration_s``: the recorded run's duration [s] (``--realtime-duration``; quick: 5);
+* ``ros_realtime_overruns``: sample instants the plant skipped (woke a period or more late);
+* ``ros_realtime_overruns_host``: those while the bare-loop probe was stalled too (the host's);
+* ``ros_realtime_overruns_rig``: the rest (the rig's own);
+* ``ros_realtime_host_probe_stalls``: the probe's own stalls (a period or more late);
+* ``ros_realtime_deadline_misses``: samples whose command arrived after the deadline;
+* ``ros_realtime_latency_us``: command latency (dict: p50, p99, max) [µs]; null when no command
+  answered its own sample;
+* ``ros_realtime_tick_lateness_us``: how late the sampling thread woke (dict: p50, p99, max) [µs]; null
+  when no wake-up was measured;
+* ``ros_realtime_samples_expected``: samples of the run's duration;
+* ``ros_realtime_samples_recorded``: /obm/joint_states messages in the bag;
+* ``ros_realtime_clock_offset_us``: final simulated minus wall time [µs];
+* ``ros_realtime_watchdog_trips``: watchdog trips;
+* ``ros_realtime_rmse``: ē of a 20 s realtime run (the recorded run's own when its duration is the same);
+* ``ros_realtime_rmse_over_lockstep``: that over the 20 s lockstep run's (the events run above); null
+  when the lockstep ē is 0;
+* ``ros_realtime_fifo_mp_duration_s``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_overruns``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_overruns_host``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_overruns_rig``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_host_probe_stalls``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_deadline_misses``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_latency_us``: the same, multi-process, SCHED_FIFO (null likewise);
+* ``ros_realtime_fifo_mp_tick_lateness_us``: the same, multi-process, SCHED_FIFO (null likewise);
+* ``ros_realtime_fifo_mp_samples_expected``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_samples_recorded``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_clock_offset_us``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_watchdog_trips``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_rmse``: the same, multi-process, SCHED_FIFO;
+* ``ros_realtime_fifo_mp_rmse_over_lockstep``: the same, multi-process, SCHED_FIFO (null when the
+  lockstep ē is 0).
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from obm_msgs_py.errors import UsageError
+
+from ..cli.args import run_main
+from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_main
+
+PROG = "obm bench ros"
+
+
+def _run(tmp: Path, name: str, *args: str) -> dict:
+    env = dict(os.environ, ROS_DOMAIN_ID=ros_domain(), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    with ros_graph_lock():
+        p = subprocess.run([sys.executable, "-m", "obm_control.apps.rig", "--bag", str(tmp / f"{name}.mcap"), "--json", *args],
+                           capture_output=True, text=True, env=env)
+    if p.returncode != 0:
+        raise RuntimeError(f"obm rig {' '.join(args)} failed ({p.returncode}): {p.stderr.strip()[-2000:]}")
+    return json.loads(p.stdout)
+
+
+def bench(realtime_s: float = 60.0, quick: bool = False) -> dict:
+    reason = missing_module("rclpy")
+    if reason:
+        return all_null(__doc__, reason)
+    lock_s = "5" if quick else "20"           # the events run: also the lockstep reference of the realtime RMSE
+    one = ("--duration", "1") if quick else ()
+    lockstep = {"events": ("--duration", lock_s), "single": one,
+                "multi": ("--duration", "1" if quick else "2")}      # multi: ~100x slower
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        for ex, extra in lockstep.items():
+            m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
+            out[f"ros_lockstep_single_process_{ex}_rtf"] = m["real_time_factor"]
+            if ex == "events":
+                lock_rmse = m["rmse"]
+        out["ros_lockstep_single_process_rtf"] = out["ros_lockstep_single_process_events_rtf"]
+        m = _run(tmp, "lock-mp", "--layout", "multi-process", *one)
+        out["ros_lockstep_multi_process_rtf"] = m["real_time_factor"]
+        duration = 5.0 if quick else realtime_s
+        rt = realtime(tmp, duration, float(lock_s), lockstep_rmse=lock_rmse)
+        # the configuration that holds the clock on a loaded machine (docs/rig.md): one process per
+        # node, SCHED_FIFO (silently the default policy where CAP_SYS_NICE is missing)
+        fifo = realtime(tmp, duration, float(lock_s), "--layout", "multi-process", "--realtime-priority", "10",
+                        tag="rt-fifo-mp", lockstep_rmse=lock_rmse)
+    rename = lambda k: k.replace("ros_realtime_", "ros_realtime_fifo_mp_")   # noqa: E731
+    reasons = {**rt.pop("null_reasons"), **{rename(k): v for k, v in fifo.pop("null_reasons").items()}}
+    out.update(rt)
+    out.update({rename(k): v for k, v in fifo.items()})
+    if reasons:
+        out["null_reasons"] = reasons
+    return out
+
+
+def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *extra: str, tag: str = "rt",
+             lockstep_rmse: float | None = None) -> dict:
+    """Issue 11's realtime figures: a recorded ``duration`` run (overruns, latency, tick lateness,
+    samples expected/recorded, final |sim - wall|) and a ``rmse_duration`` realtime run's RMSE over
+    the lockstep run's (PID, default scenario); the recorded run's own RMSE when the durations are
+    equal, ``lockstep_rmse`` if given (a lockstep run of ``rmse_duration``). ``extra``: ``obm rig``
+    options (e.g. --layout). ``null_reasons``: {key: why it is null}."""
+    from ..apps.rt_attribution import one_run     # beside the host probe: whose overruns they are
+    with ros_graph_lock():
+        a = one_run(0, duration, 30, ["--domain-id", ros_domain(), *extra], tmp)
+    m = a["metrics"]
+    if rmse_duration == duration:
+        rt_rmse = a["rmse_deg"]
+    else:
+        rt_rmse = _run(tmp, f"{tag}-rmse", "--mode", "realtime", "--duration", str(rmse_duration), *extra)["rmse"]
+    if lockstep_rmse is None:
+        lockstep_rmse = _run(tmp, f"{tag}-lock-rmse", "--duration", str(rmse_duration))["rmse"]
+    ratio = rt_rmse / lockstep_rmse if lockstep_rmse > 0 else None
+    reasons = {} if ratio is not None else {
+        "ros_realtime_rmse_over_lockstep": f"the lockstep RMSE of the {rmse_duration:g} s run is 0"}
+    latency = quantiles(m["latency_us"], "ros_realtime_latency_us", reasons,
+                        "command latency (no command answered its own sample)")
+    lateness = quantiles(m["tick_lateness_us"], "ros_realtime_tick_lateness_us", reasons, "tick lateness")
+    return dict(ros_realtime_duration_s=duration, ros_realtime_overruns=a["overruns"],
+                ros_realtime_overruns_host=a["overruns_host"], ros_realtime_overruns_rig=a["overruns_rig"],
+                ros_realtime_host_probe_stalls=a["probe_stalls"],
+                ros_realtime_deadline_misses=m["deadline_misses"], ros_realtime_latency_us=latency,
+                ros_realtime_tick_lateness_us=lateness,
+                ros_realtime_samples_expected=m["samples_expected"],
+                ros_realtime_samples_recorded=m["completeness"]["/obm/joint_states"]["recorded"],
+                ros_realtime_clock_offset_us=a["clock_offset_us"], ros_realtime_watchdog_trips=m["watchdog_trips"],
+                ros_realtime_rmse=rt_rmse, ros_realtime_rmse_over_lockstep=ratio, null_reasons=reasons)
+
+
+def _arguments(ap) -> None:
+    ap.add_argument("--realtime-duration", type=float, default=60.0, metavar="S",
+                    help="length of the recorded realtime run [s] (default 60; quick: 5)")
+
+
+def _kwargs(args) -> dict:
+    if not args.realtime_duration > 0:
+        raise UsageError(f"--realtime-duration {args.realtime_duration:g}: must be > 0 s")
+    return {"realtime_s": args.realtime_duration}
+
+
+def main(argv=None) -> int:
+    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

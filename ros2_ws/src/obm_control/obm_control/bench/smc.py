@@ -1,0 +1,147 @@
+"""Benchmark of the sliding-mode laws (merged into ``obm bench``, section 'smc').
+
+    obm bench smc [--json] [--no-ros] [--quick]
+
+``bench(ros=True, quick=False) -> dict``. Keys (headless: process CPU time where it says so, since the
+machine is shared; quick: 2000 steps, 2 repeats, 2 s runs, the 4 table cells of attitude_local /
+single, 1 s graph runs):
+
+* ``smc_law_step_us``: one SMC-RSSI sample [µs], process CPU time, mean of 20000, best of 5;
+* ``smc_1khz_real_time_factor``: the 20 s default scenario with SMC-RSSI at Ts = 1 ms headless, median
+  of 5 after a warm run (wall clock);
+* ``smc_1khz_real_time_factor_min``: the smallest of those 5;
+* ``smc_1khz_real_time_factor_max``: the largest of those 5;
+* ``smc_1khz_cpu_real_time_factor``: the median on process CPU time (simulated s / CPU s);
+* ``smc_table_6_3_wall_s``: ``obm smc study --table 6.3``'s study in a fresh process, the study call only [s].
+
+From fresh ``obm rig`` processes (SMC-RSSI, Ts = 1 ms, 10 s each; not with ``--no-ros``;
+null where rclpy is missing):
+
+* ``smc_1khz_lockstep_real_time_factor``: lockstep graph run;
+* ``smc_1khz_realtime_deadline_misses``: realtime run: samples whose command came too late;
+* ``smc_1khz_realtime_samples``: samples logged in the realtime run;
+* ``smc_1khz_realtime_latency_us``: command latency of the realtime run (dict: p50, p99, max) [µs];
+  null when no command answered its own sample (on a loaded machine at 1 kHz every one can be late);
+* ``smc_1khz_realtime_tick_lateness_us``: how late the plant's sampling thread woke (dict: p50, p99,
+  max) [µs] (the plant's ``tick_lateness_us``; this key was ``smc_1khz_realtime_tick_jitter_us``); null
+  when no wake-up was measured;
+* ``smc_1khz_realtime_watchdog_trips``: watchdog trips in the realtime run.
+"""
+from __future__ import annotations
+
+import os
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..cli.args import run_main
+from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_main
+
+PROG = "obm bench smc"
+
+
+def law_step_us(n_steps: int = 20000, repeats: int = 5) -> float:
+    from obm_control.laws import Observation
+    from obm_control.laws.smc import SmcLaw, load_parameter_set
+    from obm_plant.params import load_rig_params
+    law = SmcLaw(load_parameter_set("nominal"), load_rig_params(), Ts=0.001)
+    obs = Observation(t=0.0, q=np.array([0.1, 0.2]), dq=np.array([0.01, -0.02]), qb=0.05, dqb=0.0,
+                      r=np.array([0.11, 0.19]), dr=np.zeros(2), ddr=np.zeros(2), e=np.array([0.01, -0.01]),
+                      Ts=0.001, problem="attitude_global")
+    law.reset(obs)
+    law.step(obs)                                        # JIT cache load
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.process_time()          # CPU time: on a shared machine wall time counts the other jobs
+        for _ in range(n_steps):
+            law.step(obs)
+        best = min(best, (time.process_time() - t0) / n_steps * 1e6)
+    return best
+
+
+def headless_rtf(repeats: int = 5, duration: float | None = None) -> tuple[list[float], list[float]]:
+    """Wall-clock real-time factors (the runner's) and CPU-time ones (simulated s / process CPU s of the
+    whole simulate call: what an unloaded core gives on a shared machine)."""
+    from obm_control.runner import simulate
+    from obm_control.scenario import load_scenario
+    sc = load_scenario(None, controller="SMC-RSSI", Ts=0.001, duration=duration)
+    simulate(scenario=sc)
+    wall, cpu = [], []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        wall.append(simulate(scenario=sc).metrics["real_time_factor"])
+        cpu.append(sc.duration / (time.process_time() - c0))
+    return wall, cpu
+
+
+def table_wall_s(quick: bool = False) -> float:
+    cut = ("import obm_control.smc_study as s\ns.PROBLEMS, s.OSCILLATIONS = s.PROBLEMS[:1], s.OSCILLATIONS[:1]\n"
+           if quick else "")                          # quick: one problem x one oscillation (4 cells)
+    code = (f"import time\n{cut}from obm_control.smc_study import table_6_3\nt0 = time.perf_counter()\n"
+            "table_6_3()\nprint(time.perf_counter() - t0)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(p.stdout.strip().splitlines()[-1])
+
+
+def _rig(tmp: Path, name: str, *args: str) -> dict:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=ros_domain())
+    with ros_graph_lock():
+        p = subprocess.run([sys.executable, "-m", "obm_control.apps.rig", "--bag", str(tmp / f"{name}.mcap"), "--json",
+                            "--controller", "SMC-RSSI", "--sampling-period", "0.001", *args],
+                           capture_output=True, text=True, env=env)
+    if p.returncode != 0:
+        raise RuntimeError(f"obm rig {' '.join(args)} failed ({p.returncode}): {p.stderr.strip()[-2000:]}")
+    return json.loads(p.stdout)
+
+
+ROS_KEYS = ("smc_1khz_lockstep_real_time_factor", "smc_1khz_realtime_deadline_misses", "smc_1khz_realtime_samples",
+            "smc_1khz_realtime_latency_us", "smc_1khz_realtime_tick_lateness_us", "smc_1khz_realtime_watchdog_trips")
+
+
+def bench(ros: bool = True, quick: bool = False) -> dict:
+    rtf, cpu = headless_rtf(2 if quick else 5, 2.0 if quick else None)
+    out = {"smc_law_step_us": law_step_us(2000, 2) if quick else law_step_us(),
+           "smc_1khz_real_time_factor": statistics.median(rtf),
+           "smc_1khz_real_time_factor_min": min(rtf), "smc_1khz_real_time_factor_max": max(rtf),
+           "smc_1khz_cpu_real_time_factor": statistics.median(cpu),
+           "smc_table_6_3_wall_s": table_wall_s(quick)}
+    if not ros:
+        return out
+    reason = missing_module("rclpy")
+    if reason:
+        out.update(all_null(__doc__, reason, ROS_KEYS))
+        return out
+    duration = "1" if quick else "10"
+    with tempfile.TemporaryDirectory() as d:
+        m = _rig(Path(d), "lock", "--duration", duration)
+        out["smc_1khz_lockstep_real_time_factor"] = m["real_time_factor"]
+        m = _rig(Path(d), "rt", "--mode", "realtime", "--duration", duration)
+    reasons = {}
+    out.update(smc_1khz_realtime_deadline_misses=m["deadline_misses"], smc_1khz_realtime_samples=m["samples"],
+               smc_1khz_realtime_latency_us=quantiles(m["latency_us"], "smc_1khz_realtime_latency_us", reasons,
+                                                      "command latency (no command answered its own sample)"),
+               smc_1khz_realtime_tick_lateness_us=quantiles(m["tick_lateness_us"], "smc_1khz_realtime_tick_lateness_us",
+                                                            reasons, "tick lateness"),
+               smc_1khz_realtime_watchdog_trips=m["watchdog_trips"])
+    if reasons:
+        out["null_reasons"] = reasons
+    return out
+
+
+def _arguments(ap) -> None:
+    ap.add_argument("--no-ros", action="store_true", help="headless figures only (no ROS graph runs)")
+
+
+def main(argv=None) -> int:
+    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, lambda args: {"ros": not args.no_ros}),
+                    argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
