@@ -1,4 +1,4 @@
-"""scripts/bench.py --quick --json: every key the benchmarks' docstrings promise is in the output and
+"""obm bench --quick --json: every key the benchmarks' docstrings promise is in the output and
 is a finite number (or a dict of them), or null with its reason; a renamed key fails here, not in
 ``make bench``. No timing value is asserted: the performance goals live in the benchmarks."""
 from __future__ import annotations
@@ -17,18 +17,17 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ROOT / "scripts"
-BENCHES = ("bench.py", "bench_campaign.py", "bench_estimation.py", "bench_hinf.py", "bench_mu.py", "bench_ros.py",
-           "bench_smc.py")
-META = {"null_reasons", "bench_quick", "bench_section_wall_s", "bench_errors"}   # bench.py's own, not figures
+BENCH_DIR = ROOT / "ros2_ws" / "src" / "obm_control" / "obm_control" / "bench"
+BENCHES = ("headless.py", "campaign.py", "estimation.py", "hinf.py", "mu.py", "ros.py", "smc.py")
+META = {"null_reasons", "bench_quick", "bench_section_wall_s", "bench_errors"}   # obm bench's own, not figures
 BULLET = re.compile(r"^\* ``([A-Za-z][A-Za-z0-9_]*)``")
 MISSING = re.compile(r"^cannot run here: module '([\w.]+)' is missing")
 
 
 def documented(script: str) -> dict[str, str]:
-    """{key: its bullet's text} of a bench script's docstring (read, not imported): each line
+    """{key: its bullet's text} of a benchmark module's docstring (read, not imported): each line
     ``* ``key``: ...`` and the indented lines after it."""
-    doc = ast.get_docstring(ast.parse((SCRIPTS / script).read_text()))
+    doc = ast.get_docstring(ast.parse((BENCH_DIR / script).read_text()))
     keys, key = {}, None
     for line in (doc or "").splitlines():
         m = BULLET.match(line)
@@ -60,7 +59,7 @@ def _finite(v) -> bool:
 
 
 def problems(out: dict, keys: dict[str, str]) -> list[str]:
-    """What is wrong with a bench.py JSON object against the documented ``keys`` ({key: bullet})."""
+    """What is wrong with an obm bench JSON object against the documented ``keys`` ({key: bullet})."""
     bad = []
     reasons = out.get("null_reasons", {})
     for k, text in keys.items():
@@ -84,26 +83,26 @@ def problems(out: dict, keys: dict[str, str]) -> list[str]:
 
 
 def test_every_bench_script_documents_its_keys():
-    import bench
-    assert sorted(p.name for p in SCRIPTS.glob("bench*.py")) == sorted(BENCHES)
-    assert {f"{m}.py" for m in bench.SECTIONS.values() if m} == set(BENCHES) - {"bench.py"}
+    from obm_control.apps import bench
+    from obm_control.bench import common, headless, smc
+    assert sorted(p.name for p in BENCH_DIR.glob("*.py") if p.name not in ("__init__.py", "common.py")) \
+        == sorted(BENCHES)
+    assert {f"{m.rpartition('.')[2]}.py" for m in bench.SECTIONS.values()} == set(BENCHES)
     keys = promised()
     assert len(keys) >= 70
     # the key whose rename broke ``make bench`` (issue 18) and its ROS sibling
     assert {"smc_1khz_realtime_tick_lateness_us", "ros_realtime_tick_lateness_us"} <= set(keys)
-    assert bench.promised_keys(bench.__doc__) == list(documented("bench.py"))
-    import bench_smc
-    assert set(bench_smc.ROS_KEYS) <= set(documented("bench_smc.py"))
+    assert common.promised_keys(headless.__doc__) == list(documented("headless.py"))
+    assert set(smc.ROS_KEYS) <= set(documented("smc.py"))
 
 
 def test_a_section_that_cannot_run_here_gives_nulls_with_the_reason():
-    import bench
-    import bench_ros
-    assert bench.missing_module("json") is None
-    reason = bench.missing_module("json", "obm_no_such_module")
+    from obm_control.bench import common, ros
+    assert common.missing_module("json") is None
+    reason = common.missing_module("json", "obm_no_such_module")
     assert reason == "cannot run here: module 'obm_no_such_module' is missing"
-    keys = documented("bench_ros.py")
-    res = bench.all_null(bench_ros.__doc__, reason)
+    keys = documented("ros.py")
+    res = common.all_null(ros.__doc__, reason)
     assert set(res) - {"null_reasons"} == set(keys) and all(res[k] is None for k in keys)
     assert problems(res, keys) == []
 
@@ -131,7 +130,7 @@ def quick_bench():
     base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
     domain = base + (os.getpid() * 11 + zlib.crc32(b"test_bench")) % span
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    p = subprocess.run([sys.executable, str(SCRIPTS / "bench.py"), "--quick", "--json"], capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "obm_control.apps.bench", "--quick", "--json"], capture_output=True,
                        text=True, env=env, cwd=ROOT, timeout=540)
     return p
 

@@ -32,6 +32,10 @@ def _files(tmp: Path) -> dict:
     return blobs
 
 
+#: the verb each script is the shim of: its errors carry the verb's name
+PROGS = {"simulate.py": "obm simulate", "run_rig.py": "obm rig", "analyze_bag.py": "obm bag analyze",
+         "robustness_report.py": "obm robustness"}
+
 CASES = [
     ("simulate.py", ["{t}/missing.yaml"], "error: scenario '{t}/missing.yaml' not found; give a YAML path or one of: "),
     ("simulate.py", ["{t}/empty.yaml"], "error: scenario file {t}/empty.yaml is empty"),
@@ -63,4 +67,4 @@ def test_one_line_error(tmp_path, script, args, start):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
-    assert p.stderr.startswith(f"{script}: " + start.format(t=t)), p.stderr
+    assert p.stderr.startswith(f"{PROGS[script]}: " + start.format(t=t)), p.stderr

@@ -1,4 +1,4 @@
-"""The `obm` command without a running graph: dispatch, pass-through, error style, message fields."""
+"""The `obm` command without a running graph: dispatch by module name, error style, message fields."""
 from __future__ import annotations
 
 import array
@@ -28,13 +28,24 @@ def one_line_error(p, code=None):
     return lines[0]
 
 
-def test_help_lists_every_offered_verb_and_hides_missing_scripts():
+def test_help_lists_every_verb_and_each_names_an_importable_main():
+    import importlib
+
     from obm_control.cli.registry import VERBS
     p = obm("--help")
     assert p.returncode == 0
     for v in VERBS:
-        offered = v.handler is not None or (ROOT / "scripts" / v.script).is_file()
-        assert (f"  {v.name} " in p.stdout) is offered, v.name
+        assert f"  {v.name} " in p.stdout, v.name
+        assert (v.module is None) != (v.handler is None), v.name           # exactly one of the two kinds
+        if v.module:
+            assert callable(importlib.import_module(v.module).main), v.name
+    assert len({v.name for v in VERBS}) == len(VERBS)
+
+
+def test_version_is_the_package_version():
+    from importlib.metadata import version
+    p = obm("--version")
+    assert p.returncode == 0 and p.stdout == f"obm {version('obm_control')}\n"
 
 
 def test_script_help_is_the_scripts_own_plus_examples():
@@ -69,30 +80,34 @@ def test_errors_are_one_line(args, needle):
     assert needle in one_line_error(obm(*args))
 
 
-def test_new_script_verbs_appear_when_the_file_exists_and_get_argv_unchanged(tmp_path):
-    (tmp_path / "campaign.py").write_text(
-        "import argparse, json, sys\n"
+def test_module_verbs_get_argv_unchanged_and_their_status(monkeypatch, capsys, tmp_path):
+    """A verb row names a module; obm imports it and calls its main with the remaining arguments."""
+    from obm_control.cli import main as cli
+    from obm_control.cli.registry import Verb
+    (tmp_path / "obm_fake_campaign.py").write_text(
+        "import json\n"
+        "from obm_control.cli.args import ArgumentParser\n"
         "def main(argv=None):\n"
-        "    ap = argparse.ArgumentParser(description='fake campaign')\n"
+        "    ap = ArgumentParser(prog='obm campaign', description='fake campaign')\n"
         "    ap.add_argument('--grid', nargs='+')\n"
         "    ap.add_argument('--boom', action='store_true')\n"
         "    a = ap.parse_args(argv)\n"
         "    if a.boom:\n"
         "        raise RuntimeError('kaboom\\nsecond line')\n"
-        "    print(json.dumps({'argv': sys.argv[1:], 'grid': a.grid}))\n"
-        "    return 3\n"
-        "if __name__ == '__main__':\n"
-        "    sys.exit(main())\n")
-    env = {"OBM_SCRIPTS_DIR": str(tmp_path)}
-    assert "  campaign " in obm("--help", env=env).stdout
-    assert "  smc study " not in obm("--help", env=env).stdout
-    p = obm("campaign", "--grid", "a b", "--", "x", env=env)   # an unknown '--' flows to the script too
-    assert p.returncode == 2 and "unrecognized arguments: -- x" in one_line_error(p)
-    p = obm("campaign", "--grid", "a b", "c", env=env)
-    assert p.returncode == 3, p.stderr                          # the script's exit status
-    assert yaml.safe_load(p.stdout) == {"argv": ["--grid", "a b", "c"], "grid": ["a b", "c"]}
-    assert one_line_error(obm("campaign", "--boom", env=env), 1) == "obm campaign: error: RuntimeError: kaboom"
-    assert "needs scripts/smc_study.py" in one_line_error(obm("smc", "study", env=env), 2)
+        "    print(json.dumps({'argv': argv, 'grid': a.grid}))\n"
+        "    return 3\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(cli, "VERBS", (Verb(("campaign",), "fake", "obm_fake_campaign"),
+                                       Verb(("smc", "study"), "missing", "obm_no_such_module")))
+    assert "  campaign " in (cli.top_help())
+    assert cli.main(["campaign", "--grid", "a b", "--", "x"]) == 2     # an unknown '--' flows to the module too
+    assert capsys.readouterr().err == "obm campaign: error: unrecognized arguments: -- x\n"
+    assert cli.main(["campaign", "--grid", "a b", "c"]) == 3           # the module's exit status
+    assert yaml.safe_load(capsys.readouterr().out) == {"argv": ["--grid", "a b", "c"], "grid": ["a b", "c"]}
+    assert cli.main(["campaign", "--boom"]) == 1
+    assert capsys.readouterr().err == "obm campaign: error: RuntimeError: kaboom\n"
+    assert cli.main(["smc", "study"]) == 1
+    assert capsys.readouterr().err == "obm smc study: error: ModuleNotFoundError: No module named 'obm_no_such_module'\n"
 
 
 def test_message_to_yaml_and_flat_columns():

@@ -127,8 +127,11 @@ def test_overrides():
 
 
 @pytest.mark.parametrize("args,match", [
-    (["--controller", "FOO"], "controller 'FOO' is unknown"),
-    (["--payload-width", "11"], "payload_width_mm"),
+    (["--controller", "FOO"], "obm simulate: error: --controller FOO: unknown; allowed: K11, "),
+    (["--payload-width", "11"], "obm simulate: error: --payload-width 11: must be between 0 and 10 mm\n"),
+    (["--payload-width", "-3"], "obm simulate: error: --payload-width -3: must be between 0 and 10 mm\n"),
+    (["--resolution", "-1"], "obm simulate: error: --resolution -1: must be between 0 and 90 deg\n"),
+    (["--sampling-period", "0"], "obm simulate: error: --sampling-period 0: must be between 0.001 and 1 s\n"),
     (["no_such_scenario"], "not found"),
 ])
 def test_cli_errors_are_one_line(args, match):
@@ -167,4 +170,4 @@ def test_cli_reports_bad_blocks_in_one_line(tmp_path, change, message):
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({**BASE, **change}))
     p = subprocess.run([sys.executable, str(ROOT / "scripts/simulate.py"), str(f)], capture_output=True, text=True)
-    assert p.returncode == 2 and p.stderr.startswith(f"simulate.py: error: {message}") and p.stderr.count("\n") == 1
+    assert p.returncode == 2 and p.stderr.startswith(f"obm simulate: error: {message}") and p.stderr.count("\n") == 1

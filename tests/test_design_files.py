@@ -50,7 +50,7 @@ def test_committed_files_are_complete_and_reproducible(tmp_path):
     for name in CONTROLLER_NAMES:
         d = load_design(COMMITTED / f"{name}.json", expected_Ts=0.01)
         assert d.name == name
-    import design_controllers as mod          # scripts/ is on sys.path (conftest)
+    from obm_control.apps import design as mod
     summary = mod.generate(["K22"], tmp_path)
     assert summary[0]["name"] == "K22"
     new = json.loads((tmp_path / "K22.json").read_text())
@@ -112,7 +112,7 @@ def test_wrong_sampling_period(good_file):
 
 
 def test_design_script_json_output(tmp_path, capsys):
-    import design_controllers as mod
+    from obm_control.apps import design as mod
     assert mod.main(["--only", "K11,K21", "--out", str(tmp_path), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [o["name"] for o in out] == ["K11", "K21"]
@@ -120,15 +120,17 @@ def test_design_script_json_output(tmp_path, capsys):
         assert set(o) == {"name", "gamma", "order", "poles", "zeros"}
         assert len(o["poles"]) == o["order"] and all(len(z) == 2 for z in o["poles"] + o["zeros"])
         assert load_design(tmp_path / f"{o['name']}.json").gamma == o["gamma"]
-    with pytest.raises(SystemExit, match="unknown controller"):
-        mod.main(["--only", "K99", "--out", str(tmp_path)])
+    assert mod.main(["--only", "K99", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == ("obm design: error: --only K99: unknown controller(s); allowed: K11, K12, K13, "
+                                       "K21, K22, K23, K1b1, K1b2, K1b3, K2b1, K2b2, K2b3\n")
 
 
 def test_F_search_single_point_flies_like_committed_K22():
     """The F-search machinery at F = [66, 24] designs K22 afresh and flies it once: its cost lies in the
     committed K22's ensemble (16 members, widened by ±30 %) — one quantised trajectory is one draw, so
     the band, not equality (a fresh design differs by ~1e-9 between CPUs and flies differently)."""
-    import design_controllers as mod
+    from obm_control.apps import design as mod
+    from obm_control.apps.flags import parse_range
     from obm_control.ensemble import EnsembleSpec, run as run_ensemble
     from obm_control.scenario import load_scenario
     res = mod.search_F([66.0], [24.0])
@@ -136,4 +138,4 @@ def test_F_search_single_point_flies_like_committed_K22():
     assert res["F_best"] == [66.0, 24.0]
     rmse = res["cost_best"] / np.sqrt(802)
     assert 0.7 * ens["rmse_min"] <= rmse <= 1.3 * ens["rmse_max"]
-    assert mod.parse_range("20:30:5") == [20.0, 25.0, 30.0]
+    assert parse_range("20:30:5") == [20.0, 25.0, 30.0]

@@ -78,7 +78,7 @@ def test_phi_gives_polytope_and_phi_prime_the_inverse(nominal):
 def test_robustness_report_json(capsys):
     import json
 
-    import robustness_report as mod          # scripts/ is on sys.path (conftest)
+    from obm_control.apps import robustness as mod
     assert mod.main(["--json", "--only", "K12,K22"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert np.array(res["dI1"]).shape == (2, 2) and np.array(res["dI2"]).shape == (2, 2)

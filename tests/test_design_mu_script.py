@@ -1,18 +1,12 @@
-"""scripts/design_controllers.py, μ-synthesis path: a failing design is reported by name, writes no
+"""obm design (obm_control.apps.design), μ-synthesis path: a failing design is reported by name, writes no
 file, and the others continue."""
-import importlib.util
-from pathlib import Path
-
+from obm_control.apps import design
 from obm_control.design import dk
-
-ROOT = Path(__file__).resolve().parents[1]
+from obm_msgs_py.errors import UsageError
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("design_controllers", ROOT / "scripts" / "design_controllers.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return design
 
 
 def test_failing_designs_reported_and_no_file(tmp_path, monkeypatch, capsys):
@@ -33,5 +27,5 @@ def test_failing_designs_reported_and_no_file(tmp_path, monkeypatch, capsys):
 
 def test_unknown_mu_name_rejected():
     import pytest
-    with pytest.raises(SystemExit, match="K1b4"):
+    with pytest.raises(UsageError, match="K1b4"):
         _script().parse_names("K1b4")

@@ -1,4 +1,4 @@
-"""Tests of the reference filters in scripts/estimation_bounds.py (issue 15 upper bounds).
+"""Tests of the reference filters in obm_estimation.bounds (upper bounds of the estimators).
 
 The ship + narrowband-force Kalman filter (``ship_force_kf``) is the upper bound for a
 "ship model" estimator; its figures in docs/estimation.md are only meaningful if the filter is
@@ -8,16 +8,12 @@ on data drawn from exactly that model against the covariance.
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm, solve_discrete_are
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import estimation_bounds as eb  # noqa: E402
+from obm_estimation import bounds as eb
 
 DT = 0.1
 D, K, WF, ZF, SF, R, WB = 0.5, 5.0, 3.0, 0.1, 0.05, np.deg2rad(8.0) ** 2, 0.05

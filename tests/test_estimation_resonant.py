@@ -1,7 +1,5 @@
 """Adaptive multi-resonator Kalman estimator (issue 15): obm_estimation.resonant, method 'resonant'."""
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +11,6 @@ from obm_estimation.resonant import (ResonantConfig, ResonantEstimator, Resonant
                                      resonator_blocks, stationary_cov)
 from obm_plant.sensors import RateGyro
 from obm_plant.ship_roll import CASES, make_ship_roll
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
 DT = 0.1
 
@@ -148,10 +144,10 @@ def test_tracker_follows_a_chirp_with_the_window_lag(seed):
 
 # --- against the proposed method on the study ------------------------------------------------------
 def test_beats_the_proposed_method_on_every_study_case():
-    """Seed 2 of scripts/estimation_study.py (the defaults were chosen on seeds 0–1). Independent run
+    """Seed 2 of the estimation study (obm_estimation.study) (the defaults were chosen on seeds 0–1). Independent run
     (seeds 3–5, 18 runs, this commit): whole-run RMSE ratio proposed / resonant 1.17–1.53, min 1.17;
     the bound 1.10 leaves that minus ~6 %."""
-    import estimation_study as es
+    from obm_estimation import study as es
     for case in CASES:
         r = es.run_case(case, seed=2, methods=("proposed", "resonant"))
         assert r["proposed"][-1] / r["resonant"][-1] > 1.10, (case, r["proposed"][-1], r["resonant"][-1])

@@ -1,4 +1,4 @@
-"""Estimation study (scripts/estimation_study.py, OBM_SPEC §10 item 6)."""
+"""Estimation study (obm_estimation.study, obm estimate; OBM_SPEC §10 item 6)."""
 import json
 import subprocess
 import sys
@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 
+from obm_control.apps import estimation_study as app
+from obm_estimation import study
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import estimation_study as study  # noqa: E402
 
 DT = 0.1
 
@@ -32,7 +33,7 @@ def test_a1_proposed_beats_raw_integral_and_tracks_best_single(a1):
 
 
 def test_study_json_keys_and_shapes():
-    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "estimation_study.py"), "--case", "B2",
+    out = subprocess.run([sys.executable, "-m", "obm_control.cli", "estimate", "--case", "B2",
                           "--seed", "1", "--json"], capture_output=True, text=True, check=True, timeout=120)
     r = json.loads(out.stdout)
     for k in ("case", "periods", "proposed", "best_single", "worst_single", "integral_only", "selected_fraction"):
@@ -44,16 +45,15 @@ def test_study_json_keys_and_shapes():
 
 
 def test_study_plot_writes_pngs(tmp_path):
-    study.main(["--case", "C1", "--plot", str(tmp_path)])
+    assert app.main(["--case", "C1", "--plot", str(tmp_path)]) == 0
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["estimation_C1_rmse.png", "estimation_C1_traces.png"]
     assert all((tmp_path / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
 
 
 def test_summary_over_seeds_has_median_and_interval():
-    import estimation_study as es
     rows = [{"case": "A1", "proposed": [float(i), 2.0 * i], "best_single": [1.0, 1.0]} for i in range(1, 21)]
-    s = es.summarize(rows, ["proposed"])["A1"]
+    s = study.summarize(rows, ["proposed"])["A1"]
     assert set(s) == {"proposed", "best_single"}                         # absent methods are skipped
     p = s["proposed"]
     assert p["n"] == 20 and p["median"] == [10.5, 21.0] and p["min"] == [1.0, 2.0] and p["max"] == [20.0, 40.0]

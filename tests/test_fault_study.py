@@ -1,5 +1,5 @@
-"""The fault campaign (scripts/fault_study.py) as integration tests: every fault injected into a
-running lockstep graph (two in the multi-process layout, one killing run_rig.py itself), each row
+"""The fault campaign (obm faults, obm_control.apps.faults) as integration tests: every fault injected into a
+running lockstep graph (two in the multi-process layout, one killing the recorder, obm rig, itself), each row
 asserting the safe behaviour and the message counts (see the row's ``ok`` conditions).
 
 The judgement does not rest on the script's own claims: every row's bag is read here by the project's
@@ -14,14 +14,12 @@ from __future__ import annotations
 import math
 import os
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
 
 FAULTS = ("none (clean run)", "commands dropped", "commands duplicated", "commands delayed", "torque spike",
           "gyro dropout", "gyro NaN", "encoder stuck", "controller SIGKILL", "estimator SIGKILL", "recorder",
@@ -32,7 +30,7 @@ MAGIC = b"\x89MCAP0\r\n"
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    import fault_study
+    from obm_control.apps import faults as fault_study
     base, span = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20")), int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
     did = base + (os.getpid() * 13 + 7) % span
     os.environ["ROS_DOMAIN_ID"] = str(did)
@@ -185,7 +183,7 @@ def test_controller_kill_zero_torque_from_the_trip_to_the_restart(study, bags):
     restarted controller's first command, and the bag holds every command the plant received but
     perhaps the dying controller's last one (SIGKILL can fall between its sends to the plant and to
     the recorder; then the bag's torques show it applied)."""
-    from fault_study import WATCHDOG
+    from obm_control.apps.faults import WATCHDOG
     row = _row(study, "controller SIGKILL")
     bag = bags[row["fault"]]
     tau = {k: np.asarray(m.effort[:2]) for k, m in bag["topics"]["/obm/ground_truth"]}

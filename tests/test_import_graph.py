@@ -113,6 +113,13 @@ def test_no_package_imports_a_higher_one():
     assert upward_imports(import_graph(ROOT)) == []
 
 
+def test_no_script_imports_another_script():
+    """scripts/ are shims of library modules: none imports a sibling."""
+    graph = import_graph(ROOT)
+    assert sorted((a, b) for a, bs in graph.items() if a.startswith("scripts.") for b in bs
+                  if b.startswith("scripts.")) == []
+
+
 def test_the_checks_find_a_circle_and_an_upward_import(tmp_path):
     """The same checks on a small tree that has both defects."""
     def write(rel: str, text: str) -> None:
@@ -126,6 +133,9 @@ def test_the_checks_find_a_circle_and_an_upward_import(tmp_path):
     write("ros2_ws/src/obm_control/obm_control/a.py", "from .b import x\n")
     write("ros2_ws/src/obm_control/obm_control/b.py", "def f():\n    from . import a\n")
     write("ros2_ws/src/obm_plant/obm_plant/p.py", "from obm_control.a import y\n")
+    write("scripts/s.py", "import t\n")
+    write("scripts/t.py", "")
     graph = import_graph(tmp_path)
     assert circles(graph) == [["obm_control.a", "obm_control.b"]]
     assert upward_imports(graph) == [("obm_plant.p", "obm_control.a")]
+    assert graph["scripts.s"] == {"scripts.t"}                   # a script importing a sibling is seen

@@ -284,7 +284,7 @@ def test_1khz_closed_loops_fine_encoders_all_nominal_scenarios():
 
 
 def test_set_controller_request_for_smc():
-    from set_controller import request_for
+    from obm_control.apps.controller_set import request_for
     assert request_for("SMC-RSSI-robust", None, None) == {"controller.type": "smc", "controller.design": "SMC-RSSI-robust"}
     assert request_for("smc", "SMC-I", None, 0.02) == {"controller.type": "smc", "controller.design": "SMC-I",
                                                        "controller.boundary_layer": 0.02}

@@ -1,6 +1,6 @@
 """Command arbitration (issue 14): an intruder in the rig's domain answers every sample first.
 
-The intruder (scripts/intruder.py) runs as its own process in the test's ROS domain; it copies each
+The intruder (obm intruder) runs as its own process in the test's ROS domain; it copies each
 sample's stamp, so only the plant's binding to its controller (obm_msgs_py.command_auth) keeps its
 commands out. Without the binding the same attack takes the rig over (the test can fail).
 """
@@ -87,7 +87,7 @@ def test_malformed_intruder_run_finishes_and_bag_stays_analysable(tmp_path, doma
     bag = tmp_path / f"{mode}.mcap"
     intruder = Intruder(domain_id, mode, subscribers=0 if mode == "wrong-type" else 2)
     from obm_control.graph import run_graph
-    from run_rig import print_summary
+    from obm_control.apps.rig import format_summary
     # the plant starts once the intruder is matched both ways (a message of another type never matches)
     need = {} if mode == "wrong-type" else dict(require_subscribers={"/obm/joint_states": 3},
                                                  require_publishers={"/obm/joint_command": 2})
@@ -95,7 +95,7 @@ def test_malformed_intruder_run_finishes_and_bag_stays_analysable(tmp_path, doma
         m = run_graph(duration=2.0, bag=str(bag), mode="realtime", domain_id=domain_id, **need)
     finally:
         sent = intruder.stop()
-    print_summary(m)                                        # the run's summary survives the foreign messages
+    print(format_summary(m))                                     # the run's summary survives the foreign messages
     assert sent["sent"] > 100 or mode == "wrong-type", sent
     assert m["samples"] + m["overruns"] == 201 and m["rmse"] < 1.0
     assert m["peak_torque"][0] < 0.2                    # the intruder's limits (0.2625 N m) never applied

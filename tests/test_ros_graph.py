@@ -68,6 +68,15 @@ def payloads(path, skip=("/diagnostics",)):
     return out
 
 
+def _replay_bag_module():
+    """scripts/replay_bag.py, the bag player (a script, not a library module), loaded by its path."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("replay_bag", ROOT / "scripts" / "replay_bag.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_lockstep_single_process_equals_headless_and_is_deterministic(tmp_path, domain_id):
     from obm_control.graph import run_graph
     ref = headless(None, duration=12.0)
@@ -124,7 +133,7 @@ def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
 
 def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
     from obm_control.graph import run_graph
-    from set_controller import set_parameters
+    from obm_control.apps.controller_set import set_parameters
 
     results = {}
 
@@ -368,7 +377,7 @@ def test_analyze_bag_equals_run_and_replay_reruns_estimator(tmp_path, domain_id,
     from obm_msgs_py import convert, topics
     from obm_msgs_py.nodeutil import make_executor, overrides
     from obm_msgs_py.qos import subscription_qos
-    from replay_bag import replay
+    replay = _replay_bag_module().replay
     est = EstimatorNode(context=ctx, parameter_overrides=overrides({}))
     got = []
     # the loop's own queue depth (1000 > 301): the estimator may answer a burst of queued gyro samples
@@ -412,7 +421,7 @@ def _flushed_status(bag, name):
 
 
 def test_set_controller_cli_against_a_running_rig(tmp_path, domain_id):
-    """scripts/set_controller.py from another process: accepted swap, rejected unknown law."""
+    """obm controller set (scripts/set_controller.py) from another process: accepted swap, rejected unknown law."""
     import json
 
     from obm_msgs_py.bag import flushed_count

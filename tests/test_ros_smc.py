@@ -49,7 +49,7 @@ def test_lockstep_1khz_smc_equals_headless(tmp_path, domain_id):
 
 def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
     from obm_control.graph import run_graph
-    from set_controller import set_parameters
+    from obm_control.apps.controller_set import set_parameters
     path = _scenario_file(tmp_path, "attitude_global_double", Ts=0.001, duration=8.0, resolution_deg=0.0018)
     steps, results = [], {}
 

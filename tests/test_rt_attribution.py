@@ -1,9 +1,8 @@
-"""scripts/rt_attribution.py: an overrun is the host's when the bare-loop probe stalled at the same
-moment; scripts/host_jitter.py: the probe's own accounting."""
+"""obm rt attribution: an overrun is the host's when the bare-loop probe stalled at the same moment;
+obm host jitter: the probe's own accounting."""
 import numpy as np
 
-import host_jitter
-import rt_attribution
+from obm_control.apps import host_jitter, rt_attribution
 
 TS = 0.01
 

@@ -1,5 +1,5 @@
 """Chapter-6 studies (obm_control.smc_study), the 1 kHz pipeline and the --sampling-period /
---torque-limit-scale options of scripts/simulate.py."""
+--torque-limit-scale options of obm simulate."""
 from __future__ import annotations
 
 import json
@@ -88,14 +88,14 @@ def test_simulate_cli_sampling_and_torque_scale_in_json_and_summary():
 def test_study_cli_bad_table():
     p = subprocess.run([sys.executable, str(ROOT / "scripts" / "smc_study.py"), "--table", "6.4"],
                        capture_output=True, text=True)
-    assert p.returncode == 2 and p.stderr.strip() == "smc_study.py: error: --table '6.4' is unknown; allowed: 6.3"
+    assert p.returncode == 2 and p.stderr.strip() == "obm smc study: error: --table '6.4' is unknown; allowed: 6.3"
 
 
 def test_run_rig_scenario_overrides_file():
     from obm_control.scenario import load_scenario
-    from run_rig import scenario_with_overrides
-    assert scenario_with_overrides("attitude_local_double", None, None) == ("attitude_local_double", None)
-    path, tmp = scenario_with_overrides("attitude_local_double", 0.001, 5.0)
+    from obm_control.apps.rig import scenario_with_overrides
+    assert scenario_with_overrides("attitude_local_double") == ("attitude_local_double", None)
+    path, tmp = scenario_with_overrides("attitude_local_double", Ts=0.001, torque_limit_scale=5.0)
     try:
         sc = load_scenario(path)
         assert (sc.name, sc.Ts, sc.torque_limit_scale, sc.problem) == ("attitude_local_double", 0.001, 5.0,

@@ -36,8 +36,7 @@ import yaml
 
 from obm_msgs_py.errors import UsageError
 
-from ..cli.args import run_main
-from .common import missing_module, section_main
+from .common import missing_module, section_entry
 
 PROG = "obm bench campaign"
 
@@ -143,8 +142,7 @@ def _kwargs(args) -> dict:
     return {"repeat": args.repeat}
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench, _arguments, _kwargs)
 
 
 if __name__ == "__main__":

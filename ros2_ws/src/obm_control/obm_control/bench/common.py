@@ -65,19 +65,23 @@ def ros_graph_lock():
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def section_main(prog: str, doc: str, bench, argv, add_arguments=None, bench_kwargs=None) -> int:
-    """The command line of one benchmark section: ``--quick``, ``--json`` and the section's own options
-    (``add_arguments(parser)``, passed to ``bench`` by ``bench_kwargs(args) -> dict``); prints the
-    figures as JSON or one ``key value`` line each."""
-    import json
-
+def section_parser(prog: str, doc: str, add_arguments=None):
+    """The parser of one benchmark section: ``--quick``, ``--json`` and ``add_arguments(parser)``'s."""
     from ..apps import flags
     ap = flags.parser_for(prog, doc)
     ap.add_argument("--quick", action="store_true", help="the same keys from tiny sizes (seconds, for the tests)")
     flags.add_json(ap)
     if add_arguments is not None:
         add_arguments(ap)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def section_main(prog: str, doc: str, bench, argv, add_arguments=None, bench_kwargs=None) -> int:
+    """The command line of one benchmark section (:func:`section_parser`): the options are passed to
+    ``bench`` by ``bench_kwargs(args) -> dict``; prints the figures as JSON or one ``key value`` line
+    each."""
+    import json
+    args = section_parser(prog, doc, add_arguments).parse_args(argv)
     res = bench(quick=args.quick, **(bench_kwargs(args) if bench_kwargs else {}))
     if args.json:
         print(json.dumps(res, indent=1))
@@ -85,3 +89,17 @@ def section_main(prog: str, doc: str, bench, argv, add_arguments=None, bench_kwa
         for k, v in res.items():
             print(f"{k:40s} {v}")
     return 0
+
+
+def section_entry(prog: str, doc: str, bench, add_arguments=None, bench_kwargs=None):
+    """(parser, main) of a benchmark section module: ``parser()`` builds its :func:`section_parser`,
+    ``main(argv=None) -> int`` runs :func:`section_main` with the project's one-line errors."""
+    from ..cli.args import run_main
+
+    def parser():
+        return section_parser(prog, doc, add_arguments)
+
+    def main(argv=None) -> int:
+        return run_main(lambda a: section_main(prog, doc, bench, a, add_arguments, bench_kwargs), argv, prog=prog)
+
+    return parser, main

@@ -24,8 +24,7 @@ import numpy as np
 
 from obm_estimation import make_estimator
 
-from ..cli.args import run_main
-from .common import section_main
+from .common import section_entry
 
 PROG = "obm bench estimation"
 
@@ -78,8 +77,7 @@ def bench(quick: bool = False) -> dict:
             "estimation_study_wall_s": round(study, 3)}
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a), argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench)
 
 
 if __name__ == "__main__":

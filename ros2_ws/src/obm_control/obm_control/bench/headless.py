@@ -21,8 +21,7 @@ from __future__ import annotations
 import sys
 import time
 
-from ..cli.args import run_main
-from .common import section_main
+from .common import section_entry
 
 PROG = "obm bench headless"
 
@@ -59,8 +58,7 @@ def bench(quick: bool = False) -> dict:
     }
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a), argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench)
 
 
 if __name__ == "__main__":

@@ -20,8 +20,7 @@ import time
 
 import numpy as np
 
-from ..cli.args import run_main
-from .common import section_main
+from .common import section_entry
 
 PROG = "obm bench hinf"
 
@@ -69,8 +68,7 @@ def bench(n_steps: int = 20000, quick: bool = False) -> dict:
     }
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a), argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench)
 
 
 if __name__ == "__main__":

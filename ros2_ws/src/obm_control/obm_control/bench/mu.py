@@ -27,8 +27,7 @@ import os
 import sys
 import time
 
-from ..cli.args import run_main
-from .common import section_main
+from .common import section_entry
 
 PROG = "obm bench mu"
 
@@ -91,8 +90,7 @@ def _kwargs(args) -> dict:
     return {}
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench, _arguments, _kwargs)
 
 
 if __name__ == "__main__":

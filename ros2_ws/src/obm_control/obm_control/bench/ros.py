@@ -66,8 +66,7 @@ from pathlib import Path
 
 from obm_msgs_py.errors import UsageError
 
-from ..cli.args import run_main
-from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_main
+from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_entry
 
 PROG = "obm bench ros"
 
@@ -161,8 +160,7 @@ def _kwargs(args) -> dict:
     return {"realtime_s": args.realtime_duration}
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench, _arguments, _kwargs)
 
 
 if __name__ == "__main__":

@@ -40,8 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli.args import run_main
-from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_main
+from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_entry
 
 PROG = "obm bench smc"
 
@@ -138,9 +137,7 @@ def _arguments(ap) -> None:
     ap.add_argument("--no-ros", action="store_true", help="headless figures only (no ROS graph runs)")
 
 
-def main(argv=None) -> int:
-    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, lambda args: {"ros": not args.no_ros}),
-                    argv, prog=PROG)
+parser, main = section_entry(PROG, __doc__, bench, _arguments, lambda args: {"ros": not args.no_ros})
 
 
 if __name__ == "__main__":

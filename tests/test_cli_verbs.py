@@ -1,0 +1,110 @@
+"""Every verb of the `obm` registry, as a user runs it (``python -m obm_control.cli``, no ROS graph):
+``--help`` exits 0 and shows the row's examples, one of them a real invocation; a bad invocation is
+exactly one line ``obm <verb>: error: <message>`` on stderr, nothing on stdout, exit status 2."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from obm_control.cli.registry import VERBS
+
+#: one bad invocation per verb and the message it must give (default: an unknown flag); where the
+#: verb checks a value itself, that check, named as the user typed it
+BAD = {
+    "simulate": (["--payload-width", "-3"], "--payload-width -3: must be between 0 and 10 mm"),
+    "rig": (["--resolution", "-1"], "--resolution -1: must be between 0 and 90 deg"),
+    "design": (["--only", "K99"], "--only K99: unknown controller(s); allowed: K11, "),
+    "robustness": (["--only", "K99"], "--only K99: unknown controller(s); allowed: "),
+    "estimate": (["--seeds", "0"], "--seeds 0: must be >= 1"),
+    "estimate bounds": (["--case", "Z9"], "argument --case: invalid choice: 'Z9'"),
+    "tune": (["F", "--F1", "90:20"], "--F1 90:20: need LO <= HI and STEP > 0"),
+    "sensitivity": (["--controller", "K99"], "--controller K99: unknown; allowed: "),
+    "campaign": (["robust", "--workers", "0"], "--workers 0: must be >= 1"),
+    "campaign plots": (["results"], "the following arguments are required: --out"),
+    "report": (["--ensemble", "4"], "--ensemble 4: a report's intervals need N >= 16"),
+    "smc study": (["--table", "6.4"], "--table '6.4' is unknown; allowed: 6.3"),
+    "smc stability": (["--set", "nope"], "allowed: nominal, robust, example"),
+    "faults": (["--domain-id", "999"], "--domain-id 999: must be between 0 and 232"),
+    "bench": (["--jobs", "0"], "--jobs 0: must be >= 1"),
+    "bench mu": (["--designs", "K9"], "--designs K9: unknown controller(s); allowed: K1b1, "),
+    "bench campaign": (["--repeat", "0"], "--repeat 0: must be >= 1"),
+    "bench ros": (["--realtime-duration", "0"], "--realtime-duration 0: must be > 0 s"),
+    "controller set": (["K22", "--timeout", "0"], "--timeout 0: must be > 0 s"),
+    "bag analyze": (["/no/such/bag.mcap"], "bag /no/such/bag.mcap does not exist"),
+    "bag play": (["/no/such/bag.mcap", "--rate", "-2"], "argument --rate: --rate '-2': a positive number or 'max'"),
+    "host jitter": (["--duration", "0"], "--duration 0 / --period 0.01: must be positive"),
+    "rt attribution": (["--runs", "0"], "--runs 0: must be >= 1"),
+    "under-load": ([], "no command given (obm under-load -- COMMAND ...)"),
+    "intruder": (["--mode", "polite"], "argument --mode: invalid choice: 'polite'"),
+    "topic echo": ([], "the following arguments are required: topic"),
+    "topic hz": ([], "the following arguments are required: topic"),
+    "param list": ([], "the following arguments are required: node"),
+    "param get": (["controller_node"], "the following arguments are required: name"),
+    "param set": (["controller_node", "base_source"], "the following arguments are required: value"),
+    "bag info": (["/no/such/bag.mcap"], "does not exist"),
+    "bag convert": (["/no/such/bag.mcap", "--to", "xlsx", "out"], "invalid choice: 'xlsx'"),
+}
+UNKNOWN_FLAG = (["--no-such-flag"], "unrecognized arguments: --no-such-flag")
+
+
+def obm(args):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    return subprocess.run([sys.executable, "-m", "obm_control.cli", *args], capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """{(verb, "help" | "bad"): CompletedProcess}, run a few at a time."""
+    jobs = {(v.name, "help"): [*v.words, "--help"] for v in VERBS}
+    jobs.update({(v.name, "bad"): [*v.words, *BAD.get(v.name, UNKNOWN_FLAG)[0]] for v in VERBS})
+    with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
+        futures = {k: pool.submit(obm, a) for k, a in jobs.items()}
+        return {k: f.result() for k, f in futures.items()}
+
+
+def test_every_bad_invocation_is_listed_for_a_verb():
+    assert set(BAD) <= {v.name for v in VERBS}
+
+
+@pytest.mark.parametrize("verb", VERBS, ids=[v.name for v in VERBS])
+def test_help_shows_a_real_example(runs, verb):
+    p = runs[(verb.name, "help")]
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("usage: ") and f"obm {verb.name}" in p.stdout.splitlines()[0] + p.stdout
+    block = p.stdout[p.stdout.index("examples:\n"):].splitlines()[1:]
+    examples = [x.strip() for x in block if x.startswith("  obm ")]
+    assert examples and examples == list(verb.examples), examples
+    assert any(e.startswith(f"obm {verb.name}") and "--help" not in e.split() for e in examples), examples
+
+
+@pytest.mark.parametrize("verb", VERBS, ids=[v.name for v in VERBS])
+def test_bad_invocation_is_one_line_with_status_2(runs, verb):
+    p = runs[(verb.name, "bad")]
+    _, needle = BAD.get(verb.name, UNKNOWN_FLAG)
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert p.stdout == "", p.stdout
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and p.stderr.endswith("\n"), p.stderr
+    assert lines[0].startswith(f"obm {verb.name}: error: ") and needle in lines[0], lines[0]
+
+
+def test_every_option_has_help_text():
+    """Each option of each module verb's parser says what it does."""
+    import argparse
+    import importlib
+    for v in VERBS:
+        if not v.module:
+            continue
+        mod = importlib.import_module(v.module)
+        make = getattr(mod, "parser", None)
+        if make is None:                      # a verb that passes its arguments on (bag play)
+            continue
+        for action in make()._actions:
+            if isinstance(action, argparse._HelpAction) or action.help == argparse.SUPPRESS:
+                continue
+            assert action.help, (v.name, action.option_strings or action.dest)
