@@ -122,7 +122,7 @@ def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
 
 def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
     from obm_control.graph import run_graph
-    from set_controller import set_parameters
+    from obm_control.apps.controller_set import set_parameters
 
     results = {}
 
@@ -410,7 +410,7 @@ def _flushed_status(bag, name):
 
 
 def test_set_controller_cli_against_a_running_rig(tmp_path, domain_id):
-    """scripts/set_controller.py from another process: accepted swap, rejected unknown law."""
+    """obm controller set (scripts/set_controller.py) from another process: accepted swap, rejected unknown law."""
     import json
 
     from obm_msgs_py.bag import flushed_count

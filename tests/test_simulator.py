@@ -6,7 +6,7 @@ import pytest
 from obm_control.laws import make_law
 from obm_control.laws.pid import PID
 from obm_control.runner import ENGINES, EngineError, SimulationError, simulate
-from obm_control.scenario import load_scenario
+from obm_plant.scenario import load_scenario
 
 TIMING = ("wall_time_s", "real_time_factor")
 
