@@ -35,7 +35,7 @@ BAD = {
     "bench ros": (["--realtime-duration", "0"], "--realtime-duration 0: must be > 0 s"),
     "controller set": (["K22", "--timeout", "0"], "--timeout 0: must be > 0 s"),
     "bag analyze": (["/no/such/bag.mcap"], "bag /no/such/bag.mcap does not exist"),
-    "bag play": (["/no/such/bag.mcap", "--rate", "-2"], "argument --rate: --rate '-2': a positive number or 'max'"),
+    "bag play": (["/no/such/bag.mcap", "--rate", "-2"], "argument -r/--rate: --rate '-2': a positive speed factor or 'max'"),
     "host jitter": (["--duration", "0"], "--duration 0 / --period 0.01: must be positive"),
     "rt attribution": (["--runs", "0"], "--runs 0: must be >= 1"),
     "under-load": ([], "no command given (obm under-load -- COMMAND ...)"),
@@ -46,7 +46,12 @@ BAD = {
     "param get": (["controller_node"], "the following arguments are required: name"),
     "param set": (["controller_node", "base_source"], "the following arguments are required: value"),
     "bag info": (["/no/such/bag.mcap"], "does not exist"),
-    "bag convert": (["/no/such/bag.mcap", "--to", "xlsx", "out"], "invalid choice: 'xlsx'"),
+    "bag export": (["/no/such/bag.mcap", "--to", "xlsx", "out"], "invalid choice: 'xlsx'"),
+    "bag recover": (["/no/such/bag.mcap"], "bag /no/such/bag.mcap does not exist"),
+    "bag reindex": (["/no/such/bag.mcap"], "bag /no/such/bag.mcap does not exist"),
+    "topic info": ([], "the following arguments are required: topic"),
+    "node info": ([], "the following arguments are required: node"),
+    "param dump": ([], "the following arguments are required: node"),
 }
 UNKNOWN_FLAG = (["--no-such-flag"], "unrecognized arguments: --no-such-flag")
 
