@@ -5,7 +5,7 @@ import os
 from pathlib import Path
 
 import pytest
-from rosdomain import release_all, reserve
+from rosdomain import held, release_from, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("OBM_CONFIG_DIR", str(ROOT / "config"))
@@ -19,11 +19,21 @@ def nominal():
     return load_rig_params()
 
 
-@pytest.fixture(autouse=True)
-def _release_ros_domains():
-    """Every ROS domain a test reserved (tests/rosdomain.py) is free again after it."""
+@pytest.fixture(autouse=True, scope="module")
+def _release_module_ros_domains():
+    """The ROS domains a module's fixtures reserved (tests/rosdomain.py) are free again after the
+    module (module fixtures are set up after this one, so they lie beyond the mark)."""
+    mark = held()
     yield
-    release_all()
+    release_from(mark)
+
+
+@pytest.fixture(autouse=True)
+def _release_ros_domains(_release_module_ros_domains):
+    """The ROS domains a test reserved are free again after it; a module fixture's stay held."""
+    mark = held()
+    yield
+    release_from(mark)
 
 
 @pytest.fixture

@@ -4,7 +4,9 @@ Two test sessions on one machine (two CI clones, or xdist workers) must never sh
 graph would answer the other's samples. :func:`reserve` takes an exclusive advisory lock (``flock``)
 on ``<tmp>/obm-test-domain-<id>.lock`` for the first free id in ``OBM_TEST_DOMAIN_BASE`` …
 ``+ OBM_TEST_DOMAIN_SPAN`` (default 20 … 89), starting from a hash of the caller's key; the conftest
-releases every reservation after each test, and the kernel drops them when the process exits.
+releases what a test reserved after it and what a module's fixtures reserved after the module (a
+module fixture may keep a graph running across its tests), and the kernel drops every lock when the
+process exits.
 The rig graph's own lock (``obm_control.graph.domain``) is another file, so a test that reserved a
 domain can start a graph on it.
 """
@@ -15,11 +17,12 @@ import os
 import tempfile
 import zlib
 
-_held: list[int] = []
+_held: list[int] = []          # lock file descriptors
+_ids: list[int] = []           # their domain ids
 
 
 def reserve(key: str = "") -> int:
-    """A free ROS domain id, held by this process until :func:`release_all`."""
+    """A free ROS domain id, held by this process until :func:`release_from` (or its exit)."""
     base = int(os.environ.get("OBM_TEST_DOMAIN_BASE", "20"))
     span = int(os.environ.get("OBM_TEST_DOMAIN_SPAN", "70"))
     lock_dir = os.environ.get("OBM_TEST_DOMAIN_LOCK_DIR", tempfile.gettempdir())
@@ -33,10 +36,26 @@ def reserve(key: str = "") -> int:
             os.close(fd)
             continue
         _held.append(fd)
+        _ids.append(did)
         return did
     raise RuntimeError(f"no free ROS domain in {base}…{base + span - 1}: every one is held by a test process")
 
 
-def release_all() -> None:
-    while _held:
+def held() -> int:
+    """How many reservations this process holds (a mark for :func:`release_from`)."""
+    return len(_held)
+
+
+def release_from(mark: int) -> None:
+    """Release the reservations made since ``held()`` returned ``mark``."""
+    while len(_held) > mark:
         os.close(_held.pop())
+        _ids.pop()
+
+
+def _held_ids() -> list[int]:
+    return list(_ids)
+
+
+def release_all() -> None:
+    release_from(0)

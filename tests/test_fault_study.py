@@ -27,6 +27,7 @@ FAULTS = ("none (clean run)", "commands dropped", "commands duplicated", "comman
           "disk full", "host clock jump")
 TS_NS = 10_000_000          # the default scenario's sampling period
 MAGIC = b"\x89MCAP0\r\n"
+DURATION = 6.0          # s, every row's run (the controller-kill row's: KILL_RUN_EXTRA longer)
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +35,7 @@ def study(tmp_path_factory):
     from obm_control.apps import faults as fault_study
     did = reserve("test_fault_study")
     os.environ["ROS_DOMAIN_ID"] = str(did)
-    return list(fault_study.rows(tmp_path_factory.mktemp("faults"), did, duration=6.0))
+    return list(fault_study.rows(tmp_path_factory.mktemp("faults"), did, duration=DURATION))
 
 
 def _recover(src: Path, dst: Path) -> Path:
@@ -110,7 +111,7 @@ def _injected(fault, bag) -> int | None:
     plant = _last_status(bag, "plant_node")
     if fault.startswith("gyro dropout"):      # the samples missing from /obm/gyro
         have = {k for k, _ in bag["topics"]["/obm/gyro"]}
-        missing = [k for k in range(601) if k not in have]
+        missing = [k for k in range(int(round(DURATION / 0.01)) + 1) if k not in have]
         assert missing == list(range(100, 150)), missing
         return len(missing)
     if fault.startswith("gyro NaN"):          # the NaN rates recorded, all in the window [1.0, 1.5) s
@@ -183,14 +184,15 @@ def test_controller_kill_zero_torque_from_the_trip_to_the_restart(study, bags):
     restarted controller's first command, and the bag holds every command the plant received but
     perhaps the dying controller's last one (SIGKILL can fall between its sends to the plant and to
     the recorder; then the bag's torques show it applied)."""
-    from obm_control.apps.faults import WATCHDOG
+    from obm_control.apps.faults import KILL_RUN_EXTRA, WATCHDOG
+    n = int(round((DURATION + KILL_RUN_EXTRA) / 0.01)) + 1     # samples of the controller-kill run
     row = _row(study, "controller SIGKILL")
     bag = bags[row["fault"]]
     tau = {k: np.asarray(m.effort[:2]) for k, m in bag["topics"]["/obm/ground_truth"]}
-    assert sorted(tau) == list(range(601))
+    assert sorted(tau) == list(range(n))
     answered = {k for k, _ in bag["topics"]["/obm/joint_command"]}
     recorded = next(k for k in sorted(answered) if all(j not in answered for j in range(k + 1, k + 1 + WATCHDOG)))
-    trip = next(k for k in range(recorded - 1, 601) if not np.any(tau[k]))      # the watchdog: zero torque
+    trip = next(k for k in range(recorded - 1, n) if not np.any(tau[k]))      # the watchdog: zero torque
     last = trip - WATCHDOG              # the plant's last command: recorded ± 1 (SIGKILL between two sends)
     assert abs(recorded - last) <= 1, (recorded, last)
     restart = min(k for k in answered if k > trip)
@@ -201,7 +203,7 @@ def test_controller_kill_zero_torque_from_the_trip_to_the_restart(study, bags):
         np.testing.assert_array_equal(tau[k], held, err_msg=f"sample {k}: a missed period holds the torque")
     for k in range(trip, restart):
         np.testing.assert_array_equal(tau[k], 0.0, err_msg=f"sample {k}: the watchdog holds zero torque")
-    assert restart < 600 and any(np.any(tau[k] != 0.0) for k in range(restart, 601))
+    assert restart < n - 1 and any(np.any(tau[k] != 0.0) for k in range(restart, n))
     plant = _last_status(bag, "plant_node")
     assert plant["finished"] == "true" and int(plant["commands_foreign"]) == 0
     taken = sum(int(plant[k]) for k in ("commands_accepted", "commands_rejected_nonfinite",

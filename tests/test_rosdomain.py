@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import rosdomain
 
 
@@ -18,6 +19,7 @@ def test_reservations_differ_and_skip_another_process(tmp_path, monkeypatch):
         "import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
         "fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); sys.stdin.read()"),
         str(tmp_path / "obm-test-domain-41.lock")], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    mark = rosdomain.held()
     try:
         assert holder.stdout.readline().strip() == "held"
         got = sorted(rosdomain.reserve("a") for _ in range(2))
@@ -27,10 +29,22 @@ def test_reservations_differ_and_skip_another_process(tmp_path, monkeypatch):
             raise AssertionError("a fourth reservation of three domains succeeded")
         except RuntimeError as exc:
             assert "no free ROS domain in 40…42" in str(exc)
-        rosdomain.release_all()
+        rosdomain.release_from(mark)
         assert sorted(rosdomain.reserve("b") for _ in range(2)) == [40, 42]
     finally:
-        rosdomain.release_all()
+        rosdomain.release_from(mark)
         holder.stdin.close()
         holder.wait(timeout=30)
     assert Path(tmp_path / "obm-test-domain-41.lock").exists()
+
+
+@pytest.fixture(scope="module")
+def module_domain():
+    """A module fixture's reservation (a graph kept running across the module's tests)."""
+    return rosdomain.reserve("module fixture"), rosdomain.held()
+
+
+@pytest.mark.parametrize("test", [1, 2])
+def test_a_module_fixture_keeps_its_domain_across_tests(module_domain, test):
+    did, count = module_domain
+    assert rosdomain.held() >= count and did in rosdomain._held_ids()

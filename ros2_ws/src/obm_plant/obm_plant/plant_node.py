@@ -133,6 +133,7 @@ class PlantNode(Node):
         self.pub_gyro = self._pub(topics.GYRO)
         self.pub_truth = self._pub(topics.GROUND_TRUTH)
         self.pub_diag = self._pub(topics.DIAGNOSTICS)
+        self.t_ns = -1                      # no sample published yet: a command now is stale
         self.sub_cmd = self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
                                                 self._on_command, subscription_qos(topics.JOINT_COMMAND))
         self._arrivals: list = []          # realtime: (arrival time [s], torque) within the current tick

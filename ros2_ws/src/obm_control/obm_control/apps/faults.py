@@ -158,7 +158,7 @@ def rows(tmp, domain_id, duration=8.0):
                int(st["encoder_stuck_samples"]) == window and m["rmse"] < 2 * c, m, "/obm/joint_states", n1, c,
                injected=int(st["encoder_stuck_samples"]))
 
-    yield from _kill_rows(tmp, domain_id, duration, c, n1, clean["bag"])
+    yield from _kill_rows(tmp, domain_id, duration, c, n1)
     yield _disk_full_row(tmp, domain_id, duration, c, n1)
     yield _clock_jump_row(tmp, domain_id, duration, c, n1)
 
@@ -223,6 +223,8 @@ def kill_sample_indices(tau, answered):
 
 
 RECOVERY = 50       # samples after the restart before "after recovery" (the error is back by then)
+KILL_RUN_EXTRA = 4.0   # s the controller-kill run goes on past the others: its RMSE after recovery is
+                       # over ≥ 4 s, since over ~1 s a quantised loop's RMSE is a draw of ±50 %
 
 
 def _window_rmse(bag, t0):
@@ -233,7 +235,19 @@ def _window_rmse(bag, t0):
     return window_metrics(r["scenario"].problem, r["true_params"], r["log"], (t0, r["scenario"].duration))["rmse"]
 
 
-def _kill_rows(tmp, domain_id, duration, c, n1, clean_bag):
+def _headless_window_rmse(duration, t0):
+    """The same RMSE of the fault-free run of the default scenario, headless (which a lockstep graph
+    reproduces exactly), ``duration`` s long."""
+    from obm_control.metrics import window_metrics
+    from obm_control.runner import simulate
+    from obm_plant.build import build_rig
+    from obm_plant.scenario import load_scenario
+    sc = load_scenario(None, duration=duration)
+    res = simulate(scenario=sc)
+    return window_metrics(sc.problem, build_rig(sc)[0], res.log, (t0, duration))["rmse"]
+
+
+def _kill_rows(tmp, domain_id, duration, c, n1):
     import numpy as np
 
     def kill_and_restart(graph):
@@ -246,8 +260,8 @@ def _kill_rows(tmp, domain_id, duration, c, n1, clean_bag):
         graph.restart_process("controller_node")
 
     # command timeout 1 s: the restart costs (restart wall time) / 1 s samples, a few whatever the load
-    m = _graph(tmp, "ctrl-kill", domain_id, duration, layout="multi-process", during_run=kill_and_restart,
-               timeout=TIMEOUT)
+    m = _graph(tmp, "ctrl-kill", domain_id, duration + KILL_RUN_EXTRA, layout="multi-process",
+               during_run=kill_and_restart, timeout=TIMEOUT)
     run, st = _plant_status(m["bag"])
     tau = _truth_tau(m["bag"])
     answered = run["sample_index"]["/obm/joint_command"]
@@ -268,7 +282,7 @@ def _kill_rows(tmp, domain_id, duration, c, n1, clean_bag):
     received = m["messages_received"].get("/obm/joint_command")
     # RMSE after recovery: from RECOVERY samples after the restart to the end, against the clean run's
     t_after = (restart + RECOVERY) * run["scenario"].Ts
-    after, clean_after = _window_rmse(m["bag"], t_after), _window_rmse(clean_bag, t_after)
+    after, clean_after = _window_rmse(m["bag"], t_after), _headless_window_rmse(duration + KILL_RUN_EXTRA, t_after)
     ok = m["watchdog_trips"] >= 1 and held_ok and restart < len(tau) and zero == restart - trip and stale == 0 \
         and int(st["commands_foreign"]) == 0 and st.get("finished") == "true" \
         and abs(recorded_last - last) <= 1 \

@@ -1,4 +1,4 @@
-"""The reproduction report (``scripts/report.py``): the monograph's result tables, generated.
+"""The reproduction report (``obm report``): the monograph's result tables, generated.
 
 Every table names the command that produced it and, for campaign tables, the rows: the Markdown
 shows the values, ``<table>.csv`` next to it lists (row, column, value, campaign, cell_id) for each
@@ -38,7 +38,7 @@ SCRIPTS = ROOT / "scripts"
 NOMINAL_WIDTH = 5.0
 NOMINAL_RES = 0.18
 
-#: the monograph's printed values (a copy of ../shared/book/book_values.json, committed for CI)
+#: the monograph's printed values for the book column (config/book/book_values.json)
 BOOK_FILE = ROOT / "config" / "book" / "book_values.json"
 #: docs/findings.md as linked from docs/results/README.md
 FINDINGS = "../findings.md"
@@ -256,7 +256,7 @@ def table_polytope(nominal, book: dict | None = None) -> Table:
     book = _book_or_default(book)
     u = inertia_uncertainty(nominal).as_dict()
     t = Table("table_4_1", "Table 4.1 — inertia uncertainty polytope (ΔI1, ΔI2, fit ε1, ε2)",
-              "scripts/robustness_report.py --json", ["quantity", "ours [–]", "book [–]", "ours/book [–]"],
+              "obm robustness --json", ["quantity", "ours [–]", "book [–]", "ours/book [–]"],
               note="ΔI = M_n⁻¹(M − M_n) [4.41] is dimensionless; ΔI1, ΔI2 at width 10 mm, q2 = 0° and 180° [4.42]; "
                    "ranges over widths 0–10 mm and q2 ∈ [0°, 180°].")
 
@@ -327,7 +327,7 @@ def nominal_gamma(d: dict) -> float | None:
 
 def table_gamma(designs: dict, book: dict | None = None) -> Table:
     book = _book_or_default(book)
-    t = Table("table_4_2", "Table 4.2 — γ of the H∞ and D–K designs", "scripts/design_controllers.py --json",
+    t = Table("table_4_2", "Table 4.2 — γ of the H∞ and D–K designs", "obm design --json",
               ["controller", "configuration", "base-motion model", "γ = ‖F_l(P, K)‖∞, Δ = 0 (recomputed) [–]",
                "book γ [–]", "ours/book [–]", "scaled ‖D F_l D⁻¹‖∞, D–K (design file) [–]", "γ_opt [–]",
                "γ bound (1 + margin)·γ_opt [–]"],
@@ -371,11 +371,11 @@ def table_mu(designs: dict, book: dict | None = None) -> Table:
     book = _book_or_default(book)
     sel = [(n, d) for n, d in designs.items() if isinstance(d.get("mu_upper"), (int, float))]
     if not sel:
-        return unavailable("table_4_3", "Table 4.3 — μ of the D–K designs", "scripts/design_controllers.py",
+        return unavailable("table_4_3", "Table 4.3 — μ of the D–K designs", "obm design",
                            "no design file in config/controllers/ carries a `mu_upper` key (the D–K / μ designs "
                            "K1bjred, K2bjred write it).")
     t = Table("table_4_3", "Table 4.3 — μ of the D–K designs (upper/lower bound)",
-              "scripts/design_controllers.py (D–K designs)",
+              "obm design (D–K designs)",
               ["controller", "μ upper [–]", "μ lower [–]", "book μ [–]", "ours/book (μ upper) [–]"],
               note="Peak μ over the refined [4.88] grid of the design's own structure (Paug1b for K1bj, Paug2b "
                    "for K2bj), δ treated as complex (docs/mu.md).")
@@ -392,7 +392,7 @@ def table_mu(designs: dict, book: dict | None = None) -> Table:
 def table_orders(designs: dict, book: dict | None = None) -> Table:
     book = _book_or_default(book)
     orders = book.get("orders_table_4_4") or {}
-    t = Table("table_4_4", "Table 4.4 — controller orders", "scripts/design_controllers.py --json",
+    t = Table("table_4_4", "Table 4.4 — controller orders", "obm design --json",
               ["controller", "order [states]", "book order [states]", "ours/book [–]",
                "fast modes residualised [count]", "order before balanced truncation [states]"],
               note="Order of the stored continuous controller, after residualising modes faster than π/Ts; "
@@ -546,10 +546,10 @@ def muc_table(key, title, command, data: dict, book: dict | None = None) -> Tabl
 
 
 def table_muc(book: dict | None = None) -> Table:
-    cmd = "scripts/robustness_report.py --muc --json"
+    cmd = "obm robustness --muc --json"
     if "--muc" not in _help("robustness_report.py"):
         return unavailable("table_4_7", "Tables 4.7–4.9 — μc of the closed loops", cmd,
-                           "`scripts/robustness_report.py` has no `--muc` option yet (μ analysis of the closed loops).")
+                           "`obm robustness` has no `--muc` option yet (μ analysis of the closed loops).")
     try:
         data = _run_json([str(SCRIPTS / "robustness_report.py"), "--muc", "--json"])
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
@@ -562,11 +562,11 @@ def table_muc(book: dict | None = None) -> Table:
 
 
 def table_smc() -> Table:
-    cmd = f"scripts/smc_study.py --table 6.3 --ensemble {SMC_ENSEMBLE} --json"
+    cmd = f"obm smc study --table 6.3 --ensemble {SMC_ENSEMBLE} --json"
     h = _help("smc_study.py")
     if not h or "--table" not in h:
         return unavailable("table_6_3", "Table 6.3 — sliding-mode controllers", cmd,
-                           "`scripts/smc_study.py` with `--table 6.3 --json` does not exist yet (SMC laws).")
+                           "`obm smc study` with `--table 6.3 --json` does not exist yet (SMC laws).")
     try:
         data = _run_json([str(SCRIPTS / "smc_study.py"), "--table", "6.3", "--ensemble", str(SMC_ENSEMBLE), "--json"])
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
@@ -580,10 +580,10 @@ ESTIMATION_SEEDS = 16      # seeds (ship phases and gyro noise) per chapter-7 ca
 
 
 def table_estimation() -> Table:
-    cmd = f"scripts/estimation_study.py --seeds {ESTIMATION_SEEDS} --json"
+    cmd = f"obm estimate --seeds {ESTIMATION_SEEDS} --json"
     title = "Chapter 7 — base-angle estimator RMSE per period [deg]"
     if not (SCRIPTS / "estimation_study.py").is_file():
-        return unavailable("table_7", title, cmd, "`scripts/estimation_study.py` does not exist.")
+        return unavailable("table_7", title, cmd, "`obm estimate` does not exist.")
     try:
         data = _run_json([str(SCRIPTS / "estimation_study.py"), "--seeds", str(ESTIMATION_SEEDS), "--json"])
     except (RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:
@@ -741,7 +741,7 @@ def table_nominal(rows, campaign: str, key: str, title: str, problems, book: dic
         u = next(r["rmse_unit"] for r in sel if r["problem"] == p)
         header += [f"{problem_label(p)}: {what} [{u}]", f"{problem_label(p)}: book [{u}]",
                    f"{problem_label(p)}: ours/book [–]"]
-    t = Table(key, title, f"scripts/campaign.py {campaign}", header)
+    t = Table(key, title, f"obm campaign {campaign}", header)
     na_pid = "the monograph gives PID on the double-frequency base only (its Table 5.2)."
     na = "not in the monograph's Tables 5.1–5.2."
     from_52 = "from the monograph's Table 5.2 (double-frequency base)."
@@ -800,7 +800,7 @@ def table_robust(rows, campaign: str) -> Table:
     ens, mixed = any(s.n for s in stats), any(s.n for s in stats) and not all(s.n for s in stats)
     unit = _unit_header(r.get("rmse_unit", "") for r in sel)
     t = Table("table_robust", "Robustness — worst-case and mean RMSE over payload widths 0–10 mm",
-              f"scripts/campaign.py {campaign}; scripts/campaign_plots.py <out> --out DIR",
+              f"obm campaign {campaign}; obm campaign plots <out> --out DIR",
               ["problem", "controller", f"worst-case {'RMSE median [p05–p95]' if ens else 'RMSE'} [{unit}]",
                f"mean RMSE{' of the medians' if ens else ''} [{unit}]", "unit",
                "worst case at: base motion, payload width [mm]", "cells [count]"])
@@ -833,7 +833,7 @@ def table_resolution(rows, campaign: str, oscillation: str = "double") -> Table:
     unit = _unit_header(r.get("rmse_unit", "") for r in sel)
     what = "RMSE median [p05–p95]" if ens else "RMSE"
     t = Table("table_5_2_7", "§5.2.7 — encoder resolution study (RMSE at 5 mm, double oscillation)",
-              f"scripts/campaign.py {campaign}",
+              f"obm campaign {campaign}",
               ["problem", "controller", "unit",
                *(f"{'ideal encoder (0°)' if x == 0 else f'{x:g}° encoders'}: {what} [{unit}]" for x in res)])
     groups = []
@@ -870,7 +870,7 @@ def table_tune(tune_dir: Path) -> list:
         rows = [r for r in ok_rows(read_table(fdir)) if r.get("F1") is not None]
         best = min(rows, key=lambda r: r["rmse"])
         t = Table("table_F", "F search [4.62] — direct search of the state feedback F",
-                  "scripts/tune.py F --plot DIR",
+                  "obm tune F --plot DIR",
                   ["controller", "scenario", "F1 [s⁻²]", "F2 [s⁻¹]", "‖e_s‖_F [deg]", "designs flown [count]"],
                   note="Cost ‖e_s‖_F = RMSE·√802 over the steady-state samples (as design_controllers.py --search-F). "
                        f"The design file config/controllers/{best['controller']}.json has F = "
@@ -880,7 +880,7 @@ def table_tune(tune_dir: Path) -> list:
         t.cites.append(("best", "cost", v, "tune F", best["cell_id"]))
         out.append(t)
     else:
-        out.append(unavailable("table_F", "F search [4.62]", "scripts/tune.py F --plot DIR",
+        out.append(unavailable("table_F", "F search [4.62]", "obm tune F --plot DIR",
                                f"no stored F search in {_shown(fdir)} (run the command, then rerun the report). "
                                + TUNE_CAVEAT))
     if (pdir / "results.parquet").is_file():
@@ -888,7 +888,7 @@ def table_tune(tune_dir: Path) -> list:
         best = min(rows, key=lambda r: r["rmse"])
         g = json.loads(best["controller.gains"])
         t = Table("table_pid", "PID gains (§8) — optimised on attitude-global, double frequency",
-                  "scripts/tune.py pid --plot DIR", ["gain", "joint 1", "joint 2", "unit"],
+                  "obm tune pid --plot DIR", ["gain", "joint 1", "joint 2", "unit"],
                   note=f"Best of {len(rows)} stored runs: ‖e_s‖_F = {best['rmse'] * 802 ** 0.5:.4f} deg "
                        f"(RMSE {best['rmse']:.4f} {best['rmse_unit']}).")
         for k in ("FP", "FD", "FI"):
@@ -896,7 +896,7 @@ def table_tune(tune_dir: Path) -> list:
         t.cites.append(("best", "rmse", f4(best["rmse"]), "tune pid", best["cell_id"]))
         out.append(t)
     else:
-        out.append(unavailable("table_pid", "PID gains (§8)", "scripts/tune.py pid --plot DIR",
+        out.append(unavailable("table_pid", "PID gains (§8)", "obm tune pid --plot DIR",
                                f"no stored PID search in {_shown(pdir)} (run the command, then rerun the report). "
                                + TUNE_CAVEAT))
     return out
@@ -922,7 +922,7 @@ def _design_F(name: str) -> str:
 # ------------------------------------------------------------------ the report
 def render(tables, intro: str = "") -> str:
     head = ["# Results of the obm project (generated)", "",
-            "Generated by `scripts/report.py`; do not edit by hand — rerun it. Every table names its command; "
+            "Generated by `obm report`; do not edit by hand — rerun it. Every table names its command; "
             "campaign tables list the cell_id of each entry in the CSV next to this file.", "",
             "Book columns: the monograph's printed value (`config/book/book_values.json`) and the ratio ours/book "
             f"beside each cell of Tables 4.1–4.4, 4.7–4.9, 5.1 and 5.2; every ratio outside "
