@@ -45,7 +45,7 @@ test-ros-load: setup     # the ROS integration tests with a CPU burner on every 
 	$(PY) -m obm_control.apps.under_load -- $(PY) -m pytest -q $(ROS_TESTS)
 
 bench: setup
-	$(PY) -m obm_control.apps.bench
+	$(PY) -m obm_control.bench.suite
 
 designs: setup
 	$(PY) -m obm_control.apps.design

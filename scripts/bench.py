@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""``obm bench``: see obm_control.apps.bench (`obm bench --help`)."""
-from obm_control.apps.bench import main
+"""``obm bench``: see obm_control.bench.suite (`obm bench --help`)."""
+from obm_control.bench.suite import main
 
 raise SystemExit(main())

@@ -83,9 +83,9 @@ def problems(out: dict, keys: dict[str, str]) -> list[str]:
 
 
 def test_every_bench_script_documents_its_keys():
-    from obm_control.apps import bench
+    from obm_control.bench import suite as bench
     from obm_control.bench import common, headless, smc
-    assert sorted(p.name for p in BENCH_DIR.glob("*.py") if p.name not in ("__init__.py", "common.py")) \
+    assert sorted(p.name for p in BENCH_DIR.glob("*.py") if p.name not in ("__init__.py", "common.py", "suite.py")) \
         == sorted(BENCHES)
     assert {f"{m.rpartition('.')[2]}.py" for m in bench.SECTIONS.values()} == set(BENCHES)
     keys = promised()
@@ -137,7 +137,7 @@ def test_the_check_fails_a_renamed_or_broken_key():
 def quick_bench():
     domain = reserve("test_bench")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    p = subprocess.run([sys.executable, "-m", "obm_control.apps.bench", "--quick", "--json"], capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "obm_control.bench.suite", "--quick", "--json"], capture_output=True,
                        text=True, env=env, cwd=ROOT, timeout=540)
     return p
 

@@ -70,7 +70,7 @@ VERBS: tuple[Verb, ...] = (
     Verb(("faults",), "fault-injection study on a running graph", A + "faults",
          examples=("obm faults --duration 6", "obm faults --json --plot figs/")),
     # ---- benchmarks ----------------------------------------------------------------------------
-    Verb(("bench",), "every benchmark, each section in a fresh process", A + "bench", section=BENCH,
+    Verb(("bench",), "every benchmark, each section in a fresh process", B + "suite", section=BENCH,
          examples=("obm bench", "obm bench --json --skip ros mu", "obm bench --quick")),
     Verb(("bench", "headless"), "headless runner, batch and integrator figures", B + "headless", section=BENCH,
          examples=("obm bench headless --quick",)),

@@ -37,9 +37,9 @@ from pathlib import Path
 
 from obm_msgs_py.errors import UsageError
 
-from ..bench.common import ros_domain
+from .common import ros_domain
 from ..cli.args import run_main
-from . import flags
+from ..apps import flags
 
 PROG = "obm bench"
 #: section -> module; the order of the output
@@ -56,7 +56,7 @@ def _section_process(name: str, quick: bool) -> tuple[dict | None, str | None, f
     """(figures, error, wall time) of one section run in a fresh process (stderr passes through)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "section.json"
-        cmd = [sys.executable, "-m", "obm_control.apps.bench", "--section", name, "--section-out", str(out)]
+        cmd = [sys.executable, "-m", "obm_control.bench.suite", "--section", name, "--section-out", str(out)]
         env = dict(os.environ, ROS_DOMAIN_ID=ros_domain())        # one domain for every section
         try:                                # its prints go to stderr: stdout is the figures' alone
             sink = sys.stderr.fileno()
