@@ -30,8 +30,8 @@ run: setup
 run-headless: setup
 	$(PY) -m obm_control.apps.simulate $(SCENARIO)
 
-# one pytest worker per core; a file's tests stay on one worker (its module fixtures run once)
-PYTEST_PAR := -n auto --dist loadfile
+# one pytest worker per core; the ROS-graph tests on one of them, a file's tests together (tests/conftest.py)
+PYTEST_PAR := -n auto --dist loadgroup
 
 test: setup
 	$(PY) -m pytest -q $(PYTEST_PAR) tests

@@ -68,5 +68,9 @@ def pytest_collection_modifyitems(config, items):
         name = Path(str(item.fspath)).name
         if name in ROS_GRAPH_FILES:
             item.add_marker(pytest.mark.ros_graph)
+        # make test (pytest-xdist, --dist loadgroup): the ROS graphs one after another on one worker, so a
+        # loaded machine gives them no more competition than the other worker's tests; a file's other
+        # tests stay together (their module fixtures run once)
+        item.add_marker(pytest.mark.xdist_group("ros_graph" if name in ROS_GRAPH_FILES else name))
         if any(f"{name}::{item.name}".startswith(s) for s in SLOW_TESTS):
             item.add_marker(pytest.mark.slow)

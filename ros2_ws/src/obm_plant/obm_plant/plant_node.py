@@ -51,6 +51,10 @@ PARAMS = (
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
     Param("require_subscribers", ["/obm/joint_states:1"],
           "start when these 'topic:count' subscriber counts are reached (or after start_timeout)"),
+    Param("require_matched", [""],
+          "and sample 0 waits until this node's own publishers have matched these 'topic:count' "
+          "subscriptions (the writer has paired with them, so every sample from the first reaches them; "
+          "the graph count can run ahead of the pairing)"),
     Param("autostart", True, "start by itself when require_subscribers is met; if false, wait for 'start'"),
     Param("start", False, "set true (parameter service) to start a plant with autostart false"),
     Param("start_timeout", 10.0, "wall-clock wait for the required subscribers [s]", lo=0.0, hi=600.0),
@@ -157,6 +161,19 @@ class PlantNode(Node):
                 return False
         return True
 
+    def _outputs_matched(self) -> bool:
+        """Every 'topic:count' of require_matched paired with this node's writer of that topic."""
+        own = {topics.JOINT_STATES: self.pub_joint, topics.GYRO: self.pub_gyro, topics.GROUND_TRUTH: self.pub_truth}
+        for item in self.cfg["require_matched"]:
+            if not item:
+                continue
+            name, _, count = item.rpartition(":")
+            if name not in own:
+                raise ValueError(f"require_matched: {name} is not published by plant_node; allowed: {', '.join(own)}")
+            if own[name].get_subscription_count() < int(count):
+                return False
+        return True
+
     def _try_start(self) -> None:
         now = time.monotonic()
         if not self.cfg["autostart"]:
@@ -166,7 +183,8 @@ class PlantNode(Node):
             if not self._ready():
                 self.get_logger().warning("starting without all required subscribers")
             self._ready_since = now
-        if self._ready_since is not None and now - self._ready_since >= self.cfg["settle_time"]:
+        if self._ready_since is not None and now - self._ready_since >= self.cfg["settle_time"] \
+                and self._outputs_matched():
             if not self.lockstep:
                 sys.setswitchinterval(self.cfg["switch_interval"])
                 if self.cfg["gc_freeze"]:       # before t0: a full collection takes tens of ms

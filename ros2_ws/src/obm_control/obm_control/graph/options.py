@@ -97,7 +97,14 @@ def node_parameters(opts: GraphOptions, scenario_file: Path) -> dict:
             vals["use_sim_time"] = True
         out[name] = vals
     # the plant starts when run() has seen every publisher matched (handshake.StartHandshake.ready)
-    out["plant_node"].update(mode=opts.mode, autostart=False)
+    # and sample 0 waits until the plant's writers have paired with the controller's, the estimator's
+    # and the recorder's subscriptions (else, on a loaded machine, sample 0 can reach none of them)
+    matched = {topics.JOINT_STATES: 2, topics.GYRO: 2, topics.GROUND_TRUTH: 1}
+    for t, n in opts.require_subscribers.items():      # extra subscribers the run waits for (tests)
+        if t in matched:
+            matched[t] = max(matched[t], int(n))
+    out["plant_node"].update(mode=opts.mode, autostart=False,
+                             require_matched=[f"{t}:{n}" for t, n in matched.items()])
     if opts.command_timeout is not None:
         out["plant_node"]["command_timeout"] = float(opts.command_timeout)
     # a controller (re)started mid-run answers only once its writers have paired with the plant's
