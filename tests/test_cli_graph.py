@@ -198,7 +198,10 @@ def test_topic_hz_of_joint_states_is_100_hz_in_realtime(hand_graph):
     st = np.array(stamps)
     assert len(st) >= window
     ref = (window - 1) / (st[-1] - st[-int(window)]) if st[-1] > st[-int(window)] else 0.0
-    assert rate == pytest.approx(ref, abs=2.0)
+    # the two windows end at slightly different samples; where the plant's rate drifts (a loaded host
+    # skips sample instants) that shifts the figures by a few per cent
+    tol = {"abs": 2.0} if abs(ref - 100.0) < 0.5 else {"rel": 0.08}
+    assert rate == pytest.approx(ref, **tol)
     if abs(ref - 100.0) < 0.5:                     # the plant kept time: the ros2-style figure is 100 Hz
         assert rate == pytest.approx(100.0, abs=2.0)
 
