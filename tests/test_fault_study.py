@@ -26,13 +26,6 @@ FAULTS = ("none (clean run)", "commands dropped", "commands duplicated", "comman
           "gyro dropout", "gyro NaN", "encoder stuck", "controller SIGKILL", "estimator SIGKILL", "recorder",
           "disk full", "host clock jump")
 TS_NS = 10_000_000          # the default scenario's sampling period
-#: a known defect, not fixed: the restarted controller answers once its writers have paired with the
-#: plant's and the recorder's readers (writer side), but the recorder's reader can pair with the new
-#: writer later; a volatile reader then loses the first commands the plant already applied, so the bag
-#: lacks them (1 run in 4 on fresh clones, idle or busy). Fix: a wait on the recorder's side (or a
-#: transient-local command topic for the recorder).
-RESTART_GAP = pytest.mark.xfail(reason="the recorder's reader can pair with a restarted controller's writer "
-                                "after the plant took its first commands (known defect)", strict=False)
 MAGIC = b"\x89MCAP0\r\n"
 DURATION = 6.0          # s, every row's run (the controller-kill row's: KILL_RUN_EXTRA longer)
 
@@ -165,8 +158,7 @@ def _foreign_traffic(bag, path) -> dict:
     return out
 
 
-@pytest.mark.parametrize("fault", [pytest.param(f, marks=RESTART_GAP) if f == "controller SIGKILL" else f
-                                   for f in FAULTS])
+@pytest.mark.parametrize("fault", FAULTS)
 def test_fault_row(study, bags, fault):
     row = _row(study, fault)
     bag = bags[row["fault"]]
@@ -186,7 +178,6 @@ def test_every_fault_ran(study, bags):
     assert disk["injected"] > 0                # received by the recorder but not in the file
 
 
-@RESTART_GAP
 def test_controller_kill_zero_torque_from_the_trip_to_the_restart(study, bags):
     """From the bag alone: the torque held at the kill (non-zero: the base is rolling) stays for the
     missed periods before the watchdog, is zero on every sample from the watchdog's trip to the

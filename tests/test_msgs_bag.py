@@ -469,6 +469,41 @@ def spin_until(executor, cond, timeout=10.0):
     return True
 
 
+def test_recorder_pairing_late_gets_what_the_writer_sent_before_and_a_loop_reader_does_not(tmp_path, ros_context):
+    """The restarted-controller case, made deterministic: a command writer publishes before any reader
+    exists (as a writer does whose readers pair late); the recorder's reader, created afterwards,
+    gets every one of those commands (transient-local history), the plant's kind of reader none
+    (volatile: a loop never answers a writer's past); what follows reaches both."""
+    n_before, n_after = 30, 5
+    node = rclpy.create_node(f"obm_late_reader_{uuid.uuid4().hex[:8]}", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    writer = bag.BagWriter(tmp_path / "late.mcap")
+    loop_got, recorder = [], None
+    try:
+        pub = node.create_publisher(JointState, topics.JOINT_COMMAND, qos.publisher_qos(topics.JOINT_COMMAND))
+        for k in range(n_before):
+            pub.publish(cv.make_command(k * PERIOD, [0.001 * k, 0.0]))
+        node.create_subscription(JointState, topics.JOINT_COMMAND, loop_got.append,
+                                 qos.subscription_qos(topics.JOINT_COMMAND))
+        recorder = bag.BagRecorder(node, [(topics.JOINT_COMMAND, "sensor_msgs/msg/JointState")], writer)
+        assert spin_until(executor, lambda: pub.get_subscription_count() >= 2), "no discovery"
+        assert spin_until(executor, lambda: recorder.total >= n_before), recorder.counts
+        for k in range(n_before, n_before + n_after):
+            pub.publish(cv.make_command(k * PERIOD, [0.001 * k, 0.0]))
+        assert spin_until(executor, lambda: recorder.total == n_before + n_after and len(loop_got) == n_after), \
+            (recorder.counts, len(loop_got))
+    finally:
+        if recorder is not None:
+            recorder.stop()
+        executor.shutdown()
+        node.destroy_node()
+        writer.close()
+    assert [m.header.stamp.nanosec for m in loop_got] == [k * PERIOD for k in range(n_before, n_before + n_after)]
+    with bag.BagReader(tmp_path / "late.mcap") as r:
+        assert [m.log_time_ns for m in r.messages()] == [k * PERIOD for k in range(n_before + n_after)]
+
+
 def test_live_recorder_records_all_messages(tmp_path, ros_context):
     n = 40
     topic = f"/obm_test_{os.getpid()}_{uuid.uuid4().hex[:8]}/joint_states"

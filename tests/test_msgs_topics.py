@@ -85,7 +85,9 @@ def test_sample_topics_reliable_keep_last():
         p = qos.publisher_qos(name)
         assert isinstance(p, QoSProfile)
         assert p.history == HistoryPolicy.KEEP_LAST
-        assert p.durability == DurabilityPolicy.VOLATILE
+        # the sample writers keep their history for a late recorder; the rest are volatile
+        assert p.durability == (DurabilityPolicy.TRANSIENT_LOCAL if spec.qos == "sample"
+                                else DurabilityPolicy.VOLATILE)
         if name == topics.CLOCK:
             assert p.reliability == ReliabilityPolicy.BEST_EFFORT and p.depth == 1
         else:
@@ -98,10 +100,14 @@ def test_subscriptions_and_recorder_match_publishers():
     for name in topics.TOPICS:
         pub, sub, rec = qos.publisher_qos(name), qos.subscription_qos(name), qos.recorder_qos(name)
         for p in (sub, rec):
-            # a RELIABLE subscription would not match a BEST_EFFORT publisher
+            # a RELIABLE subscription would not match a BEST_EFFORT publisher, nor a TRANSIENT_LOCAL
+            # one a VOLATILE publisher
             assert not (p.reliability == ReliabilityPolicy.RELIABLE
                         and pub.reliability == ReliabilityPolicy.BEST_EFFORT)
-            assert p.durability == pub.durability
+            assert not (p.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                        and pub.durability == DurabilityPolicy.VOLATILE)
+        assert sub.durability == DurabilityPolicy.VOLATILE      # a loop reader never sees a writer's past
+        assert rec.durability == pub.durability                 # the recorder gets what a writer holds
         assert rec.depth >= qos.RECORDER_DEPTH
 
 
@@ -119,7 +125,7 @@ GOLDEN_SAMPLE_YAML = """\
 - history: keep_last
   depth: 1000
   reliability: reliable
-  durability: volatile
+  durability: transient_local
   deadline:
     sec: 0
     nsec: 0

@@ -6,18 +6,26 @@ the module keeps no profile instances around).
 Classes (see :data:`obm_msgs_py.topics.TopicSpec.qos`):
 
 ``sample``       the lockstep data path (joint states, gyro, ground truth, command, base estimate,
-                 reference): RELIABLE, VOLATILE, KEEP_LAST depth :data:`SAMPLE_DEPTH` (1000).  In
+                 reference): RELIABLE, KEEP_LAST depth :data:`SAMPLE_DEPTH` (1000); the writer
+                 TRANSIENT_LOCAL, the loop's readers VOLATILE, the recorder's TRANSIENT_LOCAL.  In
                  lockstep at most one or two samples per topic are in flight, so the control loop
                  never needs the depth; it is there so that a lagging subscriber that does not gate
                  the loop (the recorder) can fall up to 100 periods behind before reliable
-                 keep-last overwrites anything it has not acknowledged.
+                 keep-last overwrites anything it has not acknowledged.  Durability: a VOLATILE
+                 reader gets only what a writer sends after the *reader* has paired with it, which
+                 the writer cannot observe (its matched count is its own side of the pairing); a
+                 restarted controller's first commands could reach the plant and not the recorder.
+                 A TRANSIENT_LOCAL writer keeps its history for late readers, so the recorder's
+                 TRANSIENT_LOCAL reader gets every sample the writer holds whenever it pairs, while
+                 the loop's VOLATILE readers (compatible: a writer may offer more than is asked)
+                 never see a writer's past (a restarted controller answers no stale sample).
 ``diagnostics``  RELIABLE, VOLATILE, KEEP_LAST 10.
 ``clock``        ROS convention (rclcpp ``ClockQoS``, rclpy ``TimeSource``): BEST_EFFORT, VOLATILE,
                  KEEP_LAST 1.  Samples carry their own stamps, so nothing depends on every /clock
                  message arriving.
 
-Subscriptions use :func:`subscription_qos` (same reliability/durability as the publisher, so they
-always match); the recorder uses :func:`recorder_qos` (deeper queue).
+Subscriptions use :func:`subscription_qos` (same reliability as the publisher, VOLATILE: they
+always match); the recorder uses :func:`recorder_qos` (the publisher's durability, deeper queue).
 
 YAML: :func:`qos_profiles_to_yaml` writes the string rosbag2 Jazzy stores in an MCAP channel's
 ``offered_qos_profiles`` metadata (``rosbag2_storage::serialize_rclcpp_qos_vector``, metadata
@@ -57,7 +65,7 @@ def qos_for_class(qos_class: str) -> QoSProfile:
     if qos_class == "sample":
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
                           reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     if qos_class == "diagnostics":
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DIAGNOSTICS_DEPTH,
                           reliability=ReliabilityPolicy.RELIABLE,
@@ -75,20 +83,25 @@ def publisher_qos(topic_name: str) -> QoSProfile:
 
 
 def subscription_qos(topic_name: str) -> QoSProfile:
-    """Profile a (loop) subscriber uses: same policies as the publisher."""
-    return qos_for_class(_topic(topic_name).qos)
+    """Profile a (loop) subscriber uses: the publisher's policies but VOLATILE (a late reader gets
+    nothing the writer sent before the pairing)."""
+    p = qos_for_class(_topic(topic_name).qos)
+    p.durability = DurabilityPolicy.VOLATILE
+    return p
 
 
 def recorder_qos(topic_name: str) -> QoSProfile:
-    """Profile the recorder subscribes with: publisher-compatible, deep KEEP_LAST queue.
+    """Profile the recorder subscribes with: the publisher's policies (TRANSIENT_LOCAL on the sample
+    topics: it gets the history a writer holds when the two pair late), deep KEEP_LAST queue.
 
     Unknown (non-OBM) topics get RELIABLE/VOLATILE, which matches reliable publishers only;
     pass an explicit profile to the recorder for anything else.
     """
     if topic_name in TOPICS:
-        p = subscription_qos(topic_name)
+        p = publisher_qos(topic_name)
     else:
         p = qos_for_class("sample")
+        p.durability = DurabilityPolicy.VOLATILE
     p.history = HistoryPolicy.KEEP_LAST
     p.depth = max(p.depth, RECORDER_DEPTH)
     return p
