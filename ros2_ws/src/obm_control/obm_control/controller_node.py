@@ -235,7 +235,8 @@ class ControllerNode(Node):
         """True once every required subscriber of this node's outputs is seen in the graph
         (require_subscribers) and matched by this node's own writer (require_matched); checked
         until then. Only the writer's match guarantees delivery: a sample published before the
-        writer has paired with a volatile reader is never sent to it."""
+        writer has paired with a volatile reader is never sent to it (the recorder's reader is
+        transient-local, obm_msgs_py.qos, so it also gets what it paired too late for)."""
         if not self._matched:
             self._matched = all(self.count_subscribers(name) >= n for name, n in self._required) and all(
                 self._own_publishers[name].get_subscription_count() >= n for name, n in self._required_matched)
