@@ -30,7 +30,7 @@ run: setup
 run-headless: setup
 	$(PY) -m obm_control.apps.simulate $(SCENARIO)
 
-# one pytest worker per core; the ROS-graph tests on one of them, a file's tests together (tests/conftest.py)
+# one pytest worker per core; a file's tests together, the ROS-graph files in two groups (tests/conftest.py)
 PYTEST_PAR := -n auto --dist loadgroup
 
 test: setup

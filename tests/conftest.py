@@ -54,6 +54,14 @@ def node_ctx(monkeypatch, request):
 ROS_GRAPH_FILES = {"test_ros_graph.py", "test_ros_smc.py", "test_replay_bag.py", "test_rig_intruder.py",
                    "test_fault_study.py", "test_cli_graph.py", "test_msgs_network.py", "test_msgs_bag_rosbags.py",
                    "test_ros_ensemble.py", "test_cli_graph_info.py"}
+#: make test's xdist groups of the ROS-graph files (seconds on a loaded 2-core machine, `--durations`):
+#: the fault study 165, the intruder 100, replay 32, rosbags 19, network 15 | the CLI on a graph 156,
+#: the graph 60, graph info 21, SMC graph 21, ensemble 9
+ROS_GROUP = {**dict.fromkeys(("test_fault_study.py", "test_rig_intruder.py", "test_replay_bag.py",
+                              "test_msgs_bag_rosbags.py", "test_msgs_network.py"), "ros_graph_a"),
+             **dict.fromkeys(("test_cli_graph.py", "test_ros_graph.py", "test_cli_graph_info.py",
+                              "test_ros_smc.py", "test_ros_ensemble.py"), "ros_graph_b")}
+assert set(ROS_GROUP) == ROS_GRAPH_FILES
 #: single tests of more than ~10 s on an idle 2-core machine (in `make test`, not in `make test-fast`)
 SLOW_TESTS = ("test_msgs_bag_metadata.py::test_metadata_yaml_round_trips_any_string",
               "test_law_smc.py::test_1khz_closed_loops_fine_encoders_all_nominal_scenarios",
@@ -68,9 +76,8 @@ def pytest_collection_modifyitems(config, items):
         name = Path(str(item.fspath)).name
         if name in ROS_GRAPH_FILES:
             item.add_marker(pytest.mark.ros_graph)
-        # make test (pytest-xdist, --dist loadgroup): the ROS graphs one after another on one worker, so a
-        # loaded machine gives them no more competition than the other worker's tests; a file's other
-        # tests stay together (their module fixtures run once)
-        item.add_marker(pytest.mark.xdist_group("ros_graph" if name in ROS_GRAPH_FILES else name))
+        # make test (pytest-xdist, --dist loadgroup): a file's tests together (their module fixtures run
+        # once); the ROS-graph files in two groups of about equal time, so at most two graphs run at once
+        item.add_marker(pytest.mark.xdist_group(ROS_GROUP.get(name, name)))
         if any(f"{name}::{item.name}".startswith(s) for s in SLOW_TESTS):
             item.add_marker(pytest.mark.slow)

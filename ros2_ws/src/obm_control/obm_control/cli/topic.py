@@ -60,11 +60,16 @@ def topic_type(node, topic: str, timeout: float) -> str:
 
 def matching_qos(node, topic: str, depth: int = 10):
     """A subscription QoS compatible with every discovered publisher (ros2cli's choose_qos rule):
-    reliable / transient local only if all publishers offer it."""
+    reliable / transient local only if all publishers offer it. OBM's sample topics excepted: their
+    writers keep 1000 samples for a late recorder (obm_msgs_py.qos), which echo and hz must not
+    replay as if live."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from obm_msgs_py.topics import TOPICS
     infos = node.get_publishers_info_by_topic(topic)
     reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-    latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    history_for_recorders = topic in TOPICS and TOPICS[topic].qos == "sample"
+    latched = bool(infos) and not history_for_recorders and all(
+        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
