@@ -16,14 +16,21 @@ def build_rig(scenario, nominal: RigParams | None = None, base_motion=None):
 
     Returns ``(true_params, plant, gyro, tau_max)``; the plant carries the scenario's payload, base
     motion, encoder resolution and zero offsets, initial state, integrator substeps and torque limits
-    (motor limits × scale). ``base_motion``: this scenario's base motion when already built (runs
+    (motor limits × scale). A scenario of rig profile ``lab`` gets a :class:`obm_plant.lab.LabPlant`
+    (the hardware effects of its rig file); ``ideal`` (the default) today's :class:`Plant`. ``base_motion``: this scenario's base motion when already built (runs
     that share the oscillation block, onset and duration share it; a ship roll takes ~0.2 s to build).
     """
     nominal = nominal or load_rig_params()
     true_params = with_payload(nominal, scenario.payload_width_mm)
     base = make_scenario_base_motion(scenario) if base_motion is None else base_motion
-    plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res,
-                  q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
+    if getattr(scenario, "rig_profile", "ideal") == "lab":
+        from .lab import LabPlant, noise_seed, resolve_lab
+        cfg = resolve_lab(scenario.rig)
+        plant = LabPlant(true_params, base, cfg, noise_seed=noise_seed(scenario, cfg), substeps=scenario.substeps,
+                         encoder_res=scenario.encoder_res, q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
+    else:
+        plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res,
+                      q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
     g = scenario.gyro
     gyro = RateGyro(scenario.gyro_sigma, seed=int(g.get("seed", 1)), bias=math.radians(g.get("bias_deg_s", 0.0)),
                     drift=math.radians(g.get("drift_deg_s_sqrt_s", 0.0)))

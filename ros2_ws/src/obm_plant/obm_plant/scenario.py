@@ -52,6 +52,7 @@ class Scenario:
     perturbation: dict = field(default_factory=dict)   # encoder offsets, initial state (only the keys set)
     torque_limit_scale: float = 1.0
     rmse_window: tuple | None = None   # [t0, t1] s of the steady-state RMSE (None: the metric's default)
+    rig: dict = field(default_factory=dict)   # the rig block as given ({} : profile ideal), obm_plant.lab
     description: str = ""
     source: str = ""            # YAML text the scenario was read from (recorded into bags)
 
@@ -81,6 +82,11 @@ class Scenario:
         return float(a), float(b)
 
     @property
+    def rig_profile(self) -> str:
+        """'ideal' (today's rig) or 'lab' (:mod:`obm_plant.lab`)."""
+        return str(self.rig.get("profile", "ideal"))
+
+    @property
     def gyro_sigma(self) -> float:
         return math.radians(float(self.gyro.get("sigma_deg_s", 8.0)))
 
@@ -95,7 +101,8 @@ class Scenario:
                 "estimator": dict(self.estimator), "integrator": {"substeps": self.substeps},
                 "torque_limit_scale": self.torque_limit_scale,
                 **({"perturbation": dict(self.perturbation)} if self.perturbation else {}),
-                **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {})}
+                **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {}),
+                **({"rig": dict(self.rig)} if self.rig else {})}
 
 
 def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
@@ -118,6 +125,7 @@ def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
         perturbation=f.perturbation.model_dump(exclude_unset=True),
         torque_limit_scale=f.torque_limit_scale,
         rmse_window=tuple(f.rmse_window) if f.rmse_window is not None else None,
+        rig=f.rig.model_dump(exclude_none=True) if "rig" in f.model_fields_set else {},
         description=f.description,
         source=source,
     )
@@ -152,7 +160,7 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
                   controller: str | None = None, payload_width_mm: float | None = None,
                   resolution_deg: float | None = None, duration: float | None = None,
                   base_source: str | None = None, Ts: float | None = None,
-                  torque_limit_scale: float | None = None) -> Scenario:
+                  torque_limit_scale: float | None = None, rig_profile: str | None = None) -> Scenario:
     """Read a scenario, apply the overrides and validate every block.
 
     Parameters
@@ -166,6 +174,8 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
         Overrides of the scenario keys ``controller.name`` (a law other than the file's replaces the
         whole controller block), ``payload_width_mm``, ``sensors.encoder_resolution_deg``,
         ``duration``, ``base_source``, ``Ts`` and ``torque_limit_scale``; None keeps the file's.
+    rig_profile : {"ideal", "lab"}, optional
+        Override of ``rig.profile`` (``ideal`` drops the file's ``rig.effects``; ``lab`` keeps them).
 
     Raises
     ------
@@ -192,6 +202,10 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
                            ("base_source", base_source), ("Ts", Ts), ("torque_limit_scale", torque_limit_scale)):
             if value is not None:
                 data[key] = value
+        if rig_profile is not None:
+            rig = data.get("rig")
+            rig = dict(rig) if isinstance(rig, Mapping) and rig_profile != "ideal" else {}
+            data["rig"] = {**rig, "profile": rig_profile}
     f = validate(ScenarioFile, data, "scenario", ScenarioError)
     return _scenario(f, name, text if source is None else source)
 

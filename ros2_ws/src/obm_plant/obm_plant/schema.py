@@ -237,6 +237,86 @@ class IntegratorBlock(StrictModel):
     substeps: Annotated[int, Field(ge=1, le=10000)] = 2                # RK4 steps per Ts
 
 
+
+# ----------------------------------------------------------------------------- rig profile (issue 20)
+RIG_PROFILES = ("ideal", "lab")
+PosPair = Annotated[list[Annotated[float, Field(ge=0.0, le=1e6)]], Field(min_length=2, max_length=2)]
+
+
+class FrictionEffect(StrictModel):
+    """LuGre joint friction (:mod:`obm_plant.effects.friction`); absent keys: the rig file's."""
+
+    enabled: bool | None = None
+    coulomb_Nm: PosPair | None = None
+    breakaway_Nm: PosPair | None = None
+    stribeck_rad_s: PosPair | None = None
+    bristle_stiffness_Nm_rad: PosPair | None = None
+    bristle_damping_Nms_rad: PosPair | None = None
+    viscous_Nms_rad: PosPair | None = None
+
+
+class MotorEffect(StrictModel):
+    """Current-loop lag, torque-constant error, I²t foldback (:mod:`obm_plant.effects.motor`)."""
+
+    enabled: bool | None = None
+    bandwidth_hz: PosPair | None = None
+    torque_constant_ratio: Annotated[list[Annotated[float, Field(gt=0.0, le=10.0)]],
+                                     Field(min_length=2, max_length=2)] | None = None
+    i2t: bool | None = None
+    continuous_Nm: PosPair | None = None
+    peak_Nm: PosPair | None = None
+    t_peak_s: Annotated[float, Field(gt=0.0, le=1e6)] | None = None
+
+
+class DelayEffect(StrictModel):
+    """The loop's input/output delay (:mod:`obm_plant.effects.delay`)."""
+
+    enabled: bool | None = None
+    fraction: Annotated[float, Field(ge=0.0, le=1.0)] | None = None       # of Ts
+
+
+class EncoderNoiseEffect(StrictModel):
+    """Encoder edge noise (:mod:`obm_plant.effects.encoder_noise`)."""
+
+    enabled: bool | None = None
+    sigma_quanta: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
+    seed: Seed | None = None                 # default: drawn from the gyro seed (ensembles vary it)
+
+
+class ComplianceEffect(StrictModel):
+    """Link-2 two-mass joint (:mod:`obm_plant.effects.compliance`)."""
+
+    enabled: bool | None = None
+    stiffness_Nm_rad: Annotated[float, Field(gt=0.0, le=1e6)] | None = None
+    damping_Nms_rad: Annotated[float, Field(ge=0.0, le=1e6)] | None = None
+    motor_inertia_kgm2: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
+    encoder: Literal["motor", "link"] | None = None
+
+
+class EffectsBlock(StrictModel):
+    """``rig.effects``: per effect ``true``/``false`` (switch) or a mapping of values overriding the rig file."""
+
+    friction: bool | FrictionEffect | None = None
+    motor: bool | MotorEffect | None = None
+    delay: bool | DelayEffect | None = None
+    encoder_noise: bool | EncoderNoiseEffect | None = None
+    compliance: bool | ComplianceEffect | None = None
+
+
+class RigBlock(StrictModel):
+    """``rig:``: ``profile: ideal`` (today's rig, the default) or ``lab`` (the hardware effects of
+    ``file``, default ``config/rigs/lab.yaml``, with ``effects`` overriding it)."""
+
+    profile: Literal[RIG_PROFILES] = "ideal"                               # type: ignore[valid-type]
+    file: Annotated[str, Field(min_length=1)] | None = None
+    effects: EffectsBlock | None = None
+
+    @model_validator(mode="after")
+    def _lab_only(self):
+        if self.profile == "ideal" and (self.effects is not None or self.file is not None):
+            raise ValueError("'effects' and 'file' apply to profile 'lab' only; allowed with 'ideal': profile")
+        return self
+
 # ----------------------------------------------------------------------------- the file
 class ScenarioFile(StrictModel):
     """A scenario file. Add top-level keys here (see the module docstring)."""
@@ -256,6 +336,7 @@ class ScenarioFile(StrictModel):
     perturbation: PerturbationBlock = PerturbationBlock()
     torque_limit_scale: Annotated[float, Field(gt=0.0, le=1e3)] = 1.0
     rmse_window: Pair | None = None            # [t0, t1] s of the steady-state RMSE, 0 ≤ t0 < t1
+    rig: RigBlock = RigBlock()                 # rig profile: ideal (default) | lab (issue 20)
 
     @model_validator(mode="before")
     @classmethod
