@@ -15,7 +15,9 @@ The base is prescribed (assumption A2), so the gyro readings and the base estima
 depend on the loop: they are computed before the kernel runs, by the gyro's seeded sequence and the
 estimator's own streaming code (``estimator.run``), any method (``proposed``, ``resonant``).
 
-Covered: PID [5.1]–[5.2], the H∞ laws [4.32] + [4.62] + [4.89] (per joint and 2×2 ``mimo``),
+Covered: both rig profiles (``lab``: the plant step is :func:`obm_plant.lab.k_lab_interval`, the encoder
+jitter of :mod:`obm_plant.effects.encoder_noise` is drawn before the kernel runs, as the gyro's is);
+PID [5.1]–[5.2], the H∞ laws [4.32] + [4.62] + [4.89] (per joint and 2×2 ``mimo``),
 SMC-RSSI (every parameter set, any boundary layer) and SMC-I [6.3]–[6.19]; base from the encoder or an
 estimator; any gyro. A law without ``compiled_state`` (or one returning None: a subclass) is not
 covered; a run the kernel cannot finish (non-finite torque or state) returns None, and
@@ -32,6 +34,7 @@ import numba as nb
 import numpy as np
 
 from obm_plant.integrator import k_rk4_interval
+from obm_plant.lab import LabPlant, k_lab_interval
 from obm_plant.params import RigParams, load_rig_params
 from obm_plant.build import make_scenario_base_motion
 
@@ -71,7 +74,8 @@ def _filtered(t, initial, ts, val, m, T):
 
 @nb.njit(cache=True)
 def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_init, ref_ts, ref_val, ref_m, T,
-          ik, law, pn, gains, st, x2, Ad, Bd, Cd, Dd, F1, F2, phi, local, tau_max, x0, enc_off, enc_prev, rec):
+          ik, law, pn, gains, st, x2, Ad, Bd, Cd, Dd, F1, F2, phi, local, tau_max, x0, enc_off, enc_prev, rec,
+          lab, S, lp, nd, noise, W, menc):
     """Samples k0 … n of a run into rows of ``rec`` (the runner's record, :func:`~obm_control.runner.new_record`).
 
     ``p``: packed true parameters; ``QB``, ``DQB``, ``DDQB``: base stages (PlantSide); ``est``: the
@@ -95,7 +99,12 @@ def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_i
     for k in range(k0, n + 1):
         t = k * Ts
         qb = QB[k, 0]
-        if offset:
+        if lab:
+            a0, a1, a2 = qb + ob, x[0] + o1, (S[8] if menc else x[1]) + o2
+            if noise:
+                a0, a1, a2 = a0 + W[k, 0], a1 + W[k, 1], a2 + W[k, 2]
+            e0, e1_, e2_ = _quantize(a0, res), _quantize(a1, res), _quantize(a2, res)
+        elif offset:
             e0, e1_, e2_ = _quantize(qb + ob, res), _quantize(x[0] + o1, res), _quantize(x[1] + o2, res)
         else:
             e0, e1_, e2_ = _quantize(qb, res), _quantize(x[0], res), _quantize(x[1], res)
@@ -158,9 +167,14 @@ def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_i
         row[16], row[17] = g1, g2
         row[18], row[19], row[20], row[21] = tau1, tau2, u1, u2
         if k < n:
-            x = k_rk4_interval(p, x, tau1, tau2, QB[k], DQB[k], DDQB[k], h, nsub)
-            if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
-                return k
+            if lab:
+                x = k_lab_interval(p, x, S, lp, nd, tau1, tau2, QB[k], DQB[k], DDQB[k], h, nsub)
+                if not math.isfinite(x[0] + x[1] + x[2] + x[3] + S.sum()):
+                    return k
+            else:
+                x = k_rk4_interval(p, x, tau1, tau2, QB[k], DQB[k], DDQB[k], h, nsub)
+                if not math.isfinite(x[0] + x[1] + x[2] + x[3]):
+                    return k
     return OK
 
 
@@ -219,11 +233,12 @@ def gyro_readings(gyro, dqb: np.ndarray, Ts: float, k0: int) -> np.ndarray:
 _BASE: dict = {}
 _BASE_CACHE = 8          # base motions kept (a 160 s ship roll at 1 kHz: ~20 MB of stages)
 _EMPTY1 = np.zeros(0)
+_EMPTY2 = np.zeros((0, 3))
 
 
 def _base_key(scenario) -> tuple:
     return (json.dumps(scenario.oscillation, sort_keys=True), scenario.onset, scenario.duration, scenario.Ts,
-            scenario.n_steps, scenario.substeps)
+            scenario.n_steps, scenario.substeps, json.dumps(getattr(scenario, "rig", {}), sort_keys=True))
 
 
 def _prepare(scenario, nominal: RigParams, law):
@@ -282,12 +297,21 @@ def run_compiled(run, rec: np.ndarray) -> bool:
         QBC = DQBC = _EMPTY1
     plant, ctrl = run.plant, run.ctrl
     init, ts, val, m = _reference_arrays(sc.problem)
+    lab = isinstance(plant, LabPlant)
+    if lab:
+        S, lp, nd, menc = plant.S, plant.lp, plant.nd, plant.motor_encoder
+        noise = plant.edge is not None
+        W = np.zeros((n + 1, 3))
+        if noise:
+            W[1:] = (plant.edge.sigma * plant.encoder_res) * plant.edge.take(n)
+    else:
+        S, lp, nd, menc, noise, W = _EMPTY1, _EMPTY1, 0, False, False, _EMPTY2
     status = k_run(plant.p, plant.nsub, Ts, 1, n, float(plant.encoder_res), QB, DQB, DDQB, run.estimator is not None,
                    QBC, DQBC, PROBLEM_CODE[sc.problem], init, ts, val, m, T_FILTER, _ik_constants(ctrl.params),
                    LAW_CODE[cl.kind], cl.p, cl.gains, cl.state, cl.state2, cl.Ad, cl.Bd, cl.Cd, cl.Dd,
                    float(cl.F1), float(cl.F2), float(cl.phi), bool(cl.local), np.asarray(run.tau_max, dtype=float),
                    plant.x, np.array(plant.encoder_offset, dtype=float), np.array(ctrl.enc_diff.prev, dtype=float),
-                   rec)
+                   rec, lab, S, lp, nd, noise, W, menc)
     return status == OK
 
 

@@ -39,16 +39,13 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None, engine: st
         metrics (wall times aside); a run the kernel stops (a non-finite state or torque) is rerun
         per sample, which raises :class:`SimulationError` with the sample's message.
         ``SimResult.engine`` says which engine produced the result. With the compiled engine ``law``
-        is advanced by the first sample only. A scenario of rig profile ``lab`` runs per sample
-        (its plant step is one compiled kernel, :func:`obm_plant.lab.k_lab_interval`).
+        is advanced by the first sample only. Both rig profiles (``ideal``, ``lab``) are covered by
+        both engines.
     """
     if engine not in ENGINES:
         raise EngineError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     nominal = nominal or load_rig_params()
-    if engine == "compiled" and getattr(scenario, "rig_profile", "ideal") != "ideal":
-        raise EngineError(f"engine 'compiled' does not cover rig profile {scenario.rig_profile!r} yet; "
-                          "allowed: engine 'auto' or 'python'")
-    if engine != "python" and getattr(scenario, "rig_profile", "ideal") == "ideal":
+    if engine != "python":
         from .fast import simulate_fast
         res = simulate_fast(scenario=scenario, nominal=nominal, law=law, require=engine == "compiled")
         if res is not None:

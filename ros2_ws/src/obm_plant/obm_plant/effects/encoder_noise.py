@@ -38,6 +38,18 @@ class EdgeNoise:
         """The next n jitter triples w (qb, q1, q2), N(0, 1) (blocks of the same sequence)."""
         return self.rng.standard_normal((n, 3))
 
+    def take(self, n: int) -> np.ndarray:
+        """The next n triples (n, 3), the same values n calls of :meth:`next` would give."""
+        rows = [self._buf[self._i:]]
+        have = len(rows[0])
+        while have < n:
+            self._buf, self._i = self.draws(self.BLOCK), 0
+            rows.append(self._buf)
+            have += self.BLOCK
+        out = np.concatenate(rows)[:n]
+        self._i = len(self._buf) - (have - n)
+        return out
+
     def next(self) -> tuple:
         if self._i >= len(self._buf):
             self._buf, self._i = self.draws(self.BLOCK), 0
