@@ -10,6 +10,7 @@ same spelling, meaning, units and help text wherever it applies.
 ``--sampling-period``  control/measurement period Ts [s]
 ``--torque-limit-scale`` multiplier of the motor torque limits (a study setting)
 ``--estimator-method`` base estimator method (obm_estimation.METHODS)
+``--rig-profile``      rig profile: ideal (today's rig) or lab (hardware effects, config/rigs/lab.yaml)
 ``--workers``          worker processes, >= 1 (default: one per core)
 ``--seed``             first random seed, >= 0
 ``--domain-id``        ROS_DOMAIN_ID of the graph, 0..232 (default: the environment's)
@@ -124,9 +125,16 @@ def add_estimator_method(p: argparse.ArgumentParser) -> None:
                    help="base estimator method (keeps the scenario's estimator block if it names the same method)")
 
 
-def add_scenario_overrides(p: argparse.ArgumentParser, *, duration: bool = True) -> None:
+def add_rig_profile(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--rig-profile", choices=("ideal", "lab"),
+                   help="rig profile: ideal (today's rig) or lab (hardware effects of config/rigs/lab.yaml); "
+                        "default: the scenario's rig block (ideal)")
+
+
+def add_scenario_overrides(p: argparse.ArgumentParser, *, duration: bool = True, rig_profile: bool = False) -> None:
     """The scenario flags every run verb takes: controller, payload width, resolution, duration, base
-    source, sampling period, torque-limit scale, estimator method."""
+    source, sampling period, torque-limit scale, estimator method (and, where the verb's plant
+    supports it, ``--rig-profile``)."""
     add_controller(p)
     p.add_argument("--payload-width", type=float, metavar="MM", help="payload width [mm], 0..10")
     p.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg] (the rig's: 0.18)")
@@ -137,6 +145,8 @@ def add_scenario_overrides(p: argparse.ArgumentParser, *, duration: bool = True)
     p.add_argument("--torque-limit-scale", type=float, metavar="X",
                    help="multiply the motor torque limits (study setting)")
     add_estimator_method(p)
+    if rig_profile:
+        add_rig_profile(p)
 
 
 # ---------------------------------------------------------------------------------- checks
@@ -185,7 +195,8 @@ def scenario_overrides(args) -> dict:
     return {"controller": getattr(args, "controller", None), "payload_width_mm": checked.get("payload_width"),
             "resolution_deg": checked.get("resolution"), "duration": checked.get("duration"),
             "base_source": getattr(args, "base_source", None), "Ts": checked.get("sampling_period"),
-            "torque_limit_scale": checked.get("torque_limit_scale")}
+            "torque_limit_scale": checked.get("torque_limit_scale"),
+            **({"rig_profile": args.rig_profile} if getattr(args, "rig_profile", None) is not None else {})}
 
 
 def with_estimator_method(sc, method: str | None):

@@ -2,12 +2,14 @@
 
     obm simulate [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG] [--duration S]
                  [--base-source encoder|estimator] [--sampling-period S] [--torque-limit-scale X]
-                 [--estimator-method proposed|resonant] [--ensemble N [--seed S]] [--json] [--plot DIR]
+                 [--estimator-method proposed|resonant] [--rig-profile ideal|lab] [--ensemble N [--seed S]]
+                 [--json] [--plot DIR]
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
-attitude_global_double). ``--ensemble N`` also runs N perturbed copies of the scenario
+attitude_global_double). ``--rig-profile lab`` runs the lab rig (hardware effects of
+config/rigs/lab.yaml, docs/lab.md; the scenario's ``rig.effects`` apply). ``--ensemble N`` also runs N perturbed copies of the scenario
 (:mod:`obm_control.ensemble`: encoder zero offsets within 1e-3 quantum, initial angles within 1e-9
-rad, gyro seeds) and reports rmse_median, rmse_p05, rmse_p95, rmse_min, rmse_max beside the
+rad, gyro seeds; with the lab profile also the encoder edge-noise seed) and reports rmse_median, rmse_p05, rmse_p95, rmse_min, rmse_max beside the
 unperturbed rmse: the quantised loop is chaotic, one run is one draw (docs/findings.md).
 """
 from __future__ import annotations
@@ -31,6 +33,9 @@ def run(*, scenario, ensemble: int | None = None, seed: int = 0, plot: str | Non
     sc = scenario
     res = simulate(scenario=sc)
     m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
+    if sc.rig_profile != "ideal":
+        m["rig_profile"] = sc.rig_profile
+        m["rig_status"] = _rig_status(sc)
     if ensemble is not None:
         from obm_control.runner import simulate_any
         from obm_control.ensemble import EnsembleSpec, run as run_ensemble
@@ -45,9 +50,16 @@ def run(*, scenario, ensemble: int | None = None, seed: int = 0, plot: str | Non
     return m
 
 
+def _rig_status(sc) -> dict:
+    """The lab rig's effects as resolved (values and provenance) for the JSON output."""
+    from obm_plant.lab import resolve_lab
+    return resolve_lab(sc.rig).as_dict()
+
+
 def format_text(sc, m: dict) -> str:
+    rig = "" if sc.rig_profile == "ideal" else f", rig {sc.rig_profile}"
     lines = [f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']} from {sc.base_source}, payload "
-             f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s)",
+             f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s{rig})",
              f"controller  {m['controller']}"]
     if sc.torque_limit_scale != 1.0:
         lines.append(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
@@ -76,7 +88,7 @@ def format_text(sc, m: dict) -> str:
 def parser():
     ap = flags.parser_for(PROG, __doc__)
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
-    flags.add_scenario_overrides(ap)
+    flags.add_scenario_overrides(ap, rig_profile=True)
     ap.add_argument("--ensemble", type=int, metavar="N", help="also run N perturbed copies and report the RMSE spread")
     flags.add_seed(ap, help="seed of the ensemble's draws, >= 0 (default 0)")
     flags.add_json(ap)
