@@ -9,15 +9,15 @@ substeps: 10                 # RK4 sub-steps per Ts in the lab profile (h = 1 ms
 effects:
   friction:                  # LuGre stick-slip (obm_plant.effects.friction)
     enabled: true
-    coulomb_Nm: [2.0e-3, 0.4e-3]
-    breakaway_Nm: [3.0e-3, 0.6e-3]
+    coulomb_Nm: [0.8218e-3, 0.1644e-3]     # 0.4109 x the datasheet-class [2.0e-3, 0.4e-3] (calibrated scale)
+    breakaway_Nm: [1.2327e-3, 0.2465e-3]   # 0.4109 x [3.0e-3, 0.6e-3]
     stribeck_rad_s: [0.05, 0.05]
     bristle_stiffness_Nm_rad: [30.0, 6.0]
     bristle_damping_Nms_rad: [0.08, 0.015]
     viscous_Nms_rad: [0.0, 0.0]   # extra to D1, D2 of Table 3.1 (already in [2.1])
     provenance:
-      coulomb_Nm: datasheet          # brush + bearing friction of 90 W / 4.5 W DC motors (~1-2 % of stall)
-      breakaway_Nm: datasheet        # 1.5x Coulomb
+      coulomb_Nm: calibration        # scale of the datasheet-class brush + bearing friction (box 0.25-4x)
+      breakaway_Nm: calibration      # 1.5x Coulomb (datasheet-class ratio), same scale
       stribeck_rad_s: datasheet
       bristle_stiffness_Nm_rad: datasheet   # presliding ~1e-4 rad (well below one encoder count)
       bristle_damping_Nms_rad: datasheet    # ~ critical damping of the bristle mode
@@ -38,22 +38,23 @@ effects:
       t_peak_s: datasheet            # amplifiers allow the peak current for ~1-3 s
   delay:                     # computation / IO delay (obm_plant.effects.delay)
     enabled: true
-    fraction: 0.2
+    fraction: 0.2            # of Ts (calibrated 0.207; applied at the sub-step grid: 2 of 10 sub-steps = 2 ms)
     provenance:
-      fraction: datasheet
+      fraction: calibration
   encoder_noise:             # edge flicker (obm_plant.effects.encoder_noise)
     enabled: true
-    sigma_quanta: 0.05
+    sigma_quanta: 0.08199
     provenance:
-      sigma_quanta: datasheet
+      sigma_quanta: calibration
   compliance:                # link-2 two-mass joint (obm_plant.effects.compliance)
-    enabled: false
-    stiffness_Nm_rad: 5.0
-    damping_Nms_rad: 1.0e-3
-    motor_inertia_kgm2: 1.0e-5
-    encoder: motor
+    enabled: true
+    stiffness_Nm_rad: 0.7031
+    damping_Nms_rad: 2.573e-4
+    motor_inertia_kgm2: 2.554e-5
+    encoder: link            # the encoder sees link 2 (a motor-side encoder puts the spring's static
+                             # deflection tau/k into the RMSE of both laws: docs/lab.md)
     provenance:
-      stiffness_Nm_rad: datasheet
-      damping_Nms_rad: datasheet
-      motor_inertia_kgm2: datasheet   # rotor + hub + coupling of a 4.5 W motor
-      encoder: datasheet               # encoder on the motor shaft
+      stiffness_Nm_rad: calibration
+      damping_Nms_rad: calibration
+      motor_inertia_kgm2: calibration
+      encoder: calibration
