@@ -1,0 +1,74 @@
+"""The lab rig profile end to end (issue 20): the scenario block, both engines, the calibration held in
+config/rigs/lab.yaml, and the Fig. 5.31 pattern it was not calibrated on (ensemble medians)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from obm_control.ensemble import EnsembleSpec, member_scenarios
+from obm_control.runner import simulate
+from obm_plant.lab import RigProfileError, resolve_lab
+from obm_plant.scenario import ScenarioError, load_scenario
+
+
+def _median(sc, n=8):
+    return float(np.median([simulate(scenario=m).metrics["rmse"] for m in member_scenarios(sc, EnsembleSpec(n=n))]))
+
+
+def test_rig_block_validation():
+    with pytest.raises(ScenarioError, match="rig.profile"):
+        load_scenario({"problem": "attitude_global", "rig": {"profile": "real"}})
+    with pytest.raises(ScenarioError, match="apply to profile 'lab' only"):
+        load_scenario({"problem": "attitude_global", "rig": {"profile": "ideal", "effects": {"delay": True}}})
+    with pytest.raises(ScenarioError, match="rig.effects.delay"):
+        load_scenario({"problem": "attitude_global", "rig": {"profile": "lab", "effects": {"delay": {"fraction": 2}}}})
+    with pytest.raises(ScenarioError, match="backlash"):
+        load_scenario({"problem": "attitude_global", "rig": {"profile": "lab", "effects": {"backlash": True}}})
+
+
+def test_effect_switches_and_overrides():
+    cfg = resolve_lab({"profile": "lab", "effects": {"friction": False, "delay": {"fraction": 0.5}}})
+    assert not cfg.on("friction") and cfg.on("delay") and cfg.value("delay", "fraction") == 0.5
+    assert cfg.provenance["delay"]["fraction"] == "calibration"
+    assert cfg.provenance["motor"]["continuous_Nm"] == "Table 3.2"
+    assert cfg.value("motor", "continuous_Nm") == [0.113, 0.017]
+    with pytest.raises(RigProfileError, match="no such rig file|not found|does not exist|cannot"):
+        resolve_lab({"profile": "lab", "file": "/no/such/rig.yaml"})
+
+
+def test_lab_scenario_round_trips_through_its_dict():
+    """A bag records Scenario.to_dict(); reloading it gives the same lab scenario and the same run."""
+    sc = load_scenario("attitude_global_double", controller="PID", rig_profile="lab", duration=3.0)
+    again = load_scenario(sc.to_dict())
+    assert again.rig == sc.rig == {"profile": "lab"}
+    assert simulate(scenario=again).metrics["rmse"] == simulate(scenario=sc).metrics["rmse"]
+    assert load_scenario("attitude_global_double", rig_profile="lab").replace(rig={}) .rig_profile == "ideal"
+
+
+@pytest.mark.parametrize("ctrl", ["PID", "K22"])
+def test_lab_compiled_engine_equals_the_per_sample_loop(ctrl):
+    sc = load_scenario("attitude_global_double", controller=ctrl, rig_profile="lab", duration=6.0)
+    a, b = simulate(scenario=sc, engine="python"), simulate(scenario=sc, engine="compiled")
+    assert b.engine == "compiled"
+    for k in a.log:
+        assert np.array_equal(a.log[k], b.log[k]), k
+
+
+def test_calibrated_lab_reproduces_the_experiment():
+    """§5.2.8 on the experimental OBM: K22 0.1842° ± 10 %, PID 0.2303° ± 15 % (ensemble medians, N = 8);
+    the ideal rig gives both far below (and PID the better one)."""
+    k22 = _median(load_scenario("attitude_global_double", controller="K22", rig_profile="lab"))
+    pid = _median(load_scenario("attitude_global_double", controller="PID", rig_profile="lab"))
+    assert k22 == pytest.approx(0.1842, rel=0.10)
+    assert pid == pytest.approx(0.2303, rel=0.15)
+    assert pid > k22
+
+
+def test_fig_5_31_pattern_in_the_lab():
+    """Not calibrated on: PID deteriorates at small payload widths in the lab, K2b2red stays flat."""
+    pid = {w: _median(load_scenario("attitude_global_double", controller="PID", payload_width_mm=w,
+                                    rig_profile="lab")) for w in (0.0, 10.0)}
+    mu = {w: _median(load_scenario("attitude_global_double", controller="K2b2red", payload_width_mm=w,
+                                   rig_profile="lab")) for w in (0.0, 10.0)}
+    assert pid[0.0] > 2.0 * pid[10.0]
+    assert max(mu.values()) / min(mu.values()) < 1.3
