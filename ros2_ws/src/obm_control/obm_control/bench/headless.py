@@ -18,6 +18,9 @@
   (the compiled kernels loaded from the Numba cache, then the run) [s] (dict: min, median, max);
 * ``headless_compiled_compile_s``: the first ``simulate()`` call of a fresh process with an empty
   Numba cache (``NUMBA_CACHE_DIR`` a new directory: every kernel of the run compiled) [s];
+* ``lab_headless_rtf``: as ``headless_default_realtime_factor_compiled`` for the default scenario in the
+  ``lab`` rig profile (issue 20: 10 sub-steps per sample, all effects of config/rigs/lab.yaml; target
+  >= 300) (dict: min, median, max); ``lab_headless_rtf_python``: the same with ``engine="python"``;
 * ``batch100_wall_s``: wall time of a 100-scenario batch (obm_control.batch, 3 problems × 3
   oscillations × 11 payload widths + the default) on the process pool [s] (quick: 6 of them, scaled
   to 100);
@@ -63,12 +66,16 @@ def bench(quick: bool = False) -> dict:
     procs, reps = (2, 2) if quick else (3, 5)
     comp = engine_runs(None, {}, "compiled", procs, reps)
     py = engine_runs(None, {}, "python", procs, reps)
+    lab = engine_runs(None, {"rig_profile": "lab"}, "compiled", procs, reps)
+    lab_py = engine_runs(None, {"rig_profile": "lab"}, "python", procs, reps)
     return {
         "headless_real_time_factor": rtf,
         "headless_default_realtime_factor_compiled": spread(comp["rtf"]),
         "headless_default_cpu_realtime_factor_compiled": spread(comp["cpu_rtf"]),
         "headless_default_realtime_factor_python": spread(py["rtf"]),
         "headless_compiled_first_call_s": spread(comp["first_s"]),
+        "lab_headless_rtf": spread(lab["rtf"]),
+        "lab_headless_rtf_python": spread(lab_py["rtf"]),
         "headless_compiled_compile_s": compile_s(None, {}),
         "batch100_wall_s": batch_s,
         "batch100_serial_estimate_s": serial,
