@@ -62,3 +62,13 @@ integrator:
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2, > 0
 #~ rmse_window: [40.0, 160.0]  # s, optional extra metric rmse_window {t0, t1, samples, rmse, base_rmse_deg} over
 #~                             # t0 <= t <= t1 clipped to the run, 0 <= t0 < t1 (default none; rmse stays the last 4 s)
+#~ rig:                    # rig profile (issue 20, docs/lab.md); absent: today's ideal rig
+#~   profile: ideal        # ideal | lab (the hardware effects of the rig file; --rig-profile on obm simulate)
+#~   file: rigs/lab.yaml   # lab only: the rig file (absolute, under config/, or a name under config/rigs/)
+#~   effects:              # lab only: per effect true | false, or a mapping of values overriding the rig file
+#~     friction: true      #   LuGre stick-slip: coulomb_Nm, breakaway_Nm, stribeck_rad_s, bristle_stiffness_Nm_rad,
+#~                         #   bristle_damping_Nms_rad, viscous_Nms_rad ([joint 1, joint 2])
+#~     motor: true         #   amplifier: bandwidth_hz, torque_constant_ratio, i2t, continuous_Nm, peak_Nm, t_peak_s
+#~     delay: true         #   loop delay: fraction (of Ts, 0..1; applied on the sub-step grid)
+#~     encoder_noise: true #   edge flicker: sigma_quanta, seed (default: from the gyro seed)
+#~     compliance: true    #   link-2 two-mass joint: stiffness_Nm_rad, damping_Nms_rad, motor_inertia_kgm2, encoder
