@@ -18,7 +18,7 @@ quantisation chatter on the ideal rig is larger than PID's, docs/lab.md).
 
 θ (the box, :data:`BOX`): link-2 compliance stiffness, motor-side inertia and damping (log scale),
 the loop delay as a fraction of Ts, the encoder edge noise in quanta, and a scale of the
-datasheet-class friction of the rig file (log scale). The search is scipy's differential evolution
+datasheet-class friction :data:`FRICTION_REFERENCE` (log scale); every other value is the rig file's. The search is scipy's differential evolution
 on the box normalised to [0, 1]⁶ (a fixed seed, a wall-time budget); the sensitivity is the change of
 each median RMSE when one coordinate moves by +/− 10 % of its box from the optimum.
 """
@@ -50,9 +50,12 @@ BOX = (
      "computation + DAC/encoder latch of a 100 Hz PC loop: 0-5 ms"),
     ("edge_noise", ("encoder_noise", "sigma_quanta"), 0.0, 0.3, "lin", "quanta",
      "edge jitter of a 500-line quadrature encoder: up to a third of a count"),
-    ("friction_scale", ("friction", "scale"), 0.25, 4.0, "log", "x rig file",
-     "Coulomb/breakaway torques 0.25-4x the datasheet-class values of config/rigs/lab.yaml"),
+    ("friction_scale", ("friction", "scale"), 0.25, 4.0, "log", "x reference",
+     "Coulomb/breakaway torques 0.25-4x the datasheet-class FRICTION_REFERENCE (~1-2 % of the motors' stall)"),
 )
+#: the datasheet-class friction torques [N m] the friction scale multiplies (fixed here, not read from the
+#: rig file, so a rerun after the rig file holds a calibrated friction means the same thing)
+FRICTION_REFERENCE = {"coulomb_Nm": (2.0e-3, 0.4e-3), "breakaway_Nm": (3.0e-3, 0.6e-3)}
 
 
 def link2_hf_rms(log, Ts: float, cutoff_hz: float = HF_CUTOFF_HZ, window_s: float = 4.0) -> float:
@@ -83,10 +86,10 @@ def to_unit(values: dict) -> np.ndarray:
     return np.array(u)
 
 
-def rig_block(values: dict, base_file: dict | None = None) -> dict:
-    """The scenario ``rig`` block of a parameter point (friction scale applied to the rig file's torques)."""
-    from obm_plant.lab import read_rig_file
-    fr = (base_file or read_rig_file())["effects"]["friction"]
+def rig_block(values: dict) -> dict:
+    """The scenario ``rig`` block of a parameter point (the friction scale applied to :data:`FRICTION_REFERENCE`;
+    every other value is the rig file's)."""
+    fr = FRICTION_REFERENCE
     s = values["friction_scale"]
     return {"profile": "lab", "effects": {
         "compliance": {"enabled": True, "stiffness_Nm_rad": values["stiffness"], "encoder": "link",
@@ -101,9 +104,7 @@ class Evaluator:
     """Ensemble medians of both controllers at a parameter point (the same members every time)."""
 
     def __init__(self, n: int = 8, seed: int = 0, scenario: str = SCENARIO):
-        from obm_plant.lab import read_rig_file
         self.spec = EnsembleSpec(n=n, seed=seed)
-        self.rigfile = read_rig_file()
         self.base = {c: load_scenario(scenario, controller=c) for c in TARGETS}
         self.calls = 0
         self.ideal = {c: self._measure(sc) for c, sc in self.base.items()}
@@ -124,7 +125,7 @@ class Evaluator:
 
     def __call__(self, values: dict) -> dict:
         self.calls += 1
-        rig = rig_block(values, self.rigfile)
+        rig = rig_block(values)
         res = {c: self._measure(sc.replace(rig=rig)) for c, sc in self.base.items()}
         k, p = res["K22"], res["PID"]
         out = {"K22": k, "PID": p}
@@ -221,7 +222,8 @@ def run(*, n: int = 8, seed: int = 0, budget_s: float = 480.0, popsize: int = 5,
         "box": [{"name": b[0], "rig_key": ".".join(b[1]), "lo": b[2], "hi": b[3], "scale": b[4], "unit": b[5],
                  "why": b[6]} for b in BOX],
         "optimum": opt,
-        "rig_block": rig_block(opt, ev.rigfile),
+        "rig_block": rig_block(opt),
+        "friction_reference": {k: list(v) for k, v in FRICTION_REFERENCE.items()},
         "objective_value": best["f"],
         "achieved": _slim(best["ev"]),
         "final": {"ensemble_n": final_n, "ensemble_seed": seed + 1, **_slim(fin)},
