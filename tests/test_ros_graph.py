@@ -439,3 +439,20 @@ def test_set_controller_cli_against_a_running_rig(tmp_path, domain_id):
     assert bad.returncode == 1 and "rejected" in bad.stdout and "does not exist" in bad.stdout
     m = json.loads(out)
     assert m["controller"] == "K22" and m["controller_switches"] == 1
+
+
+def test_lockstep_lab_profile_equals_headless(tmp_path, domain_id):
+    """The lab rig (issue 20) in the graph: a scenario file with ``rig: {profile: lab}`` runs the lab
+    plant in the plant node (build_rig), and lockstep equals the headless lab run."""
+    from obm_control.graph import run_graph
+    from obm_control.runner import simulate
+    from obm_plant.scenario import load_scenario
+    import yaml
+    sc = load_scenario(None, controller="PID", duration=6.0, rig_profile="lab")
+    path = tmp_path / "lab.yaml"
+    path.write_text(yaml.safe_dump(sc.to_dict()))
+    ref = simulate(scenario=load_scenario(str(path)))
+    assert ref.metrics["rmse"] != simulate(scenario=load_scenario(None, controller="PID", duration=6.0)).metrics["rmse"]
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "lab.mcap"), domain_id=domain_id, command_timeout=HANG)
+    assert_same_log(ref.log, bag_log(tmp_path / "lab.mcap")["log"])
+    assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)

@@ -459,6 +459,11 @@ class PlantNode(Node):
         for key in ("latency_us", "tick_lateness_us"):
             for q, v in s[key].items():
                 values[f"{key}.{q}"] = v
+        lab_status = getattr(self.plant, "status", None)      # the lab rig's amplifier (obm_plant.lab)
+        if lab_status is not None:
+            for key, v in lab_status().items():
+                for j, x in enumerate(v if isinstance(v, list) else [v]):
+                    values[f"lab.{key}" + (f".{j + 1}" if isinstance(v, list) else "")] = x
         self.pub_diag.publish(convert.make_diagnostics(self.t_ns, self.get_name(), level,
                                                        self.error or msg, values))
 
