@@ -185,3 +185,78 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# ----------------------------------------------------------------------------- the lab robust campaign
+RATIO_MAX = 2.0            # lab / ideal ensemble median of a cell
+SATURATION_MAX = 0.02      # fraction of samples with a saturated command (unperturbed lab run)
+
+
+def campaign_survivors(table) -> dict:
+    """Which controllers survive the hardware effects in a ``lab_robust`` campaign table (rows with
+    ``rig_profile`` ideal and lab, ``--ensemble``): a cell survives when its lab ensemble median is at
+    most :data:`RATIO_MAX` × the ideal one and its lab run saturates in at most :data:`SATURATION_MAX`
+    of the samples; a controller survives when every one of its cells does. Also the ranking of the
+    controllers by worst-case (over payload widths) median RMSE per problem and base motion, in both
+    profiles. (Limit cycles are not assessed here: the table holds no logs; docs/lab.md.)"""
+    rows = table.to_pylist() if hasattr(table, "to_pylist") else list(table)
+    key = lambda r: (r["problem"], r["oscillation"], r["controller_axis"], float(r["payload_width_mm"]))
+    ideal = {key(r): r for r in rows if r["rig_profile"] == "ideal"}
+    lab = {key(r): r for r in rows if r["rig_profile"] == "lab"}
+    cells = []
+    for k, rl in sorted(lab.items()):
+        ri = ideal.get(k)
+        if ri is None:
+            continue
+        mi, ml = ri.get("rmse_median"), rl.get("rmse_median")
+        ratio = ml / mi if mi and ml else math.inf
+        sat = float(rl.get("saturated_fraction_any") or 0.0)
+        cells.append({"problem": k[0], "oscillation": k[1], "controller": k[2], "width_mm": k[3], "ideal": mi,
+                      "lab": ml, "ratio": ratio, "saturated": sat,
+                      "survives": ratio <= RATIO_MAX and sat <= SATURATION_MAX})
+    per = {}
+    for c in cells:
+        p = per.setdefault(c["controller"], {"cells": 0, "survived": 0, "worst_ratio": 0.0, "max_saturated": 0.0})
+        p["cells"] += 1
+        p["survived"] += int(c["survives"])
+        p["worst_ratio"] = max(p["worst_ratio"], c["ratio"])
+        p["max_saturated"] = max(p["max_saturated"], c["saturated"])
+    for p in per.values():
+        p["survives"] = p["survived"] == p["cells"]
+    ranking = {}
+    for prob in PROBLEMS:
+        for mot in MOTION_INDEX:
+            sub = [c for c in cells if c["problem"] == prob and c["oscillation"] == mot]
+            if not sub:
+                continue
+            worst = {}
+            for c in sub:
+                w = worst.setdefault(c["controller"], {"ideal": 0.0, "lab": 0.0})
+                w["ideal"] = max(w["ideal"], c["ideal"] or math.inf)
+                w["lab"] = max(w["lab"], c["lab"] or math.inf)
+            order = {prof: sorted(worst, key=lambda n: worst[n][prof]) for prof in ("ideal", "lab")}
+            ranking[f"{prob}/{mot}"] = {"worst": worst, "order": order}
+    return {"cells": cells, "controllers": per, "ranking": ranking,
+            "criteria": {"ratio_max": RATIO_MAX, "saturation_max": SATURATION_MAX}}
+
+
+def survivors_markdown(s: dict, wall: dict | None = None) -> str:
+    lines = ["# The robust campaign in the lab rig profile", "",
+             "`obm campaign lab_robust --ensemble 8 --workers 2` (config/campaigns/lab_robust.yaml): every 100 Hz "
+             "controller × payload width 0–10 mm × base motion × problem, both rig profiles, ensemble medians of 8 "
+             "members per cell. A cell survives the hardware effects when its lab median is at most "
+             f"{s['criteria']['ratio_max']:g}× the ideal one and the lab run saturates in at most "
+             f"{100 * s['criteria']['saturation_max']:g} % of its samples. Limit cycles are not assessed here (the "
+             "table has no logs; see docs/lab.md for PID's link-2 oscillation).", ""]
+    if wall:
+        lines += [f"Campaign: {wall['n_cells']} cells × 9 runs in {wall['wall_s']:.0f} s on 2 workers.", ""]
+    lines += ["| controller | cells | survived | worst lab/ideal | max saturated | survives |", "|---|---|---|---|---|---|"]
+    for name, p in sorted(s["controllers"].items(), key=lambda kv: (not kv[1]["survives"], kv[1]["worst_ratio"])):
+        lines.append(f"| {name} | {p['cells']} | {p['survived']} | {p['worst_ratio']:.2f} | "
+                     f"{100 * p['max_saturated']:.1f} % | {'yes' if p['survives'] else 'no'} |")
+    lines += ["", "Ranking by worst-case median RMSE over the widths (best first):", "",
+              "| problem / base | ideal | lab |", "|---|---|---|"]
+    for k, r in s["ranking"].items():
+        fmt = lambda prof: ", ".join(f"{n} {r['worst'][n][prof]:.3g}" for n in r["order"][prof])
+        lines.append(f"| {k} | {fmt('ideal')} | {fmt('lab')} |")
+    return "\n".join(lines) + "\n"

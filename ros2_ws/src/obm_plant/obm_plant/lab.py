@@ -18,6 +18,7 @@ edge noise (:mod:`.effects.encoder_noise`) before quantisation.
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,6 +83,9 @@ class LabConfig:
                 "provenance": self.provenance, "source": self.source}
 
 
+_RIG_FILES: dict = {}     # parsed rig files by (path, mtime, size)
+
+
 def default_rig_file() -> Path:
     return config_dir() / "rigs" / "lab.yaml"
 
@@ -98,12 +102,21 @@ def read_rig_file(path: str | Path | None = None) -> dict:
                     p = cand
                     break
     try:
+        st = p.stat()
+        key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    except OSError:
+        key = None
+    if key is not None and key in _RIG_FILES:          # campaigns and ensembles read it once per process
+        return copy.deepcopy(_RIG_FILES[key])
+    try:
         data = load_structured_text(read_text(p, "rig file"), f"rig file {p}")
     except FileFormatError as exc:
         raise RigProfileError(str(exc)) from None
     if not isinstance(data, dict) or data.get("obm_rig_profile") != "lab" or not isinstance(data.get("effects"), dict):
         raise RigProfileError(f"rig file {p}: not an obm rig profile (needs 'obm_rig_profile: lab' and 'effects:')")
     data["_path"] = str(p)
+    if key is not None:
+        _RIG_FILES[key] = copy.deepcopy(data)
     return data
 
 

@@ -59,6 +59,7 @@ ALIASES = {
     "torque_limit_scale": "torque_limit_scale",
     "base_source": "base_source",
     "substeps": "integrator.substeps",
+    "rig_profile": "rig.profile",            # ideal | lab (docs/lab.md)
 }
 
 
