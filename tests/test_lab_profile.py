@@ -72,3 +72,31 @@ def test_fig_5_31_pattern_in_the_lab():
                                    rig_profile="lab")) for w in (0.0, 10.0)}
     assert pid[0.0] > 2.0 * pid[10.0]
     assert max(mu.values()) / min(mu.values()) < 1.3
+
+
+def test_campaign_axis_rig_profile():
+    from obm_control.campaign.cells import cell_scenario
+    from obm_control.campaign.spec import load_campaign
+    sc = cell_scenario("{problem}_{oscillation}", {"rig_profile": "lab", "problem": "attitude_global",
+                                                   "oscillation": "double", "controller": "PID"})
+    assert sc.rig_profile == "lab" and sc.controller["name"] == "PID"
+    camp = load_campaign("lab_robust")
+    profiles = [c.values["rig_profile"] for c in camp.cells]
+    assert profiles.count("ideal") == profiles.count("lab") == len(profiles) // 2
+
+
+def test_campaign_survivors_criteria():
+    from obm_control.lab_validation import campaign_survivors
+
+    def row(prof, ctrl, w, med, sat=0.0):
+        return {"rig_profile": prof, "problem": "attitude_global", "oscillation": "double", "controller_axis": ctrl,
+                "payload_width_mm": w, "rmse_median": med, "saturated_fraction_any": sat}
+    rows = [row("ideal", "A", 0, 0.1), row("lab", "A", 0, 0.19), row("ideal", "A", 5, 0.1), row("lab", "A", 5, 0.2),
+            row("ideal", "B", 0, 0.1), row("lab", "B", 0, 0.21), row("ideal", "B", 5, 0.1), row("lab", "B", 5, 0.1),
+            row("ideal", "C", 0, 0.3), row("lab", "C", 0, 0.3, sat=0.05)]
+    s = campaign_survivors(rows)
+    assert s["controllers"]["A"]["survives"] and s["controllers"]["A"]["worst_ratio"] == pytest.approx(2.0)
+    assert not s["controllers"]["B"]["survives"] and s["controllers"]["B"]["survived"] == 1
+    assert not s["controllers"]["C"]["survives"]                      # saturates
+    r = s["ranking"]["attitude_global/double"]
+    assert r["order"]["ideal"] == ["A", "B", "C"] and r["order"]["lab"] == ["A", "B", "C"]
