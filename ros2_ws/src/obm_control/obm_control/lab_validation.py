@@ -192,13 +192,54 @@ RATIO_MAX = 2.0            # lab / ideal ensemble median of a cell
 SATURATION_MAX = 0.02      # fraction of samples with a saturated command (unperturbed lab run)
 
 
-def campaign_survivors(table) -> dict:
+OSC_RATIO_MAX = 3.0        # a limit cycle: link-2 error rms above 3 Hz, lab / ideal
+
+
+def link2_hf(log, problem: str, params, Ts: float, cutoff_hz: float = 3.0, window_s: float = 4.0) -> float:
+    """rms above ``cutoff_hz`` of link 2's error in the problem's coordinates over the last ``window_s``
+    (attitude: link 2's angle error [deg]; position: the payload's distance from the goal [mm])."""
+    from .metrics import tracking_error
+    t = log["t"]
+    m = t >= t[-1] - window_s - 1e-9
+    e = tracking_error(problem, params, {k: log[k][m] for k in ("q", "qb", "goal")})
+    e = np.degrees(e[:, 1]) if e.ndim == 2 else 1e3 * e
+    E = np.fft.rfft(e - e.mean())
+    E[np.fft.rfftfreq(len(e), Ts) < cutoff_hz] = 0.0
+    return float(np.sqrt(np.mean(np.fft.irfft(E, len(e)) ** 2)))
+
+
+def limit_cycle_ratios(cells, n: int = 3, seed: int = 0) -> dict:
+    """{(problem, oscillation, controller, width): lab/ideal ratio of the median :func:`link2_hf` of n
+    ensemble members} for the cells of :func:`campaign_survivors`."""
+    from obm_plant.params import load_rig_params, with_payload
+    nominal = load_rig_params()
+    out = {}
+    for c in cells:
+        base = load_scenario(f"{c['problem']}_{c['oscillation']}", controller=c["controller"],
+                             payload_width_mm=c["width_mm"])
+        params = with_payload(nominal, c["width_mm"])
+        med = {}
+        for prof in ("ideal", "lab"):
+            vals = []
+            for m in member_scenarios(_lab(base, prof), EnsembleSpec(n=n, seed=seed)):
+                try:
+                    vals.append(link2_hf(simulate(scenario=m).log, m.problem, params, m.Ts))
+                except SimulationError:
+                    vals.append(math.inf)
+            med[prof] = float(np.median(vals))
+        out[(c["problem"], c["oscillation"], c["controller"], c["width_mm"])] = \
+            med["lab"] / med["ideal"] if med["ideal"] > 0 else math.inf
+    return out
+
+
+def campaign_survivors(table, osc_ratios: dict | None = None) -> dict:
     """Which controllers survive the hardware effects in a ``lab_robust`` campaign table (rows with
     ``rig_profile`` ideal and lab, ``--ensemble``): a cell survives when its lab ensemble median is at
     most :data:`RATIO_MAX` × the ideal one and its lab run saturates in at most :data:`SATURATION_MAX`
     of the samples; a controller survives when every one of its cells does. Also the ranking of the
     controllers by worst-case (over payload widths) median RMSE per problem and base motion, in both
-    profiles. (Limit cycles are not assessed here: the table holds no logs; docs/lab.md.)"""
+    profiles. With ``osc_ratios`` (:func:`limit_cycle_ratios`) a cell whose ratio reaches
+    :data:`OSC_RATIO_MAX` (a limit cycle of link 2) does not survive either."""
     rows = table.to_pylist() if hasattr(table, "to_pylist") else list(table)
     key = lambda r: (r["problem"], r["oscillation"], r["controller_axis"], float(r["payload_width_mm"]))
     ideal = {key(r): r for r in rows if r["rig_profile"] == "ideal"}
@@ -211,13 +252,19 @@ def campaign_survivors(table) -> dict:
         mi, ml = ri.get("rmse_median"), rl.get("rmse_median")
         ratio = ml / mi if mi and ml else math.inf
         sat = float(rl.get("saturated_fraction_any") or 0.0)
+        osc = None if osc_ratios is None else osc_ratios.get(k)
         cells.append({"problem": k[0], "oscillation": k[1], "controller": k[2], "width_mm": k[3], "ideal": mi,
-                      "lab": ml, "ratio": ratio, "saturated": sat,
-                      "survives": ratio <= RATIO_MAX and sat <= SATURATION_MAX})
+                      "lab": ml, "ratio": ratio, "saturated": sat, "osc_ratio": osc,
+                      "survives": ratio <= RATIO_MAX and sat <= SATURATION_MAX
+                      and (osc is None or osc < OSC_RATIO_MAX)})
     per = {}
     for c in cells:
-        p = per.setdefault(c["controller"], {"cells": 0, "survived": 0, "worst_ratio": 0.0, "max_saturated": 0.0})
+        p = per.setdefault(c["controller"], {"cells": 0, "survived": 0, "worst_ratio": 0.0, "max_saturated": 0.0,
+                                             "limit_cycles": 0, "worst_osc_ratio": None})
         p["cells"] += 1
+        if c["osc_ratio"] is not None:
+            p["limit_cycles"] += int(c["osc_ratio"] >= OSC_RATIO_MAX)
+            p["worst_osc_ratio"] = max(p["worst_osc_ratio"] or 0.0, c["osc_ratio"])
         p["survived"] += int(c["survives"])
         p["worst_ratio"] = max(p["worst_ratio"], c["ratio"])
         p["max_saturated"] = max(p["max_saturated"], c["saturated"])
@@ -237,7 +284,8 @@ def campaign_survivors(table) -> dict:
             order = {prof: sorted(worst, key=lambda n: worst[n][prof]) for prof in ("ideal", "lab")}
             ranking[f"{prob}/{mot}"] = {"worst": worst, "order": order}
     return {"cells": cells, "controllers": per, "ranking": ranking,
-            "criteria": {"ratio_max": RATIO_MAX, "saturation_max": SATURATION_MAX}}
+            "criteria": {"ratio_max": RATIO_MAX, "saturation_max": SATURATION_MAX,
+                         "osc_ratio_max": OSC_RATIO_MAX if osc_ratios is not None else None}}
 
 
 def survivors_markdown(s: dict, wall: dict | None = None) -> str:
@@ -246,14 +294,20 @@ def survivors_markdown(s: dict, wall: dict | None = None) -> str:
              "controller × payload width 0–10 mm × base motion × problem, both rig profiles, ensemble medians of 8 "
              "members per cell. A cell survives the hardware effects when its lab median is at most "
              f"{s['criteria']['ratio_max']:g}× the ideal one and the lab run saturates in at most "
-             f"{100 * s['criteria']['saturation_max']:g} % of its samples. Limit cycles are not assessed here (the "
-             "table has no logs; see docs/lab.md for PID's link-2 oscillation).", ""]
+             f"{100 * s['criteria']['saturation_max']:g} % of its samples"
+             + (f", and link 2 shows no limit cycle: its error rms above 3 Hz (attitude: link 2's angle in the "
+                "problem's coordinates; position: the payload's distance) stays below "
+                f"{s['criteria']['osc_ratio_max']:g}× the ideal rig's (medians of 3 members)."
+                if s["criteria"].get("osc_ratio_max") else ". Limit cycles are not assessed."), ""]
     if wall:
         lines += [f"Campaign: {wall['n_cells']} cells × 9 runs in {wall['wall_s']:.0f} s on 2 workers.", ""]
-    lines += ["| controller | cells | survived | worst lab/ideal | max saturated | survives |", "|---|---|---|---|---|---|"]
+    lines += ["| controller | cells | survived | worst lab/ideal | max saturated | limit cycles | worst hf lab/ideal "
+              "| survives |", "|---|---|---|---|---|---|---|---|"]
     for name, p in sorted(s["controllers"].items(), key=lambda kv: (not kv[1]["survives"], kv[1]["worst_ratio"])):
+        wo = "—" if p.get("worst_osc_ratio") is None else f"{p['worst_osc_ratio']:.2f}"
         lines.append(f"| {name} | {p['cells']} | {p['survived']} | {p['worst_ratio']:.2f} | "
-                     f"{100 * p['max_saturated']:.1f} % | {'yes' if p['survives'] else 'no'} |")
+                     f"{100 * p['max_saturated']:.1f} % | {p.get('limit_cycles', 0)} | {wo} | "
+                     f"{'yes' if p['survives'] else 'no'} |")
     lines += ["", "Ranking by worst-case median RMSE over the widths (best first):", "",
               "| problem / base | ideal | lab |", "|---|---|---|"]
     for k, r in s["ranking"].items():
