@@ -172,9 +172,32 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m obm_control.lab_validation", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="docs/results", help="directory of lab_validation.{md,json,png}")
     ap.add_argument("--n", type=int, default=8, help="ensemble members of the tables (default 8)")
+    ap.add_argument("--campaign", metavar="PARQUET",
+                    help="instead: the survivors of a lab_robust campaign table into lab_robust.{md,csv}")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.campaign:
+        import csv
+        import time
+        import pyarrow.parquet as pq
+        table = pq.read_table(args.campaign)
+        t0 = time.perf_counter()
+        osc = limit_cycle_ratios(campaign_survivors(table)["cells"], n=3)
+        wall = time.perf_counter() - t0
+        s = campaign_survivors(table, osc)
+        n = len(s["cells"])
+        md = survivors_markdown(s) + (f"\nLimit-cycle pass: {n} cells × 2 profiles × 3 members ({6 * n} runs) in "
+                                      f"{wall:.0f} s, one process (`python -m obm_control.lab_validation --campaign "
+                                      "PARQUET`).\n")
+        (out / "lab_robust.md").write_text(md)
+        with open(out / "lab_robust.csv", "w", newline="") as f:
+            wr = csv.DictWriter(f, fieldnames=list(s["cells"][0]))
+            wr.writeheader()
+            for c in s["cells"]:
+                wr.writerow(c)
+        print(json.dumps({k: v["survives"] for k, v in s["controllers"].items()}))
+        return 0
     r = run(n=args.n)
     (out / "lab_validation.json").write_text(dumps(r))
     plot_fig531(r, out / "lab_fig531.png")
@@ -182,9 +205,6 @@ def main(argv=None) -> int:
     print(json.dumps(r["fig531"]["checks"]))
     return 0
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())
 
 
 # ----------------------------------------------------------------------------- the lab robust campaign
@@ -301,6 +321,9 @@ def survivors_markdown(s: dict, wall: dict | None = None) -> str:
                 if s["criteria"].get("osc_ratio_max") else ". Limit cycles are not assessed."), ""]
     if wall:
         lines += [f"Campaign: {wall['n_cells']} cells × 9 runs in {wall['wall_s']:.0f} s on 2 workers.", ""]
+    else:
+        n = len({(c["problem"], c["oscillation"], c["controller"], c["width_mm"]) for c in s["cells"]})
+        lines += [f"{n} cells per profile.", ""]
     lines += ["| controller | cells | survived | worst lab/ideal | max saturated | limit cycles | worst hf lab/ideal "
               "| survives |", "|---|---|---|---|---|---|---|---|"]
     for name, p in sorted(s["controllers"].items(), key=lambda kv: (not kv[1]["survives"], kv[1]["worst_ratio"])):
@@ -314,3 +337,7 @@ def survivors_markdown(s: dict, wall: dict | None = None) -> str:
         fmt = lambda prof: ", ".join(f"{n} {r['worst'][n][prof]:.3g}" for n in r["order"][prof])
         lines.append(f"| {k} | {fmt('ideal')} | {fmt('lab')} |")
     return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
