@@ -100,3 +100,14 @@ def test_campaign_survivors_criteria():
     assert not s["controllers"]["C"]["survives"]                      # saturates
     r = s["ranking"]["attitude_global/double"]
     assert r["order"]["ideal"] == ["A", "B", "C"] and r["order"]["lab"] == ["A", "B", "C"]
+
+
+def test_simulate_rig_profile_flag(capsys):
+    import json
+    from obm_control.apps import simulate as app
+    assert app.main(["attitude_global_double", "--rig-profile", "lab", "--duration", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["rig_profile"] == "lab"
+    assert out["rig_status"]["provenance"]["motor"]["peak_Nm"] == "Table 3.2"
+    assert app.main(["attitude_global_double", "--rig-profile", "ideal", "--duration", "2", "--json"]) == 0
+    assert "rig_profile" not in json.loads(capsys.readouterr().out)

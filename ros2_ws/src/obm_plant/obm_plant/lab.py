@@ -145,7 +145,8 @@ def resolve_lab(rig_block: dict) -> LabConfig:
         if missing:
             raise RigProfileError(f"{where}: effects.{name} lacks {', '.join(missing)}")
         vals.setdefault("enabled", False)
-        vals.setdefault("seed", None) if name == "encoder_noise" else None
+        if name == "encoder_noise":
+            vals.setdefault("seed", None)
         p = dict(block.get("provenance", {}) or {})
         for k, v in p.items():
             if v not in PROVENANCES:
@@ -160,8 +161,7 @@ def resolve_lab(rig_block: dict) -> LabConfig:
             continue
         over = _check_effect(name, dict(over), "scenario rig.effects")
         effects[name].update(over)
-        effects[name].setdefault("enabled", True)
-        if "enabled" not in over:
+        if "enabled" not in over:            # a mapping of values switches the effect on
             effects[name]["enabled"] = True
         for k in over:
             if k != "enabled":
