@@ -21,7 +21,9 @@ widths 0 and 1 mm (30 runs). Keys:
 * ``ensemble16_robust_campaign_wall_s``: the robust campaign with ``--ensemble 16`` (each cell's
   unperturbed run and 16 perturbed copies, obm_control.ensemble) on the 2-worker pool, whole
   campaign [s] (target ≤ 30 s on 2 cores);
-* ``ensemble16_robust_campaign_runs``: simulations in it (cells × 17).
+* ``ensemble16_robust_campaign_runs``: simulations in it (cells × 17);
+* ``lab_campaign_runs_per_s``: runs per second of the robust campaign in the ``lab`` rig profile
+  (axis ``rig_profile: [lab]``, docs/lab.md) on the 2-worker pool, whole campaign (target ≥ 100).
 """
 from __future__ import annotations
 
@@ -117,7 +119,20 @@ def robust_ensemble16(repeat: int, quick: bool, tmp: Path) -> dict:
             "ensemble16_robust_campaign_runs": runs[0]["n_runs"] * 17}
 
 
-TIMED = [robust_pool_and_dask, robust_ensemble16]
+def lab_robust(repeat: int, quick: bool, tmp: Path) -> dict:
+    """The robust campaign in the lab rig profile on the 2-worker pool (key lab_campaign_runs_per_s)."""
+    from obm_control.campaign.spec import resolve_campaign_path
+    data = yaml.safe_load(Path(campaign_config("robust", quick, tmp)).read_text()
+                          if quick else resolve_campaign_path("robust").read_text())
+    data["axes"] = {"rig_profile": ["lab"], **data["axes"]}
+    data["name"] = f"{data['name']}-lab"
+    path = tmp / "robust-lab.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    runs = [run_once(str(path), "--workers", "2") for _ in range(repeat)]
+    return {"lab_campaign_runs_per_s": statistics.median(r["runs_per_s"] for r in runs)}
+
+
+TIMED = [robust_pool_and_dask, robust_ensemble16, lab_robust]
 
 
 def bench(repeat: int = 1, quick: bool = False) -> dict:

@@ -20,7 +20,8 @@
   Numba cache (``NUMBA_CACHE_DIR`` a new directory: every kernel of the run compiled) [s];
 * ``lab_headless_rtf``: as ``headless_default_realtime_factor_compiled`` for the default scenario in the
   ``lab`` rig profile (issue 20: 10 sub-steps per sample, all effects of config/rigs/lab.yaml; target
-  >= 300) (dict: min, median, max); ``lab_headless_rtf_python``: the same with ``engine="python"``;
+  >= 300) (dict: min, median, max);
+* ``lab_headless_rtf_python``: the same with ``engine="python"`` (dict: min, median, max);
 * ``batch100_wall_s``: wall time of a 100-scenario batch (obm_control.batch, 3 problems × 3
   oscillations × 11 payload widths + the default) on the process pool [s] (quick: 6 of them, scaled
   to 100);
