@@ -39,7 +39,8 @@ def simulate(*, scenario, nominal: RigParams | None = None, law=None, engine: st
         metrics (wall times aside); a run the kernel stops (a non-finite state or torque) is rerun
         per sample, which raises :class:`SimulationError` with the sample's message.
         ``SimResult.engine`` says which engine produced the result. With the compiled engine ``law``
-        is advanced by the first sample only.
+        is advanced by the first sample only. Both rig profiles (``ideal``, ``lab``) are covered by
+        both engines.
     """
     if engine not in ENGINES:
         raise EngineError(f"engine {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
