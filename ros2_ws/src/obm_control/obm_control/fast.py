@@ -7,7 +7,8 @@ observation with the law's own code), then :func:`k_run` takes samples 1 … n f
 state (``law.compiled_state()``, :class:`~obm_control.laws.base.CompiledLaw`): encoders (§5, round
 half to even, zero offsets), backward differences, filtered references (§6, closed form), the law,
 saturation and the RK4 plant step [2.1]. It calls the laws' and the plant's own kernels
-(``k_hinf_step``, ``k_hinf_step_mimo``, ``k_smc_rssi_step``, ``k_smc_i_step``, ``k_rk4_interval``) and
+(``k_hinf_step``, ``k_hinf_step_mimo``, ``k_smc_rssi_step``, ``k_smc_i_step``,
+``k_smc_rssi_implicit_step``, ``k_rk4_interval``) and
 repeats the Python float arithmetic of ``ControllerStep``, ``Reference`` and ``PID`` operation for
 operation, so the log and the metrics equal the per-sample loop's exactly (``tests/test_simulator.py``).
 
@@ -16,7 +17,8 @@ depend on the loop: they are computed before the kernel runs, by the gyro's seed
 estimator's own streaming code (``estimator.run``), any method (``proposed``, ``resonant``).
 
 Covered: PID [5.1]–[5.2], the H∞ laws [4.32] + [4.62] + [4.89] (per joint and 2×2 ``mimo``),
-SMC-RSSI (every parameter set, any boundary layer) and SMC-I [6.3]–[6.19]; base from the encoder or an
+SMC-RSSI (every parameter set, any boundary layer) and SMC-I [6.3]–[6.19], the discrete-time
+SMC-RSSI-implicit (docs/smc.md [D1]–[D9]); base from the encoder or an
 estimator; any gyro. A law without ``compiled_state`` (or one returning None: a subclass) is not
 covered; a run the kernel cannot finish (non-finite torque or state) returns None, and
 :func:`~obm_control.runner.simulate` reruns it per sample.
@@ -36,12 +38,12 @@ from obm_plant.params import RigParams, load_rig_params
 from obm_plant.build import make_scenario_base_motion
 
 from .laws.hinf import k_hinf_step, k_hinf_step_mimo
-from .laws.smc import k_smc_i_step, k_smc_rssi_step
+from .laws.smc import k_smc_i_step, k_smc_rssi_implicit_step, k_smc_rssi_step
 from .references import STEPS, T_FILTER, Reference
 from .loop import (LOG_COLUMNS, EngineError, log_from_record, new_record, prepare_run, run_result, run_samples)
 
 PROBLEM_CODE = {"attitude_local": 0, "attitude_global": 1, "position_global": 2}
-LAW_CODE = {"pid": 0, "hinf": 1, "hinf_mimo": 2, "smc_rssi": 3, "smc_i": 4}
+LAW_CODE = {"pid": 0, "hinf": 1, "hinf_mimo": 2, "smc_rssi": 3, "smc_i": 4, "smc_rssi_implicit": 5}
 OK = -1
 _C = {k: (sl.start, sl.stop) for k, sl in LOG_COLUMNS.items()}
 
@@ -144,8 +146,10 @@ def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_i
             u1, u2 = k_hinf_step_mimo(pn, Ad, Bd, Cd, Dd, st, xn, F1, F2, q1, q2, dq1, dq2, qbc, er1, er2, local)
         elif law == 3:
             u1, u2 = k_smc_rssi_step(pn, gains, st, q1, q2, dq1, dq2, qbc, -er1, -er2, Ts, phi)
-        else:
+        elif law == 4:
             u1, u2 = k_smc_i_step(pn, gains, st, q1, q2, dq1, dq2, qbc, -er1, -er2, Ts, phi)
+        else:
+            u1, u2 = k_smc_rssi_implicit_step(pn, gains, st, q1, q2, dq1, dq2, qbc, -er1, -er2, Ts)
         if not math.isfinite(u1 + u2):
             return k
         tau1, tau2 = min(max(u1, -m1), m1), min(max(u2, -m2), m2)

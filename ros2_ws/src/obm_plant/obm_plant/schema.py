@@ -106,7 +106,8 @@ class SensorsBlock(StrictModel):
 PID_NAMES = ("PID",)
 MU_NAMES = tuple(f"K{c}b{j}{r}" for r in ("", "red") for c in "12" for j in "123")   # μ-synthesis (§7.5)
 HINF_NAMES = ("K11", "K12", "K13", "K21", "K22", "K23") + MU_NAMES     # design files in config/controllers/
-SMC_NAMES = ("SMC-RSSI", "SMC-RSSI-robust", "SMC-RSSI-example", "SMC-I")  # sliding mode (§9)
+SMC_NAMES = ("SMC-RSSI", "SMC-RSSI-robust", "SMC-RSSI-example", "SMC-I",   # sliding mode (§9)
+             "SMC-RSSI-implicit", "SMC-RSSI-implicit-robust", "SMC-RSSI-implicit-example")  # discrete-time (docs/smc.md)
 LAW_NAMES = PID_NAMES + HINF_NAMES + SMC_NAMES
 SMC_PARAMETER_SETS = ("nominal", "robust", "example")                    # config/controllers/SMC-RSSI-<set>.yaml
 

@@ -62,7 +62,7 @@ class Observation:
 
 
 #: ``CompiledLaw.kind`` values: the kernel families of the compiled engine
-COMPILED_KINDS = ("pid", "hinf", "hinf_mimo", "smc_rssi", "smc_i")
+COMPILED_KINDS = ("pid", "hinf", "hinf_mimo", "smc_rssi", "smc_i", "smc_rssi_implicit")
 
 _NONE1, _NONE2 = np.zeros(0), np.zeros((0, 0))
 
@@ -74,14 +74,16 @@ class CompiledLaw(NamedTuple):
     ----------
     kind : str
         One of :data:`COMPILED_KINDS`: PID [5.1]–[5.2], the H∞ law per joint or with one 2×2
-        controller ([4.32] + [4.62] + [4.89]), SMC-RSSI [6.3]–[6.19], SMC-I (constant gains).
+        controller ([4.32] + [4.62] + [4.89]), SMC-RSSI [6.3]–[6.19], SMC-I (constant gains), the
+        discrete-time SMC-RSSI (docs/smc.md [D1]–[D9]).
     p : ndarray
         Packed nominal parameters of the model-based laws (``RigParams.packed``).
     gains : ndarray
-        Per-joint gain rows (2, m): PID (FP, FD, FI); SMC-RSSI ``JointGains.row()``; SMC-I (a, b, k).
+        Per-joint gain rows (2, m): PID (FP, FD, FI); SMC-RSSI ``JointGains.row()``; SMC-I (a, b, k);
+        implicit SMC-RSSI ``JointGains.row()`` + (τ_max, reaching mode).
     state : ndarray
         Copy of the law's state vector: PID (e_prev1, e_prev2, ∫e1, ∫e2, started); SMC
-        (∫e1, ∫e2, e_prev1, e_prev2, s1, s2); the 2×2 H∞ controller's x.
+        (∫e1, ∫e2, e_prev1, e_prev2, s1, s2[, w_prev1, w_prev2, σ1, σ2]); the 2×2 H∞ controller's x.
     state2 : ndarray
         Copy of the per-joint H∞ controller states x (2, n).
     Ad, Bd, Cd, Dd : ndarray

@@ -35,6 +35,7 @@ import numba as nb
 import numpy as np
 import yaml
 
+from obm_plant.actuators import torque_limits
 from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
 from obm_plant.paths import config_dir
 from obm_plant.params import RigParams
@@ -44,7 +45,13 @@ from .base import CompiledLaw, LawError, Observation, law_options, register_law
 
 SET_NAMES = SMC_PARAMETER_SETS
 #: law name -> the parameter set it runs (the names are the scenario schema's, obm_plant.schema.SMC_NAMES)
-SMC_NAMES = {"SMC-RSSI": "nominal", "SMC-RSSI-robust": "robust", "SMC-RSSI-example": "example", "SMC-I": "nominal"}
+SMC_NAMES = {"SMC-RSSI": "nominal", "SMC-RSSI-robust": "robust", "SMC-RSSI-example": "example", "SMC-I": "nominal",
+             "SMC-RSSI-implicit": "nominal", "SMC-RSSI-implicit-robust": "robust",
+             "SMC-RSSI-implicit-example": "example"}
+#: the discrete-time (implicit) laws among them (:class:`ImplicitSmcLaw`, docs/smc.md [D1]–[D9])
+IMPLICIT_NAMES = ("SMC-RSSI-implicit", "SMC-RSSI-implicit-robust", "SMC-RSSI-implicit-example")
+#: ``reaching`` of :class:`ImplicitSmcLaw`: the implicit sign [D6] (the registered laws) or Gao's reaching law [D10]
+REACHING = ("implicit", "gao")
 JOINT_KEYS = ("a_min", "a_max", "sigma_a", "b_min", "b_max", "sigma_b", "k")
 FILE_FORMAT = "obm-smc-parameters"
 
@@ -392,8 +399,161 @@ class SmcLaw:
                            phi=self.phi)
 
 
+# ---------------------------------------------------------------- the discrete-time (implicit) law
+@nb.njit(cache=True)
+def _implicit_joint(g, j, st, e, Ts):
+    """w_k of joint j by [D1]–[D7] (docs/smc.md); st = [∫e1, ∫e2, e_prev1, e_prev2, s1, s2, w_prev1, w_prev2,
+    σ1, σ2]. g[j] = (a_min, a_max, σa, b_min, b_max, σb, k, τ_max, reaching: 0 implicit, 1 Gao)."""
+    v = (e - st[2 + j]) / Ts + 0.5 * Ts * st[6 + j]            # [D1] ZOH-exact velocity of ë = w
+    st[2 + j] = e
+    I = st[j] + e * Ts                                         # [D2]
+    st[j] = I
+    a_min, a_max, sa, b_min, b_max, sb, k = g[j, 0], g[j, 1], g[j, 2], g[j, 3], g[j, 4], g[j, 5], g[j, 6]
+    ha, ta = _sech_tanh(e / sa)
+    hb, tb = _sech_tanh(e / sb)
+    s = v + (a_min + (a_max - a_min) * ha) * e + (b_min + (b_max - b_min) * hb) * I      # [D3]
+    st[4 + j] = s
+    ep = e + Ts * v                                            # [D4] e_{k+1} without the control
+    ha, ta = _sech_tanh(ep / sa)
+    hb, tb = _sech_tanh(ep / sb)
+    ap = a_min + (a_max - a_min) * ha
+    bp = b_min + (b_max - b_min) * hb
+    s0 = v + ap * ep + bp * (I + Ts * ep)                      # [D5] s_{k+1} at w = 0
+    beta = Ts + 0.5 * Ts * Ts * (ap + bp * Ts)                 # [D5] ∂s_{k+1}/∂w > 0
+    kT = k * Ts
+    if g[j, 8] == 0.0:                                         # [D6] σ = proj_[-1,1](s/(k Ts))
+        y = s / kT
+        sig = 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y)
+    else:                                                      # [D10] Gao: σ = sgn(s)
+        sig = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    st[8 + j] = sig
+    return (s - kT * sig - s0) / beta                          # [D7]
+
+
+@nb.njit(cache=True)
+def k_smc_rssi_implicit_step(p, g, st, q1, q2, dq1, dq2, qb, e1, e2, Ts):
+    """One sample of the discrete-time SMC-RSSI [D1]–[D9]; e = q − r. Returns (τ1, τ2) unsaturated [N m].
+
+    The acceleration remembered for [D1] is that of the *applied* torque (±g[j, 7] limits, [D9])."""
+    w1 = _implicit_joint(g, 0, st, e1, Ts)
+    w2 = _implicit_joint(g, 1, st, e2, Ts)
+    t1, t2 = _torque(p, q1, q2, dq1, dq2, qb, w1, w2)          # [D8]
+    m1, m2 = g[0, 7], g[1, 7]
+    d1 = min(max(t1, -m1), m1) - t1
+    d2 = min(max(t2, -m2), m2) - t2
+    if d1 != 0.0 or d2 != 0.0:                                 # [D9] w + M_n⁻¹ (sat τ − τ)
+        M11, M12, M22 = k_mass(p, q2)
+        det = M11 * M22 - M12 * M12
+        w1 += (M22 * d1 - M12 * d2) / det
+        w2 += (M11 * d2 - M12 * d1) / det
+    st[6], st[7] = w1, w2
+    return t1, t2
+
+
+def implicit_loop_matrix(a: float, b: float, Ts: float, k: float = 0.0) -> np.ndarray:
+    """Per-joint closed loop of the implicit law linearised at e = 0 (nominal plant ë = w under ZOH,
+    constant gains a, b, inside the boundary |s| ≤ k Ts where [D7] is the linear w = −s̃/β; k is unused
+    there and kept for the signature).
+
+    State z_k = [e_k, ε_k, e_{k−1}, I_{k−1}, w_{k−1}] with ε the true error velocity at t_k. Built column by
+    column from the law's equations [D1]–[D7] (a linear map), not from a closed form.
+    """
+    def step(z):
+        e, eps, e_prev, I_prev, w_prev = z
+        v = (e - e_prev) / Ts + 0.5 * Ts * w_prev
+        I = I_prev + Ts * e
+        ep = e + Ts * v
+        s0 = v + a * ep + b * (I + Ts * ep)
+        w = -s0 / (Ts + 0.5 * Ts * Ts * (a + b * Ts))
+        return np.array([e + Ts * eps + 0.5 * Ts * Ts * w, eps + Ts * w, e, I, w])
+    return np.column_stack([step(col) for col in np.eye(5)])
+
+
+def implicit_spectral_radius(parameters: SmcParameters, Ts: float) -> float:
+    """max over both joints of the spectral radius of :func:`implicit_loop_matrix` at the gains a(0), b(0)."""
+    return max(float(np.max(np.abs(np.linalg.eigvals(implicit_loop_matrix(float(g.a(0.0)), float(g.b(0.0)), Ts)))))
+               for g in parameters.joints)
+
+
+class ImplicitSmcLaw:
+    """Discrete-time SMC-RSSI: the implicit (backward-Euler) sign on the rotating surface [D1]–[D9].
+
+    Parameters
+    ----------
+    parameters : SmcParameters
+        Gains per joint (:func:`load_parameter_set`), the same sets as the explicit law.
+    params : RigParams
+        Nominal parameters (M_n, C_n, D, G_n).
+    tau_max : array_like
+        Torque limits [N m] of the loop (the applied acceleration of [D9]); ``inf`` = none.
+    reaching : {"implicit", "gao"}
+        σ_k of [D6] (the projection) or Gao's explicit reaching law [D10] (a study variant).
+    name : str
+        Law name (reported in the metrics).
+    Ts : float, optional
+        Sampling period; refused where the linearised loop (:func:`implicit_loop_matrix`) is not stable.
+    """
+
+    def __init__(self, parameters: SmcParameters, params: RigParams, *, tau_max=(math.inf, math.inf),
+                 reaching: str = "implicit", name: str | None = None, Ts: float | None = None):
+        if reaching not in REACHING:
+            raise LawError(f"reaching {reaching!r} is unknown; allowed: {', '.join(REACHING)}")
+        self.name = name or "SMC-RSSI-implicit"
+        self.constant = False
+        self.phi = 0.0
+        self.reaching = reaching
+        self.parameters = parameters
+        if Ts is not None:
+            if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and Ts > 0.0):
+                raise LawError(f"scenario key 'Ts' = {Ts!r} s: must be a positive number of seconds")
+            rho = implicit_spectral_radius(parameters, float(Ts))
+            if not rho < 1.0:
+                raise LawError(f"scenario key 'Ts' = {Ts!r} s: {self.name} (set {parameters.set}) cannot run at "
+                               f"it, its linearised loop has spectral radius {rho:.4g} >= 1")
+        self.tau_max = np.asarray(tau_max, dtype=float)
+        self._p = params.packed()
+        self._g = np.array([g.row() + [float(m), float(REACHING.index(reaching))]
+                            for g, m in zip(parameters.joints, self.tau_max)])
+        self._st = np.zeros(10)      # ∫e1, ∫e2, e_prev1, e_prev2, s1, s2, w_prev1, w_prev2, σ1, σ2
+
+    @property
+    def s(self) -> np.ndarray:
+        """Sliding variables (s1, s2) [D3] of the last sample."""
+        return self._st[4:6].copy()
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """σ_k ∈ [−1, 1] [D6] of the last sample (the switching control is −k Ts σ / β)."""
+        return self._st[8:10].copy()
+
+    @property
+    def integral(self) -> np.ndarray:
+        return self._st[0:2].copy()
+
+    def reset(self, obs: Observation, tau0=None) -> None:
+        """Restart on the surface (as :meth:`SmcLaw.reset`): v̂ = q̇ − ṙ, w_prev = 0 and ∫e such that s = 0."""
+        e = -np.asarray(obs.e, dtype=float)
+        de = np.asarray(obs.dq, dtype=float) - np.asarray(obs.dr, dtype=float)
+        for j, g in enumerate(self.parameters.joints):
+            self._st[2 + j] = e[j] - de[j] * obs.Ts
+            self._st[j] = -(de[j] + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * obs.Ts
+            self._st[4 + j] = self._st[6 + j] = self._st[8 + j] = 0.0
+
+    def step(self, obs: Observation) -> np.ndarray:
+        (q1, q2), (dq1, dq2), (e1, e2) = obs.q.tolist(), obs.dq.tolist(), obs.e.tolist()
+        t1, t2 = k_smc_rssi_implicit_step(self._p, self._g, self._st, q1, q2, dq1, dq2, obs.qb, -e1, -e2, obs.Ts)
+        return np.array((t1, t2))
+
+    def compiled_state(self) -> CompiledLaw | None:
+        """Gains (with τ_max and the reaching mode) and a copy of the state for the compiled engine."""
+        if type(self) is not ImplicitSmcLaw:
+            return None
+        return CompiledLaw("smc_rssi_implicit", p=self._p, gains=self._g, state=self._st.copy())
+
+
 def smc_factory(name, scenario, params):
-    """``factory(name, scenario, params)`` for the registry: SMC-RSSI[-robust|-example], SMC-I.
+    """``factory(name, scenario, params)`` for the registry: SMC-RSSI[-robust|-example], SMC-I and the
+    discrete-time SMC-RSSI-implicit[-robust|-example] (:class:`ImplicitSmcLaw`, the scenario's torque limits).
 
     The validated block (:func:`~.base.law_options`, schema ``SMCController``): ``boundary_layer``
     (φ ≥ 0, default 0 = off) and ``parameters`` (a parameter set name or file overriding the one the
@@ -404,6 +564,12 @@ def smc_factory(name, scenario, params):
     opts = law_options(name, scenario)
     parameters = load_parameter_set(opts.parameters or SMC_NAMES[name])
     Ts = getattr(scenario, "Ts", None) if scenario is not None else None
+    if name in IMPLICIT_NAMES:
+        if opts.boundary_layer:
+            raise LawError(f"controller key 'boundary_layer' = {opts.boundary_layer!r}: {name} has no boundary "
+                           "layer (its sign is implicit [D6]); allowed: 0")
+        scale = getattr(scenario, "torque_limit_scale", 1.0) if scenario is not None else 1.0
+        return ImplicitSmcLaw(parameters, params, tau_max=torque_limits(params, scale), name=name, Ts=Ts)
     return SmcLaw(parameters, params, constant=(name == "SMC-I"), boundary_layer=opts.boundary_layer,
                   name=name, Ts=Ts)
 
