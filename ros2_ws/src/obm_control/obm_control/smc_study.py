@@ -27,7 +27,7 @@ import numpy as np
 from obm_plant.params import load_rig_params
 
 from .forking import fork_context, worker_init
-from .laws.smc import SMC_NAMES, SmcLaw, load_parameter_set, sampling_period_limit
+from .laws.smc import IMPLICIT_NAMES, SMC_NAMES, SmcLaw, load_parameter_set, sampling_period_limit
 from .metrics import steady_state_slice, tracking_error
 from .runner import simulate
 from obm_plant.scenario import load_scenario
@@ -82,7 +82,7 @@ def run_job(j: dict) -> dict:
     """Simulate one job; metrics, the chattering measure and (``keep_log``) decimated time responses."""
     nominal = load_rig_params()
     law = None
-    if not j["check_Ts"] and j["controller"] in SMC_NAMES:
+    if not j["check_Ts"] and j["controller"] in SMC_NAMES and j["controller"] not in IMPLICIT_NAMES:
         sc = load_scenario(f"{j['problem']}_{j['oscillation']}", Ts=j["Ts"], resolution_deg=j["resolution_deg"],
                            torque_limit_scale=j["torque_limit_scale"])
         name = j["controller"]

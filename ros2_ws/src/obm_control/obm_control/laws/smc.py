@@ -50,6 +50,15 @@ SMC_NAMES = {"SMC-RSSI": "nominal", "SMC-RSSI-robust": "robust", "SMC-RSSI-examp
              "SMC-RSSI-implicit-example": "example"}
 #: the discrete-time (implicit) laws among them (:class:`ImplicitSmcLaw`, docs/smc.md [D1]–[D9])
 IMPLICIT_NAMES = ("SMC-RSSI-implicit", "SMC-RSSI-implicit-robust", "SMC-RSSI-implicit-example")
+#: the observer bandwidth [rad/s] of the registered implicit laws: OBSERVER_BANDWIDTH at 0.18° encoders, growing
+#: as (0.18°/resolution)^(1/3) (the Kalman scaling of a triple integrator with quantisation noise) up to
+#: OBSERVER_BANDWIDTH_MAX (:func:`observer_bandwidth_for`; docs/smc.md, chosen by measurement)
+OBSERVER_BANDWIDTH = 40.0
+OBSERVER_BANDWIDTH_MAX = 150.0
+#: μ of [D6] of the registered implicit laws (inside |s| ≤ μ k Ts the surface contracts by 1 − 1/μ per sample)
+LAYER = 4.0
+#: Newton iterations of the rotating surface's scalar equation [D7] (0: gains frozen at the prediction)
+NEWTON_ITERATIONS = 3
 #: ``reaching`` of :class:`ImplicitSmcLaw`: the implicit sign [D6] (the registered laws) or Gao's reaching law [D10]
 REACHING = ("implicit", "gao")
 JOINT_KEYS = ("a_min", "a_max", "sigma_a", "b_min", "b_max", "sigma_b", "k")
@@ -401,33 +410,73 @@ class SmcLaw:
 
 # ---------------------------------------------------------------- the discrete-time (implicit) law
 @nb.njit(cache=True)
-def _implicit_joint(g, j, st, e, Ts):
-    """w_k of joint j by [D1]–[D7] (docs/smc.md); st = [∫e1, ∫e2, e_prev1, e_prev2, s1, s2, w_prev1, w_prev2,
-    σ1, σ2]. g[j] = (a_min, a_max, σa, b_min, b_max, σb, k, τ_max, reaching: 0 implicit, 1 Gao)."""
-    v = (e - st[2 + j]) / Ts + 0.5 * Ts * st[6 + j]            # [D1] ZOH-exact velocity of ë = w
-    st[2 + j] = e
-    I = st[j] + e * Ts                                         # [D2]
+def _implicit_joint(g, j, st, e, r, Ts):
+    """u_k of joint j by [D1]–[D7] (docs/smc.md).
+
+    ``st`` = [∫e (2), ê (2), s (2), u_prev (2), σ (2), v̂ (2), d̂ (2), r_prev (2), Δr_prev (2), jumped (2)]; g[j] = (a_min, a_max, σa,
+    b_min, b_max, σb, k, τ_max, reaching (0 implicit [D6], 1 Gao [D10]), μ (the projection's boundary
+    μ k Ts [D6]; 1 = the implicit law), L_e, L_v, L_d (observer gains [D1]), Newton iterations [D7],
+    the innovation beyond which a reading is a jump [D1a] [rad]).
+    """
+    u_prev, dh = st[6 + j], st[12 + j]
+    # [D1a] a reference increment that differs from the last smooth one by more than the jump threshold (a
+    # step of r: an inverse-kinematics branch) moves the estimate with it; below it, it is part of d
+    inc = r - st[14 + j]
+    jump = inc - st[16 + j]
+    st[14 + j] = r
+    e0 = st[2 + j]
+    if abs(jump) > g[j, 14] and st[18 + j] == 0.0:            # (never twice in a row: a lasting change is
+        e0 -= jump                                             # a new slope, taken as smooth)
+        st[18 + j] = 1.0
+    else:
+        st[16 + j] = inc
+        st[18 + j] = 0.0
+    # [D1] observer (ê, v̂, d̂) of ë = u + d from the error reading e = q − r
+    em = e0 + Ts * st[10 + j] + 0.5 * Ts * Ts * (u_prev + dh)
+    vm = st[10 + j] + Ts * (u_prev + dh)
+    res = e - em
+    eh = em + g[j, 10] * res
+    v = vm + g[j, 11] * res
+    d = dh + g[j, 12] * res
+    st[2 + j], st[10 + j], st[12 + j] = eh, v, d
+    I = st[j] + eh * Ts                                        # [D2]
     st[j] = I
     a_min, a_max, sa, b_min, b_max, sb, k = g[j, 0], g[j, 1], g[j, 2], g[j, 3], g[j, 4], g[j, 5], g[j, 6]
-    ha, ta = _sech_tanh(e / sa)
-    hb, tb = _sech_tanh(e / sb)
-    s = v + (a_min + (a_max - a_min) * ha) * e + (b_min + (b_max - b_min) * hb) * I      # [D3]
+    ha, ta = _sech_tanh(eh / sa)
+    hb, tb = _sech_tanh(eh / sb)
+    s = v + (a_min + (a_max - a_min) * ha) * eh + (b_min + (b_max - b_min) * hb) * I      # [D3]
     st[4 + j] = s
-    ep = e + Ts * v                                            # [D4] e_{k+1} without the control
-    ha, ta = _sech_tanh(ep / sa)
-    hb, tb = _sech_tanh(ep / sb)
-    ap = a_min + (a_max - a_min) * ha
-    bp = b_min + (b_max - b_min) * hb
-    s0 = v + ap * ep + bp * (I + Ts * ep)                      # [D5] s_{k+1} at w = 0
-    beta = Ts + 0.5 * Ts * Ts * (ap + bp * Ts)                 # [D5] ∂s_{k+1}/∂w > 0
+    ep = eh + Ts * v                                           # [D4] e_{k+1} at u + d̂ = 0
     kT = k * Ts
-    if g[j, 8] == 0.0:                                         # [D6] σ = proj_[-1,1](s/(k Ts))
-        y = s / kT
+    if g[j, 8] == 0.0:                                         # [D6] σ = proj_[-1,1](s/(μ k Ts))
+        y = s / (g[j, 9] * kT)
         sig = 1.0 if y > 1.0 else (-1.0 if y < -1.0 else y)
     else:                                                      # [D10] Gao: σ = sgn(s)
         sig = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     st[8 + j] = sig
-    return (s - kT * sig - s0) / beta                          # [D7]
+    target = s - kT * sig                                      # s_{k+1} of [D6]
+    # [D5] s_{k+1} = G(x) with x = e_{k+1} = ep + Ts²/2 (u + d̂), the gains at x (the surface rotates);
+    # start from the gains frozen at ep, then Newton on G(x) = target [D7]
+    ha, ta = _sech_tanh(ep / sa)
+    hb, tb = _sech_tanh(ep / sb)
+    ap = a_min + (a_max - a_min) * ha
+    bp = b_min + (b_max - b_min) * hb
+    s0 = v + ap * ep + bp * (I + Ts * ep)
+    beta = Ts + 0.5 * Ts * Ts * (ap + bp * Ts)
+    x = ep + 0.5 * Ts * Ts * (target - s0) / beta
+    for _ in range(int(g[j, 13])):
+        ha, ta = _sech_tanh(x / sa)
+        hb, tb = _sech_tanh(x / sb)
+        ax = a_min + (a_max - a_min) * ha
+        bx = b_min + (b_max - b_min) * hb
+        dax = -(a_max - a_min) * ta * ha / sa
+        dbx = -(b_max - b_min) * tb * hb / sb
+        G = v + 2.0 * (x - ep) / Ts + ax * x + bx * (I + Ts * x) - target
+        dG = 2.0 / Ts + ax + dax * x + dbx * (I + Ts * x) + bx * Ts
+        if dG < 1.0 / Ts:                                      # keep the step bounded where G flattens
+            dG = 1.0 / Ts
+        x -= G / dG
+    return 2.0 * (x - ep) / (Ts * Ts) - d                      # [D7]
 
 
 @nb.njit(cache=True)
@@ -435,13 +484,13 @@ def k_smc_rssi_implicit_step(p, g, st, q1, q2, dq1, dq2, qb, e1, e2, Ts):
     """One sample of the discrete-time SMC-RSSI [D1]–[D9]; e = q − r. Returns (τ1, τ2) unsaturated [N m].
 
     The acceleration remembered for [D1] is that of the *applied* torque (±g[j, 7] limits, [D9])."""
-    w1 = _implicit_joint(g, 0, st, e1, Ts)
-    w2 = _implicit_joint(g, 1, st, e2, Ts)
+    w1 = _implicit_joint(g, 0, st, e1, q1 - e1, Ts)
+    w2 = _implicit_joint(g, 1, st, e2, q2 - e2, Ts)
     t1, t2 = _torque(p, q1, q2, dq1, dq2, qb, w1, w2)          # [D8]
     m1, m2 = g[0, 7], g[1, 7]
     d1 = min(max(t1, -m1), m1) - t1
     d2 = min(max(t2, -m2), m2) - t2
-    if d1 != 0.0 or d2 != 0.0:                                 # [D9] w + M_n⁻¹ (sat τ − τ)
+    if d1 != 0.0 or d2 != 0.0:                                 # [D9] u + M_n⁻¹ (sat τ − τ)
         M11, M12, M22 = k_mass(p, q2)
         det = M11 * M22 - M12 * M12
         w1 += (M22 * d1 - M12 * d2) / det
@@ -450,28 +499,68 @@ def k_smc_rssi_implicit_step(p, g, st, q1, q2, dq1, dq2, qb, e1, e2, Ts):
     return t1, t2
 
 
-def implicit_loop_matrix(a: float, b: float, Ts: float, k: float = 0.0) -> np.ndarray:
-    """Per-joint closed loop of the implicit law linearised at e = 0 (nominal plant ë = w under ZOH,
-    constant gains a, b, inside the boundary |s| ≤ k Ts where [D7] is the linear w = −s̃/β; k is unused
-    there and kept for the signature).
-
-    State z_k = [e_k, ε_k, e_{k−1}, I_{k−1}, w_{k−1}] with ε the true error velocity at t_k. Built column by
-    column from the law's equations [D1]–[D7] (a linear map), not from a closed form.
+def observer_gains(Ts: float, omega: float, disturbance: bool = True) -> np.ndarray:
+    """Gains (L_e, L_v, L_d) of the current-form observer [D1] of ë = u + d (ZOH, d constant) from encoder
+    readings: the estimation error obeys ε_k = (I − L C) A ε_{k−1}, whose poles are all placed at
+    z = exp(−ω Ts) (Ackermann on the pair (A, C A)); ``omega`` = inf places them at 0 (deadbeat: finite
+    differences). Without ``disturbance`` the 2-state model (e, v) and L_d = 0.
     """
+    A = np.array([[1.0, Ts, 0.5 * Ts * Ts], [0.0, 1.0, Ts], [0.0, 0.0, 1.0]])
+    n = 3 if disturbance else 2
+    A = A[:n, :n]
+    C = np.eye(1, n)
+    z = 0.0 if math.isinf(omega) else math.exp(-omega * Ts)
+    phi = np.linalg.matrix_power(A - z * np.eye(n), n)         # (A − z I)^n, the desired polynomial at A
+    Cp = C @ A
+    O = np.vstack([Cp @ np.linalg.matrix_power(A, i) for i in range(n)])
+    L = phi @ np.linalg.solve(O, np.eye(n)[:, -1])
+    return np.concatenate([L, np.zeros(3 - n)])
+
+
+def observer_bandwidth_for(resolution: float) -> float:
+    """The registered laws' observer bandwidth [rad/s] for an encoder quantum ``resolution`` [rad] (0: none)."""
+    if resolution <= 0.0:
+        return OBSERVER_BANDWIDTH_MAX
+    return min(OBSERVER_BANDWIDTH_MAX, OBSERVER_BANDWIDTH * (math.radians(0.18) / resolution) ** (1.0 / 3.0))
+
+
+def jump_threshold(resolution: float, Ts: float, k: float) -> float:
+    """The change of the reference increment [rad] beyond which [D1a] takes it as a jump of r: 4 encoder
+    quanta (the readings in r) plus a velocity change of 10 rad/s within one period (more than any filtered
+    step or base motion gives; an inverse-kinematics branch switch is a jump of 0.1–0.3 rad). ``k`` unused."""
+    return 4.0 * resolution + 10.0 * Ts
+
+
+def implicit_loop_matrix(a: float, b: float, Ts: float, L=None, layer: float = 1.0) -> np.ndarray:
+    """Per-joint closed loop of the implicit law linearised at e = 0: nominal plant ë = u under ZOH,
+    constant gains a, b, inside the boundary |s| ≤ μ k Ts where [D6]–[D7] are linear
+    (u = ((1 − 1/μ) s − s̃)/β − d̂), observer gains ``L`` (default: :func:`observer_gains` at the registered
+    bandwidth).
+
+    State z_k = [e_k, ε_k, ê_{k−1}, v̂_{k−1}, d̂_{k−1}, I_{k−1}, u_{k−1}] (ε the true error velocity). Built
+    column by column from the law's equations [D1]–[D7] (a linear map), not from a closed form.
+    """
+    L = observer_gains(Ts, OBSERVER_BANDWIDTH_MAX) if L is None else np.asarray(L, dtype=float)
+
     def step(z):
-        e, eps, e_prev, I_prev, w_prev = z
-        v = (e - e_prev) / Ts + 0.5 * Ts * w_prev
-        I = I_prev + Ts * e
-        ep = e + Ts * v
-        s0 = v + a * ep + b * (I + Ts * ep)
-        w = -s0 / (Ts + 0.5 * Ts * Ts * (a + b * Ts))
-        return np.array([e + Ts * eps + 0.5 * Ts * Ts * w, eps + Ts * w, e, I, w])
-    return np.column_stack([step(col) for col in np.eye(5)])
+        e, eps, eh, vh, dh, I, u_prev = z
+        em = eh + Ts * vh + 0.5 * Ts * Ts * (u_prev + dh)
+        vm = vh + Ts * (u_prev + dh)
+        r = e - em
+        eh, vh, dh = em + L[0] * r, vm + L[1] * r, dh + L[2] * r
+        I = I + Ts * eh
+        s = vh + a * eh + b * I
+        ep = eh + Ts * vh
+        s0 = vh + a * ep + b * (I + Ts * ep)
+        u = ((1.0 - 1.0 / layer) * s - s0) / (Ts + 0.5 * Ts * Ts * (a + b * Ts)) - dh
+        return np.array([e + Ts * eps + 0.5 * Ts * Ts * u, eps + Ts * u, eh, vh, dh, I, u])
+    return np.column_stack([step(col) for col in np.eye(7)])
 
 
-def implicit_spectral_radius(parameters: SmcParameters, Ts: float) -> float:
+def implicit_spectral_radius(parameters: SmcParameters, Ts: float, L=None, layer: float = 1.0) -> float:
     """max over both joints of the spectral radius of :func:`implicit_loop_matrix` at the gains a(0), b(0)."""
-    return max(float(np.max(np.abs(np.linalg.eigvals(implicit_loop_matrix(float(g.a(0.0)), float(g.b(0.0)), Ts)))))
+    return max(float(np.max(np.abs(np.linalg.eigvals(implicit_loop_matrix(float(g.a(0.0)), float(g.b(0.0)), Ts,
+                                                                            L, layer)))))
                for g in parameters.joints)
 
 
@@ -488,6 +577,17 @@ class ImplicitSmcLaw:
         Torque limits [N m] of the loop (the applied acceleration of [D9]); ``inf`` = none.
     reaching : {"implicit", "gao"}
         σ_k of [D6] (the projection) or Gao's explicit reaching law [D10] (a study variant).
+    observer_bandwidth : float, optional
+        ω of the observer [D1] [rad/s] (all poles at exp(−ω Ts)); default :func:`observer_bandwidth_for`
+        of ``encoder_resolution``; ``inf`` = deadbeat (finite differences).
+    disturbance : bool
+        Estimate and cancel the unmodelled acceleration d (the 3-state observer); False: 2 states, d̂ = 0.
+    layer : float
+        μ ≥ 1 of [D6]: σ = proj(s/(μ k Ts)); 1 = the implicit sign proper (deadbeat inside k Ts).
+    newton : int
+        Newton iterations of the rotating surface's equation [D7] (0: gains frozen at the prediction).
+    encoder_resolution : float
+        Encoder quantum [rad] (the observer bandwidth and the reference-jump threshold [D1a]).
     name : str
         Law name (reported in the metrics).
     Ts : float, optional
@@ -495,9 +595,19 @@ class ImplicitSmcLaw:
     """
 
     def __init__(self, parameters: SmcParameters, params: RigParams, *, tau_max=(math.inf, math.inf),
-                 reaching: str = "implicit", name: str | None = None, Ts: float | None = None):
+                 reaching: str = "implicit", observer_bandwidth: float | None = None,
+                 disturbance: bool = True, layer: float = LAYER, newton: int = NEWTON_ITERATIONS,
+                 encoder_resolution: float = 0.0, name: str | None = None, Ts: float | None = None):
         if reaching not in REACHING:
             raise LawError(f"reaching {reaching!r} is unknown; allowed: {', '.join(REACHING)}")
+        if observer_bandwidth is None:
+            observer_bandwidth = observer_bandwidth_for(float(encoder_resolution))
+        if not observer_bandwidth > 0.0:
+            raise LawError(f"observer_bandwidth {observer_bandwidth!r} must be > 0 rad/s (inf: deadbeat)")
+        if not layer >= 1.0:
+            raise LawError(f"layer {layer!r} must be >= 1 (1: the implicit projection)")
+        self.observer_bandwidth, self.disturbance, self.layer = float(observer_bandwidth), bool(disturbance), float(layer)
+        self._Ts = None
         self.name = name or "SMC-RSSI-implicit"
         self.constant = False
         self.phi = 0.0
@@ -506,15 +616,22 @@ class ImplicitSmcLaw:
         if Ts is not None:
             if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and Ts > 0.0):
                 raise LawError(f"scenario key 'Ts' = {Ts!r} s: must be a positive number of seconds")
-            rho = implicit_spectral_radius(parameters, float(Ts))
+            rho = implicit_spectral_radius(parameters, float(Ts),
+                                           observer_gains(float(Ts), float(observer_bandwidth), bool(disturbance)),
+                                           float(layer))
             if not rho < 1.0:
                 raise LawError(f"scenario key 'Ts' = {Ts!r} s: {self.name} (set {parameters.set}) cannot run at "
                                f"it, its linearised loop has spectral radius {rho:.4g} >= 1")
         self.tau_max = np.asarray(tau_max, dtype=float)
         self._p = params.packed()
-        self._g = np.array([g.row() + [float(m), float(REACHING.index(reaching))]
+        self._g = np.array([g.row() + [float(m), float(REACHING.index(reaching)), self.layer, 0.0, 0.0, 0.0]
                             for g, m in zip(parameters.joints, self.tau_max)])
-        self._st = np.zeros(10)      # ∫e1, ∫e2, e_prev1, e_prev2, s1, s2, w_prev1, w_prev2, σ1, σ2
+        self._g = np.column_stack([self._g, np.full(2, float(int(newton))), np.zeros(2)])
+        self.encoder_resolution = float(encoder_resolution)
+        self.newton = int(newton)
+        if Ts is not None:
+            self._set_Ts(float(Ts))
+        self._st = np.zeros(20)      # ∫e, ê, s, u_prev, σ, v̂, d̂, r_prev, Δr_prev, jumped (two joints each)
 
     @property
     def s(self) -> np.ndarray:
@@ -530,16 +647,36 @@ class ImplicitSmcLaw:
     def integral(self) -> np.ndarray:
         return self._st[0:2].copy()
 
+    @property
+    def disturbance_estimate(self) -> np.ndarray:
+        """d̂ (two joints) [rad/s²] of the observer [D1] after the last sample."""
+        return self._st[12:14].copy()
+
+    def _set_Ts(self, Ts: float) -> None:
+        if Ts != self._Ts:
+            self._g[:, 10:13] = observer_gains(Ts, self.observer_bandwidth, self.disturbance)
+            self._g[:, 14] = [jump_threshold(self.encoder_resolution, Ts, g.k) for g in self.parameters.joints]
+            self._Ts = Ts
+
     def reset(self, obs: Observation, tau0=None) -> None:
-        """Restart on the surface (as :meth:`SmcLaw.reset`): v̂ = q̇ − ṙ, w_prev = 0 and ∫e such that s = 0."""
-        e = -np.asarray(obs.e, dtype=float)
-        de = np.asarray(obs.dq, dtype=float) - np.asarray(obs.dr, dtype=float)
+        """Restart on the surface (as :meth:`SmcLaw.reset`): the observer's previous estimate is
+        (e − Ts ė, ė, 0) with ė = q̇ − ṙ and u_prev = 0, and the previous reference r − Ts ṙ (increment Ts ṙ), so this
+        sample's estimate is (e, ė, 0) (zero innovation); ∫e is set so that s = 0."""
+        self._set_Ts(float(obs.Ts))
+        Ts = obs.Ts
+        q, dq = np.asarray(obs.q, dtype=float), np.asarray(obs.dq, dtype=float)
+        r, dr = np.asarray(obs.r, dtype=float), np.asarray(obs.dr, dtype=float)
+        e, de = q - r, dq - dr
+        st = self._st
+        st[:] = 0.0
         for j, g in enumerate(self.parameters.joints):
-            self._st[2 + j] = e[j] - de[j] * obs.Ts
-            self._st[j] = -(de[j] + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * obs.Ts
-            self._st[4 + j] = self._st[6 + j] = self._st[8 + j] = 0.0
+            st[2 + j], st[10 + j] = e[j] - Ts * de[j], de[j]
+            st[14 + j], st[16 + j] = r[j] - Ts * dr[j], Ts * dr[j]
+            st[j] = -(de[j] + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * Ts
 
     def step(self, obs: Observation) -> np.ndarray:
+        if obs.Ts != self._Ts:
+            self._set_Ts(float(obs.Ts))
         (q1, q2), (dq1, dq2), (e1, e2) = obs.q.tolist(), obs.dq.tolist(), obs.e.tolist()
         t1, t2 = k_smc_rssi_implicit_step(self._p, self._g, self._st, q1, q2, dq1, dq2, obs.qb, -e1, -e2, obs.Ts)
         return np.array((t1, t2))
@@ -569,7 +706,9 @@ def smc_factory(name, scenario, params):
             raise LawError(f"controller key 'boundary_layer' = {opts.boundary_layer!r}: {name} has no boundary "
                            "layer (its sign is implicit [D6]); allowed: 0")
         scale = getattr(scenario, "torque_limit_scale", 1.0) if scenario is not None else 1.0
-        return ImplicitSmcLaw(parameters, params, tau_max=torque_limits(params, scale), name=name, Ts=Ts)
+        res = math.radians(getattr(scenario, "encoder_resolution_deg", 0.0)) if scenario is not None else 0.0
+        return ImplicitSmcLaw(parameters, params, tau_max=torque_limits(params, scale), encoder_resolution=res,
+                              name=name, Ts=Ts)
     return SmcLaw(parameters, params, constant=(name == "SMC-I"), boundary_layer=opts.boundary_layer,
                   name=name, Ts=Ts)
 
