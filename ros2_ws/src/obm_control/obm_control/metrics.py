@@ -36,6 +36,30 @@ def steady_state_slice(t: np.ndarray) -> slice:
     return slice(k0, len(t))
 
 
+#: the chattering measure's cutoff [Hz] (``torque_rms_above_20hz``)
+CHATTER_CUTOFF_HZ = 20.0
+
+
+def torque_rms_above(t, tau, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> list[float]:
+    """RMS [N m] per joint of the applied torque's content above ``cutoff_hz`` in the steady-state window
+    (:func:`steady_state_slice`, the RMSE's samples): the chattering measure ``torque_rms_above_20hz``.
+
+    Definition: x = the window's N torque samples minus their mean, X = DFT(x) (one-sided, bins
+    f_m = m/(N Ts)); rms = √(Σ_{f_m > fc} w_m |X_m|²)/N with w_m = 2 except w = 1 at f = 0 and at the
+    Nyquist bin of an even N. By Parseval this is the rms of the ideal high-pass of x (the bins above
+    fc, no window); a sinusoid of amplitude A on a bin above fc contributes A/√2.
+    """
+    sl = steady_state_slice(np.asarray(t))
+    x = np.asarray(tau, dtype=float)[sl]
+    x = x - x.mean(axis=0)
+    n = len(x)
+    X = np.fft.rfft(x, axis=0)
+    f = np.fft.rfftfreq(n, d=float(t[1] - t[0]))
+    w = np.where((f == 0) | (f == f[-1]) & (n % 2 == 0), 1.0, 2.0)    # one-sided spectrum weights
+    P = (w[:, None] * np.abs(X) ** 2 / n**2)[f > cutoff_hz].sum(axis=0)
+    return np.sqrt(P).tolist()
+
+
 def window_metrics(problem: str, params, log, window) -> dict:
     """The ``rmse_window`` metric over t0 <= t <= t1 [s], clipped to the run.
 

@@ -28,7 +28,7 @@ from obm_plant.params import load_rig_params
 
 from .forking import fork_context, worker_init
 from .laws.smc import IMPLICIT_NAMES, SMC_NAMES, SmcLaw, load_parameter_set, sampling_period_limit
-from .metrics import steady_state_slice, tracking_error
+from .metrics import torque_rms_above, tracking_error
 from .runner import simulate
 from obm_plant.scenario import load_scenario
 
@@ -53,17 +53,8 @@ TRANSIENT = {"attitude_local": (10.0, 16.0), "attitude_global": (10.0, 16.0), "p
 
 # ---------------------------------------------------------------- runs
 def torque_hf_rms(t, tau, cutoff_hz: float = HF_CUTOFF_HZ) -> list[float]:
-    """RMS [N m] per joint of the torque's content above ``cutoff_hz`` in the steady-state window
-    (the chattering measure): √(Σ_{f > fc} |T(f)|²)/N of the mean-free torque, by Parseval."""
-    sl = steady_state_slice(t)
-    x = np.asarray(tau)[sl]
-    x = x - x.mean(axis=0)
-    n = len(x)
-    X = np.fft.rfft(x, axis=0)
-    f = np.fft.rfftfreq(n, d=float(t[1] - t[0]))
-    w = np.where((f == 0) | (f == f[-1]) & (n % 2 == 0), 1.0, 2.0)    # one-sided spectrum weights
-    P = (w[:, None] * np.abs(X) ** 2 / n**2)[f > cutoff_hz].sum(axis=0)
-    return np.sqrt(P).tolist()
+    """The chattering measure :func:`obm_control.metrics.torque_rms_above` (kept under its study name)."""
+    return torque_rms_above(t, tau, cutoff_hz)
 
 
 def job(problem: str, oscillation: str, controller: str, Ts: float, resolution_deg: float,
@@ -197,6 +188,164 @@ def resolution_study(oscillation: str = "double", processes: int | None = None) 
                          **({"error": r["error"]} if "error" in r else {})})
     return {"oscillation": oscillation, "resolution": [{k: r[k] for k in keys} for r in rows[:len(res_jobs)]],
             "sampling": sampling, "sampling_period_limit": limit, "hf_cutoff_hz": HF_CUTOFF_HZ}
+
+
+# ---------------------------------------------------------------- the discrete-time law (docs/smc.md)
+IMPLICIT = "SMC-RSSI-implicit"
+IMPLICIT_TS = 0.01
+#: the Table 6.3 encoder / torque-limit settings of the implicit-law comparison: (label, resolution, scale)
+IMPLICIT_CONFIGS = (("0.18deg_5xTorque", COARSE, 5.0), ("0.18deg_1xTorque", COARSE, 1.0), ("0.0018deg", FINE, 1.0))
+SWEEP_TS = (0.001, 0.002, 0.005, 0.01, 0.02)
+
+
+def _ensemble_rows(jobs, processes, ensemble: int) -> list[dict]:
+    """Run ``jobs`` (each with its members 0 … ensemble−1) and summarise each: the unperturbed run's
+    ``rmse`` and chatter, ``rmse_median``/``rmse_p05``/``rmse_p95`` (:func:`obm_control.ensemble.summarise`)
+    and ``chatter_median`` (per joint, the members' median of ``tau_hf_rms``)."""
+    from .ensemble import summarise
+    full = [dict(j, tags={**j["tags"], "member": m}) for j in jobs for m in [None, *range(ensemble)]]
+    out = run_jobs(full, processes)
+    rows, i = [], 0
+    for j in jobs:
+        group = out[i:i + 1 + ensemble]
+        i += 1 + ensemble
+        base, members = group[0], group[1:]
+        row = {k: base.get(k) for k in ("problem", "oscillation", "controller", "Ts", "resolution_deg",
+                                        "torque_limit_scale", "rmse", "rmse_unit", "saturated_fraction")}
+        row.update(j["tags"], chatter=base.get("tau_hf_rms"))
+        row.pop("member", None)
+        if "error" in base:
+            row["error"] = base["error"]
+        if ensemble:
+            vals = [m["rmse"] for m in members]
+            row.update(summarise([v if v == v else None for v in vals]))
+            hf = [m["tau_hf_rms"] for m in members if m.get("tau_hf_rms")]
+            row["chatter_median"] = np.median(np.array(hf), axis=0).tolist() if len(hf) == ensemble else None
+        rows.append(row)
+    return rows
+
+
+def _chatter(row) -> list | None:
+    return row.get("chatter_median") or row.get("chatter")
+
+
+def _rmse(row) -> float:
+    v = row.get("rmse_median")
+    return row["rmse"] if v is None else v
+
+
+def implicit_table(processes: int | None = None, ensemble: int = 16) -> dict:
+    """The nine Table 6.3 cells × :data:`IMPLICIT_CONFIGS`: SMC-RSSI at 1 ms against SMC-RSSI-implicit at
+    10 ms, each an ensemble of ``ensemble`` perturbed copies.
+
+    Returns ``{"cells": [{problem, oscillation, config, explicit: row, implicit: row, rmse_ratio,
+    chatter_ratio}], "max_rmse_ratio", "max_chatter_ratio", ...}``; ``rmse_ratio`` is the implicit law's
+    ensemble median over the explicit law's, ``chatter_ratio`` the larger over the joints of the medians of
+    ``tau_hf_rms`` (implicit / explicit)."""
+    jobs = [job(p, o, law, Ts, res, tls, config=label)
+            for p in PROBLEMS for o in OSCILLATIONS for label, res, tls in IMPLICIT_CONFIGS
+            for law, Ts in (("SMC-RSSI", SMC_TS), (IMPLICIT, IMPLICIT_TS))]
+    rows = _ensemble_rows(jobs, processes, ensemble)
+    cells = []
+    for ex, im in zip(rows[0::2], rows[1::2]):
+        ce, ci = _chatter(ex), _chatter(im)
+        cells.append({"problem": ex["problem"], "oscillation": ex["oscillation"], "config": ex["config"],
+                      "explicit": ex, "implicit": im, "rmse_ratio": _rmse(im) / _rmse(ex),
+                      "chatter_ratio": max(a / b for a, b in zip(ci, ce)) if ce and ci else None})
+    return {"cells": cells, "ensemble_n": ensemble, "explicit_Ts": SMC_TS, "implicit_Ts": IMPLICIT_TS,
+            "hf_cutoff_hz": HF_CUTOFF_HZ,
+            "max_rmse_ratio": max(c["rmse_ratio"] for c in cells),
+            "max_chatter_ratio": max(c["chatter_ratio"] for c in cells if c["chatter_ratio"] is not None)}
+
+
+def implicit_sweep(processes: int | None = None, ensemble: int = 16, problem: str = "attitude_global",
+                   oscillation: str = "double", periods=SWEEP_TS) -> dict:
+    """Error and chatter against Ts for both laws (explicit beyond its admissible period run anyway, flagged)
+    on one cell and :data:`IMPLICIT_CONFIGS`; ``slopes``: the least-squares slope of log RMSE (ensemble
+    median) against log Ts per law and config over the periods where the law tracks (RMSE < 5 unit)."""
+    limit = sampling_period_limit(load_parameter_set("nominal"))
+    jobs = [job(problem, oscillation, law, Ts, res, tls, check_Ts=False, config=label)
+            for label, res, tls in IMPLICIT_CONFIGS for law in ("SMC-RSSI", IMPLICIT) for Ts in periods]
+    rows = _ensemble_rows(jobs, processes, ensemble)
+    for r in rows:
+        r["admissible"] = r["controller"] == IMPLICIT or r["Ts"] < limit
+    slopes = {}
+    for label, _, _ in IMPLICIT_CONFIGS:
+        for law in ("SMC-RSSI", IMPLICIT):
+            pts = [(r["Ts"], _rmse(r)) for r in rows if r["config"] == label and r["controller"] == law
+                   and _rmse(r) == _rmse(r) and _rmse(r) < 5.0]
+            if len(pts) >= 2:
+                x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+                slopes[f"{law}_{label}"] = float(np.polyfit(x, y, 1)[0])
+    return {"problem": problem, "oscillation": oscillation, "rows": rows, "slopes": slopes, "ensemble_n": ensemble,
+            "sampling_period_limit": limit, "hf_cutoff_hz": HF_CUTOFF_HZ}
+
+
+def format_implicit_table(result: dict) -> str:
+    def iv(r):
+        if r.get("rmse_median") is None:
+            return f"{r['rmse']:.4f}"
+        return f"{r['rmse_median']:.4f} [{r['rmse_p05']:.4f}-{r['rmse_p95']:.4f}]"
+    lines = [f"{'problem':16s} {'oscillation':14s} {'config':17s} {'explicit 1 ms RMSE':>27s} {'chatter':>17s} "
+             f"{'implicit 10 ms RMSE':>27s} {'chatter':>17s} {'ratio':>5s} {'chat.':>5s}"]
+    for c in result["cells"]:
+        ex, im = c["explicit"], c["implicit"]
+        ce, ci = _chatter(ex) or [np.nan] * 2, _chatter(im) or [np.nan] * 2
+        lines.append(f"{c['problem']:16s} {c['oscillation']:14s} {c['config']:17s} {iv(ex):>27s} "
+                     f"{ce[0]:8.2e},{ce[1]:8.2e} {iv(im):>27s} {ci[0]:8.2e},{ci[1]:8.2e} {c['rmse_ratio']:5.2f} "
+                     f"{c['chatter_ratio']:5.2f}")
+    lines.append(f"max RMSE ratio {result['max_rmse_ratio']:.3f}, max chatter ratio {result['max_chatter_ratio']:.3f} "
+                 f"(ensemble medians of {result['ensemble_n']}; RMSE deg / mm for position; chatter N m above "
+                 f"{result['hf_cutoff_hz']:g} Hz, joints 1, 2)")
+    return "\n".join(lines)
+
+
+def format_implicit_sweep(result: dict) -> str:
+    lines = [f"{'law':18s} {'config':17s} {'Ts ms':>6s} {'RMSE median [p05-p95]':>30s} {'chatter 1':>9s} "
+             f"{'chatter 2':>9s} admissible"]
+    for r in result["rows"]:
+        ch = _chatter(r) or [np.nan] * 2
+        iv = (f"{r['rmse_median']:.4f} [{r['rmse_p05']:.4f}-{r['rmse_p95']:.4f}]" if r.get("rmse_median") is not None
+              else f"{r['rmse']:.4g}")
+        lines.append(f"{r['controller']:18s} {r['config']:17s} {1e3 * r['Ts']:6.1f} {iv:>30s} {ch[0]:9.2e} "
+                     f"{ch[1]:9.2e} {r['admissible']}")
+    lines.append("log-log slopes of RMSE against Ts: " + ", ".join(f"{k} {v:.2f}" for k, v in result["slopes"].items()))
+    return "\n".join(lines)
+
+
+def plot_implicit_sweep(result: dict, directory) -> list[str]:
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
+    for label, _, _ in IMPLICIT_CONFIGS:
+        for law, mk in (("SMC-RSSI", "o--"), (IMPLICIT, "s-")):
+            rows = [r for r in result["rows"] if r["config"] == label and r["controller"] == law]
+            ts = np.array([1e3 * r["Ts"] for r in rows])
+            y = np.array([_rmse(r) for r in rows], dtype=float)
+            ok = np.isfinite(y) & (y < 5.0)
+            lo = np.array([r.get("rmse_p05") or np.nan for r in rows], dtype=float)
+            hi = np.array([r.get("rmse_p95") or np.nan for r in rows], dtype=float)
+            h = ax[0].errorbar(ts[ok], y[ok], yerr=[np.nan_to_num(y - lo)[ok], np.nan_to_num(hi - y)[ok]], fmt=mk,
+                               capsize=3, label=f"{law} {label}")
+            ch = np.array([max(_chatter(r)) if _chatter(r) else np.nan for r in rows])
+            ax[1].plot(ts[ok], ch[ok], mk, color=h[0].get_color(), label=f"{law} {label}")
+    for a in ax:
+        a.set_xscale("log")
+        a.set_yscale("log")
+        a.axvline(1e3 * result["sampling_period_limit"], color="r", lw=0.8, ls=":", label="explicit Ts limit")
+        a.set_xlabel("Ts [ms]")
+    ax[0].set_ylabel(f"RMSE [{result['rows'][0]['rmse_unit']}] (median, p05-p95)")
+    ax[1].set_ylabel(f"torque rms above {result['hf_cutoff_hz']:g} Hz [N m] (max joint)")
+    ax[0].legend(fontsize=6)
+    fig.suptitle(f"SMC-RSSI explicit vs implicit against Ts, {result['problem']} {result['oscillation']}")
+    fig.tight_layout()
+    path = out / "smc_implicit_sampling.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [str(path)]
 
 
 # ---------------------------------------------------------------- tables and plots

@@ -9,6 +9,8 @@ attitude_global_double). ``--ensemble N`` also runs N perturbed copies of the sc
 (:mod:`obm_control.ensemble`: encoder zero offsets within 1e-3 quantum, initial angles within 1e-9
 rad, gyro seeds) and reports rmse_median, rmse_p05, rmse_p95, rmse_min, rmse_max beside the
 unperturbed rmse: the quantised loop is chaotic, one run is one draw (docs/findings.md).
+``torque_rms_above_20hz`` (per joint, N m): the chattering measure, the rms of the applied torque's
+content above 20 Hz over the steady-state window (:func:`obm_control.metrics.torque_rms_above`).
 """
 from __future__ import annotations
 
@@ -29,8 +31,10 @@ def run(*, scenario, ensemble: int | None = None, seed: int = 0, plot: str | Non
     (``ensemble`` perturbed copies drawn with ``seed``) and the figure paths (``plot``)."""
     from obm_control.runner import simulate
     sc = scenario
+    from obm_control.metrics import torque_rms_above
     res = simulate(scenario=sc)
-    m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale)
+    m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale,
+             torque_rms_above_20hz=torque_rms_above(res.log["t"], res.log["tau"], 20.0))
     if ensemble is not None:
         from obm_control.runner import simulate_any
         from obm_control.ensemble import EnsembleSpec, run as run_ensemble
@@ -65,6 +69,8 @@ def format_text(sc, m: dict) -> str:
             lines.append(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle "
                          f"error {w.get('base_rmse_deg', float('nan')):.3f} deg)")
     lines += [f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m",
+              f"chatter     {m['torque_rms_above_20hz'][0]:.3e}, {m['torque_rms_above_20hz'][1]:.3e} N m  "
+              "(torque rms above 20 Hz, steady state)",
               f"saturated   {100 * m['saturated_fraction'][0]:.2f} %, {100 * m['saturated_fraction'][1]:.2f} % of "
               "samples",
               f"time        {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.3f} s "
