@@ -42,6 +42,10 @@ LAWS = [  # (scenario, overrides): every law family and SMC variant, the three p
     ("attitude_global_double", dict(controller="SMC-RSSI-example", **SMC)),
     ("attitude_local_double", dict(controller="SMC-I", **SMC)),
     ("position_global_bretschneider", dict(controller="SMC-I", **SMC)),
+    ("attitude_global_double", dict(controller="SMC-RSSI-implicit")),                       # 10 ms, 0.18°
+    ("attitude_local_single", dict(controller="SMC-RSSI-implicit", resolution_deg=0.0018, duration=12.0)),
+    ("position_global_bretschneider", dict(controller="SMC-RSSI-implicit-robust")),         # a reference jump, 1×
+    ("attitude_global_single", dict(controller="SMC-RSSI-implicit-example", **SMC)),
 ]
 
 

@@ -55,8 +55,9 @@ IMPLICIT_NAMES = ("SMC-RSSI-implicit", "SMC-RSSI-implicit-robust", "SMC-RSSI-imp
 #: OBSERVER_BANDWIDTH_MAX (:func:`observer_bandwidth_for`; docs/smc.md, chosen by measurement)
 OBSERVER_BANDWIDTH = 40.0
 OBSERVER_BANDWIDTH_MAX = 150.0
-#: μ of [D6] of the registered implicit laws (inside |s| ≤ μ k Ts the surface contracts by 1 − 1/μ per sample)
-LAYER = 4.0
+#: μ of [D6] of the registered implicit laws (inside |s| ≤ μ k Ts the surface contracts by 1 − 1/μ per sample):
+#: LAYER_MIN at 0.0018° encoders, growing as (resolution/0.0018°)^0.3 up to LAYER_MAX (:func:`layer_for`)
+LAYER_MIN, LAYER_MAX = 2.0, 8.0
 #: Newton iterations of the rotating surface's scalar equation [D7] (0: gains frozen at the prediction)
 NEWTON_ITERATIONS = 3
 #: ``reaching`` of :class:`ImplicitSmcLaw`: the implicit sign [D6] (the registered laws) or Gao's reaching law [D10]
@@ -524,6 +525,12 @@ def observer_bandwidth_for(resolution: float) -> float:
     return min(OBSERVER_BANDWIDTH_MAX, OBSERVER_BANDWIDTH * (math.radians(0.18) / resolution) ** (1.0 / 3.0))
 
 
+def layer_for(resolution: float) -> float:
+    """The registered laws' μ of [D6] for an encoder quantum ``resolution`` [rad] (0: none)."""
+    ratio = resolution / math.radians(0.0018)
+    return min(LAYER_MAX, max(LAYER_MIN, LAYER_MIN * ratio ** 0.3)) if ratio > 0.0 else LAYER_MIN
+
+
 def jump_threshold(resolution: float, Ts: float, k: float) -> float:
     """The change of the reference increment [rad] beyond which [D1a] takes it as a jump of r: 4 encoder
     quanta (the readings in r) plus a velocity change of 10 rad/s within one period (more than any filtered
@@ -582,8 +589,9 @@ class ImplicitSmcLaw:
         of ``encoder_resolution``; ``inf`` = deadbeat (finite differences).
     disturbance : bool
         Estimate and cancel the unmodelled acceleration d (the 3-state observer); False: 2 states, d̂ = 0.
-    layer : float
-        μ ≥ 1 of [D6]: σ = proj(s/(μ k Ts)); 1 = the implicit sign proper (deadbeat inside k Ts).
+    layer : float, optional
+        μ ≥ 1 of [D6]: σ = proj(s/(μ k Ts)); 1 = the implicit sign proper (deadbeat inside k Ts); default
+        :func:`layer_for` of ``encoder_resolution``.
     newton : int
         Newton iterations of the rotating surface's equation [D7] (0: gains frozen at the prediction).
     encoder_resolution : float
@@ -596,12 +604,14 @@ class ImplicitSmcLaw:
 
     def __init__(self, parameters: SmcParameters, params: RigParams, *, tau_max=(math.inf, math.inf),
                  reaching: str = "implicit", observer_bandwidth: float | None = None,
-                 disturbance: bool = True, layer: float = LAYER, newton: int = NEWTON_ITERATIONS,
+                 disturbance: bool = True, layer: float | None = None, newton: int = NEWTON_ITERATIONS,
                  encoder_resolution: float = 0.0, name: str | None = None, Ts: float | None = None):
         if reaching not in REACHING:
             raise LawError(f"reaching {reaching!r} is unknown; allowed: {', '.join(REACHING)}")
         if observer_bandwidth is None:
             observer_bandwidth = observer_bandwidth_for(float(encoder_resolution))
+        if layer is None:
+            layer = layer_for(float(encoder_resolution))
         if not observer_bandwidth > 0.0:
             raise LawError(f"observer_bandwidth {observer_bandwidth!r} must be > 0 rad/s (inf: deadbeat)")
         if not layer >= 1.0:
