@@ -259,18 +259,18 @@ def implicit_table(processes: int | None = None, ensemble: int = 16) -> dict:
 
 
 def implicit_sweep(processes: int | None = None, ensemble: int = 16, problem: str = "attitude_global",
-                   oscillation: str = "double", periods=SWEEP_TS) -> dict:
+                   oscillation: str = "double", periods=SWEEP_TS, configs=IMPLICIT_CONFIGS) -> dict:
     """Error and chatter against Ts for both laws (explicit beyond its admissible period run anyway, flagged)
     on one cell and :data:`IMPLICIT_CONFIGS`; ``slopes``: the least-squares slope of log RMSE (ensemble
     median) against log Ts per law and config over the periods where the law tracks (RMSE < 5 unit)."""
     limit = sampling_period_limit(load_parameter_set("nominal"))
     jobs = [job(problem, oscillation, law, Ts, res, tls, check_Ts=False, config=label)
-            for label, res, tls in IMPLICIT_CONFIGS for law in ("SMC-RSSI", IMPLICIT) for Ts in periods]
+            for label, res, tls in configs for law in ("SMC-RSSI", IMPLICIT) for Ts in periods]
     rows = _ensemble_rows(jobs, processes, ensemble)
     for r in rows:
         r["admissible"] = r["controller"] == IMPLICIT or r["Ts"] < limit
     slopes = {}
-    for label, _, _ in IMPLICIT_CONFIGS:
+    for label, _, _ in configs:
         for law in ("SMC-RSSI", IMPLICIT):
             pts = [(r["Ts"], _rmse(r)) for r in rows if r["config"] == label and r["controller"] == law
                    and _rmse(r) == _rmse(r) and _rmse(r) < 5.0]
@@ -278,7 +278,7 @@ def implicit_sweep(processes: int | None = None, ensemble: int = 16, problem: st
                 x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
                 slopes[f"{law}_{label}"] = float(np.polyfit(x, y, 1)[0])
     return {"problem": problem, "oscillation": oscillation, "rows": rows, "slopes": slopes, "ensemble_n": ensemble,
-            "sampling_period_limit": limit, "hf_cutoff_hz": HF_CUTOFF_HZ}
+            "sampling_period_limit": limit, "hf_cutoff_hz": HF_CUTOFF_HZ, "configs": [c[0] for c in configs]}
 
 
 def format_implicit_table(result: dict) -> str:
@@ -320,7 +320,7 @@ def plot_implicit_sweep(result: dict, directory) -> list[str]:
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
-    for label, _, _ in IMPLICIT_CONFIGS:
+    for label in result.get("configs", [c[0] for c in IMPLICIT_CONFIGS]):
         for law, mk in (("SMC-RSSI", "o--"), (IMPLICIT, "s-")):
             rows = [r for r in result["rows"] if r["config"] == label and r["controller"] == law]
             ts = np.array([1e3 * r["Ts"] for r in rows])

@@ -3,6 +3,8 @@
     obm smc study --table 6.3 [--json] [--plot DIR] [--workers N] [--ensemble N]
     obm smc study --compare-smci [--json] [--plot DIR] [--workers N]
     obm smc study --resolution [--json] [--plot DIR] [--workers N]
+    obm smc study --implicit [--json] [--workers N] [--ensemble N]
+    obm smc study --implicit-sweep [--json] [--plot DIR] [--workers N] [--ensemble N]
 
 --table 6.3: 3 problems x 3 base motions x {SMC-RSSI 0.18 deg with 5x torque limits, SMC-RSSI 0.0018 deg,
 K2j 0.18 deg, K2j 0.0018 deg}; SMC at 1 kHz, H-infinity at 100 Hz. JSON: {"cells": [{"problem",
@@ -10,7 +12,11 @@ K2j 0.18 deg, K2j 0.0018 deg}; SMC at 1 kHz, H-infinity at 100 Hz. JSON: {"cells
 --compare-smci: SMC-I (nominal set's maximal gains as constants) against SMC-RSSI: RMSE, peak torque,
 torque rms above 20 Hz (chattering), time responses (--plot).
 --resolution: K12, K22, SMC-RSSI at 0.18 and 0.0018 deg encoders on the three problems (double base
-motion), and SMC-RSSI at Ts = 1, 2, 5, 10 ms. The study functions live in :mod:`obm_control.smc_study`.
+motion), and SMC-RSSI at Ts = 1, 2, 5, 10 ms.
+--implicit: the nine Table 6.3 cells x {0.18 deg 5x, 0.18 deg 1x, 0.0018 deg}: SMC-RSSI at 1 ms against
+SMC-RSSI-implicit at 10 ms (ensemble medians, default N = 16; rmse_ratio, chatter_ratio per cell).
+--implicit-sweep: both laws at Ts = 1, 2, 5, 10, 20 ms (attitude_global double), RMSE and chatter, log-log
+slopes. The study functions live in :mod:`obm_control.smc_study`.
 """
 from __future__ import annotations
 
@@ -52,8 +58,17 @@ def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None)
                 + f"\n\nsampling period (SMC-RSSI, attitude_global double; admissible Ts < "
                   f"{1e3 * res['sampling_period_limit']:.3f} ms):\n" + s.format_rows(res["sampling"], ("admissible",)))
         plots = s.plot_resolution(res, plot) if plot else []
+    elif study == "implicit":
+        res = s.implicit_table(workers, ensemble=ensemble)
+        text = s.format_implicit_table(res)
+        plots = []
+    elif study == "implicit_sweep":
+        res = s.implicit_sweep(workers, ensemble=ensemble)
+        text = s.format_implicit_sweep(res)
+        plots = s.plot_implicit_sweep(res, plot) if plot else []
     else:
-        raise UsageError(f"study {study!r} is unknown; allowed: table_6_3, compare_smci, resolution")
+        raise UsageError(f"study {study!r} is unknown; allowed: table_6_3, compare_smci, resolution, implicit, "
+                         "implicit_sweep")
     if plots:
         res["plots"] = plots
     return {"result": res, "text": text, "wall_s": time.perf_counter() - t0}
@@ -65,11 +80,14 @@ def parser():
     g.add_argument("--table", metavar="N", help="a table of chapter 6: 6.3")
     g.add_argument("--compare-smci", action="store_true", help="SMC-I against SMC-RSSI")
     g.add_argument("--resolution", action="store_true", help="encoder-resolution and sampling-period study")
+    g.add_argument("--implicit", action="store_true", help="SMC-RSSI-implicit at 10 ms against SMC-RSSI at 1 ms")
+    g.add_argument("--implicit-sweep", action="store_true", help="both SMC-RSSI laws against the sampling period")
     flags.add_json(ap)
     flags.add_plot(ap)
     flags.add_workers(ap)
-    ap.add_argument("--ensemble", type=int, default=0, metavar="N",
-                    help="--table 6.3: also N perturbed copies per cell (rmse_median, rmse_p05, rmse_p95, ...)")
+    ap.add_argument("--ensemble", type=int, default=None, metavar="N",
+                    help="--table 6.3: also N perturbed copies per cell (rmse_median, rmse_p05, rmse_p95, ...); "
+                         "--implicit, --implicit-sweep: N copies (default 16)")
     return ap
 
 
@@ -79,8 +97,10 @@ def _main(argv) -> int:
     flags.check_common(args)
     if args.table is not None and args.table not in TABLES:
         raise UsageError(f"--table {args.table!r} is unknown; allowed: {', '.join(TABLES)}")
-    study = "table_6_3" if args.table else "compare_smci" if args.compare_smci else "resolution"
-    out = run(study=study, workers=args.workers, ensemble=args.ensemble, plot=args.plot)
+    study = ("table_6_3" if args.table else "compare_smci" if args.compare_smci else "implicit" if args.implicit
+             else "implicit_sweep" if args.implicit_sweep else "resolution")
+    ensemble = args.ensemble if args.ensemble is not None else (16 if study.startswith("implicit") else 0)
+    out = run(study=study, workers=args.workers, ensemble=ensemble, plot=args.plot)
     res = out["result"]
     if args.json:
         print(dumps(res))
