@@ -99,3 +99,55 @@ def test_cli_json_and_bad_set(tmp_path):
     assert res["fail_bands"][0] == [] and len(res["fail_bands"][1]) == 1
     bad = subprocess.run([sys.executable, script, "--set", "nope"], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "allowed: nominal, robust, example" in bad.stderr
+
+
+# ---------------------------------------------------------------- the discrete-time law (docs/smc.md [D12]–[D14])
+def test_discrete_bands_tend_to_lemma_6_1_as_Ts_goes_to_zero():
+    from obm_control.smc_stability import discrete_fail_bands, fail_bands
+    for setname in ("nominal", "example"):
+        for g in load_parameter_set(setname).joints:
+            cont = np.array(fail_bands(g, 4001))
+            d3, d4 = (np.array(discrete_fail_bands(g, Ts, 801)) for Ts in (1e-3, 1e-4))
+            assert cont.shape == d3.shape == d4.shape, (setname, cont, d3, d4)
+            gap3, gap4 = np.abs(d3 - cont).max(initial=0.0), np.abs(d4 - cont).max(initial=0.0)
+            assert gap4 <= max(1e-4, 0.2 * gap3), (setname, gap3, gap4)          # the edges converge, O(Ts)
+
+
+def test_discrete_surface_map_is_the_implicit_law_on_a_double_integrator():
+    """The analysis' map [D12] (gains a(e), b(e) at both samples) against the law's own kernel on ë = u
+    (deadbeat observer, μ = 1, exact readings), started on the surface far out where b(e) varies."""
+    import math
+    from obm_control.laws.smc import _implicit_joint, observer_gains
+    from obm_control.smc_stability import discrete_surface_step
+    g = load_parameter_set("nominal").joints[0]
+    Ts = 0.01
+    row = g.row() + [math.inf, 0.0, 1.0, *observer_gains(Ts, math.inf), 8.0, math.inf]
+    G = np.array([row, row])
+    e, z = 0.6, -0.2                                  # s = 0: ė = −a e − b z
+    v = -float(g.a(e)) * e - float(g.b(e)) * z
+    st = np.zeros(20)
+    st[2], st[10] = e - Ts * v, v                     # previous estimate: zero innovation at the first sample
+    st[0] = z - e * Ts
+    zs, es = [], []
+    for _ in range(120):
+        u = _implicit_joint(G, 0, st, e, 0.0, Ts)
+        st[6] = u
+        zs.append(st[0]), es.append(e)
+        e, v = e + Ts * v + 0.5 * Ts * Ts * u, v + Ts * u
+    zz, ee = np.array([zs[0]]), np.array([es[0]])
+    for k in range(1, 120):
+        zz, ee = discrete_surface_step(g, Ts, zz, ee)
+        assert abs(ee[0] - es[k]) < 1e-8 and abs(zz[0] - zs[k]) < 1e-8, k
+
+
+def test_discrete_energy_function_holds_for_smooth_gains_not_for_the_nominal_joint_1():
+    from obm_control.smc_stability import analyse_discrete
+    ex = analyse_discrete(load_parameter_set("example"), 0.01, n_grid=201)
+    assert all(j["energy"]["dW_max"] <= 1e-12 and j["energy"]["start_level_invariant"] for j in ex["joints"])
+    nom = analyse_discrete(load_parameter_set("nominal"), 0.01, n_grid=201)
+    j1 = nom["joints"][0]["energy"]
+    assert j1["dW_max_in_start_level"] > 1.0 and not j1["trajectory_W_monotone"]    # σb = 0.3: b 1 → 4000
+    assert j1["trajectory_final_norm"] < 1e-6                                        # yet it converges
+    for j in nom["joints"]:
+        assert max(abs(v) for v in j["sliding_eigenvalues_at_0"]) < 1.0
+    assert all(r < 1.0 for r in nom["loop_spectral_radius"].values())

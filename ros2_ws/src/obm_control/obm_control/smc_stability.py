@@ -233,3 +233,109 @@ def plot_stability(params: SmcParameters, result: dict, directory) -> list:
     fig.savefig(files[-1], dpi=110)
     plt.close(fig)
     return [str(f) for f in files]
+
+
+# ---------------------------------------------------------------- the discrete-time law (docs/smc.md [D12]–[D14])
+def discrete_surface_step(g: JointGains, Ts: float, z, e, iters: int = 60):
+    """One sample of the implicit law's sliding dynamics [D12]: on s_k = s_{k+1} = 0 with the exact state,
+    the ZOH double integrator gives e_{k+1} = e_k + Ts/2 (ė_k + ė_{k+1}) with ė = −a(e) e − b(e) z and
+    z_{k+1} = z_k + Ts e_{k+1} (the law's rectangular ∫e), solved for e_{k+1} by damped Newton (vectorised).
+    Returns (z_{k+1}, e_{k+1})."""
+    z, e = np.asarray(z, dtype=float), np.asarray(e, dtype=float)
+    rhs = e - 0.5 * Ts * (g.a(e) * e + g.b(e) * z)
+    x = e.copy()
+    for _ in range(iters):
+        a, b = g.a(x), g.b(x)
+        F = x + 0.5 * Ts * (a * x + b * (z + Ts * x)) - rhs
+        dF = 1.0 + 0.5 * Ts * (a + g.da(x) * x + g.db(x) * (z + Ts * x) + b * Ts)
+        step = F / np.maximum(dF, 0.25)
+        x = x - step
+        if np.all(np.abs(step) <= 1e-15 * (1.0 + np.abs(x))):
+            break
+    return z + Ts * x, x
+
+
+def discrete_surface_matrix(a: float, b: float, Ts: float) -> np.ndarray:
+    """[D13]: the map (z_k, e_k) → (z_{k+1}, e_{k+1}) of :func:`discrete_surface_step` with the gains frozen."""
+    lhs = np.array([[1.0, -Ts], [0.5 * Ts * b, 1.0 + 0.5 * Ts * a]])
+    rhs = np.array([[1.0, 0.0], [-0.5 * Ts * b, 1.0 - 0.5 * Ts * a]])
+    return np.linalg.solve(lhs, rhs)
+
+
+def discrete_frozen_norm(g: JointGains, Ts: float, e) -> np.ndarray:
+    """‖S_e⁻¹ M(a(e), b(e)) S_e‖₂ at the errors e: V = |S_e⁻¹ x|² decreases over one sample where < 1 (the
+    discrete Lemma 6.1; as Ts → 0 it is 1 + Ts λ_max(P_eᵀ + P_e)/2 + O(Ts²))."""
+    S = reference_transform(g)[0]
+    Si = np.linalg.inv(S)
+    return np.array([np.linalg.norm(Si @ discrete_surface_matrix(float(g.a(x)), float(g.b(x)), Ts) @ S, 2)
+                     for x in np.atleast_1d(np.asarray(e, dtype=float))])
+
+
+def discrete_fail_bands(g: JointGains, Ts: float, n_grid: int = 4001) -> list[list[float]]:
+    """Bands of |e| ∈ [0, π] where :func:`discrete_frozen_norm` ≥ 1 (grid, edges refined by Brent)."""
+    e = np.linspace(0.0, E_MAX, n_grid)
+    f = discrete_frozen_norm(g, Ts, e) - 1.0
+    bad = f >= 0.0
+    bands, i = [], 0
+    h = lambda x: float(discrete_frozen_norm(g, Ts, x)[0]) - 1.0       # noqa: E731
+    while i < n_grid:
+        if not bad[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n_grid and bad[j + 1]:
+            j += 1
+        lo = e[i] if i == 0 else brentq(h, e[i - 1], e[i], xtol=1e-12)
+        hi = e[j] if j == n_grid - 1 else brentq(h, e[j], e[j + 1], xtol=1e-12)
+        bands.append([float(lo), float(hi)])
+        i = j + 1
+    return bands
+
+
+def discrete_energy_check(g: JointGains, Ts: float, n: int = 61, z_max: float | None = None) -> dict:
+    """[D14]: ΔW = W(z_{k+1}, e_{k+1}) − W(z_k, e_k) of the nonlinear map :func:`discrete_surface_step` on a
+    (z, e) grid, W = ½ z² + Φ(e) (Theorem 6.2's function), and a trajectory from (0, π) (20 s, at most
+    20000 samples)."""
+    z_max = z_max or 2.0 * math.sqrt(2.0 * energy_phi(g, E_MAX))
+    Z, E = np.meshgrid(np.linspace(-z_max, z_max, n), np.linspace(-E_MAX, E_MAX, n))
+    phi = energy_phi_fn(g)
+    W = lambda z, e: 0.5 * z * z + phi(e)        # noqa: E731
+    Z1, E1 = discrete_surface_step(g, Ts, Z, E)
+    dW = W(Z1, E1) - W(Z, E)
+    z, e, Ws = np.array([0.0]), np.array([E_MAX]), [float(W(0.0, E_MAX))]
+    for _ in range(min(20000, int(round(20.0 / Ts)))):
+        z, e = discrete_surface_step(g, Ts, z, e)
+        Ws.append(float(W(z, e)[0]))
+    Ws = np.array(Ws)
+    scale = max(1.0, Ws[0])
+    inside = W(Z, E) <= Ws[0]                    # the level set of the start (0, π)
+    return {"dW_max": float(dW.max()), "dW_max_relative": float((dW / np.maximum(W(Z, E), 1e-300)).max()),
+            "start_level": float(Ws[0]), "dW_max_in_start_level": float(dW[inside].max()),
+            "start_level_invariant": bool(np.all(W(Z1, E1)[inside] <= Ws[0] * (1 + 1e-12))),
+            "grid": [n, n], "z_range": [-z_max, z_max], "e_range": [-E_MAX, E_MAX],
+            "trajectory_W_monotone": bool(np.all(np.diff(Ws) <= 1e-12 * scale)),
+            "trajectory_final_norm": float(math.hypot(z[0], e[0]))}
+
+
+def analyse_discrete(params: SmcParameters, Ts: float, n_grid: int = 4001) -> dict:
+    """The RSSI analysis carried to the implicit law at sampling period Ts (docs/smc.md [D12]–[D14]): per joint
+    the frozen-gain contraction bands of V (discrete Lemma 6.1), the energy check of W over one sample
+    (discrete Theorem 6.2), the sliding eigenvalues at e = 0, and the spectral radius of the law's whole
+    linearised loop (observer, reaching layer; :func:`obm_control.laws.smc.implicit_spectral_radius`)."""
+    from .laws.smc import implicit_spectral_radius, layer_for, observer_bandwidth_for, observer_gains
+    joints = []
+    for g in params.joints:
+        bands = discrete_fail_bands(g, Ts, n_grid)
+        M0 = discrete_surface_matrix(float(g.a(0.0)), float(g.b(0.0)), Ts)
+        joints.append({"fail_bands": bands, "fail_bands_deg": [[math.degrees(lo), math.degrees(hi)] for lo, hi in bands],
+                       "frozen_norm_range": [float(v) for v in (lambda x: (x.min(), x.max()))(
+                           discrete_frozen_norm(g, Ts, np.linspace(0.0, E_MAX, 401)))],
+                       "sliding_eigenvalues_at_0": [complex(v) for v in np.linalg.eigvals(M0)],
+                       "energy": discrete_energy_check(g, Ts)})
+    loop = {}
+    for deg in (0.18, 0.0018):
+        res = math.radians(deg)
+        L = observer_gains(Ts, observer_bandwidth_for(res))
+        loop[f"{deg:g}deg"] = implicit_spectral_radius(params, Ts, L, layer_for(res))
+    return {"set": params.set, "Ts": Ts, "joints": joints, "fail_bands": [j["fail_bands"] for j in joints],
+            "loop_spectral_radius": loop}

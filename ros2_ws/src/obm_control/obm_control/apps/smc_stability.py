@@ -1,11 +1,13 @@
 """``obm smc stability``: stability of the SMC-RSSI sliding surface: Lemma 6.1's definiteness test and Theorems 6.1–6.2.
 
-    obm smc stability [--set NAME] [--json] [--plot DIR]
+    obm smc stability [--set NAME] [--sampling-period TS] [--json] [--plot DIR]
 
 NAME: nominal (default), robust, example, or an obm-smc-parameters YAML file. Prints per joint the
 bands of |e| where V = xᵀ(S_e⁻¹)ᵀS_e⁻¹x fails to be a Lyapunov function (fail_bands, rad and deg), the
 invariant set of V's level sets (Theorem 6.1) and the energy-function check (Theorem 6.2)
-(:mod:`obm_control.smc_stability`; docs/smc.md).
+(:mod:`obm_control.smc_stability`; docs/smc.md). ``--sampling-period TS`` also carries the analysis to the
+discrete-time law SMC-RSSI-implicit at TS (key ``discrete``: frozen-gain contraction bands of V, the one-sample
+change of W, the sliding eigenvalues at e = 0, the spectral radius of the linearised loop; docs/smc.md [D12]–[D14]).
 """
 from __future__ import annotations
 
@@ -17,12 +19,18 @@ from . import flags
 PROG = "obm smc stability"
 
 
-def run(*, parameter_set: str = "nominal", plot=None) -> dict:
-    """:func:`obm_control.smc_stability.analyse` of the parameter set, with the figure paths (``plot``)."""
+def run(*, parameter_set: str = "nominal", plot=None, sampling_period: float | None = None) -> dict:
+    """:func:`obm_control.smc_stability.analyse` of the parameter set, with the figure paths (``plot``) and,
+    with ``sampling_period``, :func:`~obm_control.smc_stability.analyse_discrete` as ``discrete``."""
     from obm_control.laws.smc import load_parameter_set
-    from obm_control.smc_stability import analyse, plot_stability
+    from obm_control.smc_stability import analyse, analyse_discrete, plot_stability
     params = load_parameter_set(parameter_set)
     res = analyse(params)
+    if sampling_period is not None:
+        if not (0.0 < sampling_period <= 1.0):
+            from obm_msgs_py.errors import UsageError
+            raise UsageError(f"--sampling-period {sampling_period!r}: must be in (0, 1] s")
+        res["discrete"] = analyse_discrete(params, sampling_period)
     if plot:
         res["plots"] = plot_stability(params, res, plot)
     return res
@@ -48,6 +56,18 @@ def format_text(res: dict) -> str:
                      f"(0, pi) has W = {en['level']:.4g}: |int e| <= {en['z_bound']:.4g} rad s")
         lines.append(f"  surface trajectory from e = pi: W monotone {en['trajectory_W_monotone']}, V rises by up to "
                      f"{en['trajectory_V_max_increase']:.3g}, |x(20 s)| = {en['trajectory_final_norm']:.2e}")
+    d = res.get("discrete")
+    if d:
+        lines.append(f"discrete-time law (SMC-RSSI-implicit) at Ts = {d['Ts']:g} s; linearised loop spectral radius "
+                     + ", ".join(f"{k} {v:.4f}" for k, v in d["loop_spectral_radius"].items()))
+        for j, r in enumerate(d["joints"]):
+            bands = ", ".join(f"[{lo:.4f}, {hi:.4f}] rad" for lo, hi in r["fail_bands"]) or "none"
+            en = r["energy"]
+            lines.append(f"joint {j + 1}: V does not contract over one sample (frozen gains) for |e| in {bands}; "
+                         f"sliding eigenvalues at e = 0: {', '.join(f'{abs(v):.4f}' for v in r['sliding_eigenvalues_at_0'])}")
+            lines.append(f"  W over one sample: max dW {en['dW_max']:.3g} (in the start's level set "
+                         f"{en['dW_max_in_start_level']:.3g}; invariant {en['start_level_invariant']}); trajectory from "
+                         f"(0, pi): W monotone {en['trajectory_W_monotone']}, |x| -> {en['trajectory_final_norm']:.1e}")
     lines += [f"figure  {p}" for p in res.get("plots", [])]
     return "\n".join(lines)
 
@@ -55,6 +75,8 @@ def format_text(res: dict) -> str:
 def parser():
     ap = flags.parser_for(PROG, __doc__)
     ap.add_argument("--set", default="nominal", metavar="NAME", help="nominal | robust | example | parameter file")
+    ap.add_argument("--sampling-period", type=float, default=None, metavar="TS",
+                    help="also analyse the discrete-time law SMC-RSSI-implicit at this sampling period [s]")
     flags.add_json(ap)
     flags.add_plot(ap)
     return ap
@@ -63,7 +85,7 @@ def parser():
 def _main(argv) -> int:
     from obm_msgs_py.jsonable import dumps
     args = parser().parse_args(argv)
-    res = run(parameter_set=args.set, plot=args.plot)
+    res = run(parameter_set=args.set, plot=args.plot, sampling_period=args.sampling_period)
     print(dumps(res) if args.json else format_text(res))
     return 0
 

@@ -22,6 +22,13 @@ single, 1 s graph runs):
   (dict: min, median, max);
 * ``smc_1khz_compiled_first_call_s``: the first call of each of those fresh processes (kernels loaded
   from the Numba cache, then the run) [s] (dict: min, median, max).
+* ``smc_implicit_10ms_over_explicit_1ms``: SMC-RSSI-implicit at Ts = 10 ms over SMC-RSSI at 1 ms, RMSE
+  ensemble medians (16 members; quick: 2 members, attitude_local / single only), the largest over the
+  nine Table 6.3 cells × {0.18° 5× torque, 0.18° 1×, 0.0018°} (``obm smc study --implicit``); the bar is 1.3;
+* ``smc_implicit_10ms_over_explicit_1ms_by_config``: the same maximum per encoder / torque setting (dict);
+* ``smc_implicit_chatter_ratio``: the largest over the same cells and joints of the torque rms above
+  20 Hz (members' median) of the implicit law at 10 ms over the explicit law's at 1 ms; the bar is 0.2;
+* ``smc_implicit_study_wall_s``: that study's wall time [s].
 
 From fresh ``obm rig`` processes (SMC-RSSI, Ts = 1 ms, 10 s each; not with ``--no-ros``;
 null where rclpy is missing):
@@ -131,13 +138,33 @@ def engine_figures(quick: bool = False) -> dict:
             "smc_1khz_compiled_first_call_s": spread(comp["first_s"])}
 
 
+def implicit_figures(quick: bool = False) -> dict:
+    """The ``smc_implicit_*`` keys (:func:`obm_control.smc_study.implicit_table`)."""
+    import obm_control.smc_study as s
+    saved = s.PROBLEMS, s.OSCILLATIONS
+    if quick:
+        s.PROBLEMS, s.OSCILLATIONS = s.PROBLEMS[:1], s.OSCILLATIONS[:1]
+    try:
+        t0 = time.perf_counter()
+        res = s.implicit_table(ensemble=2 if quick else 16)
+        wall = time.perf_counter() - t0
+    finally:
+        s.PROBLEMS, s.OSCILLATIONS = saved
+    by = {}
+    for c in res["cells"]:
+        by[c["config"]] = max(by.get(c["config"], 0.0), c["rmse_ratio"])
+    return {"smc_implicit_10ms_over_explicit_1ms": res["max_rmse_ratio"],
+            "smc_implicit_10ms_over_explicit_1ms_by_config": by,
+            "smc_implicit_chatter_ratio": res["max_chatter_ratio"], "smc_implicit_study_wall_s": wall}
+
+
 def bench(ros: bool = True, quick: bool = False) -> dict:
     rtf, cpu = headless_rtf(2 if quick else 5, 2.0 if quick else None)
     out = {"smc_law_step_us": law_step_us(2000, 2) if quick else law_step_us(),
            "smc_1khz_real_time_factor": statistics.median(rtf),
            "smc_1khz_real_time_factor_min": min(rtf), "smc_1khz_real_time_factor_max": max(rtf),
            "smc_1khz_cpu_real_time_factor": statistics.median(cpu),
-           "smc_table_6_3_wall_s": table_wall_s(quick), **engine_figures(quick)}
+           "smc_table_6_3_wall_s": table_wall_s(quick), **engine_figures(quick), **implicit_figures(quick)}
     if not ros:
         return out
     reason = missing_module("rclpy")
