@@ -27,7 +27,8 @@ sensors:
     seed: 1
 controller:               # the law and its own options (a key of another law is an error)
   name: PID               # PID | K11 .. K23 (H-infinity designs in config/controllers/) | K1b1 .. K2b3, K1b1red ..
-                          #   K2b3red (mu-synthesis) | SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I (sliding mode)
+                          #   K2b3red (mu-synthesis) | SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I (sliding mode),
+                          #   SMC-RSSI-implicit[-robust|-example] (discrete-time sliding mode)
   #~ gains: {FP: [2.3, 0.32], FD: [0.05, 0.01], FI: [2.9, 0.19]}   # PID only: [joint 1, joint 2] [5.1]
   #~ design: controllers/K22_alt.json   # H-infinity only: another design file (absolute, or under config/)
   #~ boundary_layer: 0.0  # sliding-mode laws only: boundary-layer width, >= 0 (0 = sign function)

@@ -234,9 +234,11 @@ def _rmse(row) -> float:
     return row["rmse"] if v is None else v
 
 
-def implicit_table(processes: int | None = None, ensemble: int = 16) -> dict:
+def implicit_table(processes: int | None = None, ensemble: int = 16, explicit: str = "SMC-RSSI",
+                   implicit: str = IMPLICIT) -> dict:
     """The nine Table 6.3 cells × :data:`IMPLICIT_CONFIGS`: SMC-RSSI at 1 ms against SMC-RSSI-implicit at
-    10 ms, each an ensemble of ``ensemble`` perturbed copies.
+    10 ms, each an ensemble of ``ensemble`` perturbed copies (``explicit``, ``implicit``: other law names,
+    e.g. SMC-RSSI-robust and SMC-RSSI-implicit-robust).
 
     Returns ``{"cells": [{problem, oscillation, config, explicit: row, implicit: row, rmse_ratio,
     chatter_ratio}], "max_rmse_ratio", "max_chatter_ratio", ...}``; ``rmse_ratio`` is the implicit law's
@@ -244,7 +246,7 @@ def implicit_table(processes: int | None = None, ensemble: int = 16) -> dict:
     ``tau_hf_rms`` (implicit / explicit)."""
     jobs = [job(p, o, law, Ts, res, tls, config=label)
             for p in PROBLEMS for o in OSCILLATIONS for label, res, tls in IMPLICIT_CONFIGS
-            for law, Ts in (("SMC-RSSI", SMC_TS), (IMPLICIT, IMPLICIT_TS))]
+            for law, Ts in ((explicit, SMC_TS), (implicit, IMPLICIT_TS))]
     rows = _ensemble_rows(jobs, processes, ensemble)
     cells = []
     for ex, im in zip(rows[0::2], rows[1::2]):
@@ -252,7 +254,8 @@ def implicit_table(processes: int | None = None, ensemble: int = 16) -> dict:
         cells.append({"problem": ex["problem"], "oscillation": ex["oscillation"], "config": ex["config"],
                       "explicit": ex, "implicit": im, "rmse_ratio": _rmse(im) / _rmse(ex),
                       "chatter_ratio": max(a / b for a, b in zip(ci, ce)) if ce and ci else None})
-    return {"cells": cells, "ensemble_n": ensemble, "explicit_Ts": SMC_TS, "implicit_Ts": IMPLICIT_TS,
+    return {"cells": cells, "ensemble_n": ensemble, "explicit": explicit, "implicit": implicit,
+            "explicit_Ts": SMC_TS, "implicit_Ts": IMPLICIT_TS,
             "hf_cutoff_hz": HF_CUTOFF_HZ,
             "max_rmse_ratio": max(c["rmse_ratio"] for c in cells),
             "max_chatter_ratio": max(c["chatter_ratio"] for c in cells if c["chatter_ratio"] is not None)}
