@@ -1,4 +1,5 @@
-"""The ROS 2 rig graph at 1 kHz with the sliding-mode laws: lockstep == headless, runtime swap to and from SMC."""
+"""The ROS 2 rig graph at 1 kHz with the sliding-mode laws: lockstep == headless, runtime swap to and from SMC;
+the discrete-time SMC-RSSI-implicit at the rig's 100 Hz, lockstep == headless."""
 from __future__ import annotations
 
 import os
@@ -43,6 +44,23 @@ def test_lockstep_1khz_smc_equals_headless(tmp_path, domain_id):
         np.testing.assert_allclose(log[k], ref.log[k], rtol=0, atol=1e-9, err_msg=k)
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
     assert m["controller"] == "SMC-RSSI" and m["missed_periods"] == 0
+
+
+def test_lockstep_100hz_implicit_smc_equals_headless(tmp_path, domain_id):
+    """The controller node builds SMC-RSSI-implicit through the registry (no node change) and the lockstep
+    graph reproduces the headless run, reference jump guard and observer state included."""
+    from obm_control.baglog import read_run
+    from obm_control.graph import run_graph
+    from obm_control.runner import simulate
+    from obm_plant.scenario import load_scenario
+    path = _scenario_file(tmp_path, "attitude_global_double", controller="SMC-RSSI-implicit", duration=14.0)
+    ref = simulate(scenario=load_scenario(str(path)))
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "smci.mcap"), domain_id=domain_id, command_timeout=HANG)
+    log = read_run(tmp_path / "smci.mcap")["log"]
+    assert len(log["t"]) == len(ref.log["t"]) == 1401
+    for k in ref.log:
+        np.testing.assert_allclose(log[k], ref.log[k], rtol=0, atol=1e-9, err_msg=k)
+    assert m["controller"] == "SMC-RSSI-implicit" and m["missed_periods"] == 0
 
 
 def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
