@@ -102,3 +102,30 @@ def test_run_rig_scenario_overrides_file():
                                                                         "attitude_local")
     finally:
         tmp.unlink()
+
+
+def test_implicit_table_cell_meets_the_bars(monkeypatch):
+    """``obm smc study --implicit`` on one cell (attitude_local double, ensembles of 2): the implicit law at
+    10 ms within 1.3x of the explicit law's RMSE at 1 ms and at most 1/5 of its chatter, in all three settings
+    (docs/smc.md: 1.01 / 0.58 / 0.65 and 0.066 / 0.073 / 0.065 with 16 members)."""
+    monkeypatch.setattr(smc_study, "PROBLEMS", ("attitude_local",))
+    monkeypatch.setattr(smc_study, "OSCILLATIONS", ("double",))
+    res = smc_study.implicit_table(processes=2, ensemble=2)
+    assert [c["config"] for c in res["cells"]] == ["0.18deg_5xTorque", "0.18deg_1xTorque", "0.0018deg"]
+    for c in res["cells"]:
+        ex, im = c["explicit"], c["implicit"]
+        assert (ex["controller"], ex["Ts"], im["controller"], im["Ts"]) == ("SMC-RSSI", 0.001, "SMC-RSSI-implicit", 0.01)
+        assert ex["ensemble_n"] == im["ensemble_n"] == 2
+        assert c["rmse_ratio"] == pytest.approx(im["rmse_median"] / ex["rmse_median"])
+        assert c["rmse_ratio"] < 1.3 and c["chatter_ratio"] < 0.2, c
+        assert ex["chatter_median"][0] > 0.01                     # the explicit law's sign switching, ~k M_n
+    assert res["max_rmse_ratio"] == max(c["rmse_ratio"] for c in res["cells"])
+
+
+def test_implicit_sweep_flags_the_explicit_law_beyond_its_period():
+    res = smc_study.implicit_sweep(processes=2, ensemble=0, periods=(0.005, 0.01), configs=(("fine", 0.0018, 1.0),))
+    rows = {(r["controller"], r["Ts"]): r for r in res["rows"]}
+    assert rows[("SMC-RSSI", 0.005)]["admissible"] and not rows[("SMC-RSSI", 0.01)]["admissible"]
+    assert not (rows[("SMC-RSSI", 0.01)]["rmse"] < 5.0)                   # diverges
+    assert rows[("SMC-RSSI-implicit", 0.01)]["rmse"] < 0.01 and rows[("SMC-RSSI-implicit", 0.01)]["admissible"]
+    assert set(res["slopes"]) == {"SMC-RSSI-implicit_fine"}             # the explicit law has one tracking point
