@@ -3,8 +3,8 @@
     obm controller set NAME [--design D] [--boundary-layer PHI] [--base-source encoder|estimator]
                             [--node controller_node] [--domain-id N] [--timeout S]
 
-NAME: pid | hinf | smc, or a law name (PID, K11..K23, SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I)
-that implies type and design. The node validates the request (atomically); a rejected one is printed
+NAME: pid | hinf | smc, or a law name (PID, K11..K23, SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I,
+SMC-RSSI-implicit[-robust|-example]) that implies type and design. The node validates the request (atomically); a rejected one is printed
 with its reason (exit status 1) and the running law continues.
 """
 from __future__ import annotations

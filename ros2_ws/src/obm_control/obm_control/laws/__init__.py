@@ -2,7 +2,8 @@
 
 Names: ``PID`` (§8), the H∞ laws ``K11`` … ``K23`` (design files under ``config/controllers/``) and the
 sliding-mode laws ``SMC-RSSI``, ``SMC-RSSI-robust``, ``SMC-RSSI-example``, ``SMC-I`` (§9, parameter sets
-``config/controllers/SMC-RSSI-<set>.yaml``).
+``config/controllers/SMC-RSSI-<set>.yaml``) and the discrete-time ``SMC-RSSI-implicit[-robust|-example]``
+(docs/smc.md).
 The ROS parameters ``controller.type`` / ``controller.design`` map onto them with
 :func:`law_parameters` and :func:`law_from_parameters`. The names and each law's options are the
 scenario schema's (:mod:`obm_plant.schema`); a factory builds its law from the validated options of
@@ -11,7 +12,7 @@ the scenario's controller block when the block names that law (:func:`~.base.law
 from pathlib import Path
 
 from . import hinf  # noqa: F401  (registers K11..K23)
-from . import smc  # noqa: F401  (registers SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I)
+from . import smc  # noqa: F401  (registers SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I, SMC-RSSI-implicit…)
 from .base import LawError, Observation, law_names, law_options, make_law, register_law
 from .pid import PID, pid_factory
 

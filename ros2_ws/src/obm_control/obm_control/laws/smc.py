@@ -23,6 +23,12 @@ gain functions, and for the comparison uses the maximal gains of a parameter set
 
 Parameter sets are data: ``config/controllers/SMC-RSSI-<set>.yaml`` (sets ``nominal``, ``robust``
 [Table 6.2] and ``example`` [Table 6.1]).
+
+The discrete-time laws SMC-RSSI-implicit[-robust|-example] (:class:`ImplicitSmcLaw`, docs/smc.md
+[D1]–[D11]) run the same surface and sets at any sampling period (the rig's 10 ms included): a ZOH
+observer of (e, ė, d) from the encoder error, the implicit sign σ = proj_[−1,1](s/(μ k Ts)) (backward Euler
+of ṡ ∈ −k Sgn s), and the control that puts the predicted s_{k+1} = s_k − k Ts σ with the gains at e_{k+1}
+(Newton), the estimated disturbance cancelled.
 """
 from __future__ import annotations
 
