@@ -203,3 +203,27 @@ def test_torque_rms_above_20hz_of_a_sum_of_sinusoids():
     # off-bin lines far from the cutoff
     x3 = 0.1 * np.sin(2 * np.pi * 3.3 * t) + 0.03 * np.sin(2 * np.pi * 137.7 * t)
     assert torque_rms_above(t, np.column_stack([x3, x3]), 20.0)[0] == pytest.approx(0.03 / math.sqrt(2), rel=0.03)
+
+
+@pytest.mark.parametrize("tau0", [None, (0.05, -0.01)])
+def test_reset_puts_the_surface_at_the_operating_point(tau0):
+    """After reset (with or without the applied torque of a bumpless switch) the first sample has zero
+    innovation (d̂ = 0) and s = 0; with τ0 the remembered acceleration is M_n⁻¹(τ0 − C_n q̇ − D q̇ − G_n)."""
+    from obm_control.laws.base import Observation
+    from obm_plant.params import load_rig_params
+    from obm_plant.scenario import load_scenario
+    nominal = load_rig_params()
+    law = make_law("SMC-RSSI-implicit", load_scenario("attitude_global_double", controller="SMC-RSSI-implicit"),
+                   nominal)
+    q, dq, r, dr = np.array([0.4, 0.9]), np.array([0.2, -0.1]), np.array([0.41, 0.88]), np.array([0.05, 0.0])
+    obs = Observation(0.0, q, dq, 0.1, 0.0, r, dr, np.zeros(2), r - q, 0.01, "attitude_global")
+    law.reset(obs, None if tau0 is None else np.array(tau0))
+    if tau0 is not None:
+        from obm_plant.dynamics import k_coriolis, k_gravity, k_mass
+        p = nominal.packed()
+        M11, M12, M22 = k_mass(p, q[1])
+        c = np.array(k_coriolis(p, q[1], dq[0], dq[1])) + np.array([p[8], p[9]]) * dq + np.array(k_gravity(p, q[0], q[1], 0.1))
+        u0 = np.linalg.solve(np.array([[M11, M12], [M12, M22]]), np.array(tau0) - c)
+        np.testing.assert_allclose(law._st[6:8], u0, rtol=1e-12)
+    law.step(obs)
+    assert np.abs(law.s).max() < 1e-9 and np.abs(law.disturbance_estimate).max() < 1e-9

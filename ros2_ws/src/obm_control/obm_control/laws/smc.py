@@ -675,20 +675,38 @@ class ImplicitSmcLaw:
             self._Ts = Ts
 
     def reset(self, obs: Observation, tau0=None) -> None:
-        """Restart on the surface (as :meth:`SmcLaw.reset`): the observer's previous estimate is
-        (e − Ts ė, ė, 0) with ė = q̇ − ṙ and u_prev = 0, and the previous reference r − Ts ṙ (increment Ts ṙ), so this
-        sample's estimate is (e, ė, 0) (zero innovation); ∫e is set so that s = 0."""
+        """Restart on the surface (as :meth:`SmcLaw.reset`). With ``tau0`` (the torque applied so far, a
+        bumpless switch) the acceleration it gives on the nominal model, u0 = M_n⁻¹(τ0 − C_n q̇ − D q̇ − G_n),
+        is the previous control and the velocity estimate is ZOH-exact, v = q̇ − ṙ + Ts/2 u0; without it
+        u0 = 0. The observer's previous estimate is chosen so that this sample's innovation is zero
+        (estimate (e, v, 0)), the previous reference so that no jump is seen, and ∫e so that s = 0."""
         self._set_Ts(float(obs.Ts))
         Ts = obs.Ts
         q, dq = np.asarray(obs.q, dtype=float), np.asarray(obs.dq, dtype=float)
         r, dr = np.asarray(obs.r, dtype=float), np.asarray(obs.dr, dtype=float)
         e, de = q - r, dq - dr
+        u0 = np.zeros(2)
+        if tau0 is not None:
+            p = self._p
+            M11, M12, M22 = k_mass(p, float(q[1]))
+            c1, c2 = k_coriolis(p, float(q[1]), float(dq[0]), float(dq[1]))
+            g1, g2 = k_gravity(p, float(q[0]), float(q[1]), float(obs.qb))
+            n1 = float(tau0[0]) - (c1 + p[8] * dq[0] + g1)
+            n2 = float(tau0[1]) - (c2 + p[9] * dq[1] + g2)
+            det = M11 * M22 - M12 * M12
+            u0 = np.array([(M22 * n1 - M12 * n2) / det, (M11 * n2 - M12 * n1) / det])
+            if not np.all(np.isfinite(u0)):
+                u0 = np.zeros(2)
         st = self._st
         st[:] = 0.0
         for j, g in enumerate(self.parameters.joints):
-            st[2 + j], st[10 + j] = e[j] - Ts * de[j], de[j]
+            v = de[j] + 0.5 * Ts * u0[j]
+            v_prev = v - Ts * u0[j]
+            st[6 + j] = u0[j]
+            st[10 + j] = v_prev
+            st[2 + j] = e[j] - Ts * v_prev - 0.5 * Ts * Ts * u0[j]
             st[14 + j], st[16 + j] = r[j] - Ts * dr[j], Ts * dr[j]
-            st[j] = -(de[j] + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * Ts
+            st[j] = -(v + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * Ts
 
     def step(self, obs: Observation) -> np.ndarray:
         if obs.Ts != self._Ts:
