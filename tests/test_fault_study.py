@@ -165,7 +165,7 @@ def test_fault_row(study, bags, fault):
     assert bag["readable"], (row["bag"], bag["reason"])
     assert row["bag_readable"] == bag["readable"]
     assert _foreign_traffic(bag, Path(row["bag"])) == {}, "another graph shared the run's ROS domain"
-    assert row["ok"], row
+    assert row["ok"], row["observed"]
 
 
 def test_every_fault_ran(study, bags):

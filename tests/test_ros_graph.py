@@ -311,9 +311,9 @@ def test_interrupted_run_leaves_readable_bag(tmp_path, domain_id, sig):
         raise
     assert p.poll() is None, "run_rig.py ended before the signal: " + p.communicate()[1]
     p.send_signal(sig)
-    p.communicate(timeout=60)
+    _, err = p.communicate(timeout=60)
     if sig != signal.SIGKILL:
-        assert p.returncode == 0
+        assert p.returncode == 0, err
     a = subprocess.run([sys.executable, str(ROOT / "scripts/analyze_bag.py"), str(bag), "--json"],
                        capture_output=True, text=True)
     assert a.returncode == 0, a.stderr

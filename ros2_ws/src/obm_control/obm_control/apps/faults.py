@@ -280,9 +280,14 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     recorded = m["completeness"]["/obm/joint_command"]["recorded"]
     taken = int(st["commands_accepted"]) + int(st["commands_rejected_nonfinite"]) + int(st["commands_rejected_length"])
     received = m["messages_received"].get("/obm/joint_command")
-    # RMSE after recovery: from RECOVERY samples after the restart to the end, against the clean run's
+    # RMSE after recovery: from RECOVERY samples after the restart to the end, against the fault-free
+    # loop's: the headless run's over the same window, or the study's clean realtime run if that was worse
+    # (a loaded host's stalls cost a realtime loop: 1.4x headless under two burners and four other jobs,
+    # and the restarted process then also compiles its kernels); a loop the restarted controller did not
+    # take over is off by degrees
     t_after = (restart + RECOVERY) * run["scenario"].Ts
-    after, clean_after = _window_rmse(m["bag"], t_after), _headless_window_rmse(duration + KILL_RUN_EXTRA, t_after)
+    after = _window_rmse(m["bag"], t_after)
+    clean_after = max(_headless_window_rmse(duration + KILL_RUN_EXTRA, t_after), c)
     ok = m["watchdog_trips"] >= 1 and held_ok and restart < len(tau) and zero == restart - trip and stale == 0 \
         and int(st["commands_foreign"]) == 0 and st.get("finished") == "true" \
         and abs(recorded_last - last) <= 1 \
