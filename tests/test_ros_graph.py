@@ -441,6 +441,21 @@ def test_set_controller_cli_against_a_running_rig(tmp_path, domain_id):
     assert m["controller"] == "K22" and m["controller_switches"] == 1
 
 
+def test_rig_profile_flag_writes_the_lab_scenario_the_nodes_load():
+    """``obm rig --rig-profile lab``: the scenario file handed to the nodes (which the test below runs
+    in a graph) is the lab rig with every effect of config/rigs/lab.yaml, as the headless override."""
+    from obm_control.apps.rig import scenario_with_overrides
+    from obm_plant.scenario import load_scenario
+    path, tmp = scenario_with_overrides(None, rig_profile="lab")
+    try:
+        sent = load_scenario(path)
+    finally:
+        tmp.unlink()
+    want = load_scenario(None, rig_profile="lab")
+    assert sent.rig_profile == "lab" and sent.to_dict()["rig"] == want.to_dict()["rig"]
+    assert load_scenario(None).rig_profile == "ideal"
+
+
 def test_lockstep_lab_profile_equals_headless(tmp_path, domain_id):
     """The lab rig (issue 20) in the graph: a scenario file with ``rig: {profile: lab}`` runs the lab
     plant in the plant node (build_rig), and lockstep equals the headless lab run."""

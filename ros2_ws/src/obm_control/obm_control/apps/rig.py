@@ -2,8 +2,8 @@
 
     obm rig [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
             [--base-source encoder|estimator] [--payload-width MM] [--resolution DEG]
-            [--sampling-period S] [--torque-limit-scale X] [--estimator-method M] [--bag PATH]
-            [--layout single-process|multi-process] [--executor events|single|multi] [--params FILE]
+            [--sampling-period S] [--torque-limit-scale X] [--estimator-method M] [--rig-profile ideal|lab]
+            [--bag PATH] [--layout single-process|multi-process] [--executor events|single|multi] [--params FILE]
             [--domain-id N] [--network localhost|subnet] [--realtime-priority P] [--ensemble N]
             [--json] [--plot DIR]
 
@@ -26,11 +26,11 @@ PROG = "obm rig"
 
 
 def scenario_with_overrides(spec, *, Ts=None, torque_limit_scale=None, payload_width_mm=None, resolution_deg=None,
-                            estimator_method=None):
+                            estimator_method=None, rig_profile=None):
     """(scenario spec, temporary file): a scenario file with the given keys replaced, or ``(spec, None)``
     when none is given (the nodes read the scenario from a file)."""
     over = {"Ts": Ts, "torque_limit_scale": torque_limit_scale, "payload_width_mm": payload_width_mm,
-            "resolution_deg": resolution_deg}
+            "resolution_deg": resolution_deg, "rig_profile": rig_profile}
     if all(v is None for v in over.values()) and estimator_method is None:
         return spec, None
     import tempfile
@@ -49,7 +49,7 @@ def scenario_with_overrides(spec, *, Ts=None, torque_limit_scale=None, payload_w
 def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None, base_source=None,
         payload_width_mm=None, resolution_deg=None, Ts=None, torque_limit_scale=None, estimator_method=None,
         bag=None, layout: str = "single-process", executor: str = "events", params=None, domain_id=None,
-        network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None) -> dict:
+        network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None, rig_profile=None) -> dict:
     """One recorded run of the rig graph; the metrics dict recomputed from its bag (and the
     ensemble's spread, the figure paths)."""
     from obm_control.graph import GraphOptions, RigGraph
@@ -63,7 +63,7 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
         check_parameter_file(params_file)
     spec, tmp = scenario_with_overrides(scenario, Ts=Ts, torque_limit_scale=torque_limit_scale,
                                         payload_width_mm=payload_width_mm, resolution_deg=resolution_deg,
-                                        estimator_method=estimator_method)
+                                        estimator_method=estimator_method, rig_profile=rig_profile)
     opts = GraphOptions(scenario=spec, mode=mode, duration=duration, controller=controller, base_source=base_source,
                         bag=bag, layout=layout, executor=executor, params_file=params, domain_id=domain_id,
                         network=network, realtime_priority=realtime_priority)
@@ -125,7 +125,7 @@ def parser():
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
     ap.add_argument("--mode", choices=MODES, default="lockstep",
                     help="lockstep (the plant owns simulated time) or realtime (wall-clock deadlines)")
-    flags.add_scenario_overrides(ap)
+    flags.add_scenario_overrides(ap, rig_profile=True)
     ap.add_argument("--bag", metavar="PATH", help="bag file (default runs/<scenario>-<mode>-<time>.mcap)")
     ap.add_argument("--layout", choices=LAYOUTS, default="single-process",
                     help="all nodes in this process, or one process per node")
@@ -154,7 +154,8 @@ def _main(argv) -> int:
             resolution_deg=over["resolution_deg"], Ts=over["Ts"], torque_limit_scale=over["torque_limit_scale"],
             estimator_method=args.estimator_method, bag=args.bag, layout=args.layout, executor=args.executor,
             params=args.params, domain_id=args.domain_id, network=args.network,
-            realtime_priority=args.realtime_priority, ensemble=args.ensemble, plot=args.plot)
+            realtime_priority=args.realtime_priority, ensemble=args.ensemble, plot=args.plot,
+            rig_profile=over.get("rig_profile"))
     if args.json:
         print(dumps(m))
     else:
