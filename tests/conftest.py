@@ -5,7 +5,7 @@ import os
 from pathlib import Path
 
 import pytest
-from rosdomain import held, release_from, reserve
+from rosdomain import destroy_nodes, held, release_from, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("OBM_CONFIG_DIR", str(ROOT / "config"))
@@ -46,7 +46,9 @@ def node_ctx(monkeypatch, request):
     c = rclpy.Context()
     rclpy.init(context=c, domain_id=did)
     yield c
+    destroy_nodes(c)
     c.try_shutdown()
+
 
 
 # ------------------------------------------------------------------ markers (make test-fast)

@@ -59,3 +59,18 @@ def _held_ids() -> list[int]:
 
 def release_all() -> None:
     release_from(0)
+
+
+def destroy_nodes(context) -> None:
+    """Destroy every node made on ``context``, before its shutdown (which does not destroy them: a node
+    left to the garbage collector keeps its writers alive, and the transient-local ones hand the
+    samples they hold to the next test's recorder on the same domain)."""
+    import gc
+
+    import rclpy.node
+    gc.collect()                   # the test's nodes are unreachable now (callbacks hold them in cycles)
+    for node in [o for o in gc.get_objects() if isinstance(o, rclpy.node.Node) and o.context is context]:
+        try:
+            node.destroy_node()
+        except Exception:          # already destroyed by the test  # noqa: BLE001
+            pass

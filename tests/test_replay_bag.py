@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
-from rosdomain import reserve
+from rosdomain import destroy_nodes, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 HANG = 60.0          # s: bounds a hang (never a pass/fail criterion)
@@ -74,6 +74,7 @@ def ctx(monkeypatch):
     c = rclpy.Context()
     rclpy.init(context=c, domain_id=did)
     yield c
+    destroy_nodes(c)
     c.try_shutdown()
 
 

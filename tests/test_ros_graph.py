@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosdomain import reserve
+from rosdomain import destroy_nodes, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 # s: bounds a wait (a lockstep command, a start-up, a handshake) that only a hung machine exceeds;
@@ -258,10 +258,14 @@ def _spin_plant(ctx, monkeypatch, script, duration=3.0, **params):
 
 @pytest.fixture
 def ctx(domain_id):
+    """A context on the test's domain; the nodes made on it destroyed after the test (a plant node left
+    to the garbage collector kept its transient-local writers, and the next test's recorder on this
+    domain recorded their samples: tests/rosdomain.destroy_nodes)."""
     import rclpy
     c = rclpy.Context()
     rclpy.init(context=c, domain_id=domain_id)
     yield c
+    destroy_nodes(c)
     c.try_shutdown()
 
 

@@ -60,6 +60,13 @@ def torque_rms_above(t, tau, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> list[float
     return np.sqrt(P).tolist()
 
 
+def run_summary(scenario, res) -> dict:
+    """A run's figures as ``obm simulate --json`` and a campaign row give them: the runner's metrics,
+    the scenario's ``sampling_period`` and ``torque_limit_scale``, and ``torque_rms_above_20hz``."""
+    return dict(res.metrics, sampling_period=scenario.Ts, torque_limit_scale=scenario.torque_limit_scale,
+                torque_rms_above_20hz=torque_rms_above(res.log["t"], res.log["tau"], 20.0))
+
+
 def window_metrics(problem: str, params, log, window) -> dict:
     """The ``rmse_window`` metric over t0 <= t <= t1 [s], clipped to the run.
 

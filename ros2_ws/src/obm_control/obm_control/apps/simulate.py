@@ -31,12 +31,11 @@ ENSEMBLE_KEYS = ("ensemble_n", "rmse_median", "rmse_p05", "rmse_p95", "rmse_min"
 def run(*, scenario, ensemble: int | None = None, seed: int = 0, plot: str | None = None) -> dict:
     """Metrics of one headless run of ``scenario`` (a validated Scenario), plus its ensemble spread
     (``ensemble`` perturbed copies drawn with ``seed``) and the figure paths (``plot``)."""
-    from obm_control.metrics import torque_rms_above
+    from obm_control.metrics import run_summary
     from obm_control.runner import simulate
     sc = scenario
     res = simulate(scenario=sc)
-    m = dict(res.metrics, sampling_period=sc.Ts, torque_limit_scale=sc.torque_limit_scale,
-             torque_rms_above_20hz=torque_rms_above(res.log["t"], res.log["tau"], 20.0))
+    m = run_summary(sc, res)
     if sc.rig_profile != "ideal":
         m["rig_profile"] = sc.rig_profile
         m["rig_status"] = _rig_status(sc)

@@ -172,6 +172,7 @@ def designed_law(sc, values: dict):
 def run_task(task: Task, commit: str = "") -> dict:
     """Run one cell; its row (metrics None and ``error`` set when the run stops)."""
     from ..laws import LawError
+    from ..metrics import run_summary
     from ..runner import SimulationError
     from ..runner import simulate_any
     t0 = time.perf_counter()
@@ -182,8 +183,7 @@ def run_task(task: Task, commit: str = "") -> dict:
         else:
             law = cached_law(task.scenario)
         res, path = simulate_any(scenario=task.scenario, nominal=_nominal(), law=law)
-        # the keys simulate.py --json adds beside the runner's metrics
-        metrics = dict(res.metrics, sampling_period=task.scenario.Ts, torque_limit_scale=task.scenario.torque_limit_scale)
+        metrics = run_summary(task.scenario, res)          # the keys of simulate --json
         if task.ensemble:
             metrics.update(ensemble_metrics(task.scenario, task.ensemble, law))
     except (SimulationError, LawError, ValueError) as exc:
