@@ -271,18 +271,32 @@ def warm_up_estimator(cfg: dict | None, dt: float) -> None:
     past the plant's command timeout."""
     est = make_estimator(cfg, dt)
     t = np.arange(getattr(est, "Nw", 0) + 1000) * dt
-    est.run(0.2 * np.cos(2.0 * t) + 0.01 * np.sin(7.0 * t))
+    ys = 0.2 * np.cos(2.0 * t) + 0.01 * np.sin(7.0 * t)
+    if getattr(est, "needs_arm", False):
+        z = np.zeros((t.size, 2))
+        est.run(ys, z, z)
+        est.reset()
+        est.push(ys[0], (0.0, 0.0), None)
+        return
+    est.run(ys)
 
 
-METHODS = ("proposed", "resonant")
+METHODS = ("proposed", "resonant", "gravity_aided")
+#: methods that also need the joint encoders and the commanded torque (``push(y, enc, tau_prev)``)
+ARM_METHODS = ("gravity_aided",)
 
 
-def make_estimator(cfg: dict | None, dt: float):
+def make_estimator(cfg: dict | None, dt: float, *, rig=None):
     """Estimator from a scenario's ``estimator:`` block at gyro period dt [s].
 
-    ``method`` selects it: ``proposed`` (default; §10, keys of :class:`EstimatorConfig`) or
+    ``method`` selects it: ``proposed`` (default; §10, keys of :class:`EstimatorConfig`),
     ``resonant`` (:class:`~obm_estimation.resonant.ResonantEstimator`, keys of
-    :class:`~obm_estimation.resonant.ResonantConfig`).
+    :class:`~obm_estimation.resonant.ResonantConfig`) or ``gravity_aided``
+    (:class:`~obm_estimation.gravity_aided.GravityAidedEstimator`, keys of
+    :class:`~obm_estimation.gravity_aided.GravityAidedConfig`). ``rig``: the model's rig for
+    ``gravity_aided``, a mapping with ``params`` (RigParams, nominal payload), ``tau_max`` [N m],
+    ``encoder_res`` [rad], ``gyro_sigma`` [rad/s]; missing entries default to the nominal rig
+    (``config/rig.yaml``), its limits and resolution and σ = 8 °/s.
     """
     cfg = {} if cfg is None else cfg
     if not isinstance(cfg, dict):
@@ -293,4 +307,15 @@ def make_estimator(cfg: dict | None, dt: float):
     if method == "resonant":
         from .resonant import ResonantConfig, ResonantEstimator
         return ResonantEstimator(ResonantConfig.from_dict(cfg), dt)
+    if method == "gravity_aided":
+        from .gravity_aided import GravityAidedConfig, GravityAidedEstimator
+        rig = dict(rig or {})
+        params = rig.get("params")
+        if params is None:
+            from obm_plant.params import load_rig_params
+            params = load_rig_params()
+        return GravityAidedEstimator(GravityAidedConfig.from_dict(cfg), dt, params=params,
+                                     tau_max=rig.get("tau_max", params.tau_max),
+                                     encoder_res=rig.get("encoder_res", params.encoder_res),
+                                     gyro_sigma=rig.get("gyro_sigma", float(np.deg2rad(8.0))))
     raise ValueError(f"estimator.method must be one of {', '.join(METHODS)} (got {method!r})")

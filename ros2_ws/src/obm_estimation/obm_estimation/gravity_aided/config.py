@@ -1,0 +1,65 @@
+"""Configuration of ``method: gravity_aided`` (the scenario's ``estimator:`` block; keys in
+:class:`GravityAidedConfig`). Validation rules shared with the other methods:
+:func:`obm_estimation.config.finite_positive`, :func:`~obm_estimation.config.check_keys`."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import check_keys, finite_positive
+
+PAYLOAD_MODES = ("estimate", "consider", "fixed")
+
+
+@dataclass(frozen=True)
+class GravityAidedConfig:
+    """Parameters of ``method: gravity_aided`` (docs/estimation.md, section gravity-aided).
+
+    ================= ========= ===============================================================
+    key               default   meaning
+    ================= ========= ===============================================================
+    sigma_tau1        2e-3      torque the model does not know, joint 1, as white noise:
+                                √S_τ1 [N m √s] (friction / torque-constant error go here)
+    sigma_tau2        2e-4      the same for joint 2 [N m √s]
+    sigma_jerk        20.0      base model: white jerk √S_j [rad/s³ √s]
+    payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
+                                uncertainty, Schmidt–Kalman, not estimated), ``fixed`` (nominal)
+    sigma_m2          6e-3      prior σ of Δm2 [kg] (widths 0…10 mm span ±1.05e-2 kg)
+    sigma_m2_rate     1e-5      payload random walk [kg/√s]
+    m2_bias           0.0       the model's payload mass error [kg] (studies: a wrong payload)
+    gyro_sigma        0.0       gyro noise σ per sample [rad/s]; 0 = the scenario's gyro σ
+    sigma_qb0         0.2       prior σ of the initial base angle [rad]
+    ================= ========= ===============================================================
+    """
+
+    method: str = "gravity_aided"
+    sigma_tau1: float = 2e-3
+    sigma_tau2: float = 2e-4
+    sigma_jerk: float = 20.0
+    payload: str = "estimate"
+    sigma_m2: float = 6e-3
+    sigma_m2_rate: float = 1e-5
+    m2_bias: float = 0.0
+    gyro_sigma: float = 0.0
+    sigma_qb0: float = 0.2
+
+    def __post_init__(self):
+        if self.method != "gravity_aided":
+            raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
+        for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0"):
+            object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
+        for k in ("m2_bias", "gyro_sigma"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or abs(v) == float("inf"):
+                raise ValueError(f"estimator.{k} must be a finite number (got {v!r})")
+            object.__setattr__(self, k, float(v))
+        if self.gyro_sigma < 0.0:
+            raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
+        if self.payload not in PAYLOAD_MODES:
+            raise ValueError(f"estimator.payload must be one of {', '.join(PAYLOAD_MODES)} (got {self.payload!r})")
+
+    @classmethod
+    def from_dict(cls, cfg: dict | None) -> "GravityAidedConfig":
+        """Build from a mapping; unknown keys raise ValueError naming the key and the allowed keys."""
+        cfg = {} if cfg is None else dict(cfg)
+        check_keys(cfg, cls, "gravity_aided")
+        return cls(**cfg)

@@ -1,0 +1,221 @@
+"""Streaming q̂b, q̂̇b by ``method: gravity_aided``: the arm as an inclinometer (docs/estimation.md).
+
+Per control sample k the estimator takes the gyro reading y_k, the joint-encoder readings (q1, q2)_k
+and the torque commanded at sample k − 1 (applied over [t_{k−1}, t_k] after clipping to the motor
+limits, Table 3.2: a saturated torque is still known), runs the EKF of :mod:`.kernel` one step and
+returns the base angle, rate and acceleration. Uses nothing else: not the base encoder, not the truth.
+The model's parameters are the nominal rig (the payload's mass is a state, or carried as uncertainty).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import GravityAidedConfig
+from .kernel import jerk_model, k_ekf_run, k_ekf_step
+
+GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
+_GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
+#: σ of q̂b above which the arm pins nothing (status ``gyro-only``) [rad]
+GYRO_ONLY_SIGMA = math.radians(1.0)
+STARTUP_S = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class GravityAidedOutput:
+    """Result of one :meth:`GravityAidedEstimator.push` (names shared with ``EstimatorOutput``).
+
+    Attributes
+    ----------
+    t : float
+        Sample time since the first pushed sample [s].
+    qb, dqb, ddqb : float
+        q̂b [rad], q̂̇b [rad/s], q̂̈b [rad/s²] (a posteriori).
+    status : str
+        One of ``GRAVITY_STATUSES``: ``startup`` (first second), ``ok``, ``gyro-only`` (σ_qb > 1°: the arm
+        carries no angle information, e.g. g = 0), ``skipped-sample`` (non-finite gyro: encoders only),
+        ``reset`` (innovation covariance not positive: update skipped).
+    n_skipped, n_dropped : int
+        Non-finite gyro samples; skipped updates.
+    m2 : float
+        Estimated link-2 mass (payload included) [kg].
+    sigma_qb, sigma_m2 : float
+        The filter's own standard deviations of q̂b [rad] and of m̂2 [kg].
+    nis : float
+        Normalised innovation squared of this sample (3 degrees of freedom).
+    n_saturated : int
+        Samples whose commanded torque was clipped to the limits (the clipped torque is used).
+    """
+
+    t: float
+    qb: float
+    dqb: float
+    ddqb: float
+    status: str
+    n_skipped: int
+    n_dropped: int
+    m2: float
+    sigma_qb: float
+    sigma_m2: float
+    nis: float
+    n_saturated: int
+    n_models: int = 0
+    selected_mask: int = 0
+    fallback: bool = False
+    kept_model: bool = False
+
+    @property
+    def selected(self) -> tuple:
+        """No filter bank: always empty (attribute shared with ``EstimatorOutput``)."""
+        return ()
+
+
+class GravityAidedEstimator:
+    """EKF on the arm's dynamics [2.1]–[2.6] with the base angle, rate, acceleration and the payload
+    mass as states; measurements: the joint encoders and the gyro; input: the applied torque.
+
+    Parameters
+    ----------
+    config : GravityAidedConfig
+    dt : float
+        Control / measurement period Ts [s].
+    params : RigParams
+        The model's (nominal) rig parameters.
+    tau_max : (2,) array
+        Motor torque limits [N m] (the commanded torque is clipped to them).
+    encoder_res : float
+        Encoder resolution [rad] (measurement noise res²/12).
+    gyro_sigma : float
+        Gyro noise σ per sample [rad/s] (``config.gyro_sigma`` overrides it when > 0).
+    base_model : tuple, optional
+        (A_b, c_b, Q_b, h_b, P0_b) of another linear base model (:mod:`.kernel`; the bounds' oracle);
+        default: the white-jerk model of ``config.sigma_jerk``.
+    """
+
+    needs_arm = True
+
+    def __init__(self, config: GravityAidedConfig, dt: float, *, params, tau_max, encoder_res: float,
+                 gyro_sigma: float, base_model=None):
+        self.config = config
+        self.dt = float(dt)
+        if not self.dt > 0.0:
+            raise ValueError(f"sampling period dt must be > 0 (got {dt!r})")
+        self.params = params
+        p = params
+        if config.m2_bias:      # the same [3.3]–[3.4] change as a real payload change
+            dm = config.m2_bias
+            a2 = params.a2 + dm * (params.l2 - params.a2) / (params.m2 + dm)
+            J2 = params.M2 + dm * (params.rho + params.l2 ** 2) - (params.m2 + dm) * a2 ** 2
+            p = params.replace(m2=params.m2 + dm, a2=a2, J2=J2)
+        self.model_params = p
+        self.pn = p.packed()
+        self.l2, self.rho = float(p.l2), float(p.rho)
+        self.tau_max = np.asarray(tau_max, dtype=float).copy()
+        self.r_enc = float(encoder_res) ** 2 / 12.0 if encoder_res > 0 else 1e-12
+        sg = config.gyro_sigma if config.gyro_sigma > 0.0 else float(gyro_sigma)
+        if not sg > 0.0:
+            raise ValueError("gravity_aided: the gyro noise σ must be > 0 (scenario sensors.gyro.sigma_deg_s "
+                             "or estimator.gyro_sigma)")
+        self.r_gyro = sg * sg
+        c = config
+        self.s = (c.sigma_tau1 ** 2, c.sigma_tau2 ** 2, c.sigma_m2_rate ** 2 if c.payload == "estimate" else 0.0)
+        if base_model is None:
+            Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
+            P0b = np.array([c.sigma_qb0 ** 2, 1e-2, 1e-1])
+        else:
+            Ab, cb, Qb, hb, P0b = base_model
+        self.Ab, self.cb, self.Qb, self.hb = (np.ascontiguousarray(a, dtype=float) for a in (Ab, cb, Qb, hb))
+        self.P0b = np.asarray(P0b, dtype=float)
+        self.nb = self.Ab.shape[0]
+        self.nx = 5 + self.nb
+        self.consider = c.payload == "consider"
+        self.startup_n = int(round(STARTUP_S / self.dt))
+        self._work = np.zeros((9, self.nx))
+        self._F = np.zeros((self.nx, self.nx))
+        self._Pn = np.zeros((self.nx, self.nx))
+        self._out = np.zeros(5)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the state before the first sample (counters cleared)."""
+        c = self.config
+        self.j = 0
+        self.x = np.zeros(self.nx)
+        P0 = np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], np.diag(self.P0b) if self.P0b.ndim == 2 else self.P0b,
+                             [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0]))
+        self.P = np.diag(P0)
+        self.tau_prev = np.zeros(2)
+        self.n_skipped = self.n_dropped = self.n_saturated = 0
+
+    def _initial(self, enc) -> None:
+        self.x[0], self.x[1] = float(enc[0]), float(enc[1])
+
+    def push(self, y: float, enc=None, tau_prev=None) -> GravityAidedOutput:
+        """One control sample: gyro ``y`` [rad/s], encoder readings ``enc`` = (q1, q2, …) [rad] at t_k and
+        the torque ``tau_prev`` [N m] commanded at t_{k−1} (None at the first sample)."""
+        if enc is None:
+            raise ValueError("method gravity_aided needs the joint-encoder readings and the commanded torque "
+                             "(push(y, enc, tau_prev)); it cannot run on the gyro alone")
+        y = float(y)
+        if self.j == 0:
+            self._initial(enc)
+            t1 = t2 = 0.0
+            dt = 0.0
+        else:
+            u = (0.0, 0.0) if tau_prev is None else tau_prev
+            m1, m2 = self.tau_max
+            t1, t2 = min(max(float(u[0]), -m1), m1), min(max(float(u[1]), -m2), m2)
+            if t1 != float(u[0]) or t2 != float(u[1]):
+                self.n_saturated += 1
+            dt = self.dt
+        ok = math.isfinite(y)
+        if not ok:
+            self.n_skipped += 1
+        s1, s2, sm = self.s
+        fail = k_ekf_step(self.pn, self.l2, self.rho, self.Ab, self.cb, self.Qb, self.hb, self.x, self.P, t1, t2,
+                          float(enc[0]), float(enc[1]), y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc,
+                          self.r_gyro, self.consider, self._work, self._F, self._Pn, self._out)
+        if fail:
+            self.n_dropped += 1
+        x, P = self.x, self.P
+        sq = math.sqrt(max(P[4, 4], 0.0))
+        ddqb = float(self.cb @ x[4:4 + self.nb])
+        if not ok:
+            st = "skipped-sample"
+        elif fail:
+            st = "reset"
+        elif sq > GYRO_ONLY_SIGMA:
+            st = "gyro-only"
+        elif self.j < self.startup_n:
+            st = "startup"
+        else:
+            st = "ok"
+        t = self.j * self.dt
+        self.j += 1
+        return GravityAidedOutput(t, float(x[4]), float(x[5]), ddqb, st, self.n_skipped, self.n_dropped,
+                                  float(self.model_params.m2 + x[-1]), sq, math.sqrt(max(P[-1, -1], 0.0)),
+                                  float(self._out[3]), self.n_saturated)
+
+    def run(self, ys, enc, tau) -> dict:
+        """Offline run of a whole record (the same EKF step as :meth:`push`, one compiled loop):
+        ``ys`` (K,) gyro, ``enc`` (K, ≥2) encoder readings, ``tau`` (K, 2) the torque commanded at each
+        sample. Returns arrays ``t``, ``qb``, ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis``."""
+        ys = np.ascontiguousarray(ys, dtype=float)
+        z = np.ascontiguousarray(np.asarray(enc, dtype=float)[:, :2])
+        tau = np.ascontiguousarray(tau, dtype=float)
+        K = ys.shape[0]
+        if z.shape[0] != K or tau.shape != (K, 2):
+            raise ValueError(f"gravity_aided.run: {K} gyro samples need ({K}, 2) encoder and torque arrays "
+                             f"(got {z.shape}, {tau.shape})")
+        if self.j != 0:
+            raise ValueError("gravity_aided.run starts from a fresh estimator (call reset())")
+        self._initial(z[0])
+        rec = np.zeros((K, 6))
+        s1, s2, sm = self.s
+        k_ekf_run(self.pn, self.l2, self.rho, self.Ab, self.cb, self.Qb, self.hb, self.x, self.P, tau, z, ys,
+                  self.dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]), float(self.tau_max[1]), rec)
+        self.j = K
+        return {"t": np.arange(K) * self.dt, "qb": rec[:, 0], "dqb": rec[:, 1], "ddqb": rec[:, 2],
+                "m2": self.model_params.m2 + rec[:, 3], "sigma_qb": rec[:, 4], "nis": rec[:, 5]}

@@ -1,0 +1,295 @@
+"""Compiled EKF of ``method: gravity_aided``: the arm's dynamics [2.1]–[2.6] with the base as states.
+
+State x = [q1, q2, q̇1, q̇2, x_b (n_b), Δm2] (n = 5 + n_b). Continuous model over one control
+period, the applied torque τ held (zero-order hold, the commanded torque clipped to the limits):
+
+    q̈  = M(q)⁻¹ (τ − C q̇ − D q̇ − G(q, qb) − H(q, q̇, q̇b, q̈b)) + M⁻¹ w_τ        [2.1]–[2.6]
+    ẋ_b = A_b x_b + w_b,   qb = x_b[0],  q̇b = x_b[1],  q̈b = c_bᵀ x_b        (linear base model)
+    d(Δm2)/dt = w_m                                        (payload mass change, [3.3]–[3.6])
+
+The base model is a parameter: the estimator's own (white jerk, x_b = [qb, q̇b, q̈b], A_b the
+triple integrator, c_b = [0, 0, 1]) or, for the bounds, the true ship + narrowband force
+(:func:`obm_estimation.bounds.ship_force_model`, c_b = [−k, −d, 1, 0, 0]); Q_b is its discrete
+process-noise covariance, the gyro row h_b (q̇b, plus a bias state if the model has one).
+
+with the parameters of the payload Δm2 = m2 − m2n from [3.3]–[3.4] (:func:`k_payload`), so G, H and
+M carry the payload the filter estimates. The base coupling H uses the filter's own q̇b and q̈b
+(tangential and centripetal terms at the joint-1 offset (Lx, Ly)): q̈b is a state, never a
+difference of gyro samples. w_τ is the torque the model does not know (friction, torque-constant
+error, …) as white noise of intensity S_τ per joint [N² m² s]; that is the place where a lab profile's
+friction / torque-constant uncertainty enters (docs/estimation.md).
+
+Measurements z = [q1_enc, q2_enc, y_gyro] = [q1, q2, h_bᵀ x_b] + v, v ~ N(0, diag(r_enc, r_enc, r_gyro)):
+linear. The time update integrates the model by RK4 over Ts; its Jacobian is taken by forward
+differences of the RK4 map (n + 1 RK4 maps per sample). Measurement update in Joseph form; the payload row
+of the gain is zeroed in ``consider`` mode (Schmidt–Kalman: Δm2 is carried as uncertainty, not
+estimated).
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from obm_plant.dynamics import k_forward, k_mass
+
+_JIT = dict(cache=True)
+
+
+@nb.njit(**_JIT)
+def k_payload(pn, l2, rho, dm2, p):
+    """Packed parameters ``p`` of the payload m2 = m2n + Δm2 from the nominal ``pn`` ([3.3]–[3.4])."""
+    for i in range(pn.shape[0]):
+        p[i] = pn[i]
+    m2n, a2n, J2n = pn[3], pn[5], pn[1]
+    lo = -0.5 * m2n
+    if dm2 < lo:
+        dm2 = lo
+    m2 = m2n + dm2
+    a2 = a2n + dm2 * (l2 - a2n) / m2                           # [3.3]
+    M2 = m2n * a2n * a2n + J2n + dm2 * (rho + l2 * l2)        # [3.4]
+    p[1] = M2 - m2 * a2 * a2
+    p[3] = m2
+    p[5] = a2
+
+
+@nb.njit(**_JIT)
+def k_deriv(pn, l2, rho, p, Ab, cb, x, tau1, tau2, d):
+    """ẋ of the model at x (τ held)."""
+    n = x.shape[0]
+    nb_ = Ab.shape[0]
+    k_payload(pn, l2, rho, x[n - 1], p)
+    ddqb = 0.0
+    for i in range(nb_):
+        ddqb += cb[i] * x[4 + i]
+    a1, a2 = k_forward(p, x[0], x[1], x[2], x[3], x[4], x[5], ddqb, tau1, tau2)
+    d[0] = x[2]
+    d[1] = x[3]
+    d[2] = a1
+    d[3] = a2
+    for i in range(nb_):
+        s = 0.0
+        for j in range(nb_):
+            s += Ab[i, j] * x[4 + j]
+        d[4 + i] = s
+    d[n - 1] = 0.0
+
+
+@nb.njit(**_JIT)
+def k_rk4(pn, l2, rho, p, Ab, cb, x, tau1, tau2, Ts, out, w):
+    """One RK4 step of the model over Ts (τ held); ``w``: (5, n) work array."""
+    n = x.shape[0]
+    k1, k2, k3, k4, xt = w[0], w[1], w[2], w[3], w[4]
+    k_deriv(pn, l2, rho, p, Ab, cb, x, tau1, tau2, k1)
+    for i in range(n):
+        xt[i] = x[i] + 0.5 * Ts * k1[i]
+    k_deriv(pn, l2, rho, p, Ab, cb, xt, tau1, tau2, k2)
+    for i in range(n):
+        xt[i] = x[i] + 0.5 * Ts * k2[i]
+    k_deriv(pn, l2, rho, p, Ab, cb, xt, tau1, tau2, k3)
+    for i in range(n):
+        xt[i] = x[i] + Ts * k3[i]
+    k_deriv(pn, l2, rho, p, Ab, cb, xt, tau1, tau2, k4)
+    for i in range(n):
+        out[i] = x[i] + Ts / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@nb.njit(**_JIT)
+def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyro, Ts, s_tau1, s_tau2, s_m,
+               r_enc, r_gyro, consider, work, F, Pn, out):
+    """Time update from t_{k−1} to t_k with τ_{k−1} (Ts = 0: none), then the update with z_k.
+
+    ``x`` (n,), ``P`` (n, n) are updated in place; ``work`` (9, n), ``F``, ``Pn`` (n, n) scratch.
+    ``Qb``: the base model's discrete process noise over Ts. ``out``: [ν1, ν2, ν3, NIS, σ_qb²].
+    Returns 0, or 1 when the innovation covariance is not positive (the update is skipped).
+    """
+    n = x.shape[0]
+    nb_ = Ab.shape[0]
+    im = n - 1
+    p = np.empty(pn.shape[0])
+    xn = work[6]
+    xp = work[7]
+    w = work[:5]
+    if Ts > 0.0:
+        # --- time update: RK4 map and its forward-difference Jacobian
+        k_rk4(pn, l2, rho, p, Ab, cb, x, tau1, tau2, Ts, xn, w)
+        for j in range(n):
+            h = 1e-6 * max(1.0, abs(x[j])) if j != im else 1e-7
+            for i in range(n):
+                xp[i] = x[i]
+            xp[j] += h
+            k_rk4(pn, l2, rho, p, Ab, cb, xp, tau1, tau2, Ts, work[8], w)
+            for i in range(n):
+                F[i, j] = (work[8][i] - xn[i]) / h
+        for i in range(n):
+            for j in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += F[i, k] * P[k, j]
+                Pn[i, j] = s
+        for i in range(n):
+            for j in range(i, n):
+                s = 0.0
+                for k in range(n):
+                    s += Pn[i, k] * F[j, k]
+                P[i, j] = s
+                P[j, i] = s
+        # process noise: joint torque noise through M⁻¹ (integrated white acceleration), base, payload
+        k_payload(pn, l2, rho, x[im], p)
+        M11, M12, M22 = k_mass(p, x[1])
+        det = M11 * M22 - M12 * M12
+        i11, i12, i22 = M22 / det, -M12 / det, M11 / det
+        W11 = i11 * i11 * s_tau1 + i12 * i12 * s_tau2
+        W12 = i11 * i12 * s_tau1 + i12 * i22 * s_tau2
+        W22 = i12 * i12 * s_tau1 + i22 * i22 * s_tau2
+        a, b, c = Ts * Ts * Ts / 3.0, Ts * Ts / 2.0, Ts
+        P[0, 0] += a * W11
+        P[0, 1] += a * W12
+        P[1, 0] += a * W12
+        P[1, 1] += a * W22
+        P[0, 2] += b * W11
+        P[2, 0] += b * W11
+        P[0, 3] += b * W12
+        P[3, 0] += b * W12
+        P[1, 2] += b * W12
+        P[2, 1] += b * W12
+        P[1, 3] += b * W22
+        P[3, 1] += b * W22
+        P[2, 2] += c * W11
+        P[2, 3] += c * W12
+        P[3, 2] += c * W12
+        P[3, 3] += c * W22
+        for i in range(nb_):
+            for j in range(nb_):
+                P[4 + i, 4 + j] += Qb[i, j]
+        P[im, im] += s_m * Ts
+        for i in range(n):
+            x[i] = xn[i]
+    # --- measurement update: rows q1, q2 and the gyro h_bᵀ x_b (only when ``use_gyro``)
+    m = 3 if use_gyro else 2
+    Hm = np.zeros((3, n))
+    Hm[0, 0] = 1.0
+    Hm[1, 1] = 1.0
+    yh = 0.0
+    for i in range(nb_):
+        Hm[2, 4 + i] = hb[i]
+        yh += hb[i] * x[4 + i]
+    nu = np.array([z1 - x[0], z2 - x[1], y - yh])
+    rr = np.array([r_enc, r_enc, r_gyro])
+    for i in range(2):                       # a non-finite encoder reading carries no information
+        if not math.isfinite(nu[i]):
+            nu[i] = 0.0
+            rr[i] = 1e30
+    PH = np.zeros((n, 3))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += P[i, k] * Hm[j, k]
+            PH[i, j] = s
+    S = np.zeros((m, m))
+    for i in range(m):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += Hm[i, k] * PH[k, j]
+            S[i, j] = s
+        S[i, i] += rr[i]
+    Si = np.linalg.inv(S)
+    nis = 0.0
+    for i in range(m):
+        for j in range(m):
+            nis += nu[i] * Si[i, j] * nu[j]
+    if not (nis >= 0.0) or not math.isfinite(nis):
+        out[3] = math.nan
+        return 1
+    K = np.zeros((n, 3))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(m):
+                s += PH[i, k] * Si[k, j]
+            K[i, j] = s
+    if consider:
+        for j in range(m):
+            K[im, j] = 0.0
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += K[i, j] * nu[j]
+        x[i] += s
+    # Joseph form: P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ
+    A = np.eye(n)
+    for i in range(n):
+        for k in range(n):
+            s = 0.0
+            for j in range(m):
+                s += K[i, j] * Hm[j, k]
+            A[i, k] -= s
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for k in range(n):
+                s += A[i, k] * P[k, j]
+            Pn[i, j] = s
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(n):
+                s += Pn[i, k] * A[j, k]
+            for k in range(m):
+                s += K[i, k] * rr[k] * K[j, k]
+            P[i, j] = s
+            P[j, i] = s
+    out[0], out[1], out[2] = nu[0], nu[1], nu[2]
+    out[3] = nis
+    out[4] = P[4, 4]
+    return 0
+
+
+@nb.njit(**_JIT)
+def k_ekf_run(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau, z, y, Ts, s_tau1, s_tau2, s_m, r_enc, r_gyro, consider,
+              tau_max1, tau_max2, rec):
+    """All samples of an offline run. ``tau`` (K, 2): the torque *commanded* at each sample (applied over
+    the following period after clipping), ``z`` (K, 2) encoder readings, ``y`` (K,) gyro.
+    ``rec`` (K, 6): q̂b, q̂̇b, q̂̈b, Δm̂2, σ_qb, NIS per sample. Sample 0 is the measurement update only."""
+    n = x.shape[0]
+    nb_ = Ab.shape[0]
+    work = np.zeros((9, n))
+    F = np.zeros((n, n))
+    Pn = np.zeros((n, n))
+    out = np.zeros(5)
+    K = y.shape[0]
+    for k in range(K):
+        if k == 0:
+            t1 = 0.0
+            t2 = 0.0
+            dt = 0.0
+        else:
+            t1 = min(max(tau[k - 1, 0], -tau_max1), tau_max1)
+            t2 = min(max(tau[k - 1, 1], -tau_max2), tau_max2)
+            dt = Ts
+        yk = y[k]
+        ok = math.isfinite(yk)
+        k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, t1, t2, z[k, 0], z[k, 1], yk if ok else 0.0, ok, dt,
+                   s_tau1, s_tau2, s_m, r_enc, r_gyro, consider, work, F, Pn, out)
+        dd = 0.0
+        for i in range(nb_):
+            dd += cb[i] * x[4 + i]
+        rec[k, 0] = x[4]
+        rec[k, 1] = x[5]
+        rec[k, 2] = dd
+        rec[k, 3] = x[n - 1]
+        rec[k, 4] = math.sqrt(max(P[4, 4], 0.0))
+        rec[k, 5] = out[3]
+
+
+def jerk_model(s_jerk: float, Ts: float):
+    """The estimator's base model: x_b = [qb, q̇b, q̈b], white jerk of intensity ``s_jerk`` [rad²/s⁵]:
+    (A_b, c_b, Q_b over Ts, h_b)."""
+    Ab = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    T = Ts
+    Qb = s_jerk * np.array([[T ** 5 / 20, T ** 4 / 8, T ** 3 / 6], [T ** 4 / 8, T ** 3 / 3, T ** 2 / 2],
+                            [T ** 3 / 6, T ** 2 / 2, T]])
+    return Ab, np.array([0.0, 0.0, 1.0]), Qb, np.array([0.0, 1.0, 0.0])
