@@ -300,6 +300,12 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None, requi
     """
     nominal = nominal or load_rig_params()
     run = _prepare(scenario, nominal, law)
+    if getattr(run.estimator, "needs_arm", False):    # in the loop (encoders, torque): per-sample engine
+        if require:
+            raise EngineError(f"engine 'compiled' does not cover the estimator method "
+                              f"{scenario.estimator.get('method')!r} (it needs the loop's encoders and torques); "
+                              "allowed: engine 'auto' or 'python'")
+        return None
     if compiled_law(run.ctrl.law) is None:
         if require:
             raise EngineError(f"engine 'compiled' does not cover the law {run.ctrl.law.name!r} "

@@ -78,12 +78,21 @@ def log_from_record(rec: np.ndarray, fields=None) -> dict:
             for k in names}
 
 
-def make_base_estimator(scenario):
+def estimator_rig(scenario, nominal: RigParams) -> dict:
+    """What a model-based estimator (``gravity_aided``) may know of the rig: the nominal parameters (not
+    the run's payload), the scenario's torque limits, encoder resolution and gyro σ."""
+    return {"params": nominal, "tau_max": np.asarray(nominal.tau_max, dtype=float) * scenario.torque_limit_scale,
+            "encoder_res": float(np.deg2rad(scenario.encoder_resolution_deg)),
+            "gyro_sigma": float(np.deg2rad(scenario.gyro.get("sigma_deg_s", 8.0)))}
+
+
+def make_base_estimator(scenario, nominal: RigParams | None = None):
     """The base estimator of ``base_source: estimator`` (None for the encoder)."""
     if scenario.base_source != "estimator":
         return None
     from obm_estimation import make_estimator
-    return make_estimator(scenario.estimator, scenario.Ts)
+    rig = estimator_rig(scenario, nominal or load_rig_params())
+    return make_estimator(scenario.estimator, scenario.Ts, rig=rig)
 
 
 @dataclass
@@ -109,7 +118,7 @@ def prepare_run(scenario, nominal: RigParams, law=None, *, stages=None, base_mot
     true_params, plant, gyro, tau_max = build_rig(scenario, nominal, base_motion=base_motion)
     ctrl = ControllerStep(scenario, nominal, tau_max, law=law)
     side = PlantSide(plant, gyro, scenario.Ts, scenario.n_steps, stages=stages)
-    return Run(scenario, true_params, plant, gyro, tau_max, ctrl, make_base_estimator(scenario), side)
+    return Run(scenario, true_params, plant, gyro, tau_max, ctrl, make_base_estimator(scenario, nominal), side)
 
 
 def run_samples(run: Run, rec: np.ndarray, k0: int, k1: int) -> None:
@@ -120,12 +129,20 @@ def run_samples(run: Run, rec: np.ndarray, k0: int, k1: int) -> None:
     Ts, n = run.scenario.Ts, run.scenario.n_steps
     plant, side, estimator, ctrl = run.plant, run.side, run.estimator, run.ctrl
     sample, advance = side.sample, side.advance
+    arm = getattr(estimator, "needs_arm", False)     # gravity_aided: encoders q1, q2 and τ_{k−1} too
+    tau_prev = rec[k0 - 1, LOG_COLUMNS["tau"]] if arm and k0 > 0 else None
     try:
         for k in range(k0, k1):
             t = k * Ts
             enc, y = sample(k)               # sense: encoders and gyro at t_k (sets plant.t = t_k)
-            est = estimator.push(y) if estimator is not None else None
+            if estimator is None:
+                est = None
+            elif arm:
+                est = estimator.push(y, enc[1:3], tau_prev)
+            else:
+                est = estimator.push(y)
             out = ctrl(t, enc, None if est is None else (est.qb, est.dqb))
+            tau_prev = out.tau
             rec[k] = _record_row(t, plant, *side.base, enc, y, out)
             if k < n:
                 advance(out.tau, k)          # t_k -> t_{k+1} holding tau_k

@@ -154,12 +154,14 @@ ControllerBlock = Annotated[Union[PIDController, HinfController, SMCController],
 
 
 # ----------------------------------------------------------------------------- estimator (§10)
-ESTIMATOR_METHODS = ("proposed", "resonant")
+ESTIMATOR_METHODS = ("proposed", "resonant", "gravity_aided")
 #: the keys of each method besides ``method`` (obm_estimation.config.EstimatorConfig, .resonant.ResonantConfig)
 ESTIMATOR_KEYS = {
     "proposed": ("t_fft", "dt_fft", "n_modes", "n_hinf", "detect_pfa", "comp_fade_s"),
     "resonant": ("omega_lo", "omega_hi", "n_res", "zeta", "t_psd", "t_avg", "t_update", "t_lik", "bias_bw_ratio",
                  "t_first"),
+    "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "sigma_ddqb", "sigma_jerk",
+                      "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "sigma_qb0"),
 }
 Window = Annotated[float, Field(gt=0.0, le=1e5)]
 
@@ -195,6 +197,20 @@ class EstimatorBlock(StrictModel):
     t_lik: Annotated[float, Field(gt=0.0, le=1e5)] = 5.0
     bias_bw_ratio: Annotated[float, Field(gt=0.0, le=1e3)] = 0.05
     t_first: Annotated[float, Field(gt=0.0, le=1e5)] = 3.0
+    # method: gravity_aided (obm_estimation.gravity_aided.GravityAidedConfig)
+    sigma_tau1: Annotated[float, Field(gt=0.0, le=10.0)] = 2e-6
+    sigma_tau2: Annotated[float, Field(gt=0.0, le=10.0)] = 2e-7
+    base_model: Literal["band", "jerk"] = "band"
+    omega_c: Annotated[float, Field(gt=0.0, le=1e4)] = 2.0
+    zeta_c: Annotated[float, Field(gt=0.0, le=10.0)] = 0.7
+    sigma_ddqb: Annotated[float, Field(gt=0.0, le=1e4)] = 0.5
+    sigma_jerk: Annotated[float, Field(gt=0.0, le=1e6)] = 1.0
+    payload: Literal["estimate", "consider", "fixed"] = "estimate"
+    sigma_m2: Annotated[float, Field(gt=0.0, le=10.0)] = 6e-3
+    sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-5
+    m2_bias: Annotated[float, Field(ge=-1.0, le=1.0)] = 0.0
+    gyro_sigma: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
+    sigma_qb0: Annotated[float, Field(gt=0.0, le=10.0)] = 0.2
 
     @model_validator(mode="after")
     def _method_keys(self):
@@ -214,7 +230,7 @@ class EstimatorBlock(StrictModel):
             if Nw < need:
                 raise ValueError(f"estimator.t_fft = {self.t_fft:g} s gives {Nw} samples at Ts = {Ts:g} s; "
                                  f"{need} are needed for n_modes = {self.n_modes}")
-        else:
+        elif self.method == "resonant":
             hi = min(self.omega_hi, 0.45 * math.pi / Ts)
             if not hi > self.omega_lo:
                 raise ValueError(f"estimator.omega_lo = {self.omega_lo:g} rad/s is above 0.45 π/Ts = {hi:.3g} rad/s")

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from ..config import check_keys, finite_positive
 
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
+BASE_MODELS = ("band", "jerk")
 
 
 @dataclass(frozen=True)
@@ -17,10 +18,15 @@ class GravityAidedConfig:
     ================= ========= ===============================================================
     key               default   meaning
     ================= ========= ===============================================================
-    sigma_tau1        2e-3      torque the model does not know, joint 1, as white noise:
+    sigma_tau1        2e-6      torque the model does not know, joint 1, as white noise:
                                 √S_τ1 [N m √s] (friction / torque-constant error go here)
-    sigma_tau2        2e-4      the same for joint 2 [N m √s]
-    sigma_jerk        20.0      base model: white jerk √S_j [rad/s³ √s]
+    sigma_tau2        2e-7      the same for joint 2 [N m √s]
+    base_model        band      ``band``: band-limited base acceleration (ω_c, ζ_c, σ_q̈b);
+                                ``jerk``: white jerk of intensity sigma_jerk²
+    omega_c           2.0       band model: corner frequency of q̈b [rad/s]
+    zeta_c            0.7       band model: damping ratio
+    sigma_ddqb        0.5       band model: stationary σ of q̈b [rad/s²]
+    sigma_jerk        1.0       jerk model: white jerk √S_j [rad/s³ √s]
     payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
                                 uncertainty, Schmidt–Kalman, not estimated), ``fixed`` (nominal)
     sigma_m2          6e-3      prior σ of Δm2 [kg] (widths 0…10 mm span ±1.05e-2 kg)
@@ -32,9 +38,13 @@ class GravityAidedConfig:
     """
 
     method: str = "gravity_aided"
-    sigma_tau1: float = 2e-3
-    sigma_tau2: float = 2e-4
-    sigma_jerk: float = 20.0
+    sigma_tau1: float = 2e-6
+    sigma_tau2: float = 2e-7
+    base_model: str = "band"
+    omega_c: float = 2.0
+    zeta_c: float = 0.7
+    sigma_ddqb: float = 0.5
+    sigma_jerk: float = 1.0
     payload: str = "estimate"
     sigma_m2: float = 6e-3
     sigma_m2_rate: float = 1e-5
@@ -45,7 +55,8 @@ class GravityAidedConfig:
     def __post_init__(self):
         if self.method != "gravity_aided":
             raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
-        for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0"):
+        for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0", "omega_c",
+                  "zeta_c", "sigma_ddqb"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
         for k in ("m2_bias", "gyro_sigma"):
             v = getattr(self, k)
@@ -54,6 +65,8 @@ class GravityAidedConfig:
             object.__setattr__(self, k, float(v))
         if self.gyro_sigma < 0.0:
             raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
+        if self.base_model not in BASE_MODELS:
+            raise ValueError(f"estimator.base_model must be one of {', '.join(BASE_MODELS)} (got {self.base_model!r})")
         if self.payload not in PAYLOAD_MODES:
             raise ValueError(f"estimator.payload must be one of {', '.join(PAYLOAD_MODES)} (got {self.payload!r})")
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import GravityAidedConfig
-from .kernel import jerk_model, k_ekf_run, k_ekf_step
+from .kernel import band_model, jerk_model, k_ekf_run, k_ekf_step
 
 GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
 _GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
@@ -121,9 +121,12 @@ class GravityAidedEstimator:
         self.r_gyro = sg * sg
         c = config
         self.s = (c.sigma_tau1 ** 2, c.sigma_tau2 ** 2, c.sigma_m2_rate ** 2 if c.payload == "estimate" else 0.0)
-        if base_model is None:
+        if base_model is None and c.base_model == "jerk":
             Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
             P0b = np.array([c.sigma_qb0 ** 2, 1e-2, 1e-1])
+        elif base_model is None:
+            Ab, cb, Qb, hb, P0b = band_model(c.omega_c, c.zeta_c, c.sigma_ddqb, self.dt)
+            P0b[0] = c.sigma_qb0 ** 2
         else:
             Ab, cb, Qb, hb, P0b = base_model
         self.Ab, self.cb, self.Qb, self.hb = (np.ascontiguousarray(a, dtype=float) for a in (Ab, cb, Qb, hb))

@@ -293,3 +293,29 @@ def jerk_model(s_jerk: float, Ts: float):
     Qb = s_jerk * np.array([[T ** 5 / 20, T ** 4 / 8, T ** 3 / 6], [T ** 4 / 8, T ** 3 / 3, T ** 2 / 2],
                             [T ** 3 / 6, T ** 2 / 2, T]])
     return Ab, np.array([0.0, 0.0, 1.0]), Qb, np.array([0.0, 1.0, 0.0])
+
+
+def van_loan_q(Ab, G, Ts: float):
+    """Discrete process-noise covariance over Ts of ẋ = A_b x + w, E[w wᵀ] = G δ (Van Loan)."""
+    from scipy.linalg import expm
+    n = Ab.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n], M[:n, n:], M[n:, n:] = -Ab, G, Ab.T
+    E = expm(M * Ts)
+    Phi = E[n:, n:].T
+    Q = Phi @ E[:n, n:]
+    return 0.5 * (Q + Q.T)
+
+
+def band_model(omega_c: float, zeta_c: float, sigma_ddqb: float, Ts: float):
+    """Base model with a band-limited acceleration: x_b = [qb, q̇b, q̈b, q⃛b],
+    d(q⃛b)/dt = −ω_c² q̈b − 2 ζ_c ω_c q⃛b + w, the intensity chosen so that the stationary σ of q̈b is
+    ``sigma_ddqb`` (S = 4 ζ_c ω_c³ σ²). (A_b, c_b, Q_b over Ts, h_b, P0_b)."""
+    Ab = np.zeros((4, 4))
+    Ab[0, 1] = Ab[1, 2] = Ab[2, 3] = 1.0
+    Ab[3, 2], Ab[3, 3] = -omega_c ** 2, -2.0 * zeta_c * omega_c
+    S = 4.0 * zeta_c * omega_c ** 3 * sigma_ddqb ** 2
+    G = np.zeros((4, 4))
+    G[3, 3] = S
+    P0 = np.array([0.0, 1e-2, sigma_ddqb ** 2, (omega_c * sigma_ddqb) ** 2])
+    return Ab, np.array([0.0, 0.0, 1.0, 0.0]), van_loan_q(Ab, G, Ts), np.array([0.0, 1.0, 0.0, 0.0]), P0
