@@ -98,10 +98,12 @@ def test_every_law_name_builds_its_law(nominal):
 
 def test_estimator_keys_and_defaults_are_obm_estimation():
     from obm_estimation import METHODS, EstimatorConfig
+    from obm_estimation.gravity_aided import GravityAidedConfig
     from obm_estimation.resonant import ResonantConfig
     assert schema.ESTIMATOR_METHODS == METHODS
     block = schema.EstimatorBlock.model_fields
-    for method, cls in (("proposed", EstimatorConfig), ("resonant", ResonantConfig)):
+    for method, cls in (("proposed", EstimatorConfig), ("resonant", ResonantConfig),
+                        ("gravity_aided", GravityAidedConfig)):
         own = [f for f in fields(cls) if f.name != "method"]
         assert schema.ESTIMATOR_KEYS[method] == tuple(f.name for f in own)
         for f in own:

@@ -36,7 +36,9 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~ estimator:             # obm_estimation (docs/estimation.md, Table 7.3); used with base_source: estimator
 #~   method: proposed     # proposed (§10, the keys below) | resonant (adaptive multi-resonator Kalman bank;
 #~                        #   its keys: omega_lo, omega_hi, n_res, zeta, t_psd, t_avg, t_update, t_lik,
-#~                        #   bias_bw_ratio, t_first: docs/estimation.md); a key of the other method is an error
+#~                        #   bias_bw_ratio, t_first: docs/estimation.md) | gravity_aided (gyro + joint encoders +
+#~                        #   commanded torque through the arm's dynamics; its keys sigma_tau1 .. sigma_qb0);
+#~                        #   a key of another method is an error
 #~   t_fft: 11.2          # s, FFT window T_FFT, > 0, at least 2 n_modes + 1 samples of Ts
 #~   dt_fft: 22.4         # s, model rebuild period, > 0
 #~   n_modes: 5           # dominant modes n, >= 1
@@ -53,6 +55,24 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   t_lik: 5.0           # resonant only: s, window of the predictive likelihood weights
 #~   bias_bw_ratio: 0.05  # resonant only: gyro-bias bandwidth relative to omega_lo
 #~   t_first: 3.0         # resonant only: s, first refit after start
+#~   sigma_tau1: 2.0e-6   # gravity_aided only: N m sqrt(s), joint-1 torque the model does not know (white), > 0
+#~   sigma_tau2: 2.0e-7   # gravity_aided only: N m sqrt(s), the same for joint 2, > 0
+#~   base_model: band     # gravity_aided only: band (band-limited base acceleration) | jerk | roll
+#~   omega_c: 3.0         # gravity_aided band model: rad/s, corner of the base acceleration's band, > 0
+#~   zeta_c: 0.7          # gravity_aided band model: damping ratio, > 0
+#~   sigma_ddqb: 0.7      # gravity_aided band model: rad/s^2, stationary sigma of the base acceleration, > 0
+#~   sigma_jerk: 1.0      # gravity_aided jerk model: rad/s^3 sqrt(s), white jerk, > 0
+#~   omega_0: 2.236       # gravity_aided roll model: rad/s, the hull's roll frequency, > 0
+#~   zeta_0: 0.11         # gravity_aided roll model: the hull's roll damping ratio, > 0
+#~   omega_f: 3.0         # gravity_aided roll model: rad/s, the roll moment's band, > 0
+#~   zeta_f: 0.7          # gravity_aided roll model: the roll moment's damping ratio, > 0
+#~   sigma_f: 1.0         # gravity_aided roll model: rad/s^2, stationary sigma of the roll moment, > 0
+#~   payload: estimate    # gravity_aided only: estimate (payload mass a state) | consider (carried as uncertainty) | fixed
+#~   sigma_m2: 6.0e-3     # gravity_aided only: kg, prior sigma of the payload mass, > 0
+#~   sigma_m2_rate: 1.0e-5  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0
+#~   m2_bias: 0.0         # gravity_aided only: kg, the model's payload-mass error (studies), |.| <= 1
+#~   gyro_sigma: 0.0      # gravity_aided only: rad/s per sample, 0 = the scenario's sensors.gyro.sigma_deg_s
+#~   sigma_qb0: 0.2       # gravity_aided only: rad, prior sigma of the initial base angle, > 0
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
 #~ perturbation:          # one run's physical perturbations (ensembles draw them: --ensemble N, obm_control.ensemble)

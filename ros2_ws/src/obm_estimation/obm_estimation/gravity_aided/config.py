@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from ..config import check_keys, finite_positive
 
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
-BASE_MODELS = ("band", "jerk")
+BASE_MODELS = ("band", "jerk", "roll")
 
 
 @dataclass(frozen=True)
@@ -23,10 +23,13 @@ class GravityAidedConfig:
     sigma_tau2        2e-7      the same for joint 2 [N m √s]
     base_model        band      ``band``: band-limited base acceleration (ω_c, ζ_c, σ_q̈b);
                                 ``jerk``: white jerk of intensity sigma_jerk²
-    omega_c           2.0       band model: corner frequency of q̈b [rad/s]
+    omega_c           3.0       band model: corner frequency of q̈b [rad/s]
     zeta_c            0.7       band model: damping ratio
-    sigma_ddqb        0.5       band model: stationary σ of q̈b [rad/s²]
+    sigma_ddqb        0.7       band model: stationary σ of q̈b [rad/s²]
     sigma_jerk        1.0       jerk model: white jerk √S_j [rad/s³ √s]
+    omega_0, zeta_0   2.236, 0.11  roll model: the hull's roll frequency [rad/s], damping ratio
+    omega_f, zeta_f   3.0, 0.7  roll model: the roll moment's band [rad/s], damping ratio
+    sigma_f           1.0       roll model: stationary σ of the roll moment [rad/s²]
     payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
                                 uncertainty, Schmidt–Kalman, not estimated), ``fixed`` (nominal)
     sigma_m2          6e-3      prior σ of Δm2 [kg] (widths 0…10 mm span ±1.05e-2 kg)
@@ -41,10 +44,15 @@ class GravityAidedConfig:
     sigma_tau1: float = 2e-6
     sigma_tau2: float = 2e-7
     base_model: str = "band"
-    omega_c: float = 2.0
+    omega_c: float = 3.0
     zeta_c: float = 0.7
-    sigma_ddqb: float = 0.5
+    sigma_ddqb: float = 0.7
     sigma_jerk: float = 1.0
+    omega_0: float = 2.236
+    zeta_0: float = 0.11
+    omega_f: float = 3.0
+    zeta_f: float = 0.7
+    sigma_f: float = 1.0
     payload: str = "estimate"
     sigma_m2: float = 6e-3
     sigma_m2_rate: float = 1e-5
@@ -56,7 +64,7 @@ class GravityAidedConfig:
         if self.method != "gravity_aided":
             raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
         for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0", "omega_c",
-                  "zeta_c", "sigma_ddqb"):
+                  "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
         for k in ("m2_bias", "gyro_sigma"):
             v = getattr(self, k)

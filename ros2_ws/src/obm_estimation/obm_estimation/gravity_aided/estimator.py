@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import GravityAidedConfig
-from .kernel import band_model, jerk_model, k_ekf_run, k_ekf_step
+from .kernel import band_model, jerk_model, roll_model, k_ekf_run, k_ekf_step
 
 GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
 _GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
@@ -124,6 +124,9 @@ class GravityAidedEstimator:
         if base_model is None and c.base_model == "jerk":
             Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
             P0b = np.array([c.sigma_qb0 ** 2, 1e-2, 1e-1])
+        elif base_model is None and c.base_model == "roll":
+            Ab, cb, Qb, hb, P0b = roll_model(c.omega_0, c.zeta_0, c.omega_f, c.zeta_f, c.sigma_f, self.dt)
+            P0b[0] = c.sigma_qb0 ** 2
         elif base_model is None:
             Ab, cb, Qb, hb, P0b = band_model(c.omega_c, c.zeta_c, c.sigma_ddqb, self.dt)
             P0b[0] = c.sigma_qb0 ** 2

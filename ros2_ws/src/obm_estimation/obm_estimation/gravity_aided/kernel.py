@@ -319,3 +319,20 @@ def band_model(omega_c: float, zeta_c: float, sigma_ddqb: float, Ts: float):
     G[3, 3] = S
     P0 = np.array([0.0, 1e-2, sigma_ddqb ** 2, (omega_c * sigma_ddqb) ** 2])
     return Ab, np.array([0.0, 0.0, 1.0, 0.0]), van_loan_q(Ab, G, Ts), np.array([0.0, 1.0, 0.0, 0.0]), P0
+
+
+def roll_model(omega_0: float, zeta_0: float, omega_f: float, zeta_f: float, sigma_f: float, Ts: float):
+    """Base model of a rolling hull: q̈b = −ω_0² qb − 2 ζ_0 ω_0 q̇b + f, the roll moment f a
+    band-limited process (f̈ = −ω_f² f − 2 ζ_f ω_f ḟ + w, stationary σ_f). x_b = [qb, q̇b, f, ḟ];
+    the structure of [7.29] linearised, with the hull's roll frequency and damping as parameters.
+    (A_b, c_b, Q_b over Ts, h_b, P0_b)."""
+    Ab = np.zeros((4, 4))
+    Ab[0, 1] = 1.0
+    Ab[1, 0], Ab[1, 1], Ab[1, 2] = -omega_0 ** 2, -2.0 * zeta_0 * omega_0, 1.0
+    Ab[2, 3] = 1.0
+    Ab[3, 2], Ab[3, 3] = -omega_f ** 2, -2.0 * zeta_f * omega_f
+    G = np.zeros((4, 4))
+    G[3, 3] = 4.0 * zeta_f * omega_f ** 3 * sigma_f ** 2
+    P0 = np.array([0.0, 1e-2, sigma_f ** 2, (omega_f * sigma_f) ** 2])
+    cb = np.array([-omega_0 ** 2, -2.0 * zeta_0 * omega_0, 1.0, 0.0])
+    return Ab, cb, van_loan_q(Ab, G, Ts), np.array([0.0, 1.0, 0.0, 0.0]), P0

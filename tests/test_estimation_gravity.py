@@ -1,0 +1,147 @@
+"""method gravity_aided (obm_estimation.gravity_aided): the arm as an inclinometer (issue 23).
+
+Synthetic runs with the arm held still by an ideal actuator (τ = G(q, qb) + H(q, 0, q̇b, q̈b), the
+inverse dynamics [2.1] at q̇ = q̈ = 0, from obm_plant.dynamics) while the base tilts slowly; the
+gyro is obm_plant's RateGyro (σ = 8 °/s per 0.01 s sample, seeded), the encoders quantise at 0.18°.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from obm_estimation import METHODS, make_estimator
+from obm_estimation.gravity_aided import GravityAidedConfig
+from obm_plant.dynamics import base_coupling, gravity
+from obm_plant.params import load_rig_params
+from obm_plant.sensors import RateGyro
+
+TS = 0.01
+SIGMA = math.radians(8.0)
+
+
+def held_still(p, q_deg, *, T=60.0, tilt_deg=4.0, amp_deg=1.0, w=0.1, seed=3):
+    """(t, qb, y, enc, tau) of a run with the arm held at q and the base at tilt + amp sin(w t)."""
+    t = np.arange(int(round(T / TS)) + 1) * TS
+    tm = t + 0.5 * TS                      # the torque held over [t_k, t_k+1]: the mid-interval value
+    A, b = math.radians(amp_deg), math.radians(tilt_deg)
+    qb = b + A * np.sin(w * t)
+    q = np.deg2rad(q_deg)
+    tau = np.array([gravity(p, q, b + A * math.sin(w * s))
+                    + base_coupling(p, q, [0.0, 0.0], A * w * math.cos(w * s), -A * w * w * math.sin(w * s))
+                    for s in tm])
+    g = RateGyro(SIGMA, seed=seed)
+    y = np.array([g.sample(A * w * math.cos(w * s), TS) for s in t])
+    res = p.encoder_res
+    enc = np.tile(res * np.round(q / res), (t.size, 1))
+    return t, qb, y, enc, tau
+
+
+def _est(p, **cfg):
+    return make_estimator({"method": "gravity_aided", **cfg}, TS,
+                          rig={"params": p, "tau_max": (10.0, 10.0), "encoder_res": p.encoder_res,
+                               "gyro_sigma": SIGMA})
+
+
+def test_registered_everywhere():
+    from obm_plant import schema
+    assert "gravity_aided" in METHODS and "gravity_aided" in schema.ESTIMATOR_METHODS
+    with pytest.raises(ValueError, match="unknown key 'omega_lo' for method 'gravity_aided'"):
+        make_estimator({"method": "gravity_aided", "omega_lo": 1.0}, TS)
+    with pytest.raises(ValueError, match="payload must be one of"):
+        GravityAidedConfig(payload="guess")
+    with pytest.raises(ValueError, match="needs the joint-encoder readings"):
+        make_estimator({"method": "gravity_aided"}, TS).push(0.0)
+
+
+def test_held_still_converges_to_the_tilt():
+    """Start 4° off (the estimator assumes qb = 0): after 10 s the error is inside the filter's own
+    3σ and below 0.15° rms; the encoder reading at q = (30°, 60°) is off by +0.06° / −0.06° (0.18° grid),
+    which is in the error budget (qb + q1 is what gravity measures)."""
+    p = load_rig_params()
+    t, qb, y, enc, tau = held_still(p, [30.0, 60.0])
+    r = _est(p).run(y, enc, tau)
+    e = r["qb"] - qb
+    late = t >= 10.0
+    assert abs(e[0]) > math.radians(3.5)                     # it did start far off
+    rms = math.degrees(math.sqrt(np.mean(e[late] ** 2)))
+    assert rms < 0.15, rms
+    assert np.mean(np.abs(e[late]) < 3.0 * r["sigma_qb"][late]) > 0.99
+    assert math.degrees(np.median(r["sigma_qb"][late])) < 0.25
+    assert abs(r["m2"][-1] - p.m2) < 0.05 * p.m2               # the payload is estimated, not invented
+
+
+def test_no_gravity_falls_back_to_gyro_only():
+    """g = 0 in plant and model: the arm carries no angle information (H has q̇b and q̈b, not qb). The
+    static tilt is then unobservable and q̂b is the integral of the rate estimate, a random walk from
+    the wrong start. Over six seeds: the error stays large (rms > 1°), the filter's own σ says so
+    (> 3°, growing, status gyro-only) and is honest: the normalised error e/σ has rms in 0.4–1.6
+    (not ≫ 1: no invented precision). With gravity the same run has σ < 0.25° and status ok."""
+    p = load_rig_params().replace(g=0.0)
+    z, errs = [], []
+    for seed in range(6):
+        t, qb, y, enc, tau = held_still(p, [30.0, 60.0], T=30.0, seed=seed)
+        r = _est(p).run(y, enc, tau)
+        late = t >= 10.0
+        e, s = (r["qb"] - qb)[late], r["sigma_qb"][late]
+        z.append(e / s)
+        errs.append(e)
+        assert math.degrees(s.min()) > 3.0 and s[-1] > s[0]
+    zr = math.sqrt(np.mean(np.concatenate(z) ** 2))
+    assert 0.4 < zr < 1.6, zr
+    assert math.degrees(math.sqrt(np.mean(np.concatenate(errs) ** 2))) > 1.0
+    est = _est(p)
+    out = [est.push(y[k], enc[k], tau[k - 1] if k else None) for k in range(300)]
+    assert out[-1].status == "gyro-only"
+    p9 = load_rig_params()
+    t, qb, y, enc, tau = held_still(p9, [30.0, 60.0], T=3.0)
+    est = _est(p9)
+    out = [est.push(y[k], enc[k], tau[k - 1] if k else None) for k in range(300)]
+    assert out[-1].status == "ok" and math.degrees(out[-1].sigma_qb) < 0.25
+
+
+def test_payload_error_bias_matches_the_closed_form():
+    """+20 % link-2 mass in the model, payload not estimated (``payload: fixed``), arm held upright
+    (q = 0, both links along one line). Then G_i = −g c_i sin qb with c1 = m1 a1 + m2 (l1 + a2),
+    c2 = m2 a2, and the model's c'_i = c_i + Δm2 (l1 + l2), c2 + Δm2 l2 ([3.3]). The held-still
+    estimate minimises Σ_i (G'_i − τ_i)² / S_τi (the torque noise must explain the residual while
+    the encoders pin the arm), so sin q̂b = κ sin qb with κ = Σ W_i c_i c'_i / Σ W_i c'_i², W_i = 1/S_τi.
+    That holds when the torque noise is the cheapest explanation of the residual: with the default
+    S_τ (2e-6, 2e-7 N m √s) the filter instead bends q̂̇b, q̂̈b against the gyro (a fixed point with
+    persistent innovations: q̂̇b ≈ 1.5 rad/s, error +13°), so the test takes S_τ = (1e-3)², (1e-4)²
+    (the residual then costs < 0.2 per sample in the likelihood, the gyro's contradiction ~100)."""
+    p = load_rig_params()
+    dm = 0.2 * p.m2
+    c = np.array([p.m1 * p.a1 + p.m2 * (p.l1 + p.a2), p.m2 * p.a2])
+    cm = c + dm * np.array([p.l1 + p.l2, p.l2])
+    cfg = {"sigma_tau1": 1e-3, "sigma_tau2": 1e-4}
+    W = 1.0 / np.array([cfg["sigma_tau1"], cfg["sigma_tau2"]]) ** 2
+    kappa = float(np.sum(W * c * cm) / np.sum(W * cm * cm))
+    t, qb, y, enc, tau = held_still(p, [0.0, 0.0], tilt_deg=3.0, amp_deg=0.5, w=0.05)
+    r = _est(p, payload="fixed", m2_bias=dm, **cfg).run(y, enc, tau)
+    late = t >= 20.0
+    bias = np.degrees(r["qb"] - qb)[late].mean()
+    pred = np.degrees(np.arcsin(kappa * np.sin(qb)) - qb)[late].mean()
+    assert pred < -0.5                                       # a real effect: 0.78 of the tilt
+    assert abs(bias - pred) < 0.1 * abs(pred), (bias, pred)
+    # estimating the payload removes it (the two joints give two equations for qb and m2)
+    r2 = _est(p, payload="estimate", m2_bias=dm, **cfg).run(y, enc, tau)
+    assert abs(np.degrees(r2["qb"] - qb)[late].mean()) < 0.2 * abs(pred)
+
+
+def test_saturated_torque_is_clipped_like_the_plant():
+    """The estimator clips the commanded torque to the limits (what the motor applies): a command of
+    10× the limit gives the same estimate as the limit itself, and is counted."""
+    p = load_rig_params()
+    t, qb, y, enc, tau = held_still(p, [30.0, 60.0], T=3.0)
+    lim = np.abs(tau).max(axis=0) * 0.999
+    est = make_estimator({"method": "gravity_aided"}, TS, rig={"params": p, "tau_max": lim,
+                                                                "encoder_res": p.encoder_res, "gyro_sigma": SIGMA})
+    big = tau.copy()
+    big[np.abs(tau) >= lim] *= 10.0
+    a = [est.push(y[k], enc[k], big[k - 1] if k else None) for k in range(t.size)]
+    est.reset()
+    b = [est.push(y[k], enc[k], np.clip(tau[k - 1], -lim, lim) if k else None) for k in range(t.size)]
+    assert a[-1].n_saturated > 0 and b[-1].n_saturated == 0
+    assert max(abs(u.qb - v.qb) for u, v in zip(a, b)) < 1e-12
