@@ -18,7 +18,10 @@ import numpy as np
 from obm_plant.sensors import RateGyro
 from obm_plant.ship_roll import CASES, PERIOD_EDGES, make_ship_roll
 
-from .estimator import METHODS, STATUSES, make_estimator
+from .estimator import ARM_METHODS, METHODS as ALL_METHODS, STATUSES, make_estimator
+
+#: the gyro-only methods this study runs (``gravity_aided`` needs the arm: obm_control.gravity_study)
+METHODS = tuple(m for m in ALL_METHODS if m not in ARM_METHODS)
 
 PERIODS = ("P1", "P2", "P3", "P4", "P5", "all")
 DT = 0.1                      # s, Table 7.3

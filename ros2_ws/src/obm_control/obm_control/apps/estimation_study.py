@@ -9,6 +9,13 @@ in periods 1–5 and over the whole run for the proposed selective combination, 
 single filter, and the drift-compensated integral of the raw gyro (no filter), over the samples from
 the first one with drift compensation active (docs/estimation.md).
 
+``--method gravity_aided`` runs instead the gravity-aided study (:mod:`obm_control.gravity_study`):
+the arm is the sensor, so each case is a 160 s closed-loop run (``ship_<case>_attitude_global``, PID,
+the base encoder in the loop so the task does not depend on the estimate; Ts = 0.01 s, gyro σ = 8°/s
+per sample) and ``gravity_aided`` and ``resonant`` run causally on its encoder q1 q2, gyro and
+commanded-torque samples; printed: base-angle RMSE over 40–160 s and over the whole run [deg]
+(JSON key ``gravity``: one dict per case and seed).
+
 Other methods (``--method resonant`` or ``all``, the default) run on the same gyro samples and are
 scored on the same samples as the proposed one; each gets a key of its name with the same layout
 as ``proposed`` (RMSE per period 1–5 and whole run, deg) and ``<name>_ratio`` = proposed / it per
@@ -48,6 +55,10 @@ def run(*, case: str = "all", seed: int = 0, seeds: int = 1, method: str = "all"
     if case != "all" and case not in CASES:
         raise UsageError(f"--case {case}: unknown; allowed: {', '.join(CASES)}, all")
     cases = CASES if case == "all" else (case,)
+    if method == "gravity_aided":
+        from .. import gravity_study
+        runs = [r for s in range(seed, seed + seeds) for r in gravity_study.run(cases=cases, seed=s)]
+        return {"runs": [], "summary": None, "plots": [], "methods": ["gravity_aided"], "gravity": runs}
     methods = METHODS if method == "all" else ("proposed", method)
     results = []
     for s in range(seed, seed + seeds):
@@ -119,6 +130,8 @@ def plot_traces(results, outdir) -> list[str]:
 
 
 def format_json(res: dict, single: bool) -> str:
+    if "gravity" in res:
+        return json.dumps(res["gravity"][0] if single and len(res["gravity"]) == 1 else res["gravity"], indent=1)
     clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in res["runs"]]
     if res["summary"] is not None:
         return json.dumps({"runs": clean, "summary": res["summary"]}, indent=1)
@@ -126,6 +139,14 @@ def format_json(res: dict, single: bool) -> str:
 
 
 def format_text(res: dict) -> str:
+    if "gravity" in res:
+        lines = ["gravity-aided study (closed loop attitude_global, PID, base encoder in the loop): "
+                 "base-angle RMSE [deg] 40–160 s / whole run"]
+        for r in res["gravity"]:
+            lines.append(f"  {r['case']}  seed {r['seed']}  gravity_aided {r['gravity_aided']['window']:.3f} / "
+                         f"{r['gravity_aided']['all']:.3f}   resonant {r['resonant']['window']:.3f} / "
+                         f"{r['resonant']['all']:.3f}   m2 {r['m2_final']:.5f} kg  wall {r['wall_s']:.1f} s")
+        return "\n".join(lines)
     others = [m for m in res["methods"] if m != "proposed"]
     hdr = "  ".join(f"{p:>6}" for p in PERIODS)
     lines = []
@@ -155,8 +176,9 @@ def parser():
                     help="ship and wave case (A1..C2) or all (default all)")
     flags.add_seed(ap, help="first seed of the ship phases and gyro noise, >= 0 (default 0)")
     ap.add_argument("--seeds", type=int, default=1, help="number of seeds from --seed (summary: mean, spread)")
-    ap.add_argument("--method", default="all", choices=list(METHODS) + ["all"],
-                    help="estimator method(s) reported beside the proposed one (default all)")
+    ap.add_argument("--method", default="all", choices=list(METHODS) + ["gravity_aided", "all"],
+                    help="estimator method(s) reported beside the proposed one (default all: the gyro-only "
+                         "ones); gravity_aided: the closed-loop gravity-aided study instead")
     flags.add_json(ap, "print JSON instead of tables")
     flags.add_plot(ap, "write angle traces and RMSE charts (PNG) into DIR")
     return ap

@@ -13,7 +13,12 @@
   multi-resonator Kalman bank, spectrum refits included) [µs];
 * ``estimation_study_wall_s``: wall time of the six-case study (A1…C2, seed 0) with every method
   (``obm estimate``: ship roll, gyro, all estimators, RMSE; quick: case A1 only) [s].
-Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s.
+* ``gravity_aided_us_per_sample``: mean wall time of ``push(y, enc, tau_prev)`` of ``method:
+  gravity_aided`` at Ts = 0.01 s (the EKF on the arm, 9 states) over 3000 samples (quick: 1000) [µs];
+* ``gravity_study_wall_s``: the gravity-aided study (:mod:`obm_control.gravity_study`: six closed-loop
+  160 s runs with attitude_global, gravity_aided and resonant on each; quick: A1 only) [s].
+Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s;
+gravity_aided ≤ 100 µs per sample, its study ≤ 30 s.
 """
 from __future__ import annotations
 
@@ -23,6 +28,8 @@ import time
 import numpy as np
 
 from obm_estimation import make_estimator
+from obm_plant.dynamics import gravity
+from obm_plant.params import load_rig_params
 
 from .common import section_entry
 
@@ -40,6 +47,30 @@ def _us_per_sample(cfg: dict, y, dt: float) -> float:
     for v in y:
         push(v)
     return (time.perf_counter() - t0) / len(y) * 1e6
+
+
+def _gravity_us_per_sample(n: int) -> float:
+    """Mean wall time of one gravity_aided ``push`` [µs] (Ts = 0.01 s) after a warm-up of 300 samples."""
+    Ts = 0.01
+    rng = np.random.default_rng(1)
+    t = np.arange(n) * Ts
+    qb = 0.05 * np.sin(2.2 * t)                    # arm held at q = (30°, 60°) by τ = G(q, qb) [2.5]
+    y = 0.11 * np.cos(2.2 * t) + np.deg2rad(8.0) * rng.standard_normal(n)
+    p = load_rig_params()
+    q = np.deg2rad([30.0, 60.0])
+    enc = np.tile(p.encoder_res * np.round(q / p.encoder_res), (n, 1))
+    tau = np.array([gravity(p, q, v) for v in qb])
+    warm = make_estimator({"method": "gravity_aided"}, Ts)
+    for k in range(300):
+        warm.push(y[k], enc[k], tau[k - 1] if k else None)
+    est = make_estimator({"method": "gravity_aided"}, Ts)
+    push = est.push
+    enc_l, tau_l, y_l = enc.tolist(), tau.tolist(), y.tolist()
+    t0 = time.perf_counter()
+    push(y_l[0], enc_l[0], None)
+    for k in range(1, n):
+        push(y_l[k], enc_l[k], tau_l[k - 1])
+    return (time.perf_counter() - t0) / n * 1e6
 
 
 def bench(quick: bool = False) -> dict:
@@ -70,7 +101,14 @@ def bench(quick: bool = False) -> dict:
     for c in estimation_study.CASES[:1] if quick else estimation_study.CASES:
         estimation_study.run_case(c, seed=0, methods=estimation_study.METHODS)
     study = time.perf_counter() - s0
-    return {"estimator_us_per_sample": round(total / y.size * 1e6, 2),
+    ga_us = _gravity_us_per_sample(1000 if quick else 3000)
+    from .. import gravity_study
+    gravity_study.run(cases=("A1",), methods=("gravity_aided",))          # warm (kernels, imports)
+    g0 = time.perf_counter()
+    gravity_study.run(cases=gravity_study.CASES[:1] if quick else gravity_study.CASES)
+    gstudy = time.perf_counter() - g0
+    return {"gravity_aided_us_per_sample": round(ga_us, 2), "gravity_study_wall_s": round(gstudy, 3),
+            "estimator_us_per_sample": round(total / y.size * 1e6, 2),
             "estimator_us_per_sample_max_rebuild": round(worst * 1e6, 1),
             "estimation_case_wall_s": round(case, 3),
             "estimator_model_us_per_sample": round(model_us, 2),

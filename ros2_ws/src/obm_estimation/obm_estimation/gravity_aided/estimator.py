@@ -155,6 +155,17 @@ class GravityAidedEstimator:
         self.tau_prev = np.zeros(2)
         self.n_skipped = self.n_dropped = self.n_saturated = 0
 
+    def _restart(self, enc) -> None:
+        """Back to the prior around the current encoder readings (a non-finite or non-positive
+        innovation covariance: the filter diverged); the sample clock and counters continue."""
+        j, counts = self.j, (self.n_skipped, self.n_dropped, self.n_saturated)
+        self.reset()
+        self.j = j
+        self.n_skipped, self.n_dropped, self.n_saturated = counts
+        e = [float(v) for v in enc[:2]]
+        if all(math.isfinite(v) for v in e):
+            self._initial(e)
+
     def _initial(self, enc) -> None:
         self.x[0], self.x[1] = float(enc[0]), float(enc[1])
 
@@ -185,6 +196,9 @@ class GravityAidedEstimator:
                           self.r_gyro, self.consider, self._work, self._F, self._Pn, self._out)
         if fail:
             self.n_dropped += 1
+        if fail or not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
+            self._restart(enc)
+            fail = 1
         x, P = self.x, self.P
         sq = math.sqrt(max(P[4, 4], 0.0))
         ddqb = float(self.cb @ x[4:4 + self.nb])

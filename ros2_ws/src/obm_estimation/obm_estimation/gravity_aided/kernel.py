@@ -196,6 +196,14 @@ def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyr
                 s += Hm[i, k] * PH[k, j]
             S[i, j] = s
         S[i, i] += rr[i]
+    for i in range(m):
+        for j in range(m):
+            if not math.isfinite(S[i, j]):
+                out[3] = math.nan
+                return 1
+    if S[0, 0] <= 0.0 or S[1, 1] <= 0.0:
+        out[3] = math.nan
+        return 1
     Si = np.linalg.inv(S)
     nis = 0.0
     for i in range(m):
