@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from obm_estimation import make_estimator
-from obm_estimation.bounds import ship_force_kf, ship_force_model
+from obm_estimation.bounds import ship_force_model
 from obm_estimation.gravity_aided import GravityAidedConfig, GravityAidedEstimator
 from obm_plant.params import load_rig_params, with_payload
 from obm_plant.scenario import load_scenario
@@ -98,26 +98,74 @@ def oracle_base_model(scenario, Ts: float, R: float):
     return A, cb, hb, P0, wf, sf, onset
 
 
-def _oracle(rec, true_params, rig, R, *, arm=True) -> np.ndarray:
-    """q̂b of the oracle EKF (arm + true ship model) per sample; the force frequency per sample."""
-    sc = rec["scenario"]
-    Ts = sc.Ts
-    A, cb, hb, P0, wf, sf, onset = oracle_base_model(sc, Ts, R)
-    est = GravityAidedEstimator(GravityAidedConfig(payload="fixed"), Ts, params=true_params, tau_max=rig["tau_max"],
-                                encoder_res=rig["encoder_res"], gyro_sigma=rig["gyro_sigma"],
-                                base_model=(A, cb, np.zeros((5, 5)), hb, P0))
-    y, z, tau = rec["gyro"], rec["enc"], rec["tau"]
-    out = np.empty(y.size)
-    last = None
-    for k in range(y.size):
-        if wf[k] != last:
+def double_base_model(scenario):
+    """(A_b, c_b, h_b, P0_b) of the ``double`` base (5° at π and 5° at 2π rad/s, frequencies known,
+    amplitudes and phases not): x_b = [qb, q̇b, s, ṡ] with s the 2π component."""
+    w1, w2 = np.pi, 2.0 * np.pi
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[1, 0], A[1, 2] = -w1 ** 2, w1 ** 2 - w2 ** 2
+    A[3, 2] = -w2 ** 2
+    a = np.deg2rad(5.0)
+    P0 = np.array([2 * a * a, a * a * (w1 ** 2 + w2 ** 2), a * a, (a * w2) ** 2])
+    return A, A[1].copy(), np.array([0.0, 1.0, 0.0, 0.0]), P0
+
+
+def _base_schedule(sc, Ts: float, R: float):
+    """The oracle's base model per sample: a function k -> (A_b, Q_b) (None: unchanged), c_b, h_b, P0_b,
+    onset [s]."""
+    osc = sc.oscillation
+    if osc["model"] == "ship_roll":
+        A, cb, hb, P0, wf, sf, onset = oracle_base_model(sc, Ts, R)
+        state = {"last": None}
+
+        def at(k):
+            if wf[k] == state["last"]:
+                return None
+            state["last"] = wf[k]
             Ab = A.copy()
             Ab[3, 2], Ab[3, 3] = -wf[k] ** 2, -2.0 * ZF * wf[k]
             _, Q = ship_force_model(DAMPING, STIFFNESS, wf[k], ZF, sf, R, Ts, 0.05)
-            est.Ab, est.Qb, last = Ab, np.ascontiguousarray(Q), wf[k]
-        if k * Ts < onset:                    # base at rest before the onset (known, as the ship's start)
-            est.Qb = np.zeros((5, 5))
-            last = None
+            return Ab, np.ascontiguousarray(Q)
+        return at, cb, hb, P0, onset
+    if osc["model"] == "double":
+        A, cb, hb, P0 = double_base_model(sc)
+        Q = np.diag([0.0, 0.0, 0.0, 0.0]) + 1e-12 * np.eye(4)
+        return (lambda k: (A, Q) if k == 0 else None), cb, hb, P0, float(osc.get("onset", 0.0))
+    raise ValueError(f"no oracle base model for oscillation {osc['model']!r}")
+
+
+def _oracle(rec, true_params, rig, R, *, arm: bool = True) -> np.ndarray:
+    """q̂b per sample of the oracle: the EKF on the arm with the true payload and the true base model
+    (``arm=False``: the same base model's Kalman filter on the gyro alone, the gyro-only bound). The
+    base is known to be at rest before the onset; its prior P0_b starts at the onset."""
+    sc = rec["scenario"]
+    Ts = sc.Ts
+    at, cb, hb, P0, onset = _base_schedule(sc, Ts, R)
+    nb_ = cb.size
+    A0, Q0 = at(0)
+    p = true_params if arm else true_params.replace(g=0.0)
+    est = GravityAidedEstimator(GravityAidedConfig(payload="fixed"), Ts, params=p, tau_max=rig["tau_max"],
+                                encoder_res=rig["encoder_res"], gyro_sigma=rig["gyro_sigma"],
+                                base_model=(A0, cb, Q0, hb, P0))
+    y, z, tau = rec["gyro"], rec["enc"], rec["tau"]
+    if not arm:                      # gyro alone: the arm's rows carry nothing (encoders "missing")
+        z = np.full_like(z, np.nan)
+        tau = np.zeros_like(tau)
+    out = np.empty(y.size)
+    started = False
+    sl = slice(4, 4 + nb_)
+    for k in range(y.size):
+        m = at(k) if k else None
+        if m is not None:
+            est.Ab, est.Qb = m
+        if k * Ts < onset - 1e-9:      # at rest: the base states pinned at 0
+            est.x[sl] = 0.0
+            est.P[sl, :] = 0.0
+            est.P[:, sl] = 0.0
+        elif not started:
+            est.P[sl, sl] = np.diag(P0)
+            started = True
         o = est.push(y[k], z[k], tau[k - 1] if k else None)
         out[k] = o.qb
     return out
@@ -154,8 +202,7 @@ def estimate_case(rec, *, cfg=None, nominal=None, methods=("gravity_aided", "ora
         elif m == "oracle":
             q = _oracle({**rec, "tau": tau}, true_params, rig, sigma ** 2)
         elif m == "gyro_oracle":
-            A, cb, hb, P0, wf, sf, onset = oracle_base_model(sc, sc.Ts, sigma ** 2)
-            q, _ = ship_force_kf(rec["gyro"], DAMPING, STIFFNESS, wf, ZF, sf, sigma ** 2, sc.Ts)
+            q = _oracle({**rec, "tau": tau}, true_params, rig, sigma ** 2, arm=False)
         else:
             q = make_estimator({"method": m}, sc.Ts).run(rec["gyro"])["qb"]
         out[m] = _scores(np.asarray(q), rec)
