@@ -67,6 +67,8 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   omega_f: 3.0         # gravity_aided roll model: rad/s, the roll moment's band, > 0
 #~   zeta_f: 0.7          # gravity_aided roll model: the roll moment's damping ratio, > 0
 #~   sigma_f: 1.0         # gravity_aided roll model: rad/s^2, stationary sigma of the roll moment, > 0
+#~   bank_sigma_jerk: 100.0  # gravity_aided only: rad/s^3 sqrt(s), a second EKF with a white-jerk base model,
+#~                        #   combined by likelihood (0 = one EKF)
 #~   payload: estimate    # gravity_aided only: estimate (payload mass a state) | consider (carried as uncertainty) | fixed
 #~   sigma_m2: 6.0e-3     # gravity_aided only: kg, prior sigma of the payload mass, > 0
 #~   sigma_m2_rate: 1.0e-5  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0

@@ -161,7 +161,7 @@ ESTIMATOR_KEYS = {
     "resonant": ("omega_lo", "omega_hi", "n_res", "zeta", "t_psd", "t_avg", "t_update", "t_lik", "bias_bw_ratio",
                  "t_first"),
     "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "sigma_ddqb", "sigma_jerk",
-                      "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "sigma_qb0"),
+                      "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "sigma_qb0"),
 }
 Window = Annotated[float, Field(gt=0.0, le=1e5)]
 
@@ -210,6 +210,7 @@ class EstimatorBlock(StrictModel):
     omega_f: Annotated[float, Field(gt=0.0, le=1e4)] = 3.0
     zeta_f: Annotated[float, Field(gt=0.0, le=10.0)] = 0.7
     sigma_f: Annotated[float, Field(gt=0.0, le=1e4)] = 1.0
+    bank_sigma_jerk: Annotated[float, Field(ge=0.0, le=1e6)] = 100.0
     payload: Literal["estimate", "consider", "fixed"] = "estimate"
     sigma_m2: Annotated[float, Field(gt=0.0, le=10.0)] = 6e-3
     sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-5

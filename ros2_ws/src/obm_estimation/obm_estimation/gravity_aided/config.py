@@ -30,6 +30,8 @@ class GravityAidedConfig:
     omega_0, zeta_0   2.236, 0.11  roll model: the hull's roll frequency [rad/s], damping ratio
     omega_f, zeta_f   3.0, 0.7  roll model: the roll moment's band [rad/s], damping ratio
     sigma_f           1.0       roll model: stationary σ of the roll moment [rad/s²]
+    bank_sigma_jerk   100.0     a second EKF with a white-jerk base model of this √S_j
+                                [rad/s³ √s], combined by likelihood; 0 = one EKF
     payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
                                 uncertainty, Schmidt–Kalman, not estimated), ``fixed`` (nominal)
     sigma_m2          6e-3      prior σ of Δm2 [kg] (widths 0…10 mm span ±1.05e-2 kg)
@@ -53,6 +55,7 @@ class GravityAidedConfig:
     omega_f: float = 3.0
     zeta_f: float = 0.7
     sigma_f: float = 1.0
+    bank_sigma_jerk: float = 100.0
     payload: str = "estimate"
     sigma_m2: float = 6e-3
     sigma_m2_rate: float = 1e-5
@@ -71,6 +74,10 @@ class GravityAidedConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or abs(v) == float("inf"):
                 raise ValueError(f"estimator.{k} must be a finite number (got {v!r})")
             object.__setattr__(self, k, float(v))
+        v = self.bank_sigma_jerk
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
+            raise ValueError(f"estimator.bank_sigma_jerk must be a finite number >= 0 (got {v!r})")
+        object.__setattr__(self, "bank_sigma_jerk", float(v))
         if self.gyro_sigma < 0.0:
             raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
         if self.base_model not in BASE_MODELS:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import GravityAidedConfig
-from .kernel import band_model, jerk_model, roll_model, k_ekf_run, k_ekf_step
+from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
 
 GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
 _GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
@@ -72,9 +72,29 @@ class GravityAidedOutput:
         return ()
 
 
+class _Member:
+    """One EKF of the bank: its base model and state."""
+
+    def __init__(self, Ab, cb, Qb, hb, P0b):
+        self.Ab, self.cb, self.Qb, self.hb = (np.ascontiguousarray(a, dtype=float) for a in (Ab, cb, Qb, hb))
+        self.P0b = np.asarray(P0b, dtype=float)
+        self.nb = self.Ab.shape[0]
+        self.nx = 5 + self.nb
+        self.work = np.zeros((9, self.nx))
+        self.F = np.zeros((self.nx, self.nx))
+        self.Pn = np.zeros((self.nx, self.nx))
+        self.out = np.zeros(6)
+
+
 class GravityAidedEstimator:
     """EKF on the arm's dynamics [2.1]–[2.6] with the base angle, rate, acceleration and the payload
     mass as states; measurements: the joint encoders and the gyro; input: the applied torque.
+
+    With ``config.bank_sigma_jerk`` > 0 two EKFs run side by side — the configured base model and a
+    white-jerk model of that intensity (for bases whose acceleration the band model does not cover,
+    e.g. the double-frequency base) — and are combined by their running predictive likelihood
+    L_m ← (1 − Ts/t_lik) L_m − ½ (ν'S⁻¹ν + ln det S), weights ∝ exp(L_m − max L) (t_lik = 2 s), as
+    ``resonant``'s bank.
 
     Parameters
     ----------
@@ -91,10 +111,11 @@ class GravityAidedEstimator:
         Gyro noise σ per sample [rad/s] (``config.gyro_sigma`` overrides it when > 0).
     base_model : tuple, optional
         (A_b, c_b, Q_b, h_b, P0_b) of another linear base model (:mod:`.kernel`; the bounds' oracle);
-        default: the white-jerk model of ``config.sigma_jerk``.
+        default: from ``config.base_model``. Given, there is no bank.
     """
 
     needs_arm = True
+    T_LIK = 2.0
 
     def __init__(self, config: GravityAidedConfig, dt: float, *, params, tau_max, encoder_res: float,
                  gyro_sigma: float, base_model=None):
@@ -121,63 +142,101 @@ class GravityAidedEstimator:
         self.r_gyro = sg * sg
         c = config
         self.s = (c.sigma_tau1 ** 2, c.sigma_tau2 ** 2, c.sigma_m2_rate ** 2 if c.payload == "estimate" else 0.0)
-        if base_model is None and c.base_model == "jerk":
-            Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
-            P0b = np.array([c.sigma_qb0 ** 2, 1e-2, 1e-1])
-        elif base_model is None and c.base_model == "roll":
-            Ab, cb, Qb, hb, P0b = roll_model(c.omega_0, c.zeta_0, c.omega_f, c.zeta_f, c.sigma_f, self.dt)
-            P0b[0] = c.sigma_qb0 ** 2
-        elif base_model is None:
-            Ab, cb, Qb, hb, P0b = band_model(c.omega_c, c.zeta_c, c.sigma_ddqb, self.dt)
-            P0b[0] = c.sigma_qb0 ** 2
-        else:
-            Ab, cb, Qb, hb, P0b = base_model
-        self.Ab, self.cb, self.Qb, self.hb = (np.ascontiguousarray(a, dtype=float) for a in (Ab, cb, Qb, hb))
-        self.P0b = np.asarray(P0b, dtype=float)
-        self.nb = self.Ab.shape[0]
-        self.nx = 5 + self.nb
         self.consider = c.payload == "consider"
+        models = []
+        if base_model is not None:
+            models.append(base_model)
+        else:
+            if c.base_model == "jerk":
+                Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
+                models.append((Ab, cb, Qb, hb, np.array([0.0, 1e-2, 1e-1])))
+            elif c.base_model == "roll":
+                models.append(roll_model(c.omega_0, c.zeta_0, c.omega_f, c.zeta_f, c.sigma_f, self.dt))
+            else:
+                models.append(band_model(c.omega_c, c.zeta_c, c.sigma_ddqb, self.dt))
+            if c.bank_sigma_jerk > 0.0:
+                Ab, cb, Qb, hb = jerk_model(c.bank_sigma_jerk ** 2, self.dt)
+                models.append((Ab, cb, Qb, hb, np.array([0.0, 1e-2, 1e-1])))
+        self.members = [_Member(*m) for m in models]
+        self._outs = np.zeros((len(self.members), 12))
+        for i, m in enumerate(self.members):
+            m.out = self._outs[i]                     # each member writes its row (k_ekf_step)
+        self._fails = np.zeros(len(self.members), dtype=np.int64)
+        self._res = np.zeros(8 + len(self.members))
+        if base_model is None:
+            for m in self.members:
+                m.P0b = m.P0b.copy()
+                m.P0b[0] = c.sigma_qb0 ** 2
+        self.n_members = len(self.members)
+        self.a_lik = 1.0 - min(1.0, self.dt / self.T_LIK)
         self.startup_n = int(round(STARTUP_S / self.dt))
-        self._work = np.zeros((9, self.nx))
-        self._F = np.zeros((self.nx, self.nx))
-        self._Pn = np.zeros((self.nx, self.nx))
-        self._out = np.zeros(5)
         self.reset()
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The members' current likelihood weights."""
+        return self._res[8:].copy()
+
+    # the single-model view (the bounds' oracle changes the base model between samples)
+    @property
+    def x(self):
+        return self.members[0].x
+
+    @property
+    def P(self):
+        return self.members[0].P
+
+    @property
+    def Ab(self):
+        return self.members[0].Ab
+
+    @Ab.setter
+    def Ab(self, v):
+        self.members[0].Ab = np.ascontiguousarray(v, dtype=float)
+
+    @property
+    def Qb(self):
+        return self.members[0].Qb
+
+    @Qb.setter
+    def Qb(self, v):
+        self.members[0].Qb = np.ascontiguousarray(v, dtype=float)
 
     def reset(self) -> None:
         """Back to the state before the first sample (counters cleared)."""
         c = self.config
         self.j = 0
-        self.x = np.zeros(self.nx)
-        P0 = np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], np.diag(self.P0b) if self.P0b.ndim == 2 else self.P0b,
-                             [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0]))
-        self.P = np.diag(P0)
-        self.tau_prev = np.zeros(2)
+        for m in self.members:
+            m.x = np.zeros(m.nx)
+            m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b,
+                                          [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
+        self.L = np.zeros(self.n_members)
+        self._res[:] = 0.0
+        self._res[8:] = 1.0 / self.n_members
         self.n_skipped = self.n_dropped = self.n_saturated = 0
 
-    def _restart(self, enc) -> None:
-        """Back to the prior around the current encoder readings (a non-finite or non-positive
-        innovation covariance: the filter diverged); the sample clock and counters continue."""
-        j, counts = self.j, (self.n_skipped, self.n_dropped, self.n_saturated)
-        self.reset()
-        self.j = j
-        self.n_skipped, self.n_dropped, self.n_saturated = counts
+    def _restart(self, m: _Member, enc) -> None:
+        """A member back to the prior around the current encoder readings (non-finite or non-positive
+        innovation covariance: it diverged); the sample clock and counters continue."""
+        c = self.config
+        m.x = np.zeros(m.nx)
+        m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b,
+                                      [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
         e = [float(v) for v in enc[:2]]
         if all(math.isfinite(v) for v in e):
-            self._initial(e)
-
-    def _initial(self, enc) -> None:
-        self.x[0], self.x[1] = float(enc[0]), float(enc[1])
+            m.x[0], m.x[1] = e
 
     def push(self, y: float, enc=None, tau_prev=None) -> GravityAidedOutput:
-        """One control sample: gyro ``y`` [rad/s], encoder readings ``enc`` = (q1, q2, …) [rad] at t_k and
+        """One control sample: gyro ``y`` [rad/s], encoder readings ``enc`` = (q1, q2) [rad] at t_k and
         the torque ``tau_prev`` [N m] commanded at t_{k−1} (None at the first sample)."""
         if enc is None:
             raise ValueError("method gravity_aided needs the joint-encoder readings and the commanded torque "
                              "(push(y, enc, tau_prev)); it cannot run on the gyro alone")
         y = float(y)
+        e1, e2 = float(enc[0]), float(enc[1])
         if self.j == 0:
-            self._initial(enc)
+            for m in self.members:
+                m.x[0], m.x[1] = e1, e2
             t1 = t2 = 0.0
             dt = 0.0
         else:
@@ -191,20 +250,23 @@ class GravityAidedEstimator:
         if not ok:
             self.n_skipped += 1
         s1, s2, sm = self.s
-        fail = k_ekf_step(self.pn, self.l2, self.rho, self.Ab, self.cb, self.Qb, self.hb, self.x, self.P, t1, t2,
-                          float(enc[0]), float(enc[1]), y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc,
-                          self.r_gyro, self.consider, self._work, self._F, self._Pn, self._out)
-        if fail:
-            self.n_dropped += 1
-        if fail or not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
-            self._restart(enc)
-            fail = 1
-        x, P = self.x, self.P
-        sq = math.sqrt(max(P[4, 4], 0.0))
-        ddqb = float(self.cb @ x[4:4 + self.nb])
+        fails = self._fails
+        for i, m in enumerate(self.members):
+            f = k_ekf_step(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, t1, t2, e1, e2,
+                           y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider,
+                           m.work, m.F, m.Pn, m.out)
+            fails[i] = f
+            if f:
+                self.n_dropped += 1
+                if f == 2:
+                    self._restart(m, enc)
+        fail_any = bool(fails.any())
+        k_combine(self._outs, fails, self.L, self.a_lik, self._res)
+        qb, dqb, ddqb, dm, var, best, nis, pm = self._res[:8].tolist()
+        sq = math.sqrt(max(var, 0.0))
         if not ok:
             st = "skipped-sample"
-        elif fail:
+        elif fail_any:
             st = "reset"
         elif sq > GYRO_ONLY_SIGMA:
             st = "gyro-only"
@@ -214,14 +276,15 @@ class GravityAidedEstimator:
             st = "ok"
         t = self.j * self.dt
         self.j += 1
-        return GravityAidedOutput(t, float(x[4]), float(x[5]), ddqb, st, self.n_skipped, self.n_dropped,
-                                  float(self.model_params.m2 + x[-1]), sq, math.sqrt(max(P[-1, -1], 0.0)),
-                                  float(self._out[3]), self.n_saturated)
+        return GravityAidedOutput(t, qb, dqb, ddqb, st, self.n_skipped, self.n_dropped,
+                                  self.model_params.m2 + dm, sq, math.sqrt(max(pm, 0.0)), nis, self.n_saturated,
+                                  selected_mask=1 << int(best))
 
     def run(self, ys, enc, tau) -> dict:
-        """Offline run of a whole record (the same EKF step as :meth:`push`, one compiled loop):
-        ``ys`` (K,) gyro, ``enc`` (K, ≥2) encoder readings, ``tau`` (K, 2) the torque commanded at each
-        sample. Returns arrays ``t``, ``qb``, ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis``."""
+        """Offline run of a whole record (the same EKF steps as :meth:`push`, one compiled loop per
+        member, then the same likelihood combination): ``ys`` (K,) gyro, ``enc`` (K, 2) encoder readings
+        q1, q2, ``tau`` (K, 2) the torque commanded at each sample. Returns arrays ``t``, ``qb``,
+        ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis`` (of the highest-weight member), ``weights``."""
         ys = np.ascontiguousarray(ys, dtype=float)
         z = np.ascontiguousarray(np.asarray(enc, dtype=float)[:, :2])
         tau = np.ascontiguousarray(tau, dtype=float)
@@ -231,11 +294,31 @@ class GravityAidedEstimator:
                              f"(got {z.shape}, {tau.shape})")
         if self.j != 0:
             raise ValueError("gravity_aided.run starts from a fresh estimator (call reset())")
-        self._initial(z[0])
-        rec = np.zeros((K, 6))
         s1, s2, sm = self.s
-        k_ekf_run(self.pn, self.l2, self.rho, self.Ab, self.cb, self.Qb, self.hb, self.x, self.P, tau, z, ys,
-                  self.dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]), float(self.tau_max[1]), rec)
+        recs = []
+        for m in self.members:
+            m.x[0], m.x[1] = z[0]
+            rec = np.zeros((K, 7))
+            m.x[0], m.x[1] = z[0]
+            k_ekf_run(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, tau, z, ys, self.dt, s1, s2,
+                      sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]), float(self.tau_max[1]),
+                      rec)
+            recs.append(rec)
         self.j = K
-        return {"t": np.arange(K) * self.dt, "qb": rec[:, 0], "dqb": rec[:, 1], "ddqb": rec[:, 2],
-                "m2": self.model_params.m2 + rec[:, 3], "sigma_qb": rec[:, 4], "nis": rec[:, 5]}
+        R = np.stack(recs)                                    # (members, K, 7)
+        if self.n_members > 1:
+            from scipy.signal import lfilter
+            u = -0.5 * (R[:, :, 5] + R[:, :, 6])
+            u[~np.isfinite(u)] = -1e6
+            L = lfilter([1.0], [1.0, -self.a_lik], u, axis=1)
+            W = np.exp(L - L.max(axis=0))
+            W /= W.sum(axis=0)
+        else:
+            W = np.ones((1, K))
+        self._res[8:] = W[:, -1]
+        qb = np.sum(W * R[:, :, 0], axis=0)
+        var = np.sum(W * (R[:, :, 4] ** 2 + (R[:, :, 0] - qb) ** 2), axis=0)
+        best = np.argmax(W, axis=0)
+        return {"t": np.arange(K) * self.dt, "qb": qb, "dqb": np.sum(W * R[:, :, 1], axis=0),
+                "ddqb": np.sum(W * R[:, :, 2], axis=0), "m2": self.model_params.m2 + np.sum(W * R[:, :, 3], axis=0),
+                "sigma_qb": np.sqrt(var), "nis": R[best, np.arange(K), 5], "weights": W.T}

@@ -101,8 +101,9 @@ def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyr
     """Time update from t_{k−1} to t_k with τ_{k−1} (Ts = 0: none), then the update with z_k.
 
     ``x`` (n,), ``P`` (n, n) are updated in place; ``work`` (9, n), ``F``, ``Pn`` (n, n) scratch.
-    ``Qb``: the base model's discrete process noise over Ts. ``out``: [ν1, ν2, ν3, NIS, σ_qb²].
-    Returns 0, or 1 when the innovation covariance is not positive (the update is skipped).
+    ``Qb``: the base model's discrete process noise over Ts. ``out`` (12): [ν1, ν2, ν3, NIS, σ_qb²,
+    ln det S, q̂b, q̂̇b, q̂̈b, Δm̂2, P_m2, –]. Returns 0, 1 when the innovation covariance is not
+    positive (the update is skipped) or 2 when the state or covariance became non-finite.
     """
     n = x.shape[0]
     nb_ = Ab.shape[0]
@@ -205,6 +206,7 @@ def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyr
         out[3] = math.nan
         return 1
     Si = np.linalg.inv(S)
+    out[5] = math.log(np.linalg.det(S))
     nis = 0.0
     for i in range(m):
         for j in range(m):
@@ -253,7 +255,57 @@ def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyr
     out[0], out[1], out[2] = nu[0], nu[1], nu[2]
     out[3] = nis
     out[4] = P[4, 4]
+    dd = 0.0
+    for i in range(nb_):
+        dd += cb[i] * x[4 + i]
+    out[6], out[7], out[8], out[9], out[10] = x[4], x[5], dd, x[im], P[im, im]
+    for i in range(n):
+        if not math.isfinite(x[i]):
+            return 2
+        for j in range(n):
+            if not math.isfinite(P[i, j]):
+                return 2
     return 0
+
+
+@nb.njit(**_JIT)
+def k_combine(outs, fails, L, a_lik, res):
+    """The bank's likelihood combination after one step of every member (rows of ``outs`` as written
+    by :func:`k_ekf_step`): L_m ← a L_m − ½(NIS + ln det S) (a failed member gets min L), weights
+    ∝ exp(L − max L). ``res`` ← [q̂b, q̂̇b, q̂̈b, Δm̂2, σ_qb², index of the highest weight, its NIS,
+    its P_m2], the weights in ``res[8:]``."""
+    M = outs.shape[0]
+    lo = L[0]
+    for i in range(M):
+        lo = min(lo, L[i])
+    for i in range(M):
+        if fails[i]:
+            L[i] = lo
+        else:
+            L[i] = a_lik * L[i] - 0.5 * (outs[i, 3] + outs[i, 5])
+    mx = L[0]
+    for i in range(M):
+        mx = max(mx, L[i])
+    tot = 0.0
+    for i in range(M):
+        res[8 + i] = math.exp(L[i] - mx)
+        tot += res[8 + i]
+    q = dq = dd = dm = 0.0
+    best = 0
+    for i in range(M):
+        w = res[8 + i] / tot
+        res[8 + i] = w
+        q += w * outs[i, 6]
+        dq += w * outs[i, 7]
+        dd += w * outs[i, 8]
+        dm += w * outs[i, 9]
+        if w > res[8 + best]:
+            best = i
+    var = 0.0
+    for i in range(M):
+        var += res[8 + i] * (outs[i, 4] + (outs[i, 6] - q) ** 2)
+    res[0], res[1], res[2], res[3], res[4] = q, dq, dd, dm, var
+    res[5], res[6], res[7] = best, outs[best, 3], outs[best, 10]
 
 
 @nb.njit(**_JIT)
@@ -261,13 +313,13 @@ def k_ekf_run(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau, z, y, Ts, s_tau1, s_tau2, 
               tau_max1, tau_max2, rec):
     """All samples of an offline run. ``tau`` (K, 2): the torque *commanded* at each sample (applied over
     the following period after clipping), ``z`` (K, 2) encoder readings, ``y`` (K,) gyro.
-    ``rec`` (K, 6): q̂b, q̂̇b, q̂̈b, Δm̂2, σ_qb, NIS per sample. Sample 0 is the measurement update only."""
+    ``rec`` (K, 7): q̂b, q̂̇b, q̂̈b, Δm̂2, σ_qb, NIS, ln det S per sample. Sample 0 is the measurement update only."""
     n = x.shape[0]
     nb_ = Ab.shape[0]
     work = np.zeros((9, n))
     F = np.zeros((n, n))
     Pn = np.zeros((n, n))
-    out = np.zeros(5)
+    out = np.zeros(12)
     K = y.shape[0]
     for k in range(K):
         if k == 0:
@@ -291,6 +343,7 @@ def k_ekf_run(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau, z, y, Ts, s_tau1, s_tau2, 
         rec[k, 3] = x[n - 1]
         rec[k, 4] = math.sqrt(max(P[4, 4], 0.0))
         rec[k, 5] = out[3]
+        rec[k, 6] = out[5]
 
 
 def jerk_model(s_jerk: float, Ts: float):
