@@ -145,3 +145,44 @@ def test_saturated_torque_is_clipped_like_the_plant():
     b = [est.push(y[k], enc[k], np.clip(tau[k - 1], -lim, lim) if k else None) for k in range(t.size)]
     assert a[-1].n_saturated > 0 and b[-1].n_saturated == 0
     assert max(abs(u.qb - v.qb) for u, v in zip(a, b)) < 1e-12
+
+
+def test_node_pairs_gyro_and_joints_by_stamp(node_ctx):
+    """estimator_node with method gravity_aided: a gyro sample is pushed with the joint sample of the
+    same stamp (whichever arrives first) and the latest torque commanded before it; the estimates equal
+    the library's on the same samples, and /diagnostics carries m2, sigma_qb, nis, saturated."""
+    from obm_estimation.estimator_node import EstimatorNode
+    from obm_estimation.gravity_aided import GravityAidedEstimator
+    from obm_msgs_py import convert
+    from obm_msgs_py.nodeutil import overrides
+
+    p = load_rig_params()
+    t, qb, y, enc, tau = held_still(p, [30.0, 60.0], T=3.0)
+    node = EstimatorNode(context=node_ctx, parameter_overrides=overrides(
+        {"scenario": "attitude_global_double", "method": "gravity_aided", "diagnostics_period": 0.5}))
+    try:
+        assert isinstance(node.estimator, GravityAidedEstimator)
+        est, diags = [], []
+        node.pub.publish = lambda m: est.append(convert.parse_base_estimate(m))
+        node.pub_diag.publish = lambda m: diags.append(convert.parse_diagnostics(m))
+        for k in range(t.size):
+            ns = int(round(t[k] * 1e9))
+            gyro = convert.make_gyro(ns, y[k])
+            joints = convert.make_joint_states(ns, 0.0, enc[k, 0], enc[k, 1])
+            first, second = ((node._on_gyro, gyro), (node._on_joints, joints))[::1 if k % 2 else -1]
+            first[0](first[1])
+            assert len(est) == k                         # nothing before the pair is complete
+            second[0](second[1])
+            node._on_command(convert.make_command(ns, tau[k]))
+        ref = make_estimator({"method": "gravity_aided"}, TS, rig=_node_rig()).run(y, enc, tau)
+        np.testing.assert_allclose([e.qb for e in est], ref["qb"], rtol=0, atol=1e-9)
+        vals = dict(diags[-1][1][0].values)
+        assert {"m2", "sigma_qb", "nis", "saturated"} <= set(vals) and vals["status"] == "ok"
+    finally:
+        node.destroy_node()
+
+
+def _node_rig():
+    from obm_estimation import scenario_rig
+    from obm_plant.scenario import load_scenario
+    return scenario_rig(load_scenario("attitude_global_double"))

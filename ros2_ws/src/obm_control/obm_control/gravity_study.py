@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from obm_estimation import make_estimator
+from obm_estimation import make_estimator, scenario_rig
 from obm_estimation.bounds import ship_force_model
 from obm_estimation.gravity_aided import GravityAidedConfig, GravityAidedEstimator
 from obm_plant.params import load_rig_params, with_payload
@@ -55,14 +55,6 @@ def arm_record(scenario, nominal=None) -> dict:
     L = res.log
     return {"t": L["t"], "q": L["q"], "dq": L["dq"], "qb": L["qb"], "enc": L["enc"][:, 1:3], "gyro": L["gyro"],
             "tau": L["tau"], "scenario": scenario, "metrics": res.metrics}
-
-
-def scenario_rig(sc, nominal) -> dict:
-    """The ``rig`` of :func:`obm_estimation.make_estimator` for a scenario: the nominal parameters, the
-    scenario's torque limits, encoder resolution and gyro σ."""
-    return {"params": nominal, "tau_max": np.asarray(nominal.tau_max, dtype=float) * sc.torque_limit_scale,
-            "encoder_res": float(np.deg2rad(sc.encoder_resolution_deg)),
-            "gyro_sigma": float(np.deg2rad(sc.gyro.get("sigma_deg_s", 8.0)))}
 
 
 def _rmse(e, m) -> float:

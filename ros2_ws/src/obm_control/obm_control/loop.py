@@ -78,21 +78,12 @@ def log_from_record(rec: np.ndarray, fields=None) -> dict:
             for k in names}
 
 
-def estimator_rig(scenario, nominal: RigParams) -> dict:
-    """What a model-based estimator (``gravity_aided``) may know of the rig: the nominal parameters (not
-    the run's payload), the scenario's torque limits, encoder resolution and gyro σ."""
-    return {"params": nominal, "tau_max": np.asarray(nominal.tau_max, dtype=float) * scenario.torque_limit_scale,
-            "encoder_res": float(np.deg2rad(scenario.encoder_resolution_deg)),
-            "gyro_sigma": float(np.deg2rad(scenario.gyro.get("sigma_deg_s", 8.0)))}
-
-
 def make_base_estimator(scenario, nominal: RigParams | None = None):
     """The base estimator of ``base_source: estimator`` (None for the encoder)."""
     if scenario.base_source != "estimator":
         return None
-    from obm_estimation import make_estimator
-    rig = estimator_rig(scenario, nominal or load_rig_params())
-    return make_estimator(scenario.estimator, scenario.Ts, rig=rig)
+    from obm_estimation import make_estimator, scenario_rig
+    return make_estimator(scenario.estimator, scenario.Ts, rig=scenario_rig(scenario, nominal))
 
 
 @dataclass

@@ -286,6 +286,18 @@ METHODS = ("proposed", "resonant", "gravity_aided")
 ARM_METHODS = ("gravity_aided",)
 
 
+def scenario_rig(scenario, nominal=None) -> dict:
+    """The ``rig`` of :func:`make_estimator` for a scenario: what a model-based estimator
+    (``gravity_aided``) may know — the nominal parameters (not the run's payload; default
+    ``config/rig.yaml``), the scenario's torque limits, encoder resolution and gyro σ."""
+    if nominal is None:
+        from obm_plant.params import load_rig_params
+        nominal = load_rig_params()
+    return {"params": nominal, "tau_max": np.asarray(nominal.tau_max, dtype=float) * scenario.torque_limit_scale,
+            "encoder_res": float(np.deg2rad(scenario.encoder_resolution_deg)),
+            "gyro_sigma": float(np.deg2rad(scenario.gyro.get("sigma_deg_s", 8.0)))}
+
+
 def make_estimator(cfg: dict | None, dt: float, *, rig=None):
     """Estimator from a scenario's ``estimator:`` block at gyro period dt [s].
 

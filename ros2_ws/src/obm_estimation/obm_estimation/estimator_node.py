@@ -7,6 +7,11 @@ estimator itself; the selected filters and the estimator status go to /diagnosti
 ``method`` ('' = the scenario's ``estimator.method``; ``proposed`` or ``resonant``) selects the
 estimator; with ``resonant`` the diagnostics also carry ``omega`` (tracked roll frequency [rad/s]),
 ``R`` (identified gyro noise variance), ``bias`` [rad/s] and ``sigma_qb`` [rad].
+
+With ``gravity_aided`` (the arm as an inclinometer) the node also subscribes to /obm/joint_states
+(encoder q1, q2) and /obm/joint_command (the commanded torque): the gyro sample at t_k is pushed
+when the joint sample with the same stamp is there (either may arrive first), with the latest torque
+commanded before t_k; the diagnostics add ``m2`` [kg], ``sigma_qb`` [rad], ``nis``, ``saturated``.
 """
 from __future__ import annotations
 
@@ -19,13 +24,13 @@ from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import load_scenario
 
-from . import make_estimator, warm_up_estimator
+from . import make_estimator, scenario_rig, warm_up_estimator
 
 PARAMS = (
     Param("scenario", "", "scenario YAML path or name (its estimator: block and Ts are used)"),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
     Param("method", "", "estimator method overriding the scenario's estimator.method: '' (scenario), "
-                        "proposed or resonant"),
+                        "proposed, resonant or gravity_aided"),
 )
 PARAMS = read_only(PARAMS)   # read once at start-up: runtime changes would be ignored
 
@@ -38,7 +43,7 @@ class EstimatorNode(Node):
         est_cfg = dict(sc.estimator)
         if self.cfg["method"]:
             est_cfg["method"] = self.cfg["method"]
-        self.estimator = make_estimator(est_cfg, sc.Ts)
+        self.estimator = make_estimator(est_cfg, sc.Ts, rig=scenario_rig(sc))
         warm_up_estimator(est_cfg, sc.Ts)
         self.samples = 0
         self.bad_inputs = 0
@@ -52,10 +57,47 @@ class EstimatorNode(Node):
         self.create_subscription(topics.TOPICS[topics.GYRO].msg_class, topics.GYRO, self._on_gyro,
                                  subscription_qos(topics.GYRO))
         est = self.estimator
+        self.arm = getattr(est, "needs_arm", False)
+        self._gyro_wait: dict[int, float] = {}      # gyro samples waiting for their joint sample
+        self._joint_wait: dict[int, tuple] = {}     # joint samples waiting for their gyro sample
+        self._cmd = (-1, None)                      # latest command (stamp, tau)
+        if self.arm:
+            self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
+                                     self._on_joints, subscription_qos(topics.JOINT_STATES))
+            self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
+                                     self._on_command, subscription_qos(topics.JOINT_COMMAND))
         method = est_cfg.get("method", "proposed")
         detail = (f"FFT window {est.Nw} samples, model rebuilt every {est.M} samples, {est.n_filters} filters"
-                  if method == "proposed" else f"{len(est.omega)} resonators, {est.n_members} filters")
+                  if method == "proposed" else
+                  f"{est.n_members} EKFs on the arm's dynamics (gyro, encoders q1 q2, commanded torque)"
+                  if self.arm else f"{len(est.omega)} resonators, {est.n_members} filters")
         self.get_logger().info(f"gyro at {1.0 / sc.Ts:g} Hz, method {method}: {detail}, scenario {sc.name}")
+
+    def _on_joints(self, msg) -> None:
+        try:
+            j = convert.parse_joint_states(msg)
+        except (ValueError, AttributeError):
+            self.bad_inputs += 1
+            return
+        if j.t_ns in self._gyro_wait:
+            self._push(j.t_ns, self._gyro_wait.pop(j.t_ns), (j.q1, j.q2))
+        else:
+            self._joint_wait[j.t_ns] = (j.q1, j.q2)
+            self._trim(self._joint_wait)
+
+    def _on_command(self, msg) -> None:
+        try:
+            c = convert.parse_command(msg)
+        except (ValueError, AttributeError):
+            self.bad_inputs += 1
+            return
+        if c.t_ns > self._cmd[0]:
+            self._cmd = (c.t_ns, [float(v) for v in c.tau])
+
+    @staticmethod
+    def _trim(d: dict, keep: int = 64) -> None:
+        while len(d) > keep:                 # a partner that never comes: drop the oldest
+            del d[min(d)]
 
     def _on_gyro(self, msg) -> None:
         try:
@@ -63,19 +105,35 @@ class EstimatorNode(Node):
         except (ValueError, AttributeError):
             self.bad_inputs += 1
             return
-        out = self.estimator.push(g.rate)
-        self._log_changes(self.last, out, g.t_ns)
+        if not self.arm:
+            self._publish(g.t_ns, self.estimator.push(g.rate))
+        elif g.t_ns in self._joint_wait:
+            self._push(g.t_ns, g.rate, self._joint_wait.pop(g.t_ns))
+        else:
+            self._gyro_wait[g.t_ns] = g.rate
+            self._trim(self._gyro_wait)
+
+    def _push(self, t_ns: int, rate: float, enc) -> None:
+        """A gravity_aided sample: gyro and encoders of t_ns, the latest torque commanded before it."""
+        stamp, tau = self._cmd
+        self._publish(t_ns, self.estimator.push(rate, enc, tau if 0 <= stamp < t_ns else None))
+
+    def _publish(self, t_ns: int, out) -> None:
+        g_t_ns = t_ns
+        self._log_changes(self.last, out, g_t_ns)
         self.last = out
         self.samples += 1
-        self.pub.publish(convert.make_base_estimate(g.t_ns, out.qb, out.dqb))
-        if g.t_ns >= self._next_diag:
-            self._next_diag = g.t_ns + self._diag_ns
+        self.pub.publish(convert.make_base_estimate(g_t_ns, out.qb, out.dqb))
+        if g_t_ns >= self._next_diag:
+            self._next_diag = g_t_ns + self._diag_ns
             self.pub_diag.publish(convert.make_diagnostics(
-                g.t_ns, self.get_name(), "OK" if out.status in ("ok", "startup", "warmup") else "WARN", out.status,
+                g_t_ns, self.get_name(), "OK" if out.status in ("ok", "startup", "warmup") else "WARN", out.status,
                 {"samples": self.samples, "selected": " ".join(map(str, out.selected)), "status": out.status,
                  "skipped_samples": out.n_skipped, "dropped_filters": out.n_dropped, "models": out.n_models,
                  "bad_inputs": self.bad_inputs,
-                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb") if hasattr(out, k)}}))
+                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb", "m2", "nis")
+                    if hasattr(out, k)},
+                 **({"saturated": out.n_saturated} if hasattr(out, "n_saturated") else {})}))
 
     def _log_changes(self, prev, out, t_ns: int) -> None:
         """Log the estimator's state changes: model rebuilt, filters dropped, status."""
