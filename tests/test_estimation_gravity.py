@@ -1,4 +1,4 @@
-"""method gravity_aided (obm_estimation.gravity_aided): the arm as an inclinometer (issue 23).
+"""method gravity_aided (obm_estimation.gravity_aided): the arm as an inclinometer.
 
 Synthetic runs with the arm held still by an ideal actuator (τ = G(q, qb) + H(q, 0, q̇b, q̈b), the
 inverse dynamics [2.1] at q̇ = q̈ = 0, from obm_plant.dynamics) while the base tilts slowly; the

@@ -1,4 +1,4 @@
-"""Gravity-aided base estimation on the closed loop: study, bounds and sensitivities (issue 23).
+"""Gravity-aided base estimation on the closed loop: study, bounds and sensitivities.
 
 The arm is the sensor, so the data come from a closed-loop run: the scenario ``ship_<case>_<problem>``
 (the six ship cases A1…C2; the three files A1, B2, C2 with their oscillation case replaced for the
