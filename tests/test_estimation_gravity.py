@@ -68,7 +68,7 @@ def test_held_still_converges_to_the_tilt():
     rms = math.degrees(math.sqrt(np.mean(e[late] ** 2)))
     assert rms < 0.15, rms
     assert np.mean(np.abs(e[late]) < 3.0 * r["sigma_qb"][late]) > 0.99
-    assert math.degrees(np.median(r["sigma_qb"][late])) < 0.25
+    assert math.degrees(np.median(r["sigma_qb"][late])) < 0.35     # (noise_inflation 2: σ conservative)
     assert abs(r["m2"][-1] - p.m2) < 0.05 * p.m2               # the payload is estimated, not invented
 
 
@@ -77,7 +77,7 @@ def test_no_gravity_falls_back_to_gyro_only():
     static tilt is then unobservable and q̂b is the integral of the rate estimate, a random walk from
     the wrong start. Over six seeds: the error stays large (rms > 1°), the filter's own σ says so
     (> 3°, growing, status gyro-only) and is honest: the normalised error e/σ has rms in 0.4–1.6
-    (not ≫ 1: no invented precision). With gravity the same run has σ < 0.25° and status ok."""
+    (not ≫ 1: no invented precision). With gravity the same run has σ < 0.35° and status ok."""
     p = load_rig_params().replace(g=0.0)
     z, errs = [], []
     for seed in range(6):
@@ -98,7 +98,7 @@ def test_no_gravity_falls_back_to_gyro_only():
     t, qb, y, enc, tau = held_still(p9, [30.0, 60.0], T=3.0)
     est = _est(p9)
     out = [est.push(y[k], enc[k], tau[k - 1] if k else None) for k in range(300)]
-    assert out[-1].status == "ok" and math.degrees(out[-1].sigma_qb) < 0.25
+    assert out[-1].status == "ok" and math.degrees(out[-1].sigma_qb) < 0.35
 
 
 def test_payload_error_bias_matches_the_closed_form():
@@ -110,12 +110,13 @@ def test_payload_error_bias_matches_the_closed_form():
     That holds when the torque noise is the cheapest explanation of the residual: with the default
     S_τ (2e-6, 2e-7 N m √s) the filter instead bends q̂̇b, q̂̈b against the gyro (a fixed point with
     persistent innovations: q̂̇b ≈ 1.5 rad/s, error +13°), so the test takes S_τ = (1e-3)², (1e-4)²
-    (the residual then costs < 0.2 per sample in the likelihood, the gyro's contradiction ~100)."""
+    (the residual then costs < 0.2 per sample in the likelihood, the gyro's contradiction ~100), and
+    the white measurement-noise model (``noise_inflation: 1``, the encoders pin the arm tightest)."""
     p = load_rig_params()
     dm = 0.2 * p.m2
     c = np.array([p.m1 * p.a1 + p.m2 * (p.l1 + p.a2), p.m2 * p.a2])
     cm = c + dm * np.array([p.l1 + p.l2, p.l2])
-    cfg = {"sigma_tau1": 1e-3, "sigma_tau2": 1e-4}
+    cfg = {"sigma_tau1": 1e-3, "sigma_tau2": 1e-4, "noise_inflation": 1.0}
     W = 1.0 / np.array([cfg["sigma_tau1"], cfg["sigma_tau2"]]) ** 2
     kappa = float(np.sum(W * c * cm) / np.sum(W * cm * cm))
     t, qb, y, enc, tau = held_still(p, [0.0, 0.0], tilt_deg=3.0, amp_deg=0.5, w=0.05)

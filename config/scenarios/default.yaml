@@ -74,6 +74,7 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   sigma_m2_rate: 1.0e-5  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0
 #~   m2_bias: 0.0         # gravity_aided only: kg, the model's payload-mass error (studies), |.| <= 1
 #~   gyro_sigma: 0.0      # gravity_aided only: rad/s per sample, 0 = the scenario's sensors.gyro.sigma_deg_s
+#~   noise_inflation: 2.0  # gravity_aided only: the filter's measurement sigmas x this (quantisation is not white), > 0
 #~   sigma_qb0: 0.2       # gravity_aided only: rad, prior sigma of the initial base angle, > 0
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000

@@ -137,7 +137,7 @@ def _oracle(rec, true_params, rig, R, *, arm: bool = True) -> np.ndarray:
     nb_ = cb.size
     A0, Q0 = at(0)
     p = true_params if arm else true_params.replace(g=0.0)
-    est = GravityAidedEstimator(GravityAidedConfig(payload="fixed"), Ts, params=p, tau_max=rig["tau_max"],
+    est = GravityAidedEstimator(GravityAidedConfig(payload="fixed", noise_inflation=1.0), Ts, params=p, tau_max=rig["tau_max"],
                                 encoder_res=rig["encoder_res"], gyro_sigma=rig["gyro_sigma"],
                                 base_model=(A0, cb, Q0, hb, P0))
     y, z, tau = rec["gyro"], rec["enc"], rec["tau"]

@@ -161,7 +161,8 @@ ESTIMATOR_KEYS = {
     "resonant": ("omega_lo", "omega_hi", "n_res", "zeta", "t_psd", "t_avg", "t_update", "t_lik", "bias_bw_ratio",
                  "t_first"),
     "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "sigma_ddqb", "sigma_jerk",
-                      "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "sigma_qb0"),
+                      "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
+                      "sigma_qb0"),
 }
 Window = Annotated[float, Field(gt=0.0, le=1e5)]
 
@@ -216,6 +217,7 @@ class EstimatorBlock(StrictModel):
     sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-5
     m2_bias: Annotated[float, Field(ge=-1.0, le=1.0)] = 0.0
     gyro_sigma: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
+    noise_inflation: Annotated[float, Field(gt=0.0, le=100.0)] = 2.0
     sigma_qb0: Annotated[float, Field(gt=0.0, le=10.0)] = 0.2
 
     @model_validator(mode="after")

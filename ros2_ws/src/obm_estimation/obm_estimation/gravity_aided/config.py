@@ -38,6 +38,9 @@ class GravityAidedConfig:
     sigma_m2_rate     1e-5      payload random walk [kg/√s]
     m2_bias           0.0       the model's payload mass error [kg] (studies: a wrong payload)
     gyro_sigma        0.0       gyro noise σ per sample [rad/s]; 0 = the scenario's gyro σ
+    noise_inflation   2.0       the filter's measurement σ (encoders res/√12, gyro σ) × this:
+                                the quantisation error is not white (correlated over many
+                                samples when the arm moves slowly), 1 = the white-noise model
     sigma_qb0         0.2       prior σ of the initial base angle [rad]
     ================= ========= ===============================================================
     """
@@ -61,13 +64,15 @@ class GravityAidedConfig:
     sigma_m2_rate: float = 1e-5
     m2_bias: float = 0.0
     gyro_sigma: float = 0.0
+    noise_inflation: float = 2.0
     sigma_qb0: float = 0.2
 
     def __post_init__(self):
         if self.method != "gravity_aided":
             raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
         for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0", "omega_c",
-                  "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f"):
+                  "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f",
+                  "noise_inflation"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
         for k in ("m2_bias", "gyro_sigma"):
             v = getattr(self, k)

@@ -134,12 +134,13 @@ class GravityAidedEstimator:
         self.pn = p.packed()
         self.l2, self.rho = float(p.l2), float(p.rho)
         self.tau_max = np.asarray(tau_max, dtype=float).copy()
-        self.r_enc = float(encoder_res) ** 2 / 12.0 if encoder_res > 0 else 1e-12
+        k2 = config.noise_inflation ** 2
+        self.r_enc = k2 * float(encoder_res) ** 2 / 12.0 if encoder_res > 0 else 1e-12
         sg = config.gyro_sigma if config.gyro_sigma > 0.0 else float(gyro_sigma)
         if not sg > 0.0:
             raise ValueError("gravity_aided: the gyro noise σ must be > 0 (scenario sensors.gyro.sigma_deg_s "
                              "or estimator.gyro_sigma)")
-        self.r_gyro = sg * sg
+        self.r_gyro = k2 * sg * sg
         c = config
         self.s = (c.sigma_tau1 ** 2, c.sigma_tau2 ** 2, c.sigma_m2_rate ** 2 if c.payload == "estimate" else 0.0)
         self.consider = c.payload == "consider"
