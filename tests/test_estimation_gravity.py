@@ -187,3 +187,25 @@ def _node_rig():
     from obm_estimation import scenario_rig
     from obm_plant.scenario import load_scenario
     return scenario_rig(load_scenario("attitude_global_double"))
+
+
+def test_closed_loop_feeds_the_estimator_encoders_and_the_previous_applied_torque():
+    """In the loop (per-sample engine) the estimate the controller used at t_k equals the offline run
+    on the logged joint encoders, gyro and applied torques with τ_{k−1} for sample k: the loop passes
+    q1, q2 (not the base encoder) and the torque of the previous sample. The compiled engine declines."""
+    from obm_control.loop import EngineError
+    from obm_control.runner import simulate
+    from obm_estimation import scenario_rig
+    from obm_plant.scenario import load_scenario
+
+    sc = load_scenario("ship_A1_attitude_global", duration=12.0).replace(estimator={"method": "gravity_aided"})
+    res = simulate(scenario=sc)
+    assert res.engine == "python"
+    L = res.log
+    ref = make_estimator({"method": "gravity_aided"}, sc.Ts, rig=scenario_rig(sc)).run(L["gyro"], L["enc"][:, 1:3],
+                                                                                       L["tau"])
+    np.testing.assert_allclose(L["qb_ctrl"], ref["qb"], rtol=0, atol=1e-9)
+    late = L["t"] >= 6.0
+    assert math.degrees(math.sqrt(np.mean((L["qb_ctrl"] - L["qb"])[late] ** 2))) < 0.5   # it is a sensor
+    with pytest.raises(EngineError, match="does not cover the estimator method 'gravity_aided'"):
+        simulate(scenario=sc, engine="compiled")
