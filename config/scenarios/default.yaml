@@ -76,6 +76,10 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   gyro_sigma: 0.0      # gravity_aided only: rad/s per sample, 0 = the scenario's sensors.gyro.sigma_deg_s
 #~   noise_inflation: 2.0  # gravity_aided only: the filter's measurement sigmas x this (quantisation is not white), > 0
 #~   sigma_qb0: 0.2       # gravity_aided only: rad, prior sigma of the initial base angle, > 0
+#~   friction: none       # gravity_aided only: none | coulomb (joint Coulomb friction levels as states)
+#~   sigma_friction0: 2.0e-3      # gravity_aided coulomb: N m, prior sigma of the friction levels, > 0
+#~   sigma_friction_rate: 1.0e-5  # gravity_aided coulomb: N m/sqrt(s), their random walk, > 0
+#~   friction_v: 0.01     # gravity_aided coulomb: rad/s, smoothing velocity of the sign, > 0
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
 #~ perturbation:          # one run's physical perturbations (ensembles draw them: --ensemble N, obm_control.ensemble)

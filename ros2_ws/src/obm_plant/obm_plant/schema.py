@@ -162,7 +162,7 @@ ESTIMATOR_KEYS = {
                  "t_first"),
     "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "sigma_ddqb", "sigma_jerk",
                       "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
-                      "sigma_qb0"),
+                      "sigma_qb0", "friction", "sigma_friction0", "sigma_friction_rate", "friction_v"),
 }
 Window = Annotated[float, Field(gt=0.0, le=1e5)]
 
@@ -219,6 +219,10 @@ class EstimatorBlock(StrictModel):
     gyro_sigma: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
     noise_inflation: Annotated[float, Field(gt=0.0, le=100.0)] = 2.0
     sigma_qb0: Annotated[float, Field(gt=0.0, le=10.0)] = 0.2
+    friction: Literal["none", "coulomb"] = "none"
+    sigma_friction0: Annotated[float, Field(gt=0.0, le=10.0)] = 2e-3
+    sigma_friction_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-5
+    friction_v: Annotated[float, Field(gt=0.0, le=100.0)] = 0.01
 
     @model_validator(mode="after")
     def _method_keys(self):

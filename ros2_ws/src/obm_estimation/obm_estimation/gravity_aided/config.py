@@ -9,6 +9,7 @@ from ..config import check_keys, finite_positive
 
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
 BASE_MODELS = ("band", "jerk", "roll")
+FRICTION_MODELS = ("none", "coulomb")
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,11 @@ class GravityAidedConfig:
                                 the quantisation error is not white (correlated over many
                                 samples when the arm moves slowly), 1 = the white-noise model
     sigma_qb0         0.2       prior σ of the initial base angle [rad]
+    friction          none      ``coulomb``: the joints' Coulomb friction levels F1, F2 as
+                                states (torque −F_i tanh(q̇_i / friction_v)); ``none``
+    sigma_friction0   2e-3      friction prior σ [N m] (both joints)
+    sigma_friction_rate 1e-5    friction random walk [N m/√s]
+    friction_v        0.01      smoothing velocity of the sign [rad/s]
     ================= ========= ===============================================================
     """
 
@@ -66,13 +72,17 @@ class GravityAidedConfig:
     gyro_sigma: float = 0.0
     noise_inflation: float = 2.0
     sigma_qb0: float = 0.2
+    friction: str = "none"
+    sigma_friction0: float = 2e-3
+    sigma_friction_rate: float = 1e-5
+    friction_v: float = 0.01
 
     def __post_init__(self):
         if self.method != "gravity_aided":
             raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
         for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0", "omega_c",
                   "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f",
-                  "noise_inflation"):
+                  "noise_inflation", "sigma_friction0", "sigma_friction_rate", "friction_v"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
         for k in ("m2_bias", "gyro_sigma"):
             v = getattr(self, k)
@@ -87,6 +97,8 @@ class GravityAidedConfig:
             raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
         if self.base_model not in BASE_MODELS:
             raise ValueError(f"estimator.base_model must be one of {', '.join(BASE_MODELS)} (got {self.base_model!r})")
+        if self.friction not in FRICTION_MODELS:
+            raise ValueError(f"estimator.friction must be one of {', '.join(FRICTION_MODELS)} (got {self.friction!r})")
         if self.payload not in PAYLOAD_MODES:
             raise ValueError(f"estimator.payload must be one of {', '.join(PAYLOAD_MODES)} (got {self.payload!r})")
 

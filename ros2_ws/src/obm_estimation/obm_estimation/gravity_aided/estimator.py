@@ -75,11 +75,12 @@ class GravityAidedOutput:
 class _Member:
     """One EKF of the bank: its base model and state."""
 
-    def __init__(self, Ab, cb, Qb, hb, P0b):
+    def __init__(self, Ab, cb, Qb, hb, P0b, nf=0):
         self.Ab, self.cb, self.Qb, self.hb = (np.ascontiguousarray(a, dtype=float) for a in (Ab, cb, Qb, hb))
         self.P0b = np.asarray(P0b, dtype=float)
         self.nb = self.Ab.shape[0]
-        self.nx = 5 + self.nb
+        self.nf = nf
+        self.nx = 5 + self.nb + nf
         self.work = np.zeros((9, self.nx))
         self.F = np.zeros((self.nx, self.nx))
         self.Pn = np.zeros((self.nx, self.nx))
@@ -131,7 +132,9 @@ class GravityAidedEstimator:
             J2 = params.M2 + dm * (params.rho + params.l2 ** 2) - (params.m2 + dm) * a2 ** 2
             p = params.replace(m2=params.m2 + dm, a2=a2, J2=J2)
         self.model_params = p
-        self.pn = p.packed()
+        nf = 2 if config.friction == "coulomb" else 0
+        self.nf = nf
+        self.pn = np.concatenate((p.packed(), [float(nf), config.friction_v, config.sigma_friction_rate ** 2]))
         self.l2, self.rho = float(p.l2), float(p.rho)
         self.tau_max = np.asarray(tau_max, dtype=float).copy()
         k2 = config.noise_inflation ** 2
@@ -158,7 +161,7 @@ class GravityAidedEstimator:
             if c.bank_sigma_jerk > 0.0:
                 Ab, cb, Qb, hb = jerk_model(c.bank_sigma_jerk ** 2, self.dt)
                 models.append((Ab, cb, Qb, hb, np.array([0.0, 1e-2, 1e-1])))
-        self.members = [_Member(*m) for m in models]
+        self.members = [_Member(*m, nf=nf) for m in models]
         self._outs = np.zeros((len(self.members), 12))
         for i, m in enumerate(self.members):
             m.out = self._outs[i]                     # each member writes its row (k_ekf_step)
@@ -209,7 +212,7 @@ class GravityAidedEstimator:
         self.j = 0
         for m in self.members:
             m.x = np.zeros(m.nx)
-            m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b,
+            m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
                                           [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
         self.L = np.zeros(self.n_members)
         self._res[:] = 0.0
@@ -221,7 +224,7 @@ class GravityAidedEstimator:
         innovation covariance: it diverged); the sample clock and counters continue."""
         c = self.config
         m.x = np.zeros(m.nx)
-        m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b,
+        m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
                                       [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
         e = [float(v) for v in enc[:2]]
         if all(math.isfinite(v) for v in e):

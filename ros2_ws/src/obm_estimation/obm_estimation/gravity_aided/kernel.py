@@ -56,13 +56,19 @@ def k_payload(pn, l2, rho, dm2, p):
 
 @nb.njit(**_JIT)
 def k_deriv(pn, l2, rho, p, Ab, cb, x, tau1, tau2, d):
-    """ẋ of the model at x (τ held)."""
+    """ẋ of the model at x (τ held). With friction states (``pn[13]`` = 2, after the base states):
+    τ_i − F_i tanh(q̇_i / v_s), v_s = ``pn[14]`` (Coulomb friction of unknown level F_i)."""
     n = x.shape[0]
     nb_ = Ab.shape[0]
     k_payload(pn, l2, rho, x[n - 1], p)
     ddqb = 0.0
     for i in range(nb_):
         ddqb += cb[i] * x[4 + i]
+    nf = int(pn[13]) if pn.shape[0] > 13 else 0
+    if nf:
+        jf = 4 + nb_
+        tau1 = tau1 - x[jf] * math.tanh(x[2] / pn[14])
+        tau2 = tau2 - x[jf + 1] * math.tanh(x[3] / pn[14])
     a1, a2 = k_forward(p, x[0], x[1], x[2], x[3], x[4], x[5], ddqb, tau1, tau2)
     d[0] = x[2]
     d[1] = x[3]
@@ -73,7 +79,8 @@ def k_deriv(pn, l2, rho, p, Ab, cb, x, tau1, tau2, d):
         for j in range(nb_):
             s += Ab[i, j] * x[4 + j]
         d[4 + i] = s
-    d[n - 1] = 0.0
+    for i in range(4 + nb_, n):
+        d[i] = 0.0
 
 
 @nb.njit(**_JIT)
@@ -165,6 +172,9 @@ def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyr
             for j in range(nb_):
                 P[4 + i, 4 + j] += Qb[i, j]
         P[im, im] += s_m * Ts
+        if pn.shape[0] > 13:
+            for i in range(int(pn[13])):
+                P[4 + nb_ + i, 4 + nb_ + i] += pn[15] * Ts
         for i in range(n):
             x[i] = xn[i]
     # --- measurement update: rows q1, q2 and the gyro h_bᵀ x_b (only when ``use_gyro``)
