@@ -1,0 +1,328 @@
+"""Streaming q̂b, q̂̇b by ``method: gravity_aided``: the arm as an inclinometer (docs/estimation.md).
+
+Per control sample k the estimator takes the gyro reading y_k, the joint-encoder readings (q1, q2)_k
+and the torque commanded at sample k − 1 (applied over [t_{k−1}, t_k] after clipping to the motor
+limits, Table 3.2: a saturated torque is still known), runs the EKF of :mod:`.kernel` one step and
+returns the base angle, rate and acceleration. Uses nothing else: not the base encoder, not the truth.
+The model's parameters are the nominal rig (the payload's mass is a state, or carried as uncertainty).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import GravityAidedConfig
+from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
+
+GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
+_GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
+#: σ of q̂b above which the arm pins nothing (status ``gyro-only``) [rad]
+GYRO_ONLY_SIGMA = math.radians(1.0)
+STARTUP_S = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class GravityAidedOutput:
+    """Result of one :meth:`GravityAidedEstimator.push` (names shared with ``EstimatorOutput``).
+
+    Attributes
+    ----------
+    t : float
+        Sample time since the first pushed sample [s].
+    qb, dqb, ddqb : float
+        q̂b [rad], q̂̇b [rad/s], q̂̈b [rad/s²] (a posteriori).
+    status : str
+        One of ``GRAVITY_STATUSES``: ``startup`` (first second), ``ok``, ``gyro-only`` (σ_qb > 1°: the arm
+        carries no angle information, e.g. g = 0), ``skipped-sample`` (non-finite gyro: encoders only),
+        ``reset`` (innovation covariance not positive: update skipped).
+    n_skipped, n_dropped : int
+        Non-finite gyro samples; skipped updates.
+    m2 : float
+        Estimated link-2 mass (payload included) [kg].
+    sigma_qb, sigma_m2 : float
+        The filter's own standard deviations of q̂b [rad] and of m̂2 [kg].
+    nis : float
+        Normalised innovation squared of this sample (3 degrees of freedom).
+    n_saturated : int
+        Samples whose commanded torque was clipped to the limits (the clipped torque is used).
+    """
+
+    t: float
+    qb: float
+    dqb: float
+    ddqb: float
+    status: str
+    n_skipped: int
+    n_dropped: int
+    m2: float
+    sigma_qb: float
+    sigma_m2: float
+    nis: float
+    n_saturated: int
+    n_models: int = 0
+    selected_mask: int = 0
+    fallback: bool = False
+    kept_model: bool = False
+
+    @property
+    def selected(self) -> tuple:
+        """No filter bank: always empty (attribute shared with ``EstimatorOutput``)."""
+        return ()
+
+
+class _Member:
+    """One EKF of the bank: its base model and state."""
+
+    def __init__(self, Ab, cb, Qb, hb, P0b, nf=0):
+        self.Ab, self.cb, self.Qb, self.hb = (np.ascontiguousarray(a, dtype=float) for a in (Ab, cb, Qb, hb))
+        self.P0b = np.asarray(P0b, dtype=float)
+        self.nb = self.Ab.shape[0]
+        self.nf = nf
+        self.nx = 5 + self.nb + nf
+        self.work = np.zeros((9, self.nx))
+        self.F = np.zeros((self.nx, self.nx))
+        self.Pn = np.zeros((self.nx, self.nx))
+        self.out = np.zeros(6)
+
+
+class GravityAidedEstimator:
+    """EKF on the arm's dynamics [2.1]–[2.6] with the base angle, rate, acceleration and the payload
+    mass as states; measurements: the joint encoders and the gyro; input: the applied torque.
+
+    With ``config.bank_sigma_jerk`` > 0 two EKFs run side by side — the configured base model and a
+    white-jerk model of that intensity (for bases whose acceleration the band model does not cover,
+    e.g. the double-frequency base) — and are combined by their running predictive likelihood
+    L_m ← (1 − Ts/t_lik) L_m − ½ (ν'S⁻¹ν + ln det S), weights ∝ exp(L_m − max L) (t_lik = 2 s), as
+    ``resonant``'s bank.
+
+    Parameters
+    ----------
+    config : GravityAidedConfig
+    dt : float
+        Control / measurement period Ts [s].
+    params : RigParams
+        The model's (nominal) rig parameters.
+    tau_max : (2,) array
+        Motor torque limits [N m] (the commanded torque is clipped to them).
+    encoder_res : float
+        Encoder resolution [rad] (measurement noise res²/12).
+    gyro_sigma : float
+        Gyro noise σ per sample [rad/s] (``config.gyro_sigma`` overrides it when > 0).
+    base_model : tuple, optional
+        (A_b, c_b, Q_b, h_b, P0_b) of another linear base model (:mod:`.kernel`; the bounds' oracle);
+        default: from ``config.base_model``. Given, there is no bank.
+    """
+
+    needs_arm = True
+    T_LIK = 2.0
+
+    def __init__(self, config: GravityAidedConfig, dt: float, *, params, tau_max, encoder_res: float,
+                 gyro_sigma: float, base_model=None):
+        self.config = config
+        self.dt = float(dt)
+        if not self.dt > 0.0:
+            raise ValueError(f"sampling period dt must be > 0 (got {dt!r})")
+        self.params = params
+        p = params
+        if config.m2_bias:      # the same [3.3]–[3.4] change as a real payload change
+            dm = config.m2_bias
+            a2 = params.a2 + dm * (params.l2 - params.a2) / (params.m2 + dm)
+            J2 = params.M2 + dm * (params.rho + params.l2 ** 2) - (params.m2 + dm) * a2 ** 2
+            p = params.replace(m2=params.m2 + dm, a2=a2, J2=J2)
+        self.model_params = p
+        nf = 2 if config.friction == "coulomb" else 0
+        self.nf = nf
+        self.pn = np.concatenate((p.packed(), [float(nf), config.friction_v, config.sigma_friction_rate ** 2]))
+        self.l2, self.rho = float(p.l2), float(p.rho)
+        self.tau_max = np.asarray(tau_max, dtype=float).copy()
+        k2 = config.noise_inflation ** 2
+        self.r_enc = k2 * float(encoder_res) ** 2 / 12.0 if encoder_res > 0 else 1e-12
+        sg = config.gyro_sigma if config.gyro_sigma > 0.0 else float(gyro_sigma)
+        if not sg > 0.0:
+            raise ValueError("gravity_aided: the gyro noise σ must be > 0 (scenario sensors.gyro.sigma_deg_s "
+                             "or estimator.gyro_sigma)")
+        self.r_gyro = k2 * sg * sg
+        c = config
+        self.s = (c.sigma_tau1 ** 2, c.sigma_tau2 ** 2, c.sigma_m2_rate ** 2 if c.payload == "estimate" else 0.0)
+        self.consider = c.payload == "consider"
+        models = []
+        if base_model is not None:
+            models.append(base_model)
+        else:
+            if c.base_model == "jerk":
+                Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
+                models.append((Ab, cb, Qb, hb, np.array([0.0, 1e-2, 1e-1])))
+            elif c.base_model == "roll":
+                models.append(roll_model(c.omega_0, c.zeta_0, c.omega_f, c.zeta_f, c.sigma_f, self.dt))
+            else:
+                models.append(band_model(c.omega_c, c.zeta_c, c.sigma_ddqb, self.dt))
+            if c.bank_sigma_jerk > 0.0:
+                Ab, cb, Qb, hb = jerk_model(c.bank_sigma_jerk ** 2, self.dt)
+                models.append((Ab, cb, Qb, hb, np.array([0.0, 1e-2, 1e-1])))
+        self.members = [_Member(*m, nf=nf) for m in models]
+        self._outs = np.zeros((len(self.members), 12))
+        for i, m in enumerate(self.members):
+            m.out = self._outs[i]                     # each member writes its row (k_ekf_step)
+        self._fails = np.zeros(len(self.members), dtype=np.int64)
+        self._res = np.zeros(8 + len(self.members))
+        if base_model is None:
+            for m in self.members:
+                m.P0b = m.P0b.copy()
+                m.P0b[0] = c.sigma_qb0 ** 2
+        self.n_members = len(self.members)
+        self.a_lik = 1.0 - min(1.0, self.dt / self.T_LIK)
+        self.startup_n = int(round(STARTUP_S / self.dt))
+        self.reset()
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The members' current likelihood weights."""
+        return self._res[8:].copy()
+
+    # the single-model view (the bounds' oracle changes the base model between samples)
+    @property
+    def x(self):
+        return self.members[0].x
+
+    @property
+    def P(self):
+        return self.members[0].P
+
+    @property
+    def Ab(self):
+        return self.members[0].Ab
+
+    @Ab.setter
+    def Ab(self, v):
+        self.members[0].Ab = np.ascontiguousarray(v, dtype=float)
+
+    @property
+    def Qb(self):
+        return self.members[0].Qb
+
+    @Qb.setter
+    def Qb(self, v):
+        self.members[0].Qb = np.ascontiguousarray(v, dtype=float)
+
+    def reset(self) -> None:
+        """Back to the state before the first sample (counters cleared)."""
+        c = self.config
+        self.j = 0
+        for m in self.members:
+            m.x = np.zeros(m.nx)
+            m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
+                                          [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
+        self.L = np.zeros(self.n_members)
+        self._res[:] = 0.0
+        self._res[8:] = 1.0 / self.n_members
+        self.n_skipped = self.n_dropped = self.n_saturated = 0
+
+    def _restart(self, m: _Member, enc) -> None:
+        """A member back to the prior around the current encoder readings (non-finite or non-positive
+        innovation covariance: it diverged); the sample clock and counters continue."""
+        c = self.config
+        m.x = np.zeros(m.nx)
+        m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
+                                      [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
+        e = [float(v) for v in enc[:2]]
+        if all(math.isfinite(v) for v in e):
+            m.x[0], m.x[1] = e
+
+    def push(self, y: float, enc=None, tau_prev=None) -> GravityAidedOutput:
+        """One control sample: gyro ``y`` [rad/s], encoder readings ``enc`` = (q1, q2) [rad] at t_k and
+        the torque ``tau_prev`` [N m] commanded at t_{k−1} (None at the first sample)."""
+        if enc is None:
+            raise ValueError("method gravity_aided needs the joint-encoder readings and the commanded torque "
+                             "(push(y, enc, tau_prev)); it cannot run on the gyro alone")
+        y = float(y)
+        e1, e2 = float(enc[0]), float(enc[1])
+        if self.j == 0:
+            for m in self.members:
+                m.x[0], m.x[1] = e1, e2
+            t1 = t2 = 0.0
+            dt = 0.0
+        else:
+            u = (0.0, 0.0) if tau_prev is None else tau_prev
+            m1, m2 = self.tau_max
+            t1, t2 = min(max(float(u[0]), -m1), m1), min(max(float(u[1]), -m2), m2)
+            if t1 != float(u[0]) or t2 != float(u[1]):
+                self.n_saturated += 1
+            dt = self.dt
+        ok = math.isfinite(y)
+        if not ok:
+            self.n_skipped += 1
+        s1, s2, sm = self.s
+        fails = self._fails
+        for i, m in enumerate(self.members):
+            f = k_ekf_step(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, t1, t2, e1, e2,
+                           y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider,
+                           m.work, m.F, m.Pn, m.out)
+            fails[i] = f
+            if f:
+                self.n_dropped += 1
+                if f == 2:
+                    self._restart(m, enc)
+        fail_any = bool(fails.any())
+        k_combine(self._outs, fails, self.L, self.a_lik, self._res)
+        qb, dqb, ddqb, dm, var, best, nis, pm = self._res[:8].tolist()
+        sq = math.sqrt(max(var, 0.0))
+        if not ok:
+            st = "skipped-sample"
+        elif fail_any:
+            st = "reset"
+        elif sq > GYRO_ONLY_SIGMA:
+            st = "gyro-only"
+        elif self.j < self.startup_n:
+            st = "startup"
+        else:
+            st = "ok"
+        t = self.j * self.dt
+        self.j += 1
+        return GravityAidedOutput(t, qb, dqb, ddqb, st, self.n_skipped, self.n_dropped,
+                                  self.model_params.m2 + dm, sq, math.sqrt(max(pm, 0.0)), nis, self.n_saturated,
+                                  selected_mask=1 << int(best))
+
+    def run(self, ys, enc, tau) -> dict:
+        """Offline run of a whole record (the same EKF steps as :meth:`push`, one compiled loop per
+        member, then the same likelihood combination): ``ys`` (K,) gyro, ``enc`` (K, 2) encoder readings
+        q1, q2, ``tau`` (K, 2) the torque commanded at each sample. Returns arrays ``t``, ``qb``,
+        ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis`` (of the highest-weight member), ``weights``."""
+        ys = np.ascontiguousarray(ys, dtype=float)
+        z = np.ascontiguousarray(np.asarray(enc, dtype=float)[:, :2])
+        tau = np.ascontiguousarray(tau, dtype=float)
+        K = ys.shape[0]
+        if z.shape[0] != K or tau.shape != (K, 2):
+            raise ValueError(f"gravity_aided.run: {K} gyro samples need ({K}, 2) encoder and torque arrays "
+                             f"(got {z.shape}, {tau.shape})")
+        if self.j != 0:
+            raise ValueError("gravity_aided.run starts from a fresh estimator (call reset())")
+        s1, s2, sm = self.s
+        recs = []
+        for m in self.members:
+            m.x[0], m.x[1] = z[0]
+            rec = np.zeros((K, 7))
+            m.x[0], m.x[1] = z[0]
+            k_ekf_run(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, tau, z, ys, self.dt, s1, s2,
+                      sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]), float(self.tau_max[1]),
+                      rec)
+            recs.append(rec)
+        self.j = K
+        R = np.stack(recs)                                    # (members, K, 7)
+        if self.n_members > 1:
+            from scipy.signal import lfilter
+            u = -0.5 * (R[:, :, 5] + R[:, :, 6])
+            u[~np.isfinite(u)] = -1e6
+            L = lfilter([1.0], [1.0, -self.a_lik], u, axis=1)
+            W = np.exp(L - L.max(axis=0))
+            W /= W.sum(axis=0)
+        else:
+            W = np.ones((1, K))
+        self._res[8:] = W[:, -1]
+        qb = np.sum(W * R[:, :, 0], axis=0)
+        var = np.sum(W * (R[:, :, 4] ** 2 + (R[:, :, 0] - qb) ** 2), axis=0)
+        best = np.argmax(W, axis=0)
+        return {"t": np.arange(K) * self.dt, "qb": qb, "dqb": np.sum(W * R[:, :, 1], axis=0),
+                "ddqb": np.sum(W * R[:, :, 2], axis=0), "m2": self.model_params.m2 + np.sum(W * R[:, :, 3], axis=0),
+                "sigma_qb": np.sqrt(var), "nis": R[best, np.arange(K), 5], "weights": W.T}
