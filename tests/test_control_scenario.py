@@ -65,7 +65,10 @@ BAD = [
      "scenario key 'sensors.gyro.sigma' is unknown; allowed: sigma_deg_s, bias_deg_s, drift_deg_s_sqrt_s, seed"),
     ({"estimator": {"nmodes": 3}}, "scenario key 'estimator.nmodes' is unknown; "
      "allowed: method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s, omega_lo, omega_hi, n_res, zeta, "
-     "t_psd, t_avg, t_update, t_lik, bias_bw_ratio, t_first"),
+     "t_psd, t_avg, t_update, t_lik, bias_bw_ratio, t_first, sigma_tau1, sigma_tau2, base_model, omega_c, zeta_c, "
+     "sigma_ddqb, sigma_jerk, omega_0, zeta_0, omega_f, zeta_f, sigma_f, bank_sigma_jerk, payload, sigma_m2, "
+     "sigma_m2_rate, m2_bias, gyro_sigma, noise_inflation, sigma_qb0, friction, sigma_friction0, "
+     "sigma_friction_rate, friction_v"),
     ({"estimator": {"n_modes": 0}}, "scenario key 'estimator.n_modes' = 0 is not allowed "
      "(input should be greater than or equal to 1); allowed: an integer ≥ 1 and ≤ 1000"),
     ({"estimator": {"detect_pfa": 1.0}}, "scenario key 'estimator.detect_pfa' = 1.0 is not allowed "
@@ -84,7 +87,7 @@ BAD = [
     ({"controller": "LQG"}, f"scenario key 'controller.name' = 'LQG' is unknown; allowed: {LAWS}"),
     ({"controller": {}}, f"scenario key 'controller.name' is missing; allowed: {LAWS}"),
     ({"estimator": {"method": "kalman"}}, "scenario key 'estimator.method' = 'kalman' is unknown; "
-     "allowed: proposed, resonant"),
+     "allowed: proposed, resonant, gravity_aided"),
     ({"estimator": {"n_res": 8}}, "scenario key 'estimator.n_res': not used by method proposed; allowed with it: "
      "method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s"),
     ({"estimator": {"method": "resonant", "t_fft": 5.0}}, "scenario key 'estimator.t_fft': not used by method "
