@@ -39,7 +39,7 @@ from . import mu as MU
 from . import plants, weights as W
 from .inertia import vertex_matrices
 from .lft import lft_lower_ss
-from .synthesis import DEFAULT_TS, MODELS, discretise, hinf_norm, remove_fast_modes, sort_roots
+from .synthesis import DEFAULT_TS, MODELS, discretise, hinf_norm, remove_fast_modes, sort_roots, ss_balance
 from obm_msgs_py.errors import RunFailed
 
 #: μ-synthesis controller names: K1b1…K1b3 (Paug1b), K2b1…K2b3 (Paug2b)
@@ -104,8 +104,16 @@ def _verified(P, gamma):
 def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float = 1e-2):
     """Smallest verified γ (log bisection on [γ_lo, γ_hi]) and the controller at (1 + margin)·γ.
 
+    The plant's realisation is balanced first (:func:`.synthesis.ss_balance`, a diagonal similarity
+    by powers of two: same transfer function, same controller input/output).  Without it sb10ad's
+    Riccati solutions on the scaled plants (scalings spanning five decades, the ws quasi-integrator
+    at −1e-5) are wrong by orders of magnitude: "admissible" controllers whose exact closed-loop norm
+    is 20–160× the γ asked for, or "no stabilising controller" at γ above one that worked
+    (docs/mu.md).  Every γ is still verified (stability + ab13dd).
+
     Returns (K_h, achieved norm, γ_min).  Raises :class:`DesignError` if no γ ≤ γ_hi is feasible.
     """
+    P = ss_balance(P)
     hi = _verified(P, gamma_hi)
     if hi is None:
         raise DesignError(f"H-infinity synthesis infeasible for gamma <= {gamma_hi:g}")
@@ -387,68 +395,136 @@ def _log(msg, stream):
         print(msg, file=stream, flush=True)
 
 
-def dk_iteration(name: str, max_iter: int = 6, max_order: int = 3, fit_tol_db: float = 0.5,
+#: convergence of the D–K iteration: stop when the peak μ upper bound decreases by less than this
+DEFAULT_RTOL = 5e-3
+#: iteration cap
+DEFAULT_MAX_ITER = 20
+#: starting controllers: the unscaled H∞ design and the γ-iteration designs K1j, K2j as diag(K, K)
+START_CHOICES = ("auto", "hinf", "siso")
+
+
+def peak_lower(P, Kh, structure, res) -> float:
+    """Power-iteration lower bound of μ at the peak of the upper bound (and its two neighbours)."""
+    k = int(np.argmax(res["upper"]))
+    idx = sorted({max(k - 1, 0), k, min(k + 1, res["w"].size - 1)})
+    M = MU.freqresp(closed_loop(P, Kh), res["w"][idx])
+    return float(np.max(MU.mu_lower(M, structure, starts=MU.scaled_starts(M, res["theta"][idx], structure))))
+
+
+def start_candidates(name: str, config: str, model: str, P, F, margin: float, start: str) -> dict:
+    """{label: K_h} starting controllers of the iteration (``start``: see :data:`START_CHOICES`).
+
+    ``hinf``: H∞ synthesis on the unscaled plant (D = I, the textbook K_0); ``siso``: the γ-iteration
+    designs K1j and K2j of the same oscillation model [4.84]–[4.89] as diag(K, K) (u = K_h y, K_h = −K)."""
+    out = {}
+    if start in ("auto", "hinf"):
+        Kh, _, _ = hinf_synthesis(P, margin=margin)
+        out["hinf_unscaled"] = Kh
+    if start in ("auto", "siso"):
+        from .synthesis import design_siso
+        j = name[3]
+        for c in ("1", "2"):
+            try:
+                K = design_siso(f"K{c}{j}", F=F).K
+            except Exception as exc:                       # a failing SISO design is not a start
+                _log(f"{name}: start K{c}{j} unavailable ({exc})", sys.stderr)
+                continue
+            out[f"K{c}{j}"] = -control.append(K, K)
+    return out
+
+
+def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3, fit_tol_db: float = 0.5,
                  margin: float = 0.05, Ts: float = DEFAULT_TS, F=plants.F_DEFAULT, params=None,
-                 progress=sys.stderr, rtol: float = 1e-3) -> MuDesign:
+                 progress=sys.stderr, rtol: float = DEFAULT_RTOL, start: str = "auto") -> MuDesign:
     """D–K iteration for ``name`` ∈ K1b1…K2b3 (see module docstring).
+
+    Iteration 0 is the starting controller (the best of the ``start`` candidates by peak μ); each
+    further iteration fits the scalings of the previous loop, absorbs them and synthesises.  The
+    iteration stops when the peak μ upper bound decreases by less than ``rtol`` (relative) from the
+    previous iteration, or after ``max_iter`` iterations; the best controller is kept, so the design
+    is never worse than its start on its own structure.
 
     Parameters
     ----------
     max_iter : int
-        Maximum number of D–K iterations (each: synthesis, μ analysis, fit).
+        Maximum number of D–K iterations, the start included (each: synthesis, μ analysis, fit).
     max_order : int
         Maximum order of each fitted diagonal scaling entry.
     fit_tol_db : float
         Accept the lowest fit order whose μ-weighted rms log-magnitude error is below this.
     margin : float
         Suboptimality of the controller of each iteration, γ = (1 + margin) γ_min.
+    rtol : float
+        Convergence: relative decrease of the peak μ upper bound below which the iteration stops.
+    start : str
+        'auto' (best of the unscaled H∞ design and K1j, K2j), 'hinf' or 'siso'.
     progress : file or None
         Where the per-iteration progress line goes.
     """
+    if start not in START_CHOICES:
+        raise ValueError(f"start {start!r}: allowed {', '.join(START_CHOICES)}")
     t0 = time.perf_counter()
     config, model = parse_mu_name(name)
     P, structure = generalized_plant(config, model, params, F)
-    iters = []
-    fit = None
-    Ps = P
-    best = None
-    for it in range(max_iter):
+    cands = start_candidates(name, config, model, P, F, margin, start)
+    if not cands:
+        raise DesignError(f"{name}: no starting controller")
+    start_mu = {}
+    best_start = None
+    for label, Kh in cands.items():
+        try:
+            r = loop_mu(P, Kh, structure, p_schedule=FAST_P)
+        except DesignError:
+            continue
+        start_mu[label] = float(r["peak_upper"])
+        if best_start is None or r["peak_upper"] < best_start[2]["peak_upper"]:
+            best_start = (label, Kh, r)
+    if best_start is None:
+        raise DesignError(f"{name}: no stabilising starting controller")
+    label0, Kh, res = best_start
+    cl0 = closed_loop(P, Kh)
+    g0 = hinf_norm(cl0)[0]
+    iters = [{"iteration": 0, "start": label0, "mu_upper": res["peak_upper"],
+              "mu_lower": peak_lower(P, Kh, structure, res), "w_peak": res["w_peak"],
+              "hinf_scaled": g0, "gamma": g0, "gamma_min": None, "order_K": int(Kh.nstates), "fit": None,
+              "n_grid": int(res["w"].size), "wall_s": time.perf_counter() - t0}]
+    _log(f"{name} it 0: start {label0} (candidates " + ", ".join(f"{k} {v:.4f}" for k, v in start_mu.items())
+         + f"), mu_peak = {res['peak_upper']:.4f} at {res['w_peak']:.3f} rad/s, order K {Kh.nstates}", progress)
+    best = (0, Kh, res["peak_upper"], res, g0)
+    prev = res["peak_upper"]
+    stop = "max_iter"
+    for it in range(1, max_iter):
         ti = time.perf_counter()
         try:
-            Kh, g_ach, g_min = hinf_synthesis(Ps, margin=margin)
+            fit, g_fit = checked_fit(P, Kh, res, structure, max_order, fit_tol_db)
         except DesignError as exc:
-            if best is None:
-                raise DesignError(f"{name}: iteration {it}: {exc}") from None
-            _log(f"{name} it {it}: synthesis failed ({exc}); keeping iteration {best[0]}", progress)
+            _log(f"{name} it {it}: {exc}; stopping", progress)
+            stop = f"fit failed: {exc}"
             break
+        iters[-1]["fit_check_hinf"] = g_fit
+        Ps = absorb(P, fit)
         try:
+            Kh, g_ach, g_min = hinf_synthesis(Ps, margin=margin)
             res = loop_mu(P, Kh, structure, p_schedule=FAST_P)
         except DesignError as exc:
-            _log(f"{name} it {it}: {exc}; stopping", progress)
+            _log(f"{name} it {it}: synthesis failed ({exc}); keeping iteration {best[0]}", progress)
+            stop = f"synthesis failed: {exc}"
             break
-        rec = {"iteration": it, "mu_upper": res["peak_upper"], "w_peak": res["w_peak"],
-               "hinf_scaled": g_ach, "gamma_min": g_min, "order_K": int(Kh.nstates),
-               "fit": fit.as_dict() if fit is not None else None, "n_grid": int(res["w"].size)}
-        # "fit" = the scalings absorbed for this iteration's synthesis (None for the first, D = I)
+        rec = {"iteration": it, "mu_upper": res["peak_upper"], "mu_lower": peak_lower(P, Kh, structure, res),
+               "w_peak": res["w_peak"], "hinf_scaled": g_ach, "gamma": (1 + margin) * g_min, "gamma_min": g_min,
+               "order_K": int(Kh.nstates), "fit": fit.as_dict(), "n_grid": int(res["w"].size),
+               "wall_s": time.perf_counter() - ti}
+        # "fit" = the scalings absorbed for this iteration's synthesis (fitted to the previous loop)
         iters.append(rec)
-        _log(f"{name} it {it}: mu_peak = {res['peak_upper']:.4f} at {res['w_peak']:.3f} rad/s, "
-             f"||D F_l(P,K) D^-1||_inf = {g_ach:.4f}, order K {Kh.nstates}"
-             + (f", fit orders {fit.orders}" if fit else "") + f"  [{time.perf_counter() - ti:.1f} s]", progress)
-        if best is None or res["peak_upper"] < best[2] * (1 - rtol):
+        _log(f"{name} it {it}: mu in [{rec['mu_lower']:.4f}, {res['peak_upper']:.4f}] at {res['w_peak']:.3f} rad/s, "
+             f"||D F_l(P,K) D^-1||_inf = {g_ach:.4f}, order K {Kh.nstates}, fit orders {fit.orders}"
+             f"  [{rec['wall_s']:.1f} s]", progress)
+        if res["peak_upper"] < best[2]:
             best = (it, Kh, res["peak_upper"], res, g_ach)
-        else:
+        if res["peak_upper"] > prev * (1 - rtol):
+            stop = "converged"
             break
-        if it == max_iter - 1:
-            break
-        try:
-            fit, g_fit = checked_fit(P, Kh, res, structure, max_order, fit_tol_db)
-            _log(f"{name} it {it}: scaling fit orders {fit.orders}, ||D_fit F_l(P,K) D_fit^-1||_inf = {g_fit:.4f} "
-                 f"(mu peak {res['peak_upper']:.4f})", progress)
-            rec["fit_check_hinf"] = g_fit
-        except DesignError as exc:
-            _log(f"{name} it {it}: {exc}; stopping", progress)
-            break
-        Ps = absorb(P, fit)
+        prev = res["peak_upper"]
     it_b, Kh, mu_b, res_b, g_b = best
     Kh_r, removed = remove_fast_modes(Kh, np.pi / Ts)
     res_b = loop_mu(P, Kh_r, structure)
@@ -461,10 +537,11 @@ def dk_iteration(name: str, max_iter: int = 6, max_order: int = 3, fit_tol_db: f
                  hinf_scaled=float(g_b), order_full=int(Kh_r.nstates), removed_poles=removed,
                  wall_s=time.perf_counter() - t0,
                  parameters={"max_iter": max_iter, "max_order": max_order, "fit_tol_db": fit_tol_db,
-                             "margin": margin, "rtol": rtol},
+                             "margin": margin, "rtol": rtol, "start": start, "start_chosen": label0,
+                             "start_mu_upper": start_mu, "stop_reason": stop, "n_iterations": len(iters)},
                  mu_curve={"w": res_b["w"].tolist(), "upper": res_b["upper"].tolist(), "lower": lb.tolist()})
-    _log(f"{name}: best iteration {it_b}, mu in [{d.mu_lower:.4f}, {d.mu_upper:.4f}], order {d.order_full}, "
-         f"{d.wall_s:.1f} s", progress)
+    _log(f"{name}: best iteration {it_b} of {len(iters)} ({stop}), mu in [{d.mu_lower:.4f}, {d.mu_upper:.4f}], "
+         f"order {d.order_full}, {d.wall_s:.1f} s", progress)
     return d
 
 
