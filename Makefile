@@ -11,7 +11,7 @@ SCENARIO ?= config/scenarios/default.yaml
 step = @printf 'setup: %s\n' "$(1)"; ( $(2) ) >>$(LOG) 2>&1 || { \
 	printf 'setup: FAILED: %s; last lines of %s:\n' "$(1)" "$(LOG)"; tail -n 40 $(LOG); exit 1; }
 
-.PHONY: setup run run-headless test test-fast test-ros-load bench designs clean
+.PHONY: setup run run-headless test test-fast test-ros-load bench designs check-designs clean
 
 setup: $(STAMP)
 
@@ -49,6 +49,9 @@ bench: setup
 
 designs: setup
 	$(PY) -m obm_control.apps.design
+
+check-designs: setup  # re-run the D-K designs; fail if a committed one's mu is > 1 % worse (apps/check_designs.py)
+	$(PY) -m obm_control.apps.check_designs
 
 clean:
 	rm -rf .venv runs

@@ -18,6 +18,7 @@ BAD = {
     "simulate": (["--payload-width", "-3"], "--payload-width -3: must be between 0 and 10 mm"),
     "rig": (["--resolution", "-1"], "--resolution -1: must be between 0 and 90 deg"),
     "design": (["--only", "K99"], "--only K99: unknown controller(s); allowed: K11, "),
+    "design check": (["--tol", "2"], "--tol 2: must be >= 0 and < 1"),
     "robustness": (["--only", "K99"], "--only K99: unknown controller(s); allowed: "),
     "estimate": (["--seeds", "0"], "--seeds 0: must be >= 1"),
     "estimate bounds": (["--case", "Z9"], "argument --case: invalid choice: 'Z9'"),

@@ -324,3 +324,98 @@ def test_mu_claim_of_the_design_file(path):
     assert r["upper"] <= up * (1 + TOL_UPPER)
     assert r["lower"] <= up * (1 + TOL_LOWER)
     assert lo <= r["upper"] * (1 + TOL_UPPER)
+
+
+# --------------------------------------------------------------------------------------------
+# the designs against the γ-iteration designs and the reduction against Glover's bound
+# --------------------------------------------------------------------------------------------
+
+def siso_loop(name_ij, config, model):
+    """Closed loop of the committed γ-iteration design K_ij (diag(K, K)) on Paug1b/Paug2b."""
+    data = json.loads((ROOT / "config" / "controllers" / f"{name_ij}.json").read_text())
+    dI1, dI2 = vertex_matrices(load_rig_params())
+    build = plants.paug1b if config == "1b" else plants.paug2b
+    P = build(model, dI1, dI2, tuple(data["F"]))
+    c = data["continuous"]
+    K = control.ss(*(np.asarray(c[k], float) for k in "ABCD"))
+    return lft.lft_lower_ss(P, -control.append(K, K), 2, 2)
+
+
+def siso_mu_lower(cl, m_p):
+    """Lower bound of μ of a loop: destabilising perturbations at the peak of the upper bound."""
+    w = grid(cl)
+    ub, th = upper_bound(freqresp(cl, w), m_p)
+    best = 0.0
+    for k in np.argsort(ub)[-3:]:
+        lam, dnorm, smin = lower_bound(freqresp(cl, w[k:k + 1])[0], m_p, th[k])
+        assert dnorm <= 1 + 1e-9 and smin < 1e-9                 # a true destabilising perturbation
+        best = max(best, lam)
+    return best, float(ub.max())
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+def test_mu_design_beats_its_start_and_the_gamma_iteration_designs(path):
+    """μ of each design on its own structure is at most that of the γ-iteration designs K1j and K2j
+    (the D–K iteration's starting controllers, diag(K, K)): the design's upper bound (the claim, checked
+    against an independent recomputation above) against a *lower* bound of the SISO design's μ
+    (a destabilising perturbation found here) — a comparison that holds whatever the optimisers did."""
+    data = json.loads(path.read_text())
+    m = re.fullmatch(r"K([12])b([123])(red)?", path.stem)
+    config, model = m.group(1) + "b", MODELS[m.group(2)]
+    m_p = 2 if config == "1b" else 4
+    for c in "12":
+        lo, up = siso_mu_lower(siso_loop(f"K{c}{m.group(2)}", config, model), m_p)
+        assert lo <= up * (1 + 1e-6)
+        assert float(data["mu_upper"]) <= lo * (1 + 1e-3), f"K{c}{m.group(2)} has mu >= {lo:.4f}"
+    # the recorded start: iteration 0 is one of those designs, and the design is not worse than it
+    it0 = data["dk_iterations"][0]
+    if "start" in it0:
+        assert it0["start"] in (f"K1{m.group(2)}", f"K2{m.group(2)}", "hinf_unscaled")
+        assert float(data["mu_upper"]) <= float(it0["mu_upper"]) * (1 + 1e-3)
+
+
+def _gramians(K):
+    from scipy.linalg import solve_continuous_lyapunov
+    A, B, C = (np.asarray(X, float) for X in (K.A, K.B, K.C))
+    Wc = solve_continuous_lyapunov(A, -B @ B.T)
+    Wo = solve_continuous_lyapunov(A.T, -C.T @ C)
+    return Wc, Wo
+
+
+def _norm_below(E, gamma):
+    """‖E‖∞ < γ for a stable E with D = 0: the Hamiltonian [[A, BBᵀ/γ²], [−CᵀC, −Aᵀ]] has no
+    eigenvalue on the imaginary axis (bounded-real lemma; no slycot)."""
+    A, B, C = (np.asarray(X, float) for X in (E.A, E.B, E.C))
+    H = np.block([[A, B @ B.T / gamma ** 2], [-C.T @ C, -A.T]])
+    lam = np.linalg.eigvals(H)
+    return bool(np.min(np.abs(lam.real) / np.maximum(np.abs(lam), 1.0)) > 1e-9)
+
+
+RED_FILES = [p for p in FILES if p.stem.endswith("red")]
+
+
+@pytest.mark.parametrize("path", RED_FILES, ids=[p.stem for p in RED_FILES])
+def test_reduced_design_stable_and_within_glovers_bound(path):
+    """The reduced controller K_r (the file) against its full-order design (K<ibj>.json): the loop
+    F_l(P, K_r) is stable; the Hankel singular values of K, recomputed from its Gramians (scipy
+    Lyapunov solves, not slycot), give Glover's bound 2 Σ_{i>r} σ_i, and ‖K − K_r‖∞ is below it
+    (Hamiltonian test at the bound) and not below σ_{r+1} (a grid value of the error)."""
+    cl, _, data = closed_loop(path)
+    assert np.max(np.linalg.eigvals(cl.A).real) < 0
+    full = json.loads(path.with_name(path.stem[:-3] + ".json").read_text())
+    K = control.ss(*(np.asarray(full["continuous"][k], float) for k in "ABCD"))
+    Kr = control.ss(*(np.asarray(data["continuous"][k], float) for k in "ABCD"))
+    assert np.max(np.linalg.eigvals(K.A).real) < 0
+    Wc, Wo = _gramians(K)
+    hsv = np.sort(np.sqrt(np.abs(np.linalg.eigvals(Wc @ Wo))))[::-1]
+    r = Kr.nstates
+    assert r == int(data["order"]) < K.nstates
+    np.testing.assert_allclose(hsv[:r], np.asarray(data["reduction"]["hankel_singular_values"])[:r], rtol=1e-3)
+    bound = 2 * hsv[r:].sum()
+    E = K - Kr
+    np.testing.assert_allclose(np.asarray(E.D, float), 0.0, atol=1e-9 * max(1.0, np.abs(K.D).max()))
+    E = control.ss(E.A, E.B, E.C, np.zeros_like(np.asarray(E.D, float)))
+    assert _norm_below(E, bound * (1 + 1e-6))
+    w = np.logspace(-3, 5, 4000)
+    err = np.linalg.svd(freqresp(E, w), compute_uv=False)[:, 0].max()
+    assert hsv[r] * (1 - 1e-3) <= err <= bound * (1 + 1e-6)

@@ -1,7 +1,7 @@
 """``obm design``: regenerate the γ-iteration H∞ controllers K11…K23 (spec §7.1–§7.5) as design files.
 
     obm design [--only K11,K22] [--out DIR] [--json] [--margin 0.1]
-    obm design --only K1b2,K2b2 [--out DIR] [--json] [--max-iter 6]
+    obm design --only K1b2,K2b2 [--out DIR] [--json] [--max-iter 20]
     obm design --search-F [--F1 20:90:1] [--F2 20:90:1] [--workers N] [--json]
 
 Writes DIR/<name>.json (default config/controllers/) with the continuous and discrete state
@@ -44,11 +44,12 @@ def parse_names(text: str | None) -> list[str]:
     return flags.parse_names(text, CONTROLLER_NAMES + MU_NAMES, CONTROLLER_NAMES)
 
 
-def generate_mu(names, out: Path, max_iter: int = 6, Ts: float | None = None) -> tuple[list[dict], list[str]]:
+def generate_mu(names, out: Path, max_iter: int | None = None, Ts: float | None = None) -> tuple[list[dict], list[str]]:
     """D–K design + balanced truncation of each μ-synthesis name; (summaries, failures)."""
     from obm_control.design import dk
     from obm_control.design.synthesis import DEFAULT_TS
     Ts = DEFAULT_TS if Ts is None else Ts
+    max_iter = dk.DEFAULT_MAX_ITER if max_iter is None else max_iter
     summary, failed = [], []
     for name in names:
         try:
@@ -109,7 +110,7 @@ def search_F(F1_values, F2_values, name: str = "K22", scenario: str = "attitude_
     return res
 
 
-def run(*, only: str | None = None, out=None, margin: float | None = None, max_iter: int = 6) -> dict:
+def run(*, only: str | None = None, out=None, margin: float | None = None, max_iter: int | None = None) -> dict:
     """Design and write the controllers of ``only`` into ``out``: {"designs": summaries, "failed": [...]}.
     A μ design that fails is listed in ``failed`` and the others continue."""
     from obm_control.design.dk import MU_NAMES
@@ -118,7 +119,7 @@ def run(*, only: str | None = None, out=None, margin: float | None = None, max_i
     margin = DEFAULT_MARGIN if margin is None else margin
     if not margin > 0.0:
         raise UsageError(f"--margin {margin:g}: must be > 0")
-    if max_iter < 1:
+    if max_iter is not None and max_iter < 1:
         raise UsageError(f"--max-iter {max_iter}: must be >= 1")
     names = parse_names(only)
     out = Path(out) if out else config_dir() / "controllers"
@@ -156,7 +157,9 @@ def parser():
     flags.add_json(ap, "print the summary as JSON")
     ap.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
                     help=f"suboptimality margin: gamma = (1 + margin) gamma_opt (default {DEFAULT_MARGIN})")
-    ap.add_argument("--max-iter", type=int, default=6, help="maximum D-K iterations (K1b1..K2b3; default 6)")
+    ap.add_argument("--max-iter", type=int, default=None,
+                    help="maximum D-K iterations, the start included (K1b1..K2b3; default 20: they stop when "
+                         "the peak mu decreases by less than 0.5 %%)")
     ap.add_argument("--search-F", action="store_true", help="rerun the direct search for F = [F1, F2] [4.62]")
     ap.add_argument("--F1", default="20:90:1", help="F1 grid LO:HI[:STEP] [1/s^2] for --search-F (default 20:90:1)")
     ap.add_argument("--F2", default="20:90:1", help="F2 grid LO:HI[:STEP] [1/s] for --search-F (default 20:90:1)")

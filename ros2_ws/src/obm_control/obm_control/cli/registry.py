@@ -47,6 +47,8 @@ VERBS: tuple[Verb, ...] = (
                    "obm rig attitude_global_double --layout multi-process --controller K22")),
     Verb(("design",), "synthesise the H-infinity controllers into config/controllers/", A + "design",
          examples=("obm design --only K22 --out /tmp/designs --json", "obm design --only K1b2,K2b2 --max-iter 4")),
+    Verb(("design", "check"), "re-run the D-K designs and fail if a committed one is worse (mu, 1 %)",
+         A + "check_designs", examples=("obm design check --only K1b1", "obm design check --json")),
     Verb(("robustness",), "robustness report of the designed controllers", A + "robustness",
          examples=("obm robustness --only K22", "obm robustness --muc --sdc --json", "obm robustness --plot figs/")),
     Verb(("estimate",), "base-angle estimation study (chapter 7)", A + "estimation_study",

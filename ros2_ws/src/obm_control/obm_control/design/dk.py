@@ -20,8 +20,11 @@ One iteration (docs/mu.md):
 4. H∞ synthesis on P_s (slycot ``sb10ad`` job 4 at fixed γ inside our own bisection; a γ is
    accepted only if the closed loop is stable and its exact norm (``ab13dd``) is ≤ γ).
 
-Iterate while the peak μ upper bound decreases (``max_iter``), keep the best controller; fast
-controller modes (> π/Ts) are residualised as in :mod:`.synthesis`; FOH discretisation at Ts.
+Iteration 0 is the best of the γ-iteration designs K1j, K2j (diag(K, K)); iterate until the peak μ
+upper bound decreases by less than 0.5 % (cap 20), keep the best controller (never worse than the
+start); each synthesised controller's modes faster than π/Ts are residualised (as in
+:mod:`.synthesis`) before it is analysed, so the analysed controller is the kept one; FOH
+discretisation at Ts.
 The stored controller is error feedback ū = K e, e = r − q (2×2 MIMO), K = −K_h.
 """
 from __future__ import annotations
@@ -101,7 +104,7 @@ def _verified(P, gamma):
     return Kh, g
 
 
-def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float = 1e-2):
+def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float = 1e-2, guess: float | None = None):
     """Smallest verified γ (log bisection on [γ_lo, γ_hi]) and the controller at (1 + margin)·γ.
 
     The plant's realisation is balanced first (:func:`.synthesis.ss_balance`, a diagonal similarity
@@ -110,6 +113,9 @@ def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float =
     at −1e-5) are wrong by orders of magnitude: "admissible" controllers whose exact closed-loop norm
     is 20–160× the γ asked for, or "no stabilising controller" at γ above one that worked
     (docs/mu.md).  Every γ is still verified (stability + ab13dd).
+
+    ``guess``: a norm known to be attainable on ``P`` (the fit check of the previous controller) to
+    bracket the bisection; the result does not depend on it beyond the bisection tolerance.
 
     Returns (K_h, achieved norm, γ_min).  Raises :class:`DesignError` if no γ ≤ γ_hi is feasible.
     """
@@ -121,6 +127,18 @@ def hinf_synthesis(P, gamma_hi: float = 1e4, margin: float = 0.05, rtol: float =
     if cand is not None:
         hi, gamma_hi = cand, hi[1] * 1.0001
     lo = gamma_hi / 10
+    if guess is not None and guess < gamma_hi:
+        # bracket around a known attainable norm (the previous controller on this plant): a feasible
+        # γ there moves the top down; the bottom 0.6·guess is checked, and lowered while feasible
+        r = _verified(P, guess * 1.0001)
+        if r is not None:
+            hi, gamma_hi = r, guess * 1.0001
+        lo = 0.6 * min(guess, gamma_hi)
+        while lo > gamma_hi / 10:
+            r = _verified(P, lo)
+            if r is None:
+                break
+            hi, gamma_hi, lo = r, lo, 0.6 * lo
     while gamma_hi - lo > rtol * gamma_hi:
         mid = np.sqrt(lo * gamma_hi)
         r = _verified(P, mid)
@@ -341,11 +359,19 @@ def closed_loop(P, Kh):
 FAST_P, FINAL_P = (8, 64), (8, 64, 256)
 
 
-def loop_mu(P, Kh, structure, lower: bool = False, p_schedule=FINAL_P) -> dict:
-    """μ bracket of F_l(P, K_h) on the refined grid (see :func:`.mu.mu_curve`)."""
+def loop_mu(P, Kh, structure, lower: bool = False, p_schedule=FINAL_P, warm: dict | None = None) -> dict:
+    """μ bracket of F_l(P, K_h) on the refined grid (see :func:`.mu.mu_curve`).
+
+    ``warm``: a previous result (its ``w``, ``theta``); its scalings, interpolated in log ω, start the
+    optimiser (the bound is σ̄ at the scaling found, whatever the start)."""
     cl = closed_loop(P, Kh)
     w = analysis_grid(P, np.linalg.eigvals(cl.A) if cl.nstates else ())
-    return MU.mu_curve(cl, structure, w, lower=lower, p_schedule=p_schedule)
+    theta0 = None
+    if warm is not None:
+        lw = np.log(np.asarray(warm["w"], float))
+        th = np.asarray(warm["theta"], float)
+        theta0 = np.column_stack([np.interp(np.log(w), lw, th[:, k]) for k in range(th.shape[1])])
+    return MU.mu_curve(cl, structure, w, theta0=theta0, lower=lower, p_schedule=p_schedule)
 
 
 # --------------------------------------------------------------------------------------------
@@ -400,7 +426,7 @@ DEFAULT_RTOL = 5e-3
 #: iteration cap
 DEFAULT_MAX_ITER = 20
 #: starting controllers: the unscaled H∞ design and the γ-iteration designs K1j, K2j as diag(K, K)
-START_CHOICES = ("auto", "hinf", "siso")
+START_CHOICES = ("auto", "siso", "hinf", "all")
 
 
 def peak_lower(P, Kh, structure, res) -> float:
@@ -415,12 +441,14 @@ def start_candidates(name: str, config: str, model: str, P, F, margin: float, st
     """{label: K_h} starting controllers of the iteration (``start``: see :data:`START_CHOICES`).
 
     ``hinf``: H∞ synthesis on the unscaled plant (D = I, the textbook K_0); ``siso``: the γ-iteration
-    designs K1j and K2j of the same oscillation model [4.84]–[4.89] as diag(K, K) (u = K_h y, K_h = −K)."""
+    designs K1j and K2j of the same oscillation model [4.84]–[4.89] as diag(K, K) (u = K_h y, K_h = −K);
+    ``auto`` = ``siso`` (the unscaled H∞ design starts at μ 11–93 on these plants, the SISO designs at
+    0.54–1.07: measured, docs/mu.md); ``all`` = both."""
     out = {}
-    if start in ("auto", "hinf"):
+    if start in ("hinf", "all"):
         Kh, _, _ = hinf_synthesis(P, margin=margin)
         out["hinf_unscaled"] = Kh
-    if start in ("auto", "siso"):
+    if start in ("auto", "siso", "all"):
         from .synthesis import design_siso
         j = name[3]
         for c in ("1", "2"):
@@ -433,9 +461,41 @@ def start_candidates(name: str, config: str, model: str, P, F, margin: float, st
     return out
 
 
+def _select_for_reduction(name, P, structure, iterates, best, reduced_order, progress):
+    """(iterate, record): the kept iterate, looking at the μ of its balanced truncation too."""
+    from .reduction import balanced_truncation
+    order = REDUCED_ORDER[name] if reduced_order is None else int(reduced_order)
+    if order <= 0:
+        return best, None
+
+    def red_mu(itr):
+        Kh = itr[1]
+        if Kh.nstates <= order:
+            return itr[2]
+        try:
+            Kr = balanced_truncation(-Kh, order).Kr
+            return float(loop_mu(P, -Kr, structure, p_schedule=FAST_P, warm=itr[3])["peak_upper"])
+        except Exception:                             # destabilising truncation, ab09ad failure
+            return float("inf")
+    scores = {best[0]: red_mu(best)}
+    if scores[best[0]] > 1.01 * best[2]:
+        for itr in sorted(iterates, key=lambda x: x[2]):
+            if itr[0] in scores or itr[2] > 1.05 * best[2]:
+                continue
+            scores[itr[0]] = red_mu(itr)
+    by_it = {itr[0]: itr for itr in iterates}
+    pick = min(scores, key=lambda k: (max(by_it[k][2], scores[k]), by_it[k][2]))
+    if pick != best[0]:
+        _log(f"{name}: iteration {pick} kept (mu {by_it[pick][2]:.4f}, reduced {scores[pick]:.4f}) instead of "
+             f"{best[0]} (mu {best[2]:.4f}, reduced {scores[best[0]]:.4f})", progress)
+    return by_it[pick], {"reduced_order": order, "reduced_mu_upper_by_iteration": {str(k): v for k, v in scores.items()},
+                         "kept_iteration": int(pick), "best_full_iteration": int(best[0])}
+
+
 def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3, fit_tol_db: float = 0.5,
                  margin: float = 0.05, Ts: float = DEFAULT_TS, F=plants.F_DEFAULT, params=None,
-                 progress=sys.stderr, rtol: float = DEFAULT_RTOL, start: str = "auto") -> MuDesign:
+                 progress=sys.stderr, rtol: float = DEFAULT_RTOL, start: str = "auto",
+                 reduced_order: int | None = None) -> MuDesign:
     """D–K iteration for ``name`` ∈ K1b1…K2b3 (see module docstring).
 
     Iteration 0 is the starting controller (the best of the ``start`` candidates by peak μ); each
@@ -457,13 +517,18 @@ def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3
     rtol : float
         Convergence: relative decrease of the peak μ upper bound below which the iteration stops.
     start : str
-        'auto' (best of the unscaled H∞ design and K1j, K2j), 'hinf' or 'siso'.
+        'auto' / 'siso' (best of K1j, K2j as diag(K, K)), 'hinf' (H∞ on the unscaled plant) or 'all'.
+    reduced_order : int, optional
+        Order of the reduced design (default :data:`REDUCED_ORDER`); 0 = do not look at it.  If the
+        balanced truncation of the best iterate is > 1 % worse than it, the iterates within 5 % of
+        the best are compared by max(μ full, μ reduced) and the best of those is kept (the flown
+        controllers are the reduced ones).
     progress : file or None
         Where the per-iteration progress line goes.
     """
     if start not in START_CHOICES:
         raise ValueError(f"start {start!r}: allowed {', '.join(START_CHOICES)}")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     config, model = parse_mu_name(name)
     P, structure = generalized_plant(config, model, params, F)
     cands = start_candidates(name, config, model, P, F, margin, start)
@@ -490,7 +555,8 @@ def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3
               "n_grid": int(res["w"].size), "wall_s": time.perf_counter() - t0}]
     _log(f"{name} it 0: start {label0} (candidates " + ", ".join(f"{k} {v:.4f}" for k, v in start_mu.items())
          + f"), mu_peak = {res['peak_upper']:.4f} at {res['w_peak']:.3f} rad/s, order K {Kh.nstates}", progress)
-    best = (0, Kh, res["peak_upper"], res, g0)
+    best = (0, Kh, res["peak_upper"], res, g0, np.array([], complex))
+    iterates = [best]
     prev = res["peak_upper"]
     stop = "max_iter"
     for it in range(1, max_iter):
@@ -504,30 +570,37 @@ def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3
         iters[-1]["fit_check_hinf"] = g_fit
         Ps = absorb(P, fit)
         try:
-            Kh, g_ach, g_min = hinf_synthesis(Ps, margin=margin)
-            res = loop_mu(P, Kh, structure, p_schedule=FAST_P)
+            Kh_full, g_ach, g_min = hinf_synthesis(Ps, margin=margin, guess=g_fit)
+            # the controller that would be flown: modes faster than π/Ts residualised (DC gain kept);
+            # the iteration analyses and fits this one, so the kept design is what was analysed
+            Kh, removed = remove_fast_modes(Kh_full, np.pi / Ts)
+            res = loop_mu(P, Kh, structure, p_schedule=FAST_P, warm=res)
         except DesignError as exc:
             _log(f"{name} it {it}: synthesis failed ({exc}); keeping iteration {best[0]}", progress)
             stop = f"synthesis failed: {exc}"
             break
         rec = {"iteration": it, "mu_upper": res["peak_upper"], "mu_lower": peak_lower(P, Kh, structure, res),
                "w_peak": res["w_peak"], "hinf_scaled": g_ach, "gamma": (1 + margin) * g_min, "gamma_min": g_min,
-               "order_K": int(Kh.nstates), "fit": fit.as_dict(), "n_grid": int(res["w"].size),
+               "order_K": int(Kh.nstates), "order_K_synthesis": int(Kh_full.nstates),
+               "n_removed_fast": int(len(removed)), "fit": fit.as_dict(), "n_grid": int(res["w"].size),
                "wall_s": time.perf_counter() - ti}
         # "fit" = the scalings absorbed for this iteration's synthesis (fitted to the previous loop)
         iters.append(rec)
         _log(f"{name} it {it}: mu in [{rec['mu_lower']:.4f}, {res['peak_upper']:.4f}] at {res['w_peak']:.3f} rad/s, "
              f"||D F_l(P,K) D^-1||_inf = {g_ach:.4f}, order K {Kh.nstates}, fit orders {fit.orders}"
              f"  [{rec['wall_s']:.1f} s]", progress)
+        iterates.append((it, Kh, res["peak_upper"], res, g_ach, removed))
         if res["peak_upper"] < best[2]:
-            best = (it, Kh, res["peak_upper"], res, g_ach)
+            best = iterates[-1]
         if res["peak_upper"] > prev * (1 - rtol):
             stop = "converged"
             break
         prev = res["peak_upper"]
-    it_b, Kh, mu_b, res_b, g_b = best
-    Kh_r, removed = remove_fast_modes(Kh, np.pi / Ts)
-    res_b = loop_mu(P, Kh_r, structure)
+    best, selection = _select_for_reduction(name, P, structure, iterates, best, reduced_order, progress)
+    it_b, Kh, mu_b, res_b, g_b, removed_b = best
+    Kh_r, removed = remove_fast_modes(Kh, np.pi / Ts)      # no-op: done in the iteration
+    removed = np.concatenate([removed_b, removed])
+    res_b = loop_mu(P, Kh_r, structure, warm=res_b)
     Mb = MU.freqresp(closed_loop(P, Kh_r), res_b["w"])
     lb = MU.mu_lower(Mb, structure, starts=MU.scaled_starts(Mb, res_b["theta"], structure))
     K = -Kh_r
@@ -538,7 +611,10 @@ def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3
                  wall_s=time.perf_counter() - t0,
                  parameters={"max_iter": max_iter, "max_order": max_order, "fit_tol_db": fit_tol_db,
                              "margin": margin, "rtol": rtol, "start": start, "start_chosen": label0,
-                             "start_mu_upper": start_mu, "stop_reason": stop, "n_iterations": len(iters)},
+                             "start_mu_upper": start_mu, "stop_reason": stop, "n_iterations": len(iters),
+                             "selection": selection,
+                             "design_cpu_s": time.process_time() - c0,
+                             "load_average_1min": float(np.round(__import__("os").getloadavg()[0], 2))},
                  mu_curve={"w": res_b["w"].tolist(), "upper": res_b["upper"].tolist(), "lower": lb.tolist()})
     _log(f"{name}: best iteration {it_b} of {len(iters)} ({stop}), mu in [{d.mu_lower:.4f}, {d.mu_upper:.4f}], "
          f"order {d.order_full}, {d.wall_s:.1f} s", progress)
@@ -603,7 +679,7 @@ def design_dict(d: MuDesign) -> dict:
         "F": list(d.F), "Ts": d.Ts, "discretisation": d.discretisation,
         "continuous": _ss_dict(d.K), "discrete": {**_ss_dict(d.Kd), "dt": float(d.Kd.dt)},
         "weights": wspec.as_dict(),
-        "parameters": {**d.parameters, "script": "scripts/design_controllers.py",
+        "parameters": {**d.parameters, "design_wall_s": d.wall_s, "script": "scripts/design_controllers.py",
                        "synthesis": "slycot sb10ad job 4 inside a verified gamma bisection (ab13dd)"},
         "checks": {"discrete_controller_spectral_radius": float(np.max(np.abs(np.linalg.eigvals(d.Kd.A)))),
                    "discrete_loop_spectral_radius": discrete_loop_radius(d.Kd, d.F)},

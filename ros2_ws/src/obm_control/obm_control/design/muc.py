@@ -55,11 +55,24 @@ def _blockdiag(parts, sizes):
     return cp.bmat([[parts[i] if i == j else np.zeros((sizes[i], sizes[j])) for j in range(k)] for i in range(k)])
 
 
-def constant_scaling(G, structure, w=None, p_schedule=(8, 64), rounds: int = 2):
-    """Fast estimate: constant real T (upper triangular per δ-block, d per full block) minimising
-    the p-norm of σ_k(T G(jω) T⁻¹) over the grid and k (L-BFGS); the grid gets the exact peak
-    frequency of the scaled system after each round.  Returns (T_l, T_r, ‖T_l G T_r⁻¹‖∞)."""
-    from scipy.optimize import minimize
+def _local_peaks(ub, n: int = 3):
+    """Indices of the ``n`` highest local maxima of a curve (ends included)."""
+    u = np.asarray(ub, float)
+    left = np.concatenate([[-np.inf], u[:-1]])
+    right = np.concatenate([u[1:], [-np.inf]])
+    pk = np.where((u >= left) & (u >= right))[0]
+    return pk[np.argsort(u[pk])[::-1][:n]]
+
+
+def constant_scaling(G, structure, w=None, p_schedule=(8, 64), rounds: int = 2, n_peaks: int = 2,
+                     return_starts: bool = False):
+    """Constant real T (upper triangular per δ-block, d per full block) minimising the p-norm of
+    σ_k(T G(jω) T⁻¹) over the grid and k (L-BFGS); the grid gets the exact peak frequency of the
+    scaled system after each round.  Starts: D = I and the real part of the frequency-wise optimal
+    scaling at each of the ``n_peaks`` highest local peaks of μ(ω) (multi-start: the p-norm problem
+    is not convex in T, and one start moved μc by up to 10 % between runs).  Each start's value is the
+    exact norm ‖T_l G T_r⁻¹‖∞ (ab13dd).  Returns (T_l, T_r, that norm) of the best start
+    [, the norm per start]."""
     from . import mu as MU
     from .dk import analysis_grid
     sc = MU._Scaling(structure)
@@ -75,25 +88,37 @@ def constant_scaling(G, structure, w=None, p_schedule=(8, 64), rounds: int = 2):
         elif i != sc.last_full:
             k += 1
     w = analysis_grid(G) if w is None else np.asarray(w, float)
-    # two starts: D = I and the real part of the frequency-wise optimal scaling at the μ peak
     ub, th_w = MU.mu_upper(MU.freqresp(G, w), structure, p_schedule=(8, 64))
-    starts = [np.zeros(sc.npar), np.where(real, th_w[int(np.argmax(ub))], 0.0)]
-    best = None
+    starts = [np.zeros(sc.npar)] + [np.where(real, th_w[k], 0.0) for k in _local_peaks(ub, n_peaks)]
+    best, values = None, []
     for theta in starts:
-        res = _constant_scaling_from(G, structure, sc, real, w.copy(), theta, p_schedule, rounds)
+        res = _constant_scaling_from(G, structure, sc, real, w.copy(), theta, p_schedule, rounds, ub)
+        values.append(res[2])
         if best is None or res[2] < best[2]:
             best = res
-    return best
+    return (*best, values) if return_starts else best
 
 
-def _constant_scaling_from(G, structure, sc, real, w, theta, p_schedule, rounds):
+def _constant_scaling_from(G, structure, sc, real, w, theta, p_schedule, rounds, mu_w, keep: float = 0.25):
+    """One start of :func:`constant_scaling`.  Each round optimises on the frequencies where σ̄ of the
+    currently scaled loop is ≥ ``keep``·its grid maximum (elsewhere σ_k^{2p}, p ≥ 8, contributes
+    < 1e-9 of the sum) or the frequency-wise μ (``mu_w``, a lower bound of σ̄ for any scaling) is ≥
+    ``keep``·its maximum, and the frequencies selected before; then adds the exact peak frequency of the scaled loop (ab13dd) to the grid;
+    rounds continue (up to ``rounds`` + 2) until that peak is already on the grid."""
     from scipy.optimize import minimize
     from . import mu as MU
-    for _ in range(rounds):
-        Mw = MU.freqresp(G, w)
+    Mall = MU.freqresp(G, w)
+    mu_w = np.asarray(mu_w, float)
+    sel = mu_w >= keep * mu_w.max()
+    for rnd in range(rounds + 2):
+        A0, _ = sc.scaled(Mall, np.broadcast_to(np.where(real, theta, 0.0), (w.size, sc.npar)))
+        s0 = np.linalg.norm(A0, 2, axis=(1, 2))
+        sel = sel | (s0 >= keep * s0.max())
+        Mw = Mall[sel]
+        nw = int(sel.sum())
         for p in p_schedule:
             def fun(x, p=p):
-                th = np.broadcast_to(np.where(real, x, 0.0), (w.size, sc.npar))
+                th = np.broadcast_to(np.where(real, x, 0.0), (nw, sc.npar))
                 A, bl = sc.scaled(Mw, th)
                 lam, V = np.linalg.eigh(np.conj(np.swapaxes(A, 1, 2)) @ A)
                 ls = 0.5 * np.log(np.maximum(lam, 1e-300))
@@ -102,46 +127,117 @@ def _constant_scaling_from(G, structure, sc, real, w, theta, p_schedule, rounds)
                 H = (V * wgt[:, None, :]) @ np.conj(np.swapaxes(V, 1, 2)) @ np.conj(np.swapaxes(A, 1, 2))
                 g = sc.grad(A, H, bl).sum(0)
                 return lse / (2 * p), np.where(real, g, 0.0)
-            theta = minimize(fun, theta, jac=True, method="L-BFGS-B", options={"maxiter": 100}).x
+            theta = minimize(fun, theta, jac=True, method="BFGS", options={"maxiter": 100, "gtol": 1e-9}).x
         Tl, Tr = (np.real(X) for X in MU.scaling_matrices(np.where(real, theta, 0.0), structure))
         Gs = control.ss(G.A, G.B @ np.linalg.inv(Tr), Tl @ G.C, Tl @ G.D @ np.linalg.inv(Tr))
         g, wpk = hinf_norm(Gs)
         if not np.isfinite(wpk) or np.min(np.abs(w - wpk)) < 1e-9 * max(wpk, 1.0):
             break
-        w = np.sort(np.append(w, wpk))
+        if rnd >= rounds - 1 and s0.max() >= g * (1 - 1e-4):
+            break                                      # the grid already holds the peak (to 1e-4)
+        k = int(np.searchsorted(w, wpk))
+        w = np.insert(w, k, wpk)
+        Mall = np.insert(Mall, k, MU.freqresp(G, [wpk])[0], axis=0)
+        sel = np.insert(sel, k, True)
     return Tl, Tr, float(g)
 
 
-def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: float = 0.95) -> dict:
-    """μc of a stable closed loop: fast constant scaling, then the scaled bounded-real-lemma LMI.
+#: the LMI certifies γ = (1 + CERT_SLACK) × the fast value (a strict LMI needs a little room)
+CERT_SLACK = 2e-3
+#: Hankel singular values below this fraction of the largest are truncated before the LMI
+HSV_TOL = 1e-8
 
-    The LMI is solved for the prescaled loop G0 = T_l G T_r⁻¹ (T from :func:`constant_scaling`,
-    which keeps the LMI well conditioned) by bisection on γ in [bracket·γ0, 1.02·γ0] (extended downwards
-    while feasible); the total scaling is X^{1/2} T.  Returns ``{"muc": γ (LMI),
-    "muc_hinf_check": ‖L G L⁻¹‖∞ (ab13dd, with the LMI's scaling), "muc_fast": γ0,
-    "unscaled_hinf": ‖G‖∞, "scaling_left": L_l, "bisection_steps": k, "lmi_feasible": bool}``.
+
+def lmi_realisation(G0, hsv_tol: float = HSV_TOL):
+    """(G_b, bound): a balanced realisation of the stable G0 with the states whose Hankel singular
+    value is below ``hsv_tol``·σ_1 truncated (slycot ab09ad), and Glover's bound 2 Σ σ_discarded on
+    ‖G0 − G_b‖∞.
+
+    Why: the loops hold nearly non-minimal states — the ws quasi-integrators at −1e-5 (their
+    residues are 1e-7…1e-5, the controller's own quasi-integrator nearly cancels them) and the
+    copies of the weights inside the central controllers — and on those the bounded-real-lemma
+    LMI is degenerate: Clarabel fails on it at any γ (even 10× the norm).  The truncated states have
+    Hankel values ~1e-10 σ_1, and by the triangle inequality ‖L G0 L⁻¹‖ ≤ ‖L G_b L⁻¹‖ + ‖L‖‖L⁻¹‖·…;
+    here the LMI is posed on the prescaled G0 itself (L = X^{1/2} on top of the constant prescaling),
+    so the certificate is γ_LMI(G_b) + bound, rigorous, and the bound is ~1e-9 γ."""
+    from .reduction import balanced_truncation
+    if G0.nstates == 0:
+        return G0, 0.0
+    full = balanced_truncation(G0, G0.nstates)
+    hsv = np.asarray(full.hsv, float)
+    k = int(np.sum(hsv > hsv_tol * hsv[0])) if hsv.size and hsv[0] > 0 else 0
+    if k >= G0.nstates or k == 0:
+        return full.Kr, 2.0 * float(hsv[k:].sum())
+    red = balanced_truncation(G0, k)
+    return red.Kr, 2.0 * float(hsv[k:].sum())
+
+
+def _scaled(G, Tl, Tr):
+    Tri = np.linalg.inv(Tr)
+    return control.ss(G.A, G.B @ Tri, Tl @ G.C, Tl @ G.D @ Tri)
+
+
+def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: float = 0.95,
+        certify: bool = True) -> dict:
+    """μc of a stable closed loop: the exact norm of the best constant scaling found, LMI-certified.
+
+    1. :func:`constant_scaling` from several starts (D = I and the real part of the frequency-wise
+       optimal scaling at each of the three highest local peaks of μ(ω)); each start's value is the exact
+       norm ‖T_l G T_r⁻¹‖∞ (ab13dd), a rigorous upper bound of μc; the smallest is γ0.
+    2. Certificate: the scaled bounded-real-lemma LMI on the prescaled loop T_l G T_r⁻¹ in a balanced
+       realisation with its (nearly) non-minimal states truncated (:func:`lmi_realisation`), at
+       γ = (1 + CERT_SLACK)·γ0 − bound (then 2 %, 10 % above γ0); feasible ⇒ μc ≤ ``muc_certified`` =
+       γ + bound (Glover's bound of the truncation).  The LMI's own scaling X^{1/2} T is a further
+       candidate (its exact norm ``muc_hinf_check``); the value ``muc`` is the smallest exact norm.
+
+    Returns ``{"muc", "muc_fast" (step 1), "muc_hinf_check" (LMI scaling, exact norm), "muc_certified"
+    (LMI + truncation bound, or inf), "certified" (muc_certified ≤ (1 + CERT_SLACK)·muc (1 + 1e-9)),
+    "truncation_bound", "lmi_states", "starts" (exact norm per start), "unscaled_hinf", "scaling_left",
+    "lmi_feasible", "stable"}``.  (``rtol``, ``bracket``: kept for callers; the bisection is gone.)
     """
     if G.nstates and np.max(np.linalg.eigvals(G.A).real) >= 0:
         return {"muc": float("inf"), "muc_hinf_check": float("inf"), "unscaled_hinf": float("inf"),
+                "muc_certified": float("inf"), "certified": False,
                 "scaling_left": None, "bisection_steps": 0, "stable": False}
-    Tl, Tr, g0 = constant_scaling(G, structure)
-    Tri = np.linalg.inv(Tr)
-    G0 = control.ss(G.A, G.B @ Tri, Tl @ G.C, Tl @ G.D @ Tri)
-    for slack in (1.02, 1.1):                      # strict LMI: start a little above the fast value
-        res = _muc_lmi(G0, structure, hi=g0 * slack, lo=bracket * g0, rtol=rtol, solver=solver)
-        if res["X"] is not None:
-            break
-    if res["X"] is None:
-        L = Tl
-        check = g0
-    else:
-        Ll, Lr = _sqrt_blocks(structure, res["X"])
-        G1 = control.ss(G0.A, G0.B @ np.linalg.inv(Lr), Ll @ G0.C, Ll @ G0.D @ np.linalg.inv(Lr))
-        check = hinf_norm(G1)[0]
-        L = Ll @ Tl
-    return {"muc": res["gamma"] if res["X"] is not None else g0, "muc_hinf_check": float(check),
-            "muc_fast": g0, "unscaled_hinf": float(hinf_norm(G)[0]), "scaling_left": L.tolist(),
-            "bisection_steps": res["steps"], "lmi_feasible": res["X"] is not None, "stable": True}
+    Tl, Tr, g0, starts = constant_scaling(G, structure, return_starts=True)
+    value, L_best = g0, Tl
+    out = {"muc_fast": g0, "starts": starts, "unscaled_hinf": float(hinf_norm(G)[0]), "lmi_feasible": False,
+           "muc_certified": float("inf"), "muc_hinf_check": float("nan"), "truncation_bound": 0.0, "lmi_states": 0,
+           "bisection_steps": 0, "stable": True}
+    if certify:
+        Gb, bound = lmi_realisation(_scaled(G, Tl, Tr))
+        out.update(truncation_bound=bound, lmi_states=int(Gb.nstates))
+        steps = 0
+        for slack in (CERT_SLACK, 0.02, 0.1):
+            target = (1 + slack) * g0 - bound
+            if target <= 0:
+                break
+            X = _lmi_feasible(Gb, structure, target, solver)
+            steps += 1
+            if X is not None:
+                Ll, Lr = _sqrt_blocks(structure, X)
+                check = float(hinf_norm(_scaled(G, Ll @ Tl, Lr @ Tr))[0])
+                out.update(lmi_feasible=True, muc_certified=float(target + bound), muc_hinf_check=check)
+                if check < value:
+                    value, L_best = check, Ll @ Tl
+                break
+        out["bisection_steps"] = steps
+    out.update(muc=float(value), scaling_left=np.asarray(L_best).tolist(),
+               certified=bool(out["muc_certified"] <= (1 + CERT_SLACK) * value * (1 + 1e-9)))
+    return out
+
+
+def _lmi_feasible(G, structure, gam: float, solver: str):
+    """X (per block) of the scaled bounded-real-lemma LMI at γ, or None (see :func:`_muc_lmi`)."""
+    prob, g2, Xs = _lmi_problem(G, structure)
+    g2.value = gam ** 2
+    try:
+        prob.solve(solver=solver)
+    except Exception:                                  # cvxpy SolverError: not certified here
+        return None
+    if prob.status != "optimal":
+        return None
+    return [np.array(X.value, float) if X.ndim else float(X.value) for X in Xs]
 
 
 def _sqrt_blocks(structure, Xs):
@@ -160,8 +256,8 @@ def _sqrt_blocks(structure, Xs):
     return block_diag(*Ll), block_diag(*Lr)
 
 
-def _muc_lmi(G, structure, hi: float, lo: float, rtol: float, solver: str) -> dict:
-    """Bisection of the scaled bounded-real-lemma LMI on [lo, hi]; X of the last feasible γ."""
+def _lmi_problem(G, structure):
+    """cvxpy problem of the scaled bounded-real-lemma LMI of G (balanced A), parameter γ², variables X."""
     import cvxpy as cp
     A, B, C, D = (np.asarray(X, float) for X in (G.A, G.B, G.C, G.D))
     if A.shape[0]:
@@ -179,7 +275,13 @@ def _muc_lmi(G, structure, hi: float, lo: float, rtol: float, solver: str) -> di
     M22 = D.T @ Xl @ D - g2 * Xr
     LMI = cp.bmat([[M11, M12], [M12.T, M22]])
     cons = [0.5 * (LMI + LMI.T) << 0, Pv >> 0, Xr >> np.eye(sum(cols))]
-    prob = cp.Problem(cp.Minimize(0), cons)
+    return cp.Problem(cp.Minimize(0), cons), g2, Xs
+
+
+def _muc_lmi(G, structure, hi: float, lo: float, rtol: float, solver: str) -> dict:
+    """Bisection of the scaled bounded-real-lemma LMI on [lo, hi]; X of the last feasible γ."""
+    import cvxpy as cp
+    prob, g2, Xs = _lmi_problem(G, structure)
 
     def feasible(gam):
         g2.value = gam ** 2
