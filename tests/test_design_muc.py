@@ -61,10 +61,10 @@ def _mu_lower_rs(G, w):
 def test_muc_is_the_norm_of_its_scaling_and_not_below_mu(rs_loop, rs_result):
     """μc is checked against the constant scaling it reports and against an independent μ lower bound:
     L is a real blockdiag(L1, L2) (it commutes with Δ_I); ‖L G L⁻¹‖∞ computed without slycot
-    (compare.peak_gain: grid, scipy refinement, Hamiltonian certificate) is the reported
-    muc_hinf_check; μc is not below it and at most 1 % above (the LMI bisection's conservatism); and
-    μc ≥ μ ≥ the lower bound of a destabilising perturbation at the peak frequency (constant scalings
-    are a subset of the frequency-wise ones)."""
+    (compare.peak_gain: grid, scipy refinement, Hamiltonian certificate) is the reported μc (the value
+    is the exact norm of the best scaling found); the LMI certificate brackets it (feasible at most
+    1 % above, infeasible 0.5 % below); and μc ≥ μ ≥ the lower bound of a destabilising perturbation
+    at the peak frequency (constant scalings are a subset of the frequency-wise ones)."""
     G, st = rs_loop
     L = np.asarray(rs_result["scaling_left"], float)
     assert L.shape == (4, 4) and np.all(L[:2, 2:] == 0) and np.all(L[2:, :2] == 0)
@@ -72,13 +72,12 @@ def test_muc_is_the_norm_of_its_scaling_and_not_below_mu(rs_loop, rs_result):
     Li = np.linalg.inv(L)
     Gs = control.ss(G.A, G.B @ Li, L @ G.C, L @ G.D @ Li)
     g_ind, _ = peak_gain(Gs)
-    assert g_ind == pytest.approx(rs_result["muc_hinf_check"], rel=1e-6)
-    # μc is backed by its scaling (the LMI at γ = μc bounds ‖L G L⁻¹‖∞ by γ) and is that norm up to the
-    # bisection's conservatism (Clarabel calls some feasible γ infeasible: measured 0.38 % here)
-    assert g_ind <= rs_result["muc"] * (1 + 1e-6)
-    assert rs_result["muc"] <= g_ind * (1 + 1e-2)
-    if not rs_result["lmi_feasible"]:                                 # fallback: the fast value is the norm
-        assert rs_result["muc"] == pytest.approx(g_ind, rel=1e-6)
+    assert g_ind == pytest.approx(rs_result["muc"], rel=1e-6)
+    assert rs_result["muc"] <= rs_result["muc_fast"] * (1 + 1e-9)
+    assert rs_result["certified"]                                     # the LMI is well posed here
+    assert rs_result["lmi_lower"] <= rs_result["muc"] <= rs_result["muc_certified"] * (1 + 1e-9)
+    assert rs_result["muc_certified"] <= rs_result["muc"] * 1.01
+    assert rs_result["lmi_lower"] >= rs_result["muc"] * (1 - 5e-3) * (1 - 1e-9)
     lower, w_pk = _mu_lower_rs(G, dk.analysis_grid(G))
     assert lower <= rs_result["muc"] * (1 + 1e-9) and lower <= g_ind * (1 + 1e-9)
     ub, _ = MU.mu_upper(MU.freqresp(G, [w_pk]), st)
@@ -105,3 +104,56 @@ def test_muc_below_one_implies_stable_switching(rs_loop, rs_result):
             d1 = max((-1.0, 1.0), key=lambda s: x @ A[s] @ x)
             x = Ph[d1] @ x
         assert np.linalg.norm(x) < 1e-2, d2
+
+
+@pytest.fixture(scope="module")
+def rp_loop():
+    """(b) robust performance without Wn of K22: the loop holds the ws quasi-integrators at −1e-5 and the
+    weight copies inside the central controller (the case where the LMI used to fail)."""
+    dI1, dI2 = vertex_matrices(load_rig_params())
+    K2 = muc.as_mimo(load_design(design_path("K22")))
+    return muc.loop_for("rp_no_wn", K2, dI1, dI2, "double")
+
+
+def test_muc_certified_and_realisation_independent(rp_loop):
+    """μc is a property of the transfer function: the same loop in another state basis (a random,
+    well-conditioned similarity T: A ← T⁻¹AT) gives the same value within the 0.5 % the certificate
+    claims; both runs are certified (LMI feasible just above, infeasible 0.5 % below), the truncated
+    Hankel values are negligible, and the value is the exact norm of its own scaling (independent
+    norm: compare.peak_gain, no slycot)."""
+    G, st = rp_loop
+    assert np.min(np.abs(np.linalg.eigvals(G.A))) < 1e-4              # the quasi-integrator is there
+    r1 = muc.muc(G, st)
+    rng = np.random.default_rng(7)
+    n = G.nstates
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    T = Q @ np.diag(np.geomspace(0.3, 3.0, n)) @ Q.T
+    Ti = np.linalg.inv(T)
+    G2 = control.ss(Ti @ G.A @ T, Ti @ G.B, G.C @ T, G.D)
+    r2 = muc.muc(G2, st)
+    for r in (r1, r2):
+        assert r["certified"], r
+        assert r["truncation_bound"] < 1e-6 * r["muc"]
+        assert r["lmi_lower"] <= r["muc"] <= r["muc_certified"] * (1 + 1e-9)
+    assert r2["muc"] == pytest.approx(r1["muc"], rel=5e-3)
+    assert max(r1["lmi_lower"], r2["lmi_lower"]) <= min(r1["muc"], r2["muc"]) * (1 + 1e-9)
+    L = np.asarray(r1["scaling_left"], float)
+    Tri = np.linalg.inv(_right_scaling(L, st))
+    g_ind, _ = peak_gain(control.ss(G.A, G.B @ Tri, L @ G.C, L @ G.D @ Tri))
+    assert g_ind == pytest.approx(r1["muc"], rel=1e-5)
+
+
+def _right_scaling(Ll, structure):
+    """T_r from T_l for the structure [δ1 I2, δ2 I2, Δ_P (m×p)]: the same 2×2 blocks, the performance
+    block's scalar d on its m inputs."""
+    rows = [b[1] if b[0] == "s" else b[2] for b in structure]
+    cols = [b[1] for b in structure]
+    out = np.zeros((sum(cols), sum(cols)))
+    r0 = c0 = 0
+    for b, r, c in zip(structure, rows, cols):
+        if b[0] == "s":
+            out[c0:c0 + c, c0:c0 + c] = Ll[r0:r0 + r, r0:r0 + r]
+        else:
+            out[c0:c0 + c, c0:c0 + c] = Ll[r0, r0] * np.eye(c)
+        r0, c0 = r0 + r, c0 + c
+    return out

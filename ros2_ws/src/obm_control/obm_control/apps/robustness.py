@@ -12,9 +12,10 @@ controllers (continuous and discrete) and of S, SP, Ta, T as PNG.
 * ``--mu``: peak μ bracket [lower, upper] for robust performance with the 1b structure
   (F_l(Paug1b, K), Δ = blockdiag(δ1 I2, δ2 I2, Δ_P)) of every design found (K11…K23, K1b1…K2b3,
   K1b1red…K2b3red), and μ(ω) plots with ``--plot``;
-* ``--muc``: constant-scaling μc [4.90]–[4.94] by the scaled bounded-real-lemma LMI, each value
-  cross-checked by ab13dd with the LMI's scaling, for the twelve controllers K1j, K2j, K1bjred,
-  K2bjred: (a) robust_stability, (b) rp_no_wn, (c) rp_wn;
+* ``--muc``: constant-scaling μc [4.90]–[4.94]: the exact norm (ab13dd) of the loop with the best
+  constant scaling found (fast optimiser, two starts, and the LMI's scaling), certified by the scaled
+  bounded-real-lemma LMI (``*`` = certified: feasible above, infeasible 0.5 % below), for the twelve
+  controllers K1j, K2j, K1bjred, K2bjred: (a) robust_stability, (b) rp_no_wn, (c) rp_wn;
 * ``--sdc``: [4.95]–[4.105] max Re λ(A(x)) and Theorem 4.5's q̄2 per payload width 0…10 mm.
 """
 from __future__ import annotations
@@ -223,11 +224,11 @@ def format_text(res: dict) -> str:
         for n, r in res["mu"].items():
             lines.append(f"  {n:8s} [{r['mu_lower']:.4f}, {r['mu_upper']:.4f}] at {r['w_peak']:.3f} rad/s")
     if "muc" in res:
-        lines += ["", "Constant-scaling μc (LMI; ab13dd check of the scaled system)",
+        lines += ["", "Constant-scaling μc (exact norm of the best constant scaling; * = LMI-certified to 0.5 %)",
                   f"  {'':8s} {'(a) RS':>16s} {'(b) RP no Wn':>18s} {'(c) RP with Wn':>18s}"]
         det = res["muc"]["details"]
         for n in det["robust_stability"]:
-            cells = [f"{det[a][n]['muc']:.4g} ({det[a][n]['muc_hinf_check']:.4g})" for a in
+            cells = [f"{det[a][n]['muc']:.4g}" + ("*" if det[a][n].get("certified") else " ") for a in
                      ("robust_stability", "rp_no_wn", "rp_wn")]
             lines.append(f"  {n:8s} {cells[0]:>16s} {cells[1]:>18s} {cells[2]:>18s}")
     if "sdc" in res:

@@ -507,7 +507,7 @@ def pivot_cells(key, title, command, cells: list) -> Table | None:
 
 def muc_table(key, title, command, data: dict, book: dict | None = None) -> Table | None:
     """μc per analysis (robust_stability, rp_no_wn, rp_wn) × controller with the book value and the
-    ratio beside each; values the LMI did not certify (``details[a][n]['lmi_feasible']`` false) carry *."""
+    ratio beside each; values the LMI did not certify (``details[a][n]['certified']`` false) carry *."""
     book = _book_or_default(book)
     an = [a for a in MUC_ANALYSES if isinstance(data.get(a), dict)]
     if not an or not all(isinstance(v, (int, float)) for a in an for v in data[a].values()):
@@ -518,10 +518,11 @@ def muc_table(key, title, command, data: dict, book: dict | None = None) -> Tabl
         label, tab = MUC_ANALYSES[a]
         header += [f"{label} ({tab}) [–]", f"book ({tab}) [–]", f"ours/book ({tab}) [–]"]
     t = Table(key, title, command, header,
-              note="Constant-scaling μc [4.90]–[4.94]: LMI value (scaled bounded-real lemma), each checked by ab13dd "
-                   "with the LMI's scaling (docs/mu.md).")
-    star = ("LMI fallback: Clarabel did not certify the LMI; the value is the fast constant-scaling optimum, "
-            "the exact ab13dd norm of the loop with that scaling (rigorous for it; docs/mu.md).")
+              note="Constant-scaling μc [4.90]–[4.94]: the exact ab13dd norm of the loop with the best constant scaling "
+                   "found (a rigorous upper bound), certified by the scaled bounded-real-lemma LMI: feasible just above "
+                   "the value, infeasible 0.5 % below it (docs/mu.md).")
+    star = ("not certified: the LMI did not confirm that no constant scaling is 0.5 % better; the value is still "
+            "the exact norm of the loop with the scaling found (rigorous upper bound; docs/mu.md).")
     na_book = "no value for this controller in the monograph's table."
     used_star = False
     for n in sorted({r for a in an for r in data[a]}, key=controller_key):
@@ -533,7 +534,8 @@ def muc_table(key, title, command, data: dict, book: dict | None = None) -> Tabl
                 line += ["—", "—", "—"]
                 continue
             mark = ""
-            if (det.get(a) or {}).get(n, {}).get("lmi_feasible") is False:
+            d_an = (det.get(a) or {}).get(n, {})
+            if d_an.get("certified", d_an.get("lmi_feasible")) is False:
                 mark, used_star = "*", True
             bk = book_muc(book, a, n)
             r = ratio(v, bk)

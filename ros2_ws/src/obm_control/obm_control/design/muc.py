@@ -8,9 +8,12 @@ block.  ‖L_l G L_r⁻¹‖∞ < γ  ⟺  ∃ P ≻ 0, X = LᵀL (blockdiag(X_1
     [[Aᵀ P + P A + Cᵀ X_l C,  P B + Cᵀ X_l D],
      [Bᵀ P + Dᵀ X_l C,        Dᵀ X_l D − γ² X_r]] ≼ 0          (scaled bounded-real lemma)
 
-(normalised by X_r ≽ I).  γ is found by bisection on this LMI (cvxpy + Clarabel); the scaling of
-the last feasible LMI is then applied, and the H∞ norm of the scaled system is computed exactly
-(slycot ab13dd): that value is a rigorous bound for the scaling found, and is reported next to γ.
+(normalised by X_r ≽ I).  The value is the exact H∞ norm (slycot ab13dd) of the loop scaled by the
+best constant scaling found — by a fast BFGS on a p-norm surrogate from two starts, and by the LMI
+(cvxpy + Clarabel) — a rigorous upper bound whatever the optimiser did; the LMI is the certificate:
+feasible just above the value (an independent upper bound), infeasible 0.5 % below it (no constant
+scaling is better: the value is reproducible to 0.5 %).  The LMI is posed on a balanced realisation
+with its (nearly) non-minimal states truncated, Glover's bound added (:func:`lmi_realisation`).
 μc < 1 in analysis (a) proves robust stability against Δ_I(t) = blockdiag(δ1(t) I2, δ2 I2) with
 any time-varying |δ_i(t)| ≤ 1 (small-gain theorem with constant scalings).
 
@@ -144,6 +147,9 @@ def _constant_scaling_from(G, structure, sc, real, w, theta, p_schedule, rounds,
 
 #: the LMI certifies γ = (1 + CERT_SLACK) × the fast value (a strict LMI needs a little room)
 CERT_SLACK = 2e-3
+#: the value is "certified" when the LMI is infeasible (1 − REPRO_TOL) below it: no constant scaling
+#: does better by more than this, so two runs (or machines) agree to it whatever the optimiser did
+REPRO_TOL = 5e-3
 #: Hankel singular values below this fraction of the largest are truncated before the LMI
 HSV_TOL = 1e-8
 
@@ -181,8 +187,8 @@ def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: flo
         certify: bool = True) -> dict:
     """μc of a stable closed loop: the exact norm of the best constant scaling found, LMI-certified.
 
-    1. :func:`constant_scaling` from several starts (D = I and the real part of the frequency-wise
-       optimal scaling at each of the three highest local peaks of μ(ω)); each start's value is the exact
+    1. :func:`constant_scaling` from two starts (D = I and the real part of the frequency-wise
+       optimal scaling at the highest peak of μ(ω)); each start's value is the exact
        norm ‖T_l G T_r⁻¹‖∞ (ab13dd), a rigorous upper bound of μc; the smallest is γ0.
     2. Certificate: the scaled bounded-real-lemma LMI on the prescaled loop T_l G T_r⁻¹ in a balanced
        realisation with its (nearly) non-minimal states truncated (:func:`lmi_realisation`), at
@@ -190,8 +196,12 @@ def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: flo
        γ + bound (Glover's bound of the truncation).  The LMI's own scaling X^{1/2} T is a further
        candidate (its exact norm ``muc_hinf_check``); the value ``muc`` is the smallest exact norm.
 
-    Returns ``{"muc", "muc_fast" (step 1), "muc_hinf_check" (LMI scaling, exact norm), "muc_certified"
-    (LMI + truncation bound, or inf), "certified" (muc_certified ≤ (1 + CERT_SLACK)·muc (1 + 1e-9)),
+    3. Optimality: the LMI at (1 − REPRO_TOL)·value; infeasible ⇒ no constant scaling is 0.5 % better
+       (``lmi_lower``), ``certified`` true; feasible ⇒ its scaling's exact norm is a new value, retried
+       up to three times.
+
+    Returns ``{"muc", "muc_fast" (step 1), "muc_hinf_check" (LMI scalings, best exact norm),
+    "muc_certified" (LMI + truncation bound, or inf), "lmi_lower", "certified",
     "truncation_bound", "lmi_states", "starts" (exact norm per start), "unscaled_hinf", "scaling_left",
     "lmi_feasible", "stable"}``.  (``rtol``, ``bracket``: kept for callers; the bisection is gone.)
     """
@@ -199,31 +209,46 @@ def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: flo
         return {"muc": float("inf"), "muc_hinf_check": float("inf"), "unscaled_hinf": float("inf"),
                 "muc_certified": float("inf"), "certified": False,
                 "scaling_left": None, "bisection_steps": 0, "stable": False}
-    Tl, Tr, g0, starts = constant_scaling(G, structure, return_starts=True)
+    Tl, Tr, g0, starts = constant_scaling(G, structure, return_starts=True, n_peaks=1)
     value, L_best = g0, Tl
     out = {"muc_fast": g0, "starts": starts, "unscaled_hinf": float(hinf_norm(G)[0]), "lmi_feasible": False,
            "muc_certified": float("inf"), "muc_hinf_check": float("nan"), "truncation_bound": 0.0, "lmi_states": 0,
+           "lmi_lower": None,
            "bisection_steps": 0, "stable": True}
     if certify:
         Gb, bound = lmi_realisation(_scaled(G, Tl, Tr))
         out.update(truncation_bound=bound, lmi_states=int(Gb.nstates))
         steps = 0
+
+        def lmi_at(gam):
+            nonlocal value, L_best, steps
+            X = _lmi_feasible(Gb, structure, gam, solver)
+            steps += 1
+            if X is None:
+                return False
+            Ll, Lr = _sqrt_blocks(structure, X)
+            check = float(hinf_norm(_scaled(G, Ll @ Tl, Lr @ Tr))[0])
+            if not np.isfinite(out["muc_hinf_check"]) or check < out["muc_hinf_check"]:
+                out["muc_hinf_check"] = check
+            if check < value:
+                value, L_best = check, Ll @ Tl
+            return True
+        # upper certificate (and the LMI's own scaling as one more candidate)
         for slack in (CERT_SLACK, 0.02, 0.1):
             target = (1 + slack) * g0 - bound
-            if target <= 0:
+            if target > 0 and lmi_at(target):
+                out.update(lmi_feasible=True, muc_certified=float(target + bound))
                 break
-            X = _lmi_feasible(Gb, structure, target, solver)
-            steps += 1
-            if X is not None:
-                Ll, Lr = _sqrt_blocks(structure, X)
-                check = float(hinf_norm(_scaled(G, Ll @ Tl, Lr @ Tr))[0])
-                out.update(lmi_feasible=True, muc_certified=float(target + bound), muc_hinf_check=check)
-                if check < value:
-                    value, L_best = check, Ll @ Tl
-                break
+        # optimality: no constant scaling 0.5 % below the value (LMI infeasible there) ⇒ reproducible
+        if out["lmi_feasible"]:
+            for _ in range(3):
+                lo = (1 - REPRO_TOL) * value + bound
+                if not lmi_at(lo):
+                    out["lmi_lower"] = float(lo - bound)
+                    break
         out["bisection_steps"] = steps
     out.update(muc=float(value), scaling_left=np.asarray(L_best).tolist(),
-               certified=bool(out["muc_certified"] <= (1 + CERT_SLACK) * value * (1 + 1e-9)))
+               certified=bool(out["lmi_feasible"] and out.get("lmi_lower") is not None))
     return out
 
 
