@@ -59,7 +59,8 @@ SLOW_TESTS = ("test_msgs_bag_metadata.py::test_metadata_yaml_round_trips_any_str
               "test_law_smc.py::test_1khz_closed_loops_fine_encoders_all_nominal_scenarios",
               "test_smc_study.py::", "test_smc_stability.py::test_cli_json_and_bad_set",
               "test_cli_errors.py::", "test_bench.py::", "test_design_files.py::test_F_search",
-              "test_design_mu_files.py::", "test_campaign.py::", "test_campaign_tune.py::",
+              "test_design_mu_files.py::", "test_design_check.py::test_committed_design_is_current",
+              "test_design_muc.py::test_muc_certified_and_realisation_independent", "test_campaign.py::", "test_campaign_tune.py::",
               "test_estimation_study.py::", "test_fuzz_readers.py::", "test_control_scenario.py::test_cli")
 
 

@@ -335,7 +335,7 @@ def test_book_column_beside_every_book_cell():
             assert cells_of(t["4.3"], (f"K{c[-2]}b{j + 1}",))["book μ [–]"] == f"{v:g}"
     for n, v in BOOK["orders_table_4_4"].items():
         assert cells_of(t["4.4"], (n,))["book order [states]"] == f"{v:g}"
-    # 4.7–4.9: every family the book prints, * on the LMI fallback kept
+    # 4.7–4.9: every family the book prints, * on the values the LMI did not certify
     for a, (label, tab) in rp.MUC_ANALYSES.items():
         bk = next(v for k, v in BOOK.items() if k.startswith("mu_c_table") and k.endswith(a))
         for fam, vals in bk.items():
@@ -344,7 +344,7 @@ def test_book_column_beside_every_book_cell():
                 assert cells_of(t["4.7"], (name,))[f"book ({tab}) [–]"] == f"{v:g}", (a, name)
     assert cells_of(t["4.7"], ("K11",))["μc robust stability (4.7) [–]"].endswith("*")
     assert not cells_of(t["4.7"], ("K12",))["μc robust stability (4.7) [–]"].endswith("*")
-    assert "LMI fallback" in t["4.7"].markdown()
+    assert "not certified" in t["4.7"].markdown()
     # 5.1, 5.2: the book's Table 5.1 for the four families, PID from its Table 5.2 (double only)
     tb = BOOK["rmse_table_5_1"]
     for o in J:
@@ -420,9 +420,11 @@ def test_gamma_of_every_design_is_its_own():
             assert c["γ_opt [–]"].startswith("—") and c["book γ [–]"].startswith("—")
             if name.endswith("red"):
                 assert c["scaled ‖D F_l D⁻¹‖∞, D–K (design file) [–]"].startswith("—")
-    # the reduced design's γ is its own, not the full design's
-    red, full = designs["K1b3red"], designs["K1b3"]
-    assert abs(rp.nominal_gamma(red) - rp.nominal_gamma(full)) > 1e-3 * rp.nominal_gamma(full)
+    # the reduced design's γ is its own, not the full design's (they agree to 1e-5 now that the
+    # truncations are good, so the check is that they are two computations: not bit-equal anywhere)
+    pairs = [(designs[n + "red"], designs[n]) for n in ("K1b1", "K1b2", "K1b3", "K2b1", "K2b2", "K2b3")]
+    assert all(rp.nominal_gamma(r) != rp.nominal_gamma(f) for r, f in pairs)
+    assert max(abs(rp.nominal_gamma(r) / rp.nominal_gamma(f) - 1) for r, f in pairs) > 1e-6
     assert rp.nominal_gamma({"gamma": 1.0}) is None
 
 

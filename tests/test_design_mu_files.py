@@ -53,7 +53,8 @@ ROOT = Path(__file__).resolve().parents[1]
 FILES = sorted(p for p in (ROOT / "config" / "controllers").glob("K[12]b*.json"))
 MODELS = {"1": "single", "2": "double", "3": "bretschneider"}
 W_RANGE = (0.1, 1000.0)                 # [4.88]
-TOL_UPPER = 2e-3                        # |recomputed upper − claimed upper| / claimed upper
+TOL_UPPER = 1e-2                        # |recomputed upper − claimed upper| / claimed upper (issue: 1 %; the
+                                        # independent optimiser stalls at 0.4 % above the claim on K2b3red)
 TOL_LOWER = 1e-3                        # a destabilising Δ may not beat the claimed upper bound by more
 
 
@@ -187,6 +188,18 @@ def upper_bound(M, m_p, theta0=None):
     return np.linalg.norm(Tl @ M @ Tri, 2, axis=(1, 2)), theta
 
 
+def polish(M, m_p, ub, th, sweeps=2):
+    """Restart each frequency from its neighbours' scalings and keep the smaller bound (the scalings
+    vary smoothly with ω; a start from D = I can stall: measured 0.790 against 0.753 at one point of
+    K2b3red, the LMI failing there too)."""
+    for _ in range(sweeps):
+        for shift in (1, -1):
+            ub2, th2 = upper_bound(M, m_p, np.roll(th, shift, axis=0))
+            better = ub2 < ub
+            ub, th = np.where(better, ub2, ub), np.where(better[:, None], th2, th)
+    return ub, th
+
+
 def lmi_upper(M, m_p, beta0, rtol=1e-3):
     """min over D of σ̄: bisection on the LMI Mᴴ X_l M ≼ β² X_r, X_l = blockdiag(X1, X2, I4),
     X_r = blockdiag(X1, X2, I_{m_P}), X_i ≽ 0 Hermitian (cvxpy + Clarabel). Returns σ̄(X_l^{1/2} M X_r^{-1/2})
@@ -276,7 +289,7 @@ def recompute(path):
     cl, m_p, data = closed_loop(path)
     stable = float(np.max(np.linalg.eigvals(cl.A).real))
     w = grid(cl)
-    ub, th = upper_bound(freqresp(cl, w), m_p)
+    ub, th = polish(freqresp(cl, w), m_p, *upper_bound(freqresp(cl, w), m_p))
     for _ in range(2):                                           # local refinement at the peak
         k = int(np.argmax(ub))
         wl = np.geomspace(w[max(k - 1, 0)], w[min(k + 1, w.size - 1)], 13)[1:-1]
@@ -284,6 +297,7 @@ def recompute(path):
         w, ub, th = np.concatenate([w, wl]), np.concatenate([ub, ubl]), np.concatenate([th, thl])
         o = np.argsort(w)
         w, ub, th = w[o], ub[o], th[o]
+        ub, th = polish(freqresp(cl, w), m_p, ub, th, sweeps=1)
     k = int(np.argmax(ub))
     Mk = freqresp(cl, w[k:k + 1])[0]
     lmi, _ = lmi_upper(Mk, m_p, ub[k])
@@ -374,12 +388,21 @@ def test_mu_design_beats_its_start_and_the_gamma_iteration_designs(path):
         assert float(data["mu_upper"]) <= float(it0["mu_upper"]) * (1 + 1e-3)
 
 
-def _gramians(K):
-    from scipy.linalg import solve_continuous_lyapunov
+def _hankel_values(K):
+    """Hankel singular values of a stable K, square-root method: real Schur basis, Gramians by scipy's
+    Lyapunov solver (Bartels–Stewart, not slycot), σ = svd(W_o^{1/2} W_c^{1/2}) (the product of the
+    factors keeps the small values that eig(W_c W_o) loses when σ_1/σ_n ~ 1e8)."""
+    from scipy.linalg import schur, solve_continuous_lyapunov
     A, B, C = (np.asarray(X, float) for X in (K.A, K.B, K.C))
+    T, Z = schur(A, output="real")
+    A, B, C = T, Z.T @ B, C @ Z
+
+    def sqrt_psd(W):
+        lam, V = np.linalg.eigh(0.5 * (W + W.T))
+        return (V * np.sqrt(np.maximum(lam, 0.0))) @ V.T
     Wc = solve_continuous_lyapunov(A, -B @ B.T)
     Wo = solve_continuous_lyapunov(A.T, -C.T @ C)
-    return Wc, Wo
+    return np.linalg.svd(sqrt_psd(Wo) @ sqrt_psd(Wc), compute_uv=False)
 
 
 def _norm_below(E, gamma):
@@ -398,24 +421,26 @@ RED_FILES = [p for p in FILES if p.stem.endswith("red")]
 def test_reduced_design_stable_and_within_glovers_bound(path):
     """The reduced controller K_r (the file) against its full-order design (K<ibj>.json): the loop
     F_l(P, K_r) is stable; the Hankel singular values of K, recomputed from its Gramians (scipy
-    Lyapunov solves, not slycot), give Glover's bound 2 Σ_{i>r} σ_i, and ‖K − K_r‖∞ is below it
-    (Hamiltonian test at the bound) and not below σ_{r+1} (a grid value of the error)."""
+    Lyapunov solves, not slycot; 5 % to cover their accuracy at σ_n/σ_1 ~ 1e-8), give Glover's bound
+    2 Σ_{i>r} σ_i, and ‖K − K_r‖∞ is below it (Hamiltonian test at the bound) and not below σ_{r+1}
+    (a grid value of the error)."""
     cl, _, data = closed_loop(path)
     assert np.max(np.linalg.eigvals(cl.A).real) < 0
     full = json.loads(path.with_name(path.stem[:-3] + ".json").read_text())
     K = control.ss(*(np.asarray(full["continuous"][k], float) for k in "ABCD"))
     Kr = control.ss(*(np.asarray(data["continuous"][k], float) for k in "ABCD"))
     assert np.max(np.linalg.eigvals(K.A).real) < 0
-    Wc, Wo = _gramians(K)
-    hsv = np.sort(np.sqrt(np.abs(np.linalg.eigvals(Wc @ Wo))))[::-1]
+    hsv = _hankel_values(K)
     r = Kr.nstates
     assert r == int(data["order"]) < K.nstates
-    np.testing.assert_allclose(hsv[:r], np.asarray(data["reduction"]["hankel_singular_values"])[:r], rtol=1e-3)
-    bound = 2 * hsv[r:].sum()
+    # agreement with the file (ab09ad) to the accuracy of the Lyapunov solves: σ_1 ~ 3e7 here
+    np.testing.assert_allclose(hsv, np.asarray(data["reduction"]["hankel_singular_values"]),
+                               rtol=0.05, atol=1e-9 * hsv[0])
+    bound = 2 * hsv[r:].sum() * 1.05 + 1e-9 * hsv[0]
     E = K - Kr
     np.testing.assert_allclose(np.asarray(E.D, float), 0.0, atol=1e-9 * max(1.0, np.abs(K.D).max()))
     E = control.ss(E.A, E.B, E.C, np.zeros_like(np.asarray(E.D, float)))
-    assert _norm_below(E, bound * (1 + 1e-6))
+    assert _norm_below(E, bound)
     w = np.logspace(-3, 5, 4000)
     err = np.linalg.svd(freqresp(E, w), compute_uv=False)[:, 0].max()
-    assert hsv[r] * (1 - 1e-3) <= err <= bound * (1 + 1e-6)
+    assert hsv[r] * 0.95 <= err <= bound

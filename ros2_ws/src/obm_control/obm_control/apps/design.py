@@ -1,7 +1,7 @@
 """``obm design``: regenerate the γ-iteration H∞ controllers K11…K23 (spec §7.1–§7.5) as design files.
 
     obm design [--only K11,K22] [--out DIR] [--json] [--margin 0.1]
-    obm design --only K1b2,K2b2 [--out DIR] [--json] [--max-iter 20]
+    obm design --only K1b2,K2b2 [--out DIR] [--json] [--max-iter 20] [--max-order 3]
     obm design --search-F [--F1 20:90:1] [--F2 20:90:1] [--workers N] [--json]
 
 Writes DIR/<name>.json (default config/controllers/) with the continuous and discrete state
@@ -44,7 +44,8 @@ def parse_names(text: str | None) -> list[str]:
     return flags.parse_names(text, CONTROLLER_NAMES + MU_NAMES, CONTROLLER_NAMES)
 
 
-def generate_mu(names, out: Path, max_iter: int | None = None, Ts: float | None = None) -> tuple[list[dict], list[str]]:
+def generate_mu(names, out: Path, max_iter: int | None = None, Ts: float | None = None,
+                max_order: int | None = None) -> tuple[list[dict], list[str]]:
     """D–K design + balanced truncation of each μ-synthesis name; (summaries, failures)."""
     from obm_control.design import dk
     from obm_control.design.synthesis import DEFAULT_TS
@@ -53,7 +54,8 @@ def generate_mu(names, out: Path, max_iter: int | None = None, Ts: float | None 
     summary, failed = [], []
     for name in names:
         try:
-            d = dk.dk_iteration(name, max_iter=max_iter, Ts=Ts)
+            d = dk.dk_iteration(name, max_iter=max_iter, Ts=Ts, **({} if max_order is None else
+                                                                  {"max_order": max_order}))
             r = dk.reduce_design(d)
         except dk.DesignError as exc:
             msg = str(exc) if str(exc).startswith(name) else f"{name}: {exc}"
@@ -110,7 +112,8 @@ def search_F(F1_values, F2_values, name: str = "K22", scenario: str = "attitude_
     return res
 
 
-def run(*, only: str | None = None, out=None, margin: float | None = None, max_iter: int | None = None) -> dict:
+def run(*, only: str | None = None, out=None, margin: float | None = None, max_iter: int | None = None,
+        max_order: int | None = None) -> dict:
     """Design and write the controllers of ``only`` into ``out``: {"designs": summaries, "failed": [...]}.
     A μ design that fails is listed in ``failed`` and the others continue."""
     from obm_control.design.dk import MU_NAMES
@@ -121,10 +124,13 @@ def run(*, only: str | None = None, out=None, margin: float | None = None, max_i
         raise UsageError(f"--margin {margin:g}: must be > 0")
     if max_iter is not None and max_iter < 1:
         raise UsageError(f"--max-iter {max_iter}: must be >= 1")
+    if max_order is not None and not 0 <= max_order <= 12:
+        raise UsageError(f"--max-order {max_order}: must be between 0 and 12")
     names = parse_names(only)
     out = Path(out) if out else config_dir() / "controllers"
     summary = generate([n for n in names if n in CONTROLLER_NAMES], out, margin=margin)
-    mu_summary, failed = generate_mu([n for n in names if n in MU_NAMES], out, max_iter=max_iter)
+    mu_summary, failed = generate_mu([n for n in names if n in MU_NAMES], out, max_iter=max_iter,
+                                     max_order=max_order)
     return {"out": str(out), "designs": summary, "mu_designs": mu_summary, "failed": failed}
 
 
@@ -160,6 +166,9 @@ def parser():
     ap.add_argument("--max-iter", type=int, default=None,
                     help="maximum D-K iterations, the start included (K1b1..K2b3; default 20: they stop when "
                          "the peak mu decreases by less than 0.5 %%)")
+    ap.add_argument("--max-order", type=int, default=None,
+                    help="maximum order of each fitted D-scaling entry (K1b1..K2b3; default 3; the monograph's "
+                         "full orders 92-98 come from high-order fits, e.g. 8)")
     ap.add_argument("--search-F", action="store_true", help="rerun the direct search for F = [F1, F2] [4.62]")
     ap.add_argument("--F1", default="20:90:1", help="F1 grid LO:HI[:STEP] [1/s^2] for --search-F (default 20:90:1)")
     ap.add_argument("--F2", default="20:90:1", help="F2 grid LO:HI[:STEP] [1/s] for --search-F (default 20:90:1)")
@@ -182,7 +191,7 @@ def _main(argv) -> int:
             print(f"best F = {res['F_best']}  (||e_s||_F = {res['cost_best']:.4f} deg; "
                   f"{res['controller']} on {res['scenario']})")
         return 0
-    res = run(only=args.only, out=args.out, margin=args.margin, max_iter=args.max_iter)
+    res = run(only=args.only, out=args.out, margin=args.margin, max_iter=args.max_iter, max_order=args.max_order)
     text = format_json(res) if args.json else format_text(res)
     if text:
         print(text)

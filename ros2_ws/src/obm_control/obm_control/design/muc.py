@@ -166,15 +166,18 @@ def lmi_realisation(G0, hsv_tol: float = HSV_TOL):
     Hankel values ~1e-10 σ_1, and by the triangle inequality ‖L G0 L⁻¹‖ ≤ ‖L G_b L⁻¹‖ + ‖L‖‖L⁻¹‖·…;
     here the LMI is posed on the prescaled G0 itself (L = X^{1/2} on top of the constant prescaling),
     so the certificate is γ_LMI(G_b) + bound, rigorous, and the bound is ~1e-9 γ."""
+    import warnings
     from .reduction import balanced_truncation
     if G0.nstates == 0:
         return G0, 0.0
-    full = balanced_truncation(G0, G0.nstates)
-    hsv = np.asarray(full.hsv, float)
-    k = int(np.sum(hsv > hsv_tol * hsv[0])) if hsv.size and hsv[0] > 0 else 0
-    if k >= G0.nstates or k == 0:
-        return full.Kr, 2.0 * float(hsv[k:].sum())
-    red = balanced_truncation(G0, k)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")               # ab09ad: "nr set to the order of a minimal realisation"
+        full = balanced_truncation(G0, G0.nstates)
+        hsv = np.asarray(full.hsv, float)
+        k = int(np.sum(hsv > hsv_tol * hsv[0])) if hsv.size and hsv[0] > 0 else 0
+        if k >= G0.nstates or k == 0:
+            return full.Kr, 2.0 * float(hsv[k:].sum())
+        red = balanced_truncation(G0, k)
     return red.Kr, 2.0 * float(hsv[k:].sum())
 
 
