@@ -12,9 +12,9 @@ and the SDC report of that one design at one payload width. Keys:
 
 * ``dk_design_wall_s``: wall time of each D–K design and its reduction (dict: name → s);
 * ``dk_design_cpu_s``: CPU time of the same (dict: name → s; this process, all threads);
-* ``muc_all_wall_s``: wall time of μc (constant scalings, LMI) of every design file present, three
-  analyses each [s];
-* ``muc_all_cpu_s``: CPU time of the same [s];
+* ``muc_all_wall_s``: wall time of μc (constant scalings, LMI certificate) of every design file
+  present, three analyses each, two worker processes on a 2-core machine [s];
+* ``muc_all_cpu_s``: CPU time of the same, workers included [s];
 * ``muc_n_values``: the number of μc values computed (3 per design file; 36 with all twelve);
 * ``sdc_wall_s``: wall time of the SDC report (state-dependent coefficient stability, every payload
   width) of the same design files [s];
@@ -57,9 +57,12 @@ def bench(designs=None, quick: bool = False) -> dict:
         loaded = dict(list(loaded.items())[:1])
     analyses = muc.ANALYSES[:1] if quick else muc.ANALYSES
     models = {n: d.data.get("oscillation_model") for n, d in loaded.items()}
-    t0, c0 = time.perf_counter(), time.process_time()
+    def cpu_all():                                     # this process and its finished workers
+        t = os.times()
+        return t.user + t.system + t.children_user + t.children_system
+    t0, c0 = time.perf_counter(), cpu_all()
     muc.muc_all({n: (muc.as_mimo(d), models[n]) for n, d in loaded.items()}, dI1, dI2, analyses=analyses)
-    muc_wall, muc_cpu = time.perf_counter() - t0, time.process_time() - c0
+    muc_wall, muc_cpu = time.perf_counter() - t0, cpu_all() - c0
     t0 = time.perf_counter()
     Ks = {}
     for n, d in loaded.items():

@@ -91,7 +91,8 @@ def constant_scaling(G, structure, w=None, p_schedule=(8, 64), rounds: int = 2, 
         elif i != sc.last_full:
             k += 1
     w = analysis_grid(G) if w is None else np.asarray(w, float)
-    ub, th_w = MU.mu_upper(MU.freqresp(G, w), structure, p_schedule=(8, 64))
+    # the frequency-wise scaling only seeds a start and picks the optimiser's grid: p = 8 is enough
+    ub, th_w = MU.mu_upper(MU.freqresp(G, w), structure, p_schedule=(8,), maxiter=40)
     starts = [np.zeros(sc.npar)] + [np.where(real, th_w[k], 0.0) for k in _local_peaks(ub, n_peaks)]
     best, values = None, []
     for theta in starts:
@@ -150,22 +151,25 @@ CERT_SLACK = 2e-3
 #: the value is "certified" when the LMI is infeasible (1 − REPRO_TOL) below it: no constant scaling
 #: does better by more than this, so two runs (or machines) agree to it whatever the optimiser did
 REPRO_TOL = 5e-3
+#: the LMI's realisation may be truncated by up to this fraction of the value (Glover's bound)
+TRUNC_BUDGET = 2e-4
 #: Hankel singular values below this fraction of the largest are truncated before the LMI
 HSV_TOL = 1e-8
 
 
-def lmi_realisation(G0, hsv_tol: float = HSV_TOL):
-    """(G_b, bound): a balanced realisation of the stable G0 with the states whose Hankel singular
-    value is below ``hsv_tol``·σ_1 truncated (slycot ab09ad), and Glover's bound 2 Σ σ_discarded on
-    ‖G0 − G_b‖∞.
+def lmi_realisation(G0, budget: float = 0.0):
+    """(G_b, bound): a balanced realisation of the stable G0 truncated to the smallest order whose
+    Glover bound 2 Σ σ_discarded on ‖G0 − G_b‖∞ is ≤ ``budget`` (slycot ab09ad; at least the states
+    with σ > HSV_TOL·σ_1 are dropped: those are numerically non-minimal), and that bound.
 
     Why: the loops hold nearly non-minimal states — the ws quasi-integrators at −1e-5 (their
-    residues are 1e-7…1e-5, the controller's own quasi-integrator nearly cancels them) and the
-    copies of the weights inside the central controllers — and on those the bounded-real-lemma
-    LMI is degenerate: Clarabel fails on it at any γ (even 10× the norm).  The truncated states have
-    Hankel values ~1e-10 σ_1, and by the triangle inequality ‖L G0 L⁻¹‖ ≤ ‖L G_b L⁻¹‖ + ‖L‖‖L⁻¹‖·…;
-    here the LMI is posed on the prescaled G0 itself (L = X^{1/2} on top of the constant prescaling),
-    so the certificate is γ_LMI(G_b) + bound, rigorous, and the bound is ~1e-9 γ."""
+    residues are 1e-7…1e-5: the controller's own quasi-integrator nearly cancels them) and the
+    copies of the weights inside the central controllers — and on those the bounded-real-lemma LMI
+    is degenerate: Clarabel failed on it at any γ (even 10× the norm; 25 of 36 values uncertified
+    before).  By the triangle inequality ‖L G0 L⁻¹‖∞ ≤ ‖L G_b L⁻¹‖∞ + ‖L‖ ‖L⁻¹‖ ‖G0 − G_b‖∞, and
+    with L = X^{1/2} from the LMI (X_r ≽ I, so ‖L⁻¹‖ ≤ 1) the certificate for the full loop is
+    γ + ‖L‖·bound (``muc_certified``); :func:`muc` also reports the exact norm of the full loop with
+    that L.  Fewer states also make the LMI cheaper (the SDP grows like n⁶)."""
     import warnings
     from .reduction import balanced_truncation
     if G0.nstates == 0:
@@ -174,11 +178,15 @@ def lmi_realisation(G0, hsv_tol: float = HSV_TOL):
         warnings.simplefilter("ignore")               # ab09ad: "nr set to the order of a minimal realisation"
         full = balanced_truncation(G0, G0.nstates)
         hsv = np.asarray(full.hsv, float)
-        k = int(np.sum(hsv > hsv_tol * hsv[0])) if hsv.size and hsv[0] > 0 else 0
+        if not hsv.size or hsv[0] <= 0:
+            return full.Kr, 0.0
+        tail = 2.0 * np.concatenate([np.cumsum(hsv[::-1])[::-1], [0.0]])   # tail[k] = 2 Σ_{i≥k} σ_i
+        k = int(np.argmax(tail <= max(budget, 0.0)))                      # smallest order within budget
+        k = min(k, int(np.sum(hsv > HSV_TOL * hsv[0])))
         if k >= G0.nstates or k == 0:
-            return full.Kr, 2.0 * float(hsv[k:].sum())
+            return full.Kr, float(tail[min(k, hsv.size)]) if k else float(tail[0])
         red = balanced_truncation(G0, k)
-    return red.Kr, 2.0 * float(hsv[k:].sum())
+    return red.Kr, float(tail[k])
 
 
 def _scaled(G, Tl, Tr):
@@ -219,7 +227,7 @@ def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: flo
            "lmi_lower": None,
            "bisection_steps": 0, "stable": True}
     if certify:
-        Gb, bound = lmi_realisation(_scaled(G, Tl, Tr))
+        Gb, bound = lmi_realisation(_scaled(G, Tl, Tr), budget=TRUNC_BUDGET * g0)
         out.update(truncation_bound=bound, lmi_states=int(Gb.nstates))
         steps = 0
 
@@ -230,6 +238,7 @@ def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: flo
             if X is None:
                 return False
             Ll, Lr = _sqrt_blocks(structure, X)
+            out["_last_Lnorm"] = float(np.linalg.norm(Ll, 2))
             check = float(hinf_norm(_scaled(G, Ll @ Tl, Lr @ Tr))[0])
             if not np.isfinite(out["muc_hinf_check"]) or check < out["muc_hinf_check"]:
                 out["muc_hinf_check"] = check
@@ -240,18 +249,22 @@ def muc(G, structure, rtol: float = 2e-3, solver: str = "CLARABEL", bracket: flo
         for slack in (CERT_SLACK, 0.02, 0.1):
             target = (1 + slack) * g0 - bound
             if target > 0 and lmi_at(target):
-                out.update(lmi_feasible=True, muc_certified=float(target + bound))
+                # ‖L G0 L⁻¹‖ ≤ γ + ‖L‖ ‖L⁻¹‖ bound, ‖L⁻¹‖ ≤ 1 (X_r ≽ I): rigorous for the full loop
+                out.update(lmi_feasible=True, muc_certified=float(target + out["_last_Lnorm"] * bound))
                 break
         # optimality: no constant scaling 0.5 % below the value (LMI infeasible there) ⇒ reproducible
         if out["lmi_feasible"]:
-            for _ in range(3):
-                lo = (1 - REPRO_TOL) * value + bound
-                if not lmi_at(lo):
-                    out["lmi_lower"] = float(lo - bound)
+            gam = value
+            for _ in range(4):                         # feasible below: go down (new value or not)
+                gam = (1 - REPRO_TOL) * min(gam, value)
+                if not lmi_at(gam + bound):
+                    out["lmi_lower"] = float(gam)
                     break
         out["bisection_steps"] = steps
+    out.pop("_last_Lnorm", None)
     out.update(muc=float(value), scaling_left=np.asarray(L_best).tolist(),
-               certified=bool(out["lmi_feasible"] and out.get("lmi_lower") is not None))
+               certified=bool(out["lmi_feasible"] and out.get("lmi_lower") is not None
+                              and out["lmi_lower"] >= (1 - REPRO_TOL) * value * (1 - 1e-9)))
     return out
 
 
@@ -259,8 +272,11 @@ def _lmi_feasible(G, structure, gam: float, solver: str):
     """X (per block) of the scaled bounded-real-lemma LMI at γ, or None (see :func:`_muc_lmi`)."""
     prob, g2, Xs = _lmi_problem(G, structure)
     g2.value = gam ** 2
+    import warnings
     try:
-        prob.solve(solver=solver)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")            # "solution may be inaccurate": rejected below
+            prob.solve(solver=solver)
     except Exception:                                  # cvxpy SolverError: not certified here
         return None
     if prob.status != "optimal":
@@ -342,14 +358,34 @@ def _muc_lmi(G, structure, hi: float, lo: float, rtol: float, solver: str) -> di
     return {"gamma": float(hi), "X": best, "steps": steps}
 
 
-def muc_all(controllers: dict, dI1, dI2, analyses=ANALYSES, F=plants.F_DEFAULT, rtol: float = 2e-3) -> dict:
-    """{analysis: {name: result}} for ``controllers`` = {name: (K2 (2×2 continuous), model)}."""
+def _muc_task(args):
+    name, a, K2m, model, dI1, dI2, F, rtol = args
+    G, st = loop_for(a, control.ss(*K2m), dI1, dI2, model, F)
+    return name, a, muc(G, st, rtol=rtol)
+
+
+def muc_all(controllers: dict, dI1, dI2, analyses=ANALYSES, F=plants.F_DEFAULT, rtol: float = 2e-3,
+            workers: int | None = None) -> dict:
+    """{analysis: {name: result}} for ``controllers`` = {name: (K2 (2×2 continuous), model)}.
+
+    ``workers``: processes (default: one per core, at most 2 — the values are independent; each is
+    deterministic, so the result does not depend on the number of workers)."""
+    import os
+    tasks = [(name, a, tuple(np.asarray(X, float) for X in (K2.A, K2.B, K2.C, K2.D)), model, dI1, dI2, F, rtol)
+             for name, (K2, model) in controllers.items() for a in analyses]    # matrices: StateSpace won't pickle
+    workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = {a: {} for a in analyses}
-    for name, (K2, model) in controllers.items():
-        for a in analyses:
-            G, st = loop_for(a, K2, dI1, dI2, model, F)
-            out[a][name] = muc(G, st, rtol=rtol)
-    return out
+    if workers <= 1 or len(tasks) <= 1:
+        results = list(map(_muc_task, tasks))
+    else:
+        import concurrent.futures as cf
+        from ..forking import fork_context, worker_init
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=fork_context(), initializer=worker_init) as pool:
+            results = list(pool.map(_muc_task, tasks))
+    for name, a, r in results:
+        out[a][name] = r
+    # analysis-major order, controllers in the given order (as before)
+    return {a: {n: out[a][n] for n in controllers} for a in analyses}
 
 
 def as_mimo(design) -> control.StateSpace:
