@@ -27,10 +27,10 @@ controller and, as one more frequency to look at, the claimed peak frequency:
   perturbation of size 1/ρ. Computed at the peak of the upper bound and at the file's peak frequency.
 
 Measured on the committed files (this machine): recomputed and claimed upper bounds agree within
-1e-7 relative, and the lower bound meets the upper bound at the peak (μ is the D-scaling bound
-there); K1b2red's bound keeps rising below the [4.88] range (0.57596 at 1e-3 rad/s against the
-claimed 0.57580 at 0.1 rad/s, +0.03 %), which the claim, made on that range, does not cover. About
-1.5–2.5 s CPU per file.
+0.4 % (K2b3red: the independent optimiser, even restarted from its neighbours' scalings, stays at
+0.7615 against the claimed 0.7586 near 40 rad/s; the project's optimiser and its lower bound give
+[0.7488, 0.7532] there), mostly within 1e-6; the lower bound meets the upper bound at the peak.
+About 5 s CPU per file.
 
 The checks are on the file's claim (``mu_upper``, ``mu_lower``) whatever file is committed, so the
 test keeps working when better designs replace these ones.
