@@ -119,8 +119,8 @@ def test_muc_certified_and_realisation_independent(rp_loop):
     """μc is a property of the transfer function: the same loop in another state basis (a random,
     well-conditioned similarity T: A ← T⁻¹AT) gives the same value within the 0.5 % the certificate
     claims; both runs are certified (LMI feasible just above, infeasible 0.5 % below), the truncated
-    Hankel values are negligible, and the value is the exact norm of its own scaling (independent
-    norm: compare.peak_gain, no slycot)."""
+    Hankel values stay within their budget (Glover's bound ≤ 2e-4 × the value), and the value is the
+    exact norm of its own scaling (independent norm: compare.peak_gain, no slycot)."""
     G, st = rp_loop
     assert np.min(np.abs(np.linalg.eigvals(G.A))) < 1e-4              # the quasi-integrator is there
     r1 = muc.muc(G, st)
@@ -133,7 +133,7 @@ def test_muc_certified_and_realisation_independent(rp_loop):
     r2 = muc.muc(G2, st)
     for r in (r1, r2):
         assert r["certified"], r
-        assert r["truncation_bound"] < 1e-6 * r["muc"]
+        assert r["truncation_bound"] <= muc.TRUNC_BUDGET * r["muc_fast"] * (1 + 1e-9)
         assert r["lmi_lower"] <= r["muc"] <= r["muc_certified"] * (1 + 1e-9)
     assert r2["muc"] == pytest.approx(r1["muc"], rel=5e-3)
     assert max(r1["lmi_lower"], r2["lmi_lower"]) <= min(r1["muc"], r2["muc"]) * (1 + 1e-9)

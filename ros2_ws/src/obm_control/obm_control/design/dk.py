@@ -480,8 +480,8 @@ def _select_for_reduction(name, P, structure, iterates, best, reduced_order, pro
     scores = {best[0]: red_mu(best)}
     if scores[best[0]] > 1.01 * best[2]:
         for itr in sorted(iterates, key=lambda x: x[2]):
-            if itr[0] in scores or itr[2] > 1.05 * best[2]:
-                continue
+            if itr[0] in scores or itr[2] > 1.05 * best[2] or itr[2] > iterates[0][2]:
+                continue                              # never worse than the start (iteration 0)
             scores[itr[0]] = red_mu(itr)
     by_it = {itr[0]: itr for itr in iterates}
     pick = min(scores, key=lambda k: (max(by_it[k][2], scores[k]), by_it[k][2]))
@@ -521,8 +521,8 @@ def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3
     reduced_order : int, optional
         Order of the reduced design (default :data:`REDUCED_ORDER`); 0 = do not look at it.  If the
         balanced truncation of the best iterate is > 1 % worse than it, the iterates within 5 % of
-        the best are compared by max(μ full, μ reduced) and the best of those is kept (the flown
-        controllers are the reduced ones).
+        the best (and not above the start's μ) are compared by max(μ full, μ reduced) and the best of
+        those is kept (the flown controllers are the reduced ones).
     progress : file or None
         Where the per-iteration progress line goes.
     """
