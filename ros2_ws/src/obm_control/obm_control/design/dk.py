@@ -41,6 +41,7 @@ from scipy.optimize import least_squares
 from . import mu as MU
 from . import plants, weights as W
 from .inertia import vertex_matrices
+from .blas import one_thread
 from .lft import lft_lower_ss
 from .synthesis import DEFAULT_TS, MODELS, discretise, hinf_norm, remove_fast_modes, sort_roots, ss_balance
 from obm_msgs_py.errors import RunFailed
@@ -492,6 +493,7 @@ def _select_for_reduction(name, P, structure, iterates, best, reduced_order, pro
                          "kept_iteration": int(pick), "best_full_iteration": int(best[0])}
 
 
+@one_thread
 def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3, fit_tol_db: float = 0.5,
                  margin: float = 0.05, Ts: float = DEFAULT_TS, F=plants.F_DEFAULT, params=None,
                  progress=sys.stderr, rtol: float = DEFAULT_RTOL, start: str = "auto",
@@ -625,6 +627,7 @@ def dk_iteration(name: str, max_iter: int = DEFAULT_MAX_ITER, max_order: int = 3
 # Reduction and design files
 # --------------------------------------------------------------------------------------------
 
+@one_thread
 def reduce_design(d: MuDesign, order: int | None = None, params=None) -> MuDesign:
     """Balanced truncation of a D–K design to ``order`` (default :data:`REDUCED_ORDER`).
 

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.linalg import matrix_balance
 
 from . import plants
+from .blas import one_thread
 from .lft import lft_lower_ss
 from .synthesis import hinf_norm
 
@@ -358,6 +359,7 @@ def _muc_lmi(G, structure, hi: float, lo: float, rtol: float, solver: str) -> di
     return {"gamma": float(hi), "X": best, "steps": steps}
 
 
+@one_thread
 def _muc_task(args):
     name, a, K2m, model, dI1, dI2, F, rtol = args
     G, st = loop_for(a, control.ss(*K2m), dI1, dI2, model, F)
