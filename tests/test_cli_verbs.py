@@ -24,6 +24,7 @@ BAD = {
     "tune": (["F", "--F1", "90:20"], "--F1 90:20: need LO <= HI and STEP > 0"),
     "sensitivity": (["--controller", "K99"], "--controller K99: unknown; allowed: "),
     "calibrate": (["--n", "4"], "--n 4: must be >= 8"),
+    "identify": (["/no/such/bag.mcap"], "bag /no/such/bag.mcap does not exist"),
     "campaign": (["robust", "--workers", "0"], "--workers 0: must be >= 1"),
     "campaign plots": (["results"], "the following arguments are required: --out"),
     "report": (["--ensemble", "4"], "--ensemble 4: a report's intervals need N >= 16"),

@@ -208,3 +208,44 @@ def run_metrics(run: dict) -> dict:
         commands_foreign_recorded=run.get("commands_foreign_recorded"),
         mode=run["run"].get("mode"), layout=run["run"].get("layout"), executor=run["run"].get("executor"))
     return m
+
+
+def write_headless_bag(path, scenario, log, *, run_record: dict | None = None) -> Path:
+    """Write a headless run (:func:`obm_control.runner.simulate`'s ``log``) as a bag that
+    :func:`read_run` reads like a recorded graph run: the scenario record, the rig file, and per
+    sample /obm/ground_truth, /obm/joint_states (encoders), /obm/gyro, /obm/reference,
+    /obm/controller_state and /obm/joint_command (the saturated command), stamped k·Ts.
+
+    For analyses of synthetic data (``obm identify`` on a headless lab run); a graph run's bag
+    (``obm rig``) is the real thing.
+    """
+    from obm_msgs_py.bag import BagWriter
+    from obm_plant.paths import config_dir
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Ts_ns = convert.s_to_ns(scenario.Ts)
+    used = (topics.GROUND_TRUTH, topics.JOINT_STATES, topics.GYRO, topics.REFERENCE, topics.CONTROLLER_STATE,
+            topics.JOINT_COMMAND)
+    with BagWriter(path) as w:
+        w.add_metadata(SCENARIO_RECORD, scenario_metadata(scenario))
+        w.add_metadata(RUN_RECORD, {"mode": "headless", **(run_record or {})})
+        w.add_attachment(RIG_ATTACHMENT, (config_dir() / "rig.yaml").read_bytes(), "application/yaml")
+        for name in used:
+            w.add_topic(name, topics.TOPICS[name].type)
+        for k in range(len(log["t"])):
+            t = k * Ts_ns
+            q, dq, enc, tau = log["q"][k], log["dq"][k], log["enc"][k], log["tau"][k]
+            msgs = (
+                (topics.GROUND_TRUTH, convert.make_ground_truth(t, q, dq, log["qb"][k], log["dqb"][k], log["ddqb"][k],
+                                                                tau)),
+                (topics.JOINT_STATES, convert.make_joint_states(t, enc[0], enc[1], enc[2])),
+                (topics.GYRO, convert.make_gyro(t, float(log["gyro"][k]))),
+                (topics.REFERENCE, convert.make_reference(t, log["r"][k], goals={"g1": float(log["goal"][k][0]),
+                                                                                  "g2": float(log["goal"][k][1])})),
+                (topics.CONTROLLER_STATE, convert.make_controller_state(t, log["qb_ctrl"][k], log["dqb_ctrl"][k],
+                                                                        log["tau_raw"][k])),
+                (topics.JOINT_COMMAND, convert.make_command(t, tau)),
+            )
+            for name, msg in msgs:
+                w.write(name, convert.serialize(msg), t)
+    return path

@@ -53,7 +53,7 @@ class ControllerStep:
         self.problem = scenario.problem
         self.tau_max = np.asarray(tau_max, dtype=float)
         self._limits = tuple(self.tau_max.tolist())
-        self.reference = Reference(scenario.problem, params)
+        self.reference = Reference(scenario.problem, params, getattr(scenario, "reference", None) or None)
         self.law = law if law is not None else make_law(scenario.controller["name"], scenario, params)
         self.enc_diff = BackwardDifference(3, self.Ts)      # velocities [q̇b, q̇1, q̇2] of the encoder readings
         self.tau_prev = np.zeros(2)

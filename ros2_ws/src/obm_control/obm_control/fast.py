@@ -328,6 +328,11 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None, requi
     """
     nominal = nominal or load_rig_params()
     run = _prepare(scenario, nominal, law)
+    if getattr(scenario, "reference", None):         # the kernel has the problems' steps only
+        if require:
+            raise EngineError("engine 'compiled' does not cover a scenario 'reference:' block (multisine); "
+                              "allowed: engine 'auto' or 'python'")
+        return None
     if compiled_law(run.ctrl.law) is None:
         if require:
             raise EngineError(f"engine 'compiled' does not cover the law {run.ctrl.law.name!r} "

@@ -4,6 +4,9 @@ Every step passes through the first-order low-pass filter 1/(T s + 1), T = 0.8 s
 form (a sum of filtered steps), so the filtered reference and its derivatives are exact at any time.
 Joint references are formed from the controller's measurements (encoder or estimated base angle,
 encoder q1), as on the rig.
+
+A scenario's ``reference: {kind: multisine}`` block (identification, issue 20 item 4) replaces the
+steps of an attitude problem by :class:`Multisine` goals.
 """
 from __future__ import annotations
 
@@ -51,6 +54,39 @@ def _reachable(p: RigParams, x: float, y: float, qb: float) -> tuple[float, floa
     return bx + k * dx, by + k * dy
 
 
+class Multisine:
+    """Excitation goals g_j(t) = o_j (1 − e^{−t/T}) + w(t) Σ_i a_j sin(ω_i t + φ_ij), w(t) = 1 − e^{−t/R}
+    (the schema's ``reference: {kind: multisine}``), with their derivatives in closed form.
+
+    ω_i = 2π f_i, f_i log-spaced over [f_min_hz, f_max_hz] (n_tones); φ_ij uniform from ``seed``.
+    """
+
+    def __init__(self, spec: dict):
+        n = int(spec.get("n_tones", 8))
+        f0, f1 = float(spec.get("f_min_hz", 0.2)), float(spec.get("f_max_hz", 5.0))
+        f = np.array([f0]) if n == 1 else f0 * (f1 / f0) ** (np.arange(n) / (n - 1))
+        self.omega = 2.0 * math.pi * f
+        self.phase = np.random.default_rng(int(spec.get("seed", 0))).uniform(0.0, 2.0 * math.pi, (2, n))
+        self.offset = np.radians(np.asarray(spec.get("offset_deg", (30.0, 60.0)), dtype=float))
+        self.amp = np.radians(np.asarray(spec.get("amplitude_deg", (1.0, 1.0)), dtype=float))
+        self.ramp = float(spec.get("ramp_s", 1.0))
+
+    def goal(self, t: float):
+        e, er = math.exp(-t / T_FILTER), math.exp(-t / self.ramp)
+        w, dw, ddw = 1.0 - er, er / self.ramp, -er / (self.ramp * self.ramp)
+        out = ([], [], [])
+        for j in range(2):
+            arg = self.omega * t + self.phase[j]
+            s = self.amp[j] * float(np.sum(np.sin(arg)))
+            ds = self.amp[j] * float(np.sum(self.omega * np.cos(arg)))
+            dds = -self.amp[j] * float(np.sum(self.omega ** 2 * np.sin(arg)))
+            o = self.offset[j]
+            out[0].append(o * (1.0 - e) + w * s)
+            out[1].append(o * e / T_FILTER + dw * s + w * ds)
+            out[2].append(-o * e / T_FILTER ** 2 + ddw * s + 2.0 * dw * ds + w * dds)
+        return tuple(out[0]), tuple(out[1]), tuple(out[2])
+
+
 class Reference:
     """Reference generator of one problem (§6).
 
@@ -58,16 +94,23 @@ class Reference:
     or payload position) and ``joint(t, qb, dqb, q1, dq1)`` the joint references r, ṙ, r̈ the laws track.
     """
 
-    def __init__(self, problem: str, params: RigParams):
+    def __init__(self, problem: str, params: RigParams, spec: dict | None = None):
         if problem not in STEPS:
             raise ValueError(f"problem {problem!r} is unknown; allowed: {', '.join(STEPS)}")
         self.problem = problem
         self.params = params
         self.channels = STEPS[problem]
         self.final = np.array([ch[1][-1][1] for ch in self.channels])
+        self.multisine = Multisine(spec) if spec and spec.get("kind") == "multisine" else None
+        if self.multisine is not None:
+            if problem == "position_global":
+                raise ValueError("a multisine reference applies to the attitude problems only")
+            self.final = self.multisine.offset.copy()
 
     def goal(self, t: float):
         """Filtered goal and its two derivatives, each a 2-tuple."""
+        if self.multisine is not None:
+            return self.multisine.goal(t)
         (ini1, st1), (ini2, st2) = self.channels
         a, da, dda = filtered_steps(t, ini1, st1)
         b, db, ddb = filtered_steps(t, ini2, st2)

@@ -53,6 +53,7 @@ class Scenario:
     torque_limit_scale: float = 1.0
     rmse_window: tuple | None = None   # [t0, t1] s of the steady-state RMSE (None: the metric's default)
     rig: dict = field(default_factory=dict)   # the rig block as given ({} : profile ideal), obm_plant.lab
+    reference: dict = field(default_factory=dict)   # {} : the problem's steps; else a multisine (schema)
     description: str = ""
     source: str = ""            # YAML text the scenario was read from (recorded into bags)
 
@@ -102,7 +103,8 @@ class Scenario:
                 "torque_limit_scale": self.torque_limit_scale,
                 **({"perturbation": dict(self.perturbation)} if self.perturbation else {}),
                 **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {}),
-                **({"rig": dict(self.rig)} if self.rig else {})}
+                **({"rig": dict(self.rig)} if self.rig else {}),
+                **({"reference": dict(self.reference)} if self.reference else {})}
 
 
 def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
@@ -126,6 +128,7 @@ def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
         torque_limit_scale=f.torque_limit_scale,
         rmse_window=tuple(f.rmse_window) if f.rmse_window is not None else None,
         rig=f.rig.model_dump(exclude_none=True) if "rig" in f.model_fields_set else {},
+        reference=f.reference.model_dump() if f.reference is not None else {},
         description=f.description,
         source=source,
     )

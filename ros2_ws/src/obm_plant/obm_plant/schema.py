@@ -318,6 +318,30 @@ class RigBlock(StrictModel):
             raise ValueError("'effects' and 'file' apply to profile 'lab' only; allowed with 'ideal': profile")
         return self
 
+# ----------------------------------------------------------------------------- reference (identification)
+class MultisineReference(StrictModel):
+    """``reference: {kind: multisine}`` (issue 20, item 4; :mod:`obm_control.references`): joint goals
+    o_j (1 − e^{−t/T}) + w(t) Σ_i a_j sin(2π f_i t + φ_ij), n_tones log-spaced tones in
+    [f_min_hz, f_max_hz], random phases from ``seed``, faded in by w(t) = 1 − e^{−t/ramp_s}.
+    Attitude problems only (the goal is then the joint angles (attitude_local) or the global ones)."""
+
+    kind: Literal["multisine"]
+    offset_deg: Pair = [30.0, 60.0]
+    amplitude_deg: Annotated[list[Annotated[float, Field(ge=0.0, le=45.0)]], Field(min_length=2, max_length=2)] \
+        = [1.0, 1.0]
+    f_min_hz: Annotated[float, Field(gt=0.0, le=500.0)] = 0.2
+    f_max_hz: Annotated[float, Field(gt=0.0, le=500.0)] = 5.0
+    n_tones: Annotated[int, Field(ge=1, le=64)] = 8
+    seed: Seed = 0
+    ramp_s: Annotated[float, Field(gt=0.0, le=1e3)] = 1.0
+
+    @model_validator(mode="after")
+    def _band(self):
+        if self.f_max_hz < self.f_min_hz:
+            raise ValueError(f"f_max_hz = {self.f_max_hz:g} must be >= f_min_hz = {self.f_min_hz:g}")
+        return self
+
+
 # ----------------------------------------------------------------------------- the file
 class ScenarioFile(StrictModel):
     """A scenario file. Add top-level keys here (see the module docstring)."""
@@ -338,6 +362,7 @@ class ScenarioFile(StrictModel):
     torque_limit_scale: Annotated[float, Field(gt=0.0, le=1e3)] = 1.0
     rmse_window: Pair | None = None            # [t0, t1] s of the steady-state RMSE, 0 ≤ t0 < t1
     rig: RigBlock = RigBlock()                 # rig profile: ideal (default) | lab (issue 20)
+    reference: MultisineReference | None = None   # default: the problem's filtered steps (§6)
 
     @model_validator(mode="before")
     @classmethod
@@ -362,6 +387,11 @@ class ScenarioFile(StrictModel):
 
     @model_validator(mode="after")
     def _periods(self):
+        if self.reference is not None and self.problem == "position_global":
+            raise ValueError("'reference: {kind: multisine}' applies to attitude_local and attitude_global only")
+        if self.reference is not None and self.reference.f_max_hz >= 0.5 / self.Ts:
+            raise ValueError(f"reference.f_max_hz = {self.reference.f_max_hz:g} must be below the Nyquist "
+                             f"frequency 1/(2 Ts) = {0.5 / self.Ts:g} Hz")
         if self.Ts > self.duration:
             raise ValueError(f"'Ts' = {self.Ts:g} s must not exceed 'duration' = {self.duration:g} s")
         return self

@@ -60,6 +60,8 @@ VERBS: tuple[Verb, ...] = (
     Verb(("calibrate",), "calibrate the lab rig profile against the monograph's experiment (K22, PID)",
          A + "calibrate", examples=("obm calibrate --budget 480 --out runs/calibration.json",
                                     "obm calibrate --n 8 --budget 60 --json")),
+    Verb(("identify",), "identify the lab rig's friction, delay, motor lag and compliance from a bag",
+         A + "identify", examples=("obm identify runs/identify.mcap", "obm identify runs/identify.mcap --order both --json")),
     Verb(("campaign",), "batch campaign of scenario runs into a Parquet table", A + "campaign",
          examples=("obm campaign robust --workers 2", "obm campaign smc --list", "obm campaign robust --resume --json")),
     Verb(("campaign", "plots"), "figures and worst/mean RMSE of a campaign table", A + "campaign_plots",

@@ -1,0 +1,377 @@
+"""Identification of the lab rig's hardware effects from a bag (issue 20 item 4, docs/lab.md).
+
+What a user does on the real rig before trusting a model: record an excitation
+(``config/scenarios/identify.yaml``: multisine joint references, base at rest) and estimate the
+effects of :mod:`obm_plant.lab` from what the rig records: the joint encoders, the base encoder and
+the commanded torques (the controller's τ, saturated at the limits the controller knows). Ground
+truth and the plant's internal states in the bag are never read.
+
+**Model** (grey box): the rigid arm [2.1] with the rig file's Table 3.1 parameters and the
+scenario's payload (known), plus, per control interval [t_k, t_{k+1}) in n_sub sub-steps of
+h = Ts/n_sub:
+
+* delay: the amplifier gets τ_{k−1} for the first d·n_sub sub-steps, then τ_k; a fractional
+  sub-step blends the two (a continuous relaxation of the lab plant's sub-step grid, exact at
+  d·n_sub integer), so d is a smooth parameter;
+* amplifier: κ_j τ through the current-loop lag T_j (exact over h, its mean applied);
+* LuGre friction with Coulomb F_c,j, breakaway F_s,j, Stribeck velocity v_s (both joints), the total
+  viscous D_j replacing D_j of [2.1]; the bristle stiffness and damping are fixed at the rig file's
+  datasheet values (presliding ~1e-4 rad, 30× below one encoder count: not observable);
+* optionally link-2 compliance: motor J_m θ̈_m = τ_m − F − k(θ_m − q2) − c(θ̇_m − q̇2), the encoder
+  on the link.
+
+**Estimator**: output error by multiple shooting. The record (after ``skip_s``) is cut into windows
+of ``window`` samples; each window is simulated open loop from its own initial state (q, q̇ and,
+with compliance, θ_m − q2 and θ̇_m − q̇2: nuisance parameters) driven by the recorded commands,
+and its encoder readings are predicted. ``scipy.optimize.least_squares`` (trust region, the sparse
+block structure of the Jacobian given) minimises Σ (y − ŷ)²/res². The covariance of the estimate
+is s² (JᵀJ)⁻¹ (s² = RSS/(n − p), nuisance included, so the block of the physical parameters is the
+Schur complement), with 95 % intervals ±1.96 σ. Quantisation residuals are not Gaussian and not
+exactly white: the intervals are a local, first-order statement.
+
+**Identifiability**: the singular values of the column-scaled Jacobian, the correlation matrix, and
+per parameter: at a bound of its box, a relative 95 % half-width above 50 %, or |ρ| > 0.95 with
+another parameter (the pair is then named: only a combination is determined).
+
+**Model order**: the same data are fitted with and without compliance; BIC = n ln(RSS/n) + p ln n
+(nuisance counted) picks the order, and a pooled Ljung–Box test of the residuals of each fit
+(within-window autocorrelation, lags 1..m) says whether the residuals are white.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numba as nb
+import numpy as np
+
+from obm_msgs_py.errors import UserError
+from obm_plant.dynamics import k_forward
+from obm_plant.effects.friction import k_lugre_update
+from obm_plant.effects.motor import k_current_loop
+
+#: the physical parameters: name, unit, lower, upper, initial guess (datasheet-class, not the truth)
+PARAMS = (
+    ("coulomb_1", "N m", 0.0, 0.02, 2.0e-3),
+    ("coulomb_2", "N m", 0.0, 0.005, 0.4e-3),
+    ("breakaway_1", "N m", 0.0, 0.03, 3.0e-3),
+    ("breakaway_2", "N m", 0.0, 0.0075, 0.6e-3),
+    ("stribeck_velocity", "rad/s", 1e-3, 1.0, 0.1),
+    ("viscous_1", "N m s/rad", 0.0, 0.01, None),       # None: the rig file's D_j (Table 3.1)
+    ("viscous_2", "N m s/rad", 0.0, 0.002, None),
+    ("delay", "Ts", 0.0, 1.0, 0.5),
+    ("lag_1", "s", 0.0, 0.01, 1.0 / (2 * math.pi * 500.0)),
+    ("lag_2", "s", 0.0, 0.01, 1.0 / (2 * math.pi * 500.0)),
+    ("torque_constant_ratio_1", "", 0.5, 1.5, 1.0),
+    ("torque_constant_ratio_2", "", 0.5, 1.5, 1.0),
+    ("stiffness", "N m/rad", 0.05, 20.0, 1.0),
+    ("damping", "N m s/rad", 0.0, 0.01, 1e-4),
+    ("motor_inertia", "kg m^2", 1e-7, 1e-3, 1e-5),
+)
+NAMES = tuple(p[0] for p in PARAMS)
+N_RIGID = 12                  # parameters of the model without compliance (the first 12)
+BRISTLES = ((30.0, 6.0), (0.08, 0.015))    # σ0, σ1 per joint: the rig file's datasheet values (fixed)
+
+
+class IdentificationError(UserError, ValueError):
+    """A bag that cannot be identified (the message says why)."""
+
+
+@nb.njit(cache=True)
+def k_simulate(p, th, comp, nuis, starts, L, U, qb, nsub, Ts, s0, s1, out):
+    """Encoder predictions ``out[w, 0..L, :]`` of every window (module docstring).
+
+    ``p`` the packed rigid parameters (D replaced by θ's viscous terms here), ``th`` the 15
+    physical parameters (:data:`PARAMS`), ``comp`` compliance on, ``nuis[w]`` the window's initial
+    (q1, q2, q̇1, q̇2, θ_m − q2, θ̇_m − q̇2), ``starts[w]`` its first sample (≥ 1), ``U`` the
+    commands (N, 2), ``qb`` the base angle (at rest), ``s0``/``s1`` the bristle parameters.
+    """
+    pp = p.copy()
+    pp[8], pp[9] = th[5], th[6]
+    h = Ts / nsub
+    hh = 0.5 * h
+    ndf = th[7] * nsub
+    fc1, fc2, fs1, fs2, vs = th[0], th[1], th[2], th[3], th[4]
+    T1m, T2m, kt1, kt2 = th[8], th[9], th[10], th[11]
+    ck, cc, cj = th[12], th[13], th[14]
+    for w in range(starts.shape[0]):
+        k0 = starts[w]
+        q1, q2, v1, v2 = nuis[w, 0], nuis[w, 1], nuis[w, 2], nuis[w, 3]
+        th2, om = q2 + nuis[w, 4], v2 + nuis[w, 5]
+        m1, m2 = kt1 * U[k0 - 1, 0], kt2 * U[k0 - 1, 1]
+        w2 = om if comp else v2
+        g1 = fc1 + (fs1 - fc1) * math.exp(-(v1 / vs) ** 2)
+        g2 = fc2 + (fs2 - fc2) * math.exp(-(w2 / vs) ** 2)
+        z1 = math.copysign(g1 / s0[0], v1) if v1 != 0.0 else 0.0
+        z2 = math.copysign(g2 / s0[1], w2) if w2 != 0.0 else 0.0
+        out[w, 0, 0], out[w, 0, 1] = q1, q2
+        for j in range(L):
+            k = k0 + j
+            for i in range(nsub):
+                a = min(max(ndf - i, 0.0), 1.0)
+                c1 = a * U[k - 1, 0] + (1.0 - a) * U[k, 0]
+                c2 = a * U[k - 1, 1] + (1.0 - a) * U[k, 1]
+                m1, a1 = k_current_loop(m1, kt1 * c1, h, T1m)
+                m2, a2 = k_current_loop(m2, kt2 * c2, h, T2m)
+                z1, F1 = k_lugre_update(z1, v1, h, fc1, fs1, vs, s0[0], s1[0], 0.0)
+                z2, F2 = k_lugre_update(z2, om if comp else v2, h, fc2, fs2, vs, s0[1], s1[1], 0.0)
+                T1, T2 = a1 - F1, a2 - F2
+                if comp:
+                    ts = ck * (th2 - q2) + cc * (om - v2)
+                    k1a1, k1a2 = k_forward(pp, q1, q2, v1, v2, qb, 0.0, 0.0, T1, ts)
+                    k1w = (T2 - ts) / cj
+                    q1b, q2b, v1b, v2b, thb, omb = (q1 + hh * v1, q2 + hh * v2, v1 + hh * k1a1, v2 + hh * k1a2,
+                                                    th2 + hh * om, om + hh * k1w)
+                    ts = ck * (thb - q2b) + cc * (omb - v2b)
+                    k2a1, k2a2 = k_forward(pp, q1b, q2b, v1b, v2b, qb, 0.0, 0.0, T1, ts)
+                    k2w = (T2 - ts) / cj
+                    q1c, q2c, v1c, v2c, thc, omc = (q1 + hh * v1b, q2 + hh * v2b, v1 + hh * k2a1, v2 + hh * k2a2,
+                                                    th2 + hh * omb, om + hh * k2w)
+                    ts = ck * (thc - q2c) + cc * (omc - v2c)
+                    k3a1, k3a2 = k_forward(pp, q1c, q2c, v1c, v2c, qb, 0.0, 0.0, T1, ts)
+                    k3w = (T2 - ts) / cj
+                    q1d, q2d, v1d, v2d, thd, omd = (q1 + h * v1c, q2 + h * v2c, v1 + h * k3a1, v2 + h * k3a2,
+                                                    th2 + h * omc, om + h * k3w)
+                    ts = ck * (thd - q2d) + cc * (omd - v2d)
+                    k4a1, k4a2 = k_forward(pp, q1d, q2d, v1d, v2d, qb, 0.0, 0.0, T1, ts)
+                    k4w = (T2 - ts) / cj
+                    s = h / 6.0
+                    q1 += s * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
+                    q2 += s * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
+                    th2 += s * (om + 2.0 * omb + 2.0 * omc + omd)
+                    v1 += s * (k1a1 + 2.0 * k2a1 + 2.0 * k3a1 + k4a1)
+                    v2 += s * (k1a2 + 2.0 * k2a2 + 2.0 * k3a2 + k4a2)
+                    om += s * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
+                else:
+                    k1a1, k1a2 = k_forward(pp, q1, q2, v1, v2, qb, 0.0, 0.0, T1, T2)
+                    q1b, q2b, v1b, v2b = q1 + hh * v1, q2 + hh * v2, v1 + hh * k1a1, v2 + hh * k1a2
+                    k2a1, k2a2 = k_forward(pp, q1b, q2b, v1b, v2b, qb, 0.0, 0.0, T1, T2)
+                    q1c, q2c, v1c, v2c = q1 + hh * v1b, q2 + hh * v2b, v1 + hh * k2a1, v2 + hh * k2a2
+                    k3a1, k3a2 = k_forward(pp, q1c, q2c, v1c, v2c, qb, 0.0, 0.0, T1, T2)
+                    q1d, q2d, v1d, v2d = q1 + h * v1c, q2 + h * v2c, v1 + h * k3a1, v2 + h * k3a2
+                    k4a1, k4a2 = k_forward(pp, q1d, q2d, v1d, v2d, qb, 0.0, 0.0, T1, T2)
+                    s = h / 6.0
+                    q1 += s * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
+                    q2 += s * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
+                    v1 += s * (k1a1 + 2.0 * k2a1 + 2.0 * k3a1 + k4a1)
+                    v2 += s * (k1a2 + 2.0 * k2a2 + 2.0 * k3a2 + k4a2)
+            out[w, j + 1, 0], out[w, j + 1, 1] = q1, q2
+            if not (math.isfinite(q1) and math.isfinite(q2)):
+                for jj in range(j + 1, L + 1):
+                    out[w, jj, 0], out[w, jj, 1] = 1e3, 1e3
+                break
+
+
+def record_from_run(run: dict) -> dict:
+    """What a real rig records, from :func:`obm_control.baglog.read_run`'s result: encoder readings
+    (N, 3) [qb, q1, q2], the commanded torques (N, 2) (the controller's τ saturated at the limits it
+    knows), Ts, the rigid parameters the user knows (rig file, payload), the encoder resolution."""
+    from obm_plant.params import with_payload
+    sc, log = run["scenario"], run["log"]
+    nominal = run["nominal"]
+    lim = np.asarray(nominal.tau_max, dtype=float) * float(sc.torque_limit_scale)
+    cmd = np.clip(np.asarray(log["tau_raw"], dtype=float), -lim, lim)
+    return {"enc": np.asarray(log["enc"], dtype=float), "cmd": cmd, "Ts": float(sc.Ts),
+            "params": with_payload(nominal, sc.payload_width_mm), "res": float(sc.encoder_res),
+            "tau_limit": lim, "scenario": sc.name}
+
+
+def _initial_theta(params) -> np.ndarray:
+    th = np.array([p[4] if p[4] is not None else 0.0 for p in PARAMS])
+    th[5], th[6] = params.D1, params.D2
+    return th
+
+
+def _windows(enc, Ts, skip_s, window):
+    n = enc.shape[0]
+    k0 = max(1, int(round(skip_s / Ts)))
+    starts = np.arange(k0, n - window, window, dtype=np.int64)
+    if starts.size < 2:
+        raise IdentificationError(f"the record has {n} samples: too short for windows of {window} samples "
+                                  f"after {skip_s:g} s")
+    return starts
+
+
+def _fit(rec, *, compliance, window, skip_s, nsub, theta0=None, free=None, max_nfev=60):
+    """One least-squares fit; returns the estimate, covariance, residuals and diagnostics."""
+    from scipy.optimize import least_squares
+    from scipy.sparse import lil_matrix
+    enc, U, Ts, res = rec["enc"], rec["cmd"], rec["Ts"], rec["res"]
+    p = rec["params"].packed()
+    qb = float(np.median(enc[:, 0]))
+    starts = _windows(enc, Ts, skip_s, window)
+    W, L = starts.size, window
+    Y = np.stack([enc[s:s + L + 1, 1:3] for s in starts])            # (W, L+1, 2)
+    th0 = _initial_theta(rec["params"]) if theta0 is None else np.array(theta0, dtype=float)
+    npar = len(PARAMS) if compliance else N_RIGID
+    free = list(range(npar)) if free is None else [i for i in free if i < npar]
+    lo = np.array([PARAMS[i][2] for i in free])
+    hi = np.array([PARAMS[i][3] for i in free])
+    scale = np.array([max(abs(th0[i]), 1e-3 * (PARAMS[i][3] - PARAMS[i][2])) for i in free])
+    nn = 6 if compliance else 4
+    # nuisance: initial state of each window from the encoders (central difference for the rates)
+    nu0 = np.zeros((W, nn))
+    for w, s in enumerate(starts):
+        nu0[w, 0:2] = enc[s, 1:3]
+        nu0[w, 2:4] = (enc[s + 1, 1:3] - enc[s - 1, 1:3]) / (2 * Ts)
+    nscale = np.array([res, res, 0.1, 0.1, 1e-3, 0.1][:nn])
+    s0 = np.array(BRISTLES[0], dtype=float)
+    s1 = np.array(BRISTLES[1], dtype=float)
+    out = np.zeros((W, L + 1, 2))
+    nf = len(free)
+
+    def unpack(x):
+        th = th0.copy()
+        th[free] = x[:nf] * scale
+        nu = np.zeros((W, 6))
+        nu[:, :nn] = x[nf:].reshape(W, nn) * nscale
+        return th, nu
+
+    def resid(x):
+        th, nu = unpack(x)
+        k_simulate(p, th, compliance, nu, starts, L, U, qb, nsub, Ts, s0, s1, out)
+        return ((out - Y) / res).ravel()
+
+    m = W * (L + 1) * 2
+    sp = lil_matrix((m, nf + W * nn), dtype=int)
+    sp[:, :nf] = 1
+    rows_per = (L + 1) * 2
+    for w in range(W):
+        sp[w * rows_per:(w + 1) * rows_per, nf + w * nn:nf + (w + 1) * nn] = 1
+    x0 = np.concatenate([np.clip(th0[free], lo, hi) / scale, (nu0 / nscale).ravel()])
+    blo = np.concatenate([lo / scale, np.full(W * nn, -np.inf)])
+    bhi = np.concatenate([hi / scale, np.full(W * nn, np.inf)])
+    sol = least_squares(resid, x0, bounds=(blo, bhi), jac_sparsity=sp, x_scale="jac", method="trf",
+                        max_nfev=max_nfev, xtol=1e-8, ftol=1e-9)
+    r = resid(sol.x)
+    J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
+    n, ptot = r.size, sol.x.size
+    rss = float(r @ r)
+    s2 = rss / max(n - ptot, 1)
+    JtJ = J.T @ J
+    cov = s2 * np.linalg.pinv(JtJ, rcond=1e-13)
+    cg = cov[:nf, :nf] * np.outer(scale, scale)
+    th, _ = unpack(sol.x)
+    # singular values of the column-normalised Jacobian of the physical parameters (nuisance projected out)
+    Jg, Jn = J[:, :nf], J[:, nf:]
+    Q, _ = np.linalg.qr(Jn)
+    Jp = Jg - Q @ (Q.T @ Jg)
+    colnorm = np.linalg.norm(Jp, axis=0)
+    sv = np.linalg.svd(Jp / np.where(colnorm > 0, colnorm, 1.0), compute_uv=False)
+    return {"theta": th, "free": free, "cov": cg, "residuals": r.reshape(W, L + 1, 2), "rss": rss, "n": n,
+            "n_params": ptot, "n_physical": nf, "nfev": int(sol.nfev), "status": int(sol.status),
+            "at_bound": [bool(abs(sol.x[i] * scale[i] - lo[i]) <= 1e-6 * (hi[i] - lo[i]) or
+                              abs(sol.x[i] * scale[i] - hi[i]) <= 1e-6 * (hi[i] - lo[i])) for i in range(nf)],
+            "singular_values": sv.tolist(), "windows": int(W)}
+
+
+def ljung_box(resid: np.ndarray, lags: int = 10) -> dict:
+    """Pooled Ljung–Box test of the residuals (W, L+1, 2): within-window autocorrelation per output,
+    Q = n(n+2) Σ_k ρ_k²/(n − k) with n the samples per output; p-value from χ²(lags)."""
+    from scipy.stats import chi2
+    out = {}
+    for j in range(resid.shape[2]):
+        e = resid[:, :, j] - resid[:, :, j].mean(axis=1, keepdims=True)
+        den = float(np.sum(e * e))
+        n = e.size
+        rho = np.array([float(np.sum(e[:, k:] * e[:, :-k])) / den for k in range(1, lags + 1)])
+        Q = n * (n + 2) * float(np.sum(rho ** 2 / (n - np.arange(1, lags + 1))))
+        out[f"q{j + 1}"] = {"Q": Q, "p_value": float(chi2.sf(Q, lags)), "rho_1": float(rho[0]),
+                            "white_at_5pct": bool(chi2.sf(Q, lags) > 0.05)}
+    return out
+
+
+def _summary(fit: dict, rel_ci_max: float, corr_max: float) -> dict:
+    th, free, cov = fit["theta"], fit["free"], fit["cov"]
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    d = np.where(sd > 0, sd, 1.0)
+    corr = cov / np.outer(d, d)
+    est = {}
+    for a, i in enumerate(free):
+        name = NAMES[i]
+        v, half = float(th[i]), 1.96 * float(sd[a])
+        reasons = []
+        if fit["at_bound"][a]:
+            reasons.append("at a bound of its box")
+        if abs(v) > 0 and half / abs(v) > rel_ci_max:
+            reasons.append(f"95 % half-width {100 * half / abs(v):.0f} % of the estimate")
+        partners = [NAMES[free[b]] for b in range(len(free)) if b != a and abs(corr[a, b]) > corr_max]
+        if partners:
+            reasons.append("|correlation| > %.2f with %s (only a combination is determined)"
+                           % (corr_max, ", ".join(partners)))
+        est[name] = {"value": v, "unit": PARAMS[i][1], "ci95": [v - half, v + half], "sd": float(sd[a]),
+                     "identifiable": not reasons, "why_not": "; ".join(reasons)}
+        if name.startswith("lag_"):
+            est[name]["bandwidth_hz"] = 1.0 / (2 * math.pi * v) if v > 0 else math.inf
+    n, rss, k = fit["n"], fit["rss"], fit["n_params"]
+    return {"estimates": est, "correlation": {"names": [NAMES[i] for i in free],
+                                              "matrix": np.round(corr, 4).tolist()},
+            "rss": rss, "n_residuals": n, "n_params": k, "n_physical": fit["n_physical"],
+            "windows": fit["windows"], "nfev": fit["nfev"], "rms_residual_counts": math.sqrt(rss / n),
+            "bic": n * math.log(rss / n) + k * math.log(n), "aic": n * math.log(rss / n) + 2 * k,
+            "singular_values": fit["singular_values"],
+            "condition_number": float(fit["singular_values"][0] / max(fit["singular_values"][-1], 1e-300)),
+            "whiteness": ljung_box(fit["residuals"])}
+
+
+def identify_record(rec: dict, *, window: int = 50, skip_s: float = 2.0, nsub: int = 10,
+                    orders=("rigid", "compliant"), rel_ci_max: float = 0.5, corr_max: float = 0.95,
+                    max_nfev: int = 60) -> dict:
+    """Identification of a record (:func:`record_from_run`): one fit per model order, the BIC choice."""
+    enc = rec["enc"]
+    if np.ptp(enc[:, 0]) > 0.0:
+        raise IdentificationError("the base moved during the record (its encoder changed): identification needs "
+                                  "the base at rest (scenario oscillation: none, as config/scenarios/identify.yaml)")
+    t0 = time.perf_counter()
+    fits = {}
+    theta0 = _initial_theta(rec["params"])
+    for order in orders:
+        if order not in ("rigid", "compliant"):
+            raise IdentificationError(f"model order {order!r} is unknown; allowed: rigid, compliant")
+        fit = _fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub, theta0=theta0,
+                   max_nfev=max_nfev)
+        fits[order] = _summary(fit, rel_ci_max, corr_max)
+    chosen = min(fits, key=lambda o: fits[o]["bic"])
+    out = {"models": fits, "chosen_model": chosen, "wall_s": time.perf_counter() - t0,
+           "method": "output error, multiple shooting (windows of %d samples), scipy least_squares; "
+                     "95 %% intervals from s^2 (J^T J)^-1; BIC over model orders" % window,
+           "fixed": {"bristle_stiffness_Nm_rad": list(BRISTLES[0]), "bristle_damping_Nms_rad": list(BRISTLES[1]),
+                     "rigid_body": "Table 3.1 (the bag's rig file) with the scenario's payload"}}
+    if len(fits) == 2:
+        out["delta_bic_rigid_minus_compliant"] = fits["rigid"]["bic"] - fits["compliant"]["bic"]
+    best = fits[chosen]["estimates"]
+    out["identifiable"] = sorted(k for k, v in best.items() if v["identifiable"])
+    out["not_identifiable"] = {k: v["why_not"] for k, v in best.items() if not v["identifiable"]}
+    return out
+
+
+def run(*, bag, window: int = 50, skip_s: float = 2.0, orders=("rigid", "compliant"), max_nfev: int = 60) -> dict:
+    """Identify the lab effects from a bag (module docstring).
+
+    Parameters
+    ----------
+    bag : path
+        An MCAP bag of an excitation run (``obm rig config/scenarios/identify.yaml`` or a headless run
+        written by :func:`obm_control.baglog.write_headless_bag`).
+    window : int
+        Samples per multiple-shooting window.
+    skip_s : float
+        Seconds at the start left out (the reference's fade-in).
+    orders : sequence of {"rigid", "compliant"}
+        Model orders fitted (BIC chooses).
+    max_nfev : int
+        Function-evaluation budget of each fit.
+
+    Returns
+    -------
+    dict
+        ``models`` (per order: ``estimates`` with value, ci95, identifiable, why_not; correlation,
+        singular values, BIC, whiteness), ``chosen_model``, ``identifiable``, ``not_identifiable``.
+    """
+    from .baglog import read_run
+    runrec = read_run(bag)
+    rec = record_from_run(runrec)
+    out = identify_record(rec, window=window, skip_s=skip_s, orders=tuple(orders), max_nfev=max_nfev)
+    out["bag"] = str(bag)
+    out["scenario"] = rec["scenario"]
+    return out
