@@ -71,6 +71,9 @@ PARAMS = (
 NAMES = tuple(p[0] for p in PARAMS)
 N_RIGID = 12                  # parameters of the model without compliance (the first 12)
 BRISTLES = ((30.0, 6.0), (0.08, 0.015))    # σ0, σ1 per joint: the rig file's datasheet values (fixed)
+MODE_STARTS_HZ = (15.0, 25.0, 40.0)         # motor-side frequencies sqrt(k/J_m)/2π of the compliant fit's starts
+J_M_START = 2e-5                            # kg m², the starts' motor inertia
+START_NFEV = 8
 
 
 class IdentificationError(UserError, ValueError):
@@ -314,7 +317,7 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float) -> dict:
             "whiteness": ljung_box(fit["residuals"])}
 
 
-def identify_record(rec: dict, *, window: int = 50, skip_s: float = 2.0, nsub: int = 10,
+def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: int = 10,
                     orders=("rigid", "compliant"), rel_ci_max: float = 0.5, corr_max: float = 0.95,
                     max_nfev: int = 60) -> dict:
     """Identification of a record (:func:`record_from_run`): one fit per model order, the BIC choice."""
@@ -325,12 +328,30 @@ def identify_record(rec: dict, *, window: int = 50, skip_s: float = 2.0, nsub: i
     t0 = time.perf_counter()
     fits = {}
     theta0 = _initial_theta(rec["params"])
+    starts_tried = {}
     for order in orders:
         if order not in ("rigid", "compliant"):
             raise IdentificationError(f"model order {order!r} is unknown; allowed: rigid, compliant")
-        fit = _fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub, theta0=theta0,
+        th_start = theta0
+        if order == "compliant":
+            # the two-mass mode makes the cost multimodal in (k, J_m): short fits from a few motor-side
+            # frequencies sqrt(k/J_m)/2π, the best one continued
+            best = None
+            for f in MODE_STARTS_HZ:
+                th = theta0.copy()
+                th[14] = J_M_START
+                th[12] = J_M_START * (2 * math.pi * f) ** 2
+                short = _fit(rec, compliance=True, window=window, skip_s=skip_s, nsub=nsub, theta0=th,
+                             max_nfev=START_NFEV)
+                starts_tried[f"{f:g} Hz"] = math.sqrt(short["rss"] / short["n"])
+                if best is None or short["rss"] < best["rss"]:
+                    best = short
+            th_start = best["theta"]
+        fit = _fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub, theta0=th_start,
                    max_nfev=max_nfev)
         fits[order] = _summary(fit, rel_ci_max, corr_max)
+        if order == "compliant":
+            fits[order]["mode_starts_rms_counts"] = starts_tried
     chosen = min(fits, key=lambda o: fits[o]["bic"])
     out = {"models": fits, "chosen_model": chosen, "wall_s": time.perf_counter() - t0,
            "method": "output error, multiple shooting (windows of %d samples), scipy least_squares; "
@@ -345,7 +366,7 @@ def identify_record(rec: dict, *, window: int = 50, skip_s: float = 2.0, nsub: i
     return out
 
 
-def run(*, bag, window: int = 50, skip_s: float = 2.0, orders=("rigid", "compliant"), max_nfev: int = 60) -> dict:
+def run(*, bag, window: int = 20, skip_s: float = 2.0, orders=("rigid", "compliant"), max_nfev: int = 60) -> dict:
     """Identify the lab effects from a bag (module docstring).
 
     Parameters

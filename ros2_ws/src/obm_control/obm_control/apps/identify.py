@@ -21,7 +21,7 @@ PROG = "obm identify"
 ORDERS = {"rigid": ("rigid",), "compliant": ("compliant",), "both": ("rigid", "compliant")}
 
 
-def run(*, bag, window: int = 50, skip_s: float = 2.0, order: str = "both", max_nfev: int = 60) -> dict:
+def run(*, bag, window: int = 20, skip_s: float = 2.0, order: str = "both", max_nfev: int = 60) -> dict:
     """The identification result (:func:`obm_control.identify.run`) of ``bag``."""
     from obm_control.baglog import BagError
     from obm_control.identify import run as identify
@@ -52,7 +52,7 @@ def format_text(r: dict) -> str:
 def parser():
     ap = flags.parser_for(PROG, __doc__)
     ap.add_argument("bag", help="MCAP bag of an excitation run (config/scenarios/identify.yaml)")
-    ap.add_argument("--window", type=int, default=50, metavar="N", help="samples per shooting window, >= 5 (default 50)")
+    ap.add_argument("--window", type=int, default=20, metavar="N", help="samples per shooting window, >= 5 (default 20)")
     ap.add_argument("--skip", type=float, default=2.0, metavar="S", help="seconds left out at the start (default 2)")
     ap.add_argument("--order", choices=tuple(ORDERS), default="both",
                     help="model order(s) fitted: rigid, compliant (link-2 compliance) or both (BIC chooses)")
