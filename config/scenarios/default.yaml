@@ -63,6 +63,15 @@ integrator:
 torque_limit_scale: 1.0   # multiplies the motor torque limits of Table 3.2, > 0
 #~ rmse_window: [40.0, 160.0]  # s, optional extra metric rmse_window {t0, t1, samples, rmse, base_rmse_deg} over
 #~                             # t0 <= t <= t1 clipped to the run, 0 <= t0 < t1 (default none; rmse stays the last 4 s)
+#~ reference:              # identification excitation (docs/lab.md); absent: the problem's filtered steps (§6)
+#~   kind: multisine        # joint goals o (1 - e^(-t/0.8 s)) + (1 - e^(-t/ramp_s)) sum_i a sin(2 pi f_i t + phi_i)
+#~   offset_deg: [30.0, 60.0]   # o, [joint 1, joint 2] (attitude problems only)
+#~   amplitude_deg: [1.0, 1.0]  # a per tone, 0..45
+#~   f_min_hz: 0.2          # lowest tone, > 0
+#~   f_max_hz: 5.0          # highest tone, >= f_min_hz, below 1/(2 Ts)
+#~   n_tones: 8             # log-spaced tones, 1..64
+#~   seed: 0                # random phases phi, 0..2^32-1
+#~   ramp_s: 1.0            # s, fade-in of the tones, > 0
 #~ rig:                    # rig profile (issue 20, docs/lab.md); absent: today's ideal rig
 #~   profile: ideal        # ideal | lab (the hardware effects of the rig file; --rig-profile on obm simulate)
 #~   file: rigs/lab.yaml   # lab only: the rig file (absolute, under config/, or a name under config/rigs/)

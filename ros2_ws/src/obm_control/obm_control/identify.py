@@ -29,9 +29,15 @@ is s² (JᵀJ)⁻¹ (s² = RSS/(n − p), nuisance included, so the block of the
 Schur complement), with 95 % intervals ±1.96 σ. Quantisation residuals are not Gaussian and not
 exactly white: the intervals are a local, first-order statement.
 
+**Intervals**: the Jacobian's σ is a local statement that assumes white residuals; quantised
+encoders and an imperfect fit make it optimistic, and the cost can have several minima of equal
+depth. So the record is also fitted in two halves (windows 1..W/2 and W/2+1..W, started from the
+full estimate): σ = max(σ_J, |θ_A − θ_B|/2) (two-half jackknife), 95 % interval ±1.96 σ.
+
 **Identifiability**: the singular values of the column-scaled Jacobian, the correlation matrix, and
-per parameter: at a bound of its box, a relative 95 % half-width above 50 %, or |ρ| > 0.95 with
-another parameter (the pair is then named: only a combination is determined).
+per parameter: at a bound of its box, a relative 95 % half-width above ``rel_ci_max`` (10 %: a
+parameter is called identifiable when the record pins it to ±10 %), or |ρ| > 0.95 with another
+parameter (the pair is then named: only a combination is determined).
 
 **Model order**: the same data are fitted with and without compliance; BIC = n ln(RSS/n) + p ln n
 (nuisance counted) picks the order, and a pooled Ljung–Box test of the residuals of each fit
@@ -185,24 +191,27 @@ def _initial_theta(params) -> np.ndarray:
     return th
 
 
-def _windows(enc, Ts, skip_s, window):
+def _windows(enc, Ts, skip_s, window, part=None):
     n = enc.shape[0]
     k0 = max(1, int(round(skip_s / Ts)))
     starts = np.arange(k0, n - window, window, dtype=np.int64)
-    if starts.size < 2:
+    if starts.size < 4:
         raise IdentificationError(f"the record has {n} samples: too short for windows of {window} samples "
-                                  f"after {skip_s:g} s")
+                                  f"after {skip_s:g} s (at least 4 windows)")
+    if part is not None:                 # the first or the second half of the windows (split-half check)
+        half = starts.size // 2
+        starts = starts[:half] if part == 0 else starts[half:]
     return starts
 
 
-def _fit(rec, *, compliance, window, skip_s, nsub, theta0=None, free=None, max_nfev=60):
+def _fit(rec, *, compliance, window, skip_s, nsub, theta0=None, free=None, max_nfev=60, part=None):
     """One least-squares fit; returns the estimate, covariance, residuals and diagnostics."""
     from scipy.optimize import least_squares
     from scipy.sparse import lil_matrix
     enc, U, Ts, res = rec["enc"], rec["cmd"], rec["Ts"], rec["res"]
     p = rec["params"].packed()
     qb = float(np.median(enc[:, 0]))
-    starts = _windows(enc, Ts, skip_s, window)
+    starts = _windows(enc, Ts, skip_s, window, part)
     W, L = starts.size, window
     Y = np.stack([enc[s:s + L + 1, 1:3] for s in starts])            # (W, L+1, 2)
     th0 = _initial_theta(rec["params"]) if theta0 is None else np.array(theta0, dtype=float)
@@ -284,11 +293,16 @@ def ljung_box(resid: np.ndarray, lags: int = 10) -> dict:
     return out
 
 
-def _summary(fit: dict, rel_ci_max: float, corr_max: float) -> dict:
+def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict:
     th, free, cov = fit["theta"], fit["free"], fit["cov"]
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    d = np.where(sd > 0, sd, 1.0)
+    sd_j = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    d = np.where(sd_j > 0, sd_j, 1.0)
     corr = cov / np.outer(d, d)
+    if halves is not None:     # two-half jackknife: var(θ_A − θ_B) = 4 var(θ) for halves of the data
+        split = np.abs(halves[0]["theta"][free] - halves[1]["theta"][free]) / 2.0
+    else:
+        split = np.zeros(len(free))
+    sd = np.maximum(sd_j, split)
     est = {}
     for a, i in enumerate(free):
         name = NAMES[i]
@@ -302,8 +316,15 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float) -> dict:
         if partners:
             reasons.append("|correlation| > %.2f with %s (only a combination is determined)"
                            % (corr_max, ", ".join(partners)))
+        if split[a] > sd_j[a]:
+            reasons_note = "interval from the split-half spread (the Jacobian's is %.2g)" % (1.96 * sd_j[a])
+        else:
+            reasons_note = "interval from the Jacobian"
         est[name] = {"value": v, "unit": PARAMS[i][1], "ci95": [v - half, v + half], "sd": float(sd[a]),
-                     "identifiable": not reasons, "why_not": "; ".join(reasons)}
+                     "sd_jacobian": float(sd_j[a]), "identifiable": not reasons, "why_not": "; ".join(reasons),
+                     "interval": reasons_note}
+        if halves is not None:
+            est[name]["halves"] = [float(halves[0]["theta"][i]), float(halves[1]["theta"][i])]
         if name.startswith("lag_"):
             est[name]["bandwidth_hz"] = 1.0 / (2 * math.pi * v) if v > 0 else math.inf
     n, rss, k = fit["n"], fit["rss"], fit["n_params"]
@@ -318,8 +339,8 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float) -> dict:
 
 
 def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: int = 10,
-                    orders=("rigid", "compliant"), rel_ci_max: float = 0.5, corr_max: float = 0.95,
-                    max_nfev: int = 60) -> dict:
+                    orders=("rigid", "compliant"), rel_ci_max: float = 0.10, corr_max: float = 0.95,
+                    max_nfev: int = 60, split_half: bool = True) -> dict:
     """Identification of a record (:func:`record_from_run`): one fit per model order, the BIC choice."""
     enc = rec["enc"]
     if np.ptp(enc[:, 0]) > 0.0:
@@ -349,7 +370,11 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
             th_start = best["theta"]
         fit = _fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub, theta0=th_start,
                    max_nfev=max_nfev)
-        fits[order] = _summary(fit, rel_ci_max, corr_max)
+        halves = None
+        if split_half:
+            halves = [_fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub,
+                           theta0=fit["theta"], max_nfev=max_nfev, part=part) for part in (0, 1)]
+        fits[order] = _summary(fit, rel_ci_max, corr_max, halves)
         if order == "compliant":
             fits[order]["mode_starts_rms_counts"] = starts_tried
     chosen = min(fits, key=lambda o: fits[o]["bic"])
@@ -366,7 +391,8 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
     return out
 
 
-def run(*, bag, window: int = 20, skip_s: float = 2.0, orders=("rigid", "compliant"), max_nfev: int = 60) -> dict:
+def run(*, bag, window: int = 20, skip_s: float = 2.0, orders=("rigid", "compliant"), max_nfev: int = 60,
+        split_half: bool = True) -> dict:
     """Identify the lab effects from a bag (module docstring).
 
     Parameters
@@ -392,7 +418,8 @@ def run(*, bag, window: int = 20, skip_s: float = 2.0, orders=("rigid", "complia
     from .baglog import read_run
     runrec = read_run(bag)
     rec = record_from_run(runrec)
-    out = identify_record(rec, window=window, skip_s=skip_s, orders=tuple(orders), max_nfev=max_nfev)
+    out = identify_record(rec, window=window, skip_s=skip_s, orders=tuple(orders), max_nfev=max_nfev,
+                          split_half=split_half)
     out["bag"] = str(bag)
     out["scenario"] = rec["scenario"]
     return out

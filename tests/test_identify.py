@@ -1,0 +1,158 @@
+"""Identification from a bag (issue 20 item 4, obm_control.identify, docs/lab.md).
+
+The bags are headless lab runs of config/scenarios/identify.yaml written by
+obm_control.baglog.write_headless_bag (what read_run reads from a graph run's bag); identification
+reads only the encoders and the commanded torques.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from obm_control import identify as ident
+from obm_control.baglog import read_run, write_headless_bag
+from obm_control.references import Multisine
+from obm_control.runner import EngineError, simulate
+from obm_plant.build import build_rig
+from obm_plant.lab import STH, resolve_lab
+from obm_plant.paths import config_dir
+from obm_plant.scenario import load_scenario
+
+SCENARIO = config_dir() / "scenarios" / "identify.yaml"
+
+
+def _scenario(**effects):
+    d = yaml.safe_load(SCENARIO.read_text())
+    if effects:
+        d["rig"]["effects"] = effects
+    return load_scenario(d)
+
+
+def _truth(sc) -> dict:
+    """The rig file's values (what identification must recover), by PARAMS name."""
+    cfg = resolve_lab(sc.rig)
+    f, m, c = cfg.effects["friction"], cfg.effects["motor"], cfg.effects["compliance"]
+    from obm_plant.params import load_rig_params, with_payload
+    p = with_payload(load_rig_params(), sc.payload_width_mm)
+    t = {"coulomb_1": f["coulomb_Nm"][0], "coulomb_2": f["coulomb_Nm"][1],
+         "breakaway_1": f["breakaway_Nm"][0], "breakaway_2": f["breakaway_Nm"][1],
+         "stribeck_velocity": f["stribeck_rad_s"][0],
+         "viscous_1": p.D1 + f["viscous_Nms_rad"][0], "viscous_2": p.D2 + f["viscous_Nms_rad"][1],
+         "delay": cfg.effects["delay"]["fraction"],
+         "lag_1": 1 / (2 * math.pi * m["bandwidth_hz"][0]), "lag_2": 1 / (2 * math.pi * m["bandwidth_hz"][1]),
+         "torque_constant_ratio_1": m["torque_constant_ratio"][0],
+         "torque_constant_ratio_2": m["torque_constant_ratio"][1]}
+    if c["enabled"]:
+        t.update(stiffness=c["stiffness_Nm_rad"], damping=c["damping_Nms_rad"], motor_inertia=c["motor_inertia_kgm2"])
+    return t
+
+
+def test_multisine_derivatives_match_finite_differences():
+    ms = Multisine({"kind": "multisine", "offset_deg": [30, 60], "amplitude_deg": [0.3, 0.5], "f_min_hz": 0.3,
+                    "f_max_hz": 5.0, "n_tones": 12, "seed": 3, "ramp_s": 1.0})
+    h = 1e-5
+    for t in (0.05, 0.7, 3.3, 17.0):
+        g, dg, ddg = (np.array(x) for x in ms.goal(t))
+        gp, gm = np.array(ms.goal(t + h)[0]), np.array(ms.goal(t - h)[0])
+        np.testing.assert_allclose(dg, (gp - gm) / (2 * h), rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(ddg, (gp - 2 * g + gm) / h ** 2, rtol=1e-3, atol=1e-4)
+    assert ms.goal(0.0)[0] == (0.0, 0.0)                       # starts at rest at q = 0
+    # long after the fade-in: offset + the tones, each tone of the given amplitude
+    g = np.array([ms.goal(t)[0] for t in np.arange(100.0, 140.0, 0.01)])
+    np.testing.assert_allclose(g.mean(axis=0), np.radians([30, 60]), atol=np.radians(0.3))
+
+
+def test_reference_block_keeps_other_scenarios_and_compiled_engine_refuses():
+    sc = _scenario()
+    assert "reference" not in load_scenario("attitude_global_double").to_dict()
+    assert sc.to_dict()["reference"]["kind"] == "multisine"
+    with pytest.raises(EngineError, match="reference"):
+        simulate(scenario=sc.replace(duration=0.5), engine="compiled")
+    with pytest.raises(ValueError, match="attitude"):
+        load_scenario({"problem": "position_global", "reference": {"kind": "multisine"}})
+
+
+def test_model_kernel_equals_the_lab_plant():
+    """The identification model (its own interval loop, fractional delay) against LabPlant."""
+    sc = _scenario(encoder_noise=False)
+    tp, plant, _, _ = build_rig(sc)
+    rng = np.random.default_rng(0)
+    n = 160
+    U = np.column_stack([0.05 + 0.02 * rng.standard_normal(n + 1), 0.012 + 0.004 * rng.standard_normal(n + 1)])
+    X, S = [plant.x.copy()], [plant.S.copy()]
+    for k in range(n):
+        plant.advance(U[k], sc.Ts)
+        X.append(plant.x.copy())
+        S.append(plant.S.copy())
+    X, S = np.array(X), np.array(S)
+    th = np.array([_truth(sc)[name] for name in ident.NAMES])
+    k0, L = 40, 100
+    nu = np.array([[X[k0, 0], X[k0, 1], X[k0, 2], X[k0, 3], S[k0, STH] - X[k0, 1], S[k0, STH + 1] - X[k0, 3]]])
+    out = np.zeros((1, L + 1, 2))
+    ident.k_simulate(tp.packed(), th, True, nu, np.array([k0]), L, U, 0.0, 10, sc.Ts,
+                     np.array(ident.BRISTLES[0]), np.array(ident.BRISTLES[1]), out)
+    assert np.ptp(X[k0:k0 + L + 1, 0]) > 1.0                       # the arm really moved
+    np.testing.assert_allclose(out[0], X[k0:k0 + L + 1, :2], atol=1e-5)
+
+
+@pytest.fixture(scope="module")
+def lab_result(tmp_path_factory):
+    sc = _scenario()
+    bag = write_headless_bag(tmp_path_factory.mktemp("ident") / "identify_lab.mcap", sc, simulate(scenario=sc).log)
+    return sc, bag, ident.run(bag=bag, max_nfev=60)
+
+
+def test_identification_recovers_every_identifiable_parameter(lab_result):
+    sc, bag, r = lab_result
+    truth = _truth(sc)
+    assert r["chosen_model"] == "compliant"
+    est = r["models"]["compliant"]["estimates"]
+    ok = [k for k, e in est.items() if e["identifiable"]]
+    assert {"torque_constant_ratio_1", "torque_constant_ratio_2"} <= set(ok)    # not vacuous
+    for k in ok:
+        assert abs(est[k]["value"] - truth[k]) <= 0.10 * abs(truth[k]), (k, est[k], truth[k])
+    # every parameter not identified says why
+    assert all(est[k]["why_not"] for k in est if k not in ok)
+    assert set(r["not_identifiable"]) == set(est) - set(ok)
+
+
+def test_identification_uses_no_ground_truth(lab_result):
+    """Scrambling the bag's ground truth does not change what identification reads."""
+    sc, bag, _ = lab_result
+    run = read_run(bag)
+    rec = ident.record_from_run(run)
+    run["log"]["q"][:] = np.nan
+    run["log"]["dq"][:] = np.nan
+    run["log"]["tau"][:] = np.nan
+    rec2 = ident.record_from_run(run)
+    for k in ("enc", "cmd"):
+        np.testing.assert_array_equal(rec[k], rec2[k])
+    np.testing.assert_array_equal(rec["cmd"], np.asarray(simulate(scenario=sc).log["tau"]))
+
+
+def test_wrong_model_order_is_flagged(lab_result, tmp_path):
+    """Compliance in the data: the rigid model loses by BIC and its residuals are not white; no
+    compliance in the data: BIC picks the rigid model."""
+    _, _, r = lab_result
+    rig, comp = r["models"]["rigid"], r["models"]["compliant"]
+    assert r["delta_bic_rigid_minus_compliant"] > 100
+    assert comp["rms_residual_counts"] < rig["rms_residual_counts"]
+    assert not rig["whiteness"]["q2"]["white_at_5pct"]
+    sc = _scenario(compliance=False)
+    bag = write_headless_bag(tmp_path / "identify_rigid.mcap", sc, simulate(scenario=sc).log)
+    r2 = ident.run(bag=bag, max_nfev=40, split_half=False)
+    assert r2["chosen_model"] == "rigid"
+    assert r2["delta_bic_rigid_minus_compliant"] < -10
+
+
+def test_moving_base_is_refused(tmp_path):
+    d = yaml.safe_load(SCENARIO.read_text())
+    d["oscillation"] = {"model": "single"}
+    d["duration"] = 8.0
+    sc = load_scenario(d)
+    bag = write_headless_bag(tmp_path / "moving.mcap", sc, simulate(scenario=sc).log)
+    with pytest.raises(ident.IdentificationError, match="base at rest"):
+        ident.run(bag=bag)
