@@ -95,7 +95,9 @@ def test_model_kernel_equals_the_lab_plant():
     ident.k_simulate(tp.packed(), th, True, nu, np.array([k0]), L, U, 0.0, 10, sc.Ts,
                      np.array(ident.BRISTLES[0]), np.array(ident.BRISTLES[1]), out)
     assert np.ptp(X[k0:k0 + L + 1, 0]) > 1.0                       # the arm really moved
-    np.testing.assert_allclose(out[0], X[k0:k0 + L + 1, :2], atol=1e-5)
+    # the window starts from the model's own motor torque κτ_{k0−1} and steady bristles (not the
+    # plant's exact internal state): a difference far below one encoder count (3.1e-3 rad) after 1 s
+    np.testing.assert_allclose(out[0], X[k0:k0 + L + 1, :2], atol=1e-4)
 
 
 @pytest.fixture(scope="module")
@@ -156,3 +158,19 @@ def test_moving_base_is_refused(tmp_path):
     bag = write_headless_bag(tmp_path / "moving.mcap", sc, simulate(scenario=sc).log)
     with pytest.raises(ident.IdentificationError, match="base at rest"):
         ident.run(bag=bag)
+
+
+def test_fine_encoder_recovers_friction_and_compliance(tmp_path):
+    """The same excitation with a 10× finer encoder (0.018°, synthetic data): the friction, the
+    compliance and the torque constants are pinned and recovered within 10 %."""
+    d = yaml.safe_load(SCENARIO.read_text())
+    d.setdefault("sensors", {})["encoder_resolution_deg"] = 0.018
+    sc = load_scenario(d)
+    bag = write_headless_bag(tmp_path / "identify_fine.mcap", sc, simulate(scenario=sc).log)
+    r = ident.run(bag=bag, orders=("compliant",), max_nfev=60, split_half=False)
+    truth = _truth(sc)
+    est = r["models"]["compliant"]["estimates"]
+    ok = [k for k, e in est.items() if e["identifiable"]]
+    assert {"stiffness", "motor_inertia", "coulomb_1", "coulomb_2"} <= set(ok)
+    for k in ok:
+        assert abs(est[k]["value"] - truth[k]) <= 0.10 * abs(truth[k]), (k, est[k], truth[k])

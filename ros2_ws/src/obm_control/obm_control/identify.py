@@ -79,7 +79,8 @@ N_RIGID = 12                  # parameters of the model without compliance (the 
 BRISTLES = ((30.0, 6.0), (0.08, 0.015))    # σ0, σ1 per joint: the rig file's datasheet values (fixed)
 MODE_STARTS_HZ = (15.0, 25.0, 40.0)         # motor-side frequencies sqrt(k/J_m)/2π of the compliant fit's starts
 J_M_START = 2e-5                            # kg m², the starts' motor inertia
-START_NFEV = 8
+START_NFEV = 30
+RSS_TOL = 0.05                              # relative residual-sum margin of an equally good other minimum
 
 
 class IdentificationError(UserError, ValueError):
@@ -338,6 +339,28 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict
             "whiteness": ljung_box(fit["residuals"])}
 
 
+def _other_minima(summary: dict, fit: dict, others) -> None:
+    """Profile-likelihood check over the starts: a start that ends within :data:`RSS_TOL` of the best
+    residual sum with a parameter more than 10 % away makes that parameter not identifiable (the cost
+    has two minima the data cannot tell apart). The starts' RSS is an upper bound (short fits)."""
+    est = summary["estimates"]
+    summary["other_minima"] = []
+    for f, t in others:
+        rel = t["rss"] / fit["rss"] - 1.0
+        summary["other_minima"].append({"start_hz": f, "rss_excess": rel,
+                                        "theta": {NAMES[i]: float(t["theta"][i]) for i in fit["free"]}})
+        if rel > RSS_TOL:
+            continue
+        for i in fit["free"]:
+            e = est[NAMES[i]]
+            alt, v = float(t["theta"][i]), e["value"]
+            if abs(alt - v) > 0.10 * abs(v):
+                why = (f"another minimum (start {f:g} Hz) at {alt:.4g} with a residual sum only "
+                       f"{100 * rel:+.1f} % from the best")
+                e["why_not"] = "; ".join(x for x in (e["why_not"], why) if x)
+                e["identifiable"] = False
+
+
 def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: int = 10,
                     orders=("rigid", "compliant"), rel_ci_max: float = 0.10, corr_max: float = 0.95,
                     max_nfev: int = 60, split_half: bool = True) -> dict:
@@ -357,7 +380,7 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
         if order == "compliant":
             # the two-mass mode makes the cost multimodal in (k, J_m): short fits from a few motor-side
             # frequencies sqrt(k/J_m)/2π, the best one continued
-            best = None
+            tried = []
             for f in MODE_STARTS_HZ:
                 th = theta0.copy()
                 th[14] = J_M_START
@@ -365,8 +388,8 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
                 short = _fit(rec, compliance=True, window=window, skip_s=skip_s, nsub=nsub, theta0=th,
                              max_nfev=START_NFEV)
                 starts_tried[f"{f:g} Hz"] = math.sqrt(short["rss"] / short["n"])
-                if best is None or short["rss"] < best["rss"]:
-                    best = short
+                tried.append((f, short))
+            best = min(tried, key=lambda ft: ft[1]["rss"])[1]
             th_start = best["theta"]
         fit = _fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub, theta0=th_start,
                    max_nfev=max_nfev)
@@ -377,6 +400,7 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
         fits[order] = _summary(fit, rel_ci_max, corr_max, halves)
         if order == "compliant":
             fits[order]["mode_starts_rms_counts"] = starts_tried
+            _other_minima(fits[order], fit, [(f, t) for f, t in tried if t is not best])
     chosen = min(fits, key=lambda o: fits[o]["bic"])
     out = {"models": fits, "chosen_model": chosen, "wall_s": time.perf_counter() - t0,
            "method": "output error, multiple shooting (windows of %d samples), scipy least_squares; "
