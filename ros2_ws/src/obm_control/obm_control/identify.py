@@ -42,6 +42,11 @@ parameter (the pair is then named: only a combination is determined).
 **Model order**: the same data are fitted with and without compliance; BIC = n ln(RSS/n) + p ln n
 (nuisance counted) picks the order, and a pooled Ljung–Box test of the residuals of each fit
 (within-window autocorrelation, lags 1..m) says whether the residuals are white.
+
+**Multistart** (compliant order): the two-mass mode makes the cost multimodal in (k, J_m); fits of
+:data:`START_NFEV` evaluations from :data:`MODE_STARTS_HZ`, the best continued. A start ending
+within :data:`RSS_TOL` of the best residual sum with a parameter > 10 % away marks that parameter
+not identifiable (a profile-likelihood check over the starts, :func:`_other_minima`).
 """
 from __future__ import annotations
 
@@ -404,7 +409,8 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
     chosen = min(fits, key=lambda o: fits[o]["bic"])
     out = {"models": fits, "chosen_model": chosen, "wall_s": time.perf_counter() - t0,
            "method": "output error, multiple shooting (windows of %d samples), scipy least_squares; "
-                     "95 %% intervals from s^2 (J^T J)^-1; BIC over model orders" % window,
+                     "95 %% intervals from max(s^2 (J^T J)^-1, split-half spread); multistart over the "
+                     "link-2 mode; BIC over model orders" % window,
            "fixed": {"bristle_stiffness_Nm_rad": list(BRISTLES[0]), "bristle_damping_Nms_rad": list(BRISTLES[1]),
                      "rigid_body": "Table 3.1 (the bag's rig file) with the scenario's payload"}}
     if len(fits) == 2:
