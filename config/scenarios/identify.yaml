@@ -2,8 +2,8 @@
 # Base at rest (oscillation: none) so the base terms H of [2.1] vanish and the rig records everything the
 # identification model needs (encoders and commanded torques). The joints track a multisine about
 # q = (30, 60) deg with PID (closed loop keeps the arm at the operating point; the open-loop arm
-# falls under gravity). 12 log-spaced tones 0.3-5 Hz, 0.3 deg each, random phases; PID's high gains and the
-# quantised encoders add broadband torque up to 50 Hz, which excites the link-2 mode (~29 Hz).
+# falls under gravity). 12 log-spaced tones 0.3-5 Hz, 0.3 deg each, random phases; PID acting on the
+# quantised encoders adds broadband torque up to 50 Hz, which excites the link-2 mode (~29 Hz), weakly.
 # The torque commands stay inside the peak limits of Table 3.2 (saturation would hide the dynamics).
 name: identify
 description: "identification excitation: multisine joint references, PID, base at rest"
