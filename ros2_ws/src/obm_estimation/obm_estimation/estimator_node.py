@@ -9,9 +9,12 @@ estimator; with ``resonant`` the diagnostics also carry ``omega`` (tracked roll 
 ``R`` (identified gyro noise variance), ``bias`` [rad/s] and ``sigma_qb`` [rad].
 
 With ``gravity_aided`` (the arm as an inclinometer) the node also subscribes to /obm/joint_states
-(encoder q1, q2) and /obm/joint_command (the commanded torque): the gyro sample at t_k is pushed
-when the joint sample with the same stamp is there (either may arrive first), with the latest torque
-commanded before t_k; the diagnostics add ``m2`` [kg], ``sigma_qb`` [rad], ``nis``, ``saturated``.
+(encoder q1, q2) and /obm/joint_command (the commanded torque): the sample at t_k is pushed once its
+gyro and joint samples are both there (either may arrive first) and the command answering t_{k−1}
+has come (it reaches this node by another path than the plant's samples; in lockstep the plant sent
+t_k only after that command, so it comes, and the estimate equals the headless one); if a later
+sample is complete first (realtime: a command lost or late), the waiting one is pushed with the
+latest command before it. The diagnostics add ``m2`` [kg], ``sigma_qb`` [rad], ``nis``, ``saturated``.
 """
 from __future__ import annotations
 
@@ -60,7 +63,9 @@ class EstimatorNode(Node):
         self.arm = getattr(est, "needs_arm", False)
         self._gyro_wait: dict[int, float] = {}      # gyro samples waiting for their joint sample
         self._joint_wait: dict[int, tuple] = {}     # joint samples waiting for their gyro sample
-        self._cmd = (-1, None)                      # latest command (stamp, tau)
+        self._cmds: dict[int, list] = {}            # recent commands {stamp: tau}
+        self._complete: dict[int, tuple] = {}       # (rate, enc) of samples waiting for the command before them
+        self._Ts_ns = round(sc.Ts * 1e9)
         if self.arm:
             self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
                                      self._on_joints, subscription_qos(topics.JOINT_STATES))
@@ -80,7 +85,7 @@ class EstimatorNode(Node):
             self.bad_inputs += 1
             return
         if j.t_ns in self._gyro_wait:
-            self._push(j.t_ns, self._gyro_wait.pop(j.t_ns), (j.q1, j.q2))
+            self._ready(j.t_ns, self._gyro_wait.pop(j.t_ns), (j.q1, j.q2))
         else:
             self._joint_wait[j.t_ns] = (j.q1, j.q2)
             self._trim(self._joint_wait)
@@ -91,8 +96,10 @@ class EstimatorNode(Node):
         except (ValueError, AttributeError):
             self.bad_inputs += 1
             return
-        if c.t_ns > self._cmd[0]:
-            self._cmd = (c.t_ns, [float(v) for v in c.tau])
+        self._cmds[c.t_ns] = [float(v) for v in c.tau]
+        self._trim(self._cmds)
+        for t in sorted(t for t in self._complete if t - self._Ts_ns <= c.t_ns):
+            self._push(t, *self._complete.pop(t))
 
     @staticmethod
     def _trim(d: dict, keep: int = 64) -> None:
@@ -108,15 +115,25 @@ class EstimatorNode(Node):
         if not self.arm:
             self._publish(g.t_ns, self.estimator.push(g.rate))
         elif g.t_ns in self._joint_wait:
-            self._push(g.t_ns, g.rate, self._joint_wait.pop(g.t_ns))
+            self._ready(g.t_ns, g.rate, self._joint_wait.pop(g.t_ns))
         else:
             self._gyro_wait[g.t_ns] = g.rate
             self._trim(self._gyro_wait)
 
+    def _ready(self, t_ns: int, rate: float, enc) -> None:
+        """Gyro and encoders of t_ns are here: push it now if the command answering t_{k−1} has come (or
+        t_ns is the first sample), else when it comes; samples waiting before t_ns go first."""
+        for t in sorted(t for t in self._complete if t < t_ns):      # their command never came
+            self._push(t, *self._complete.pop(t))
+        if self.samples == 0 or any(c >= t_ns - self._Ts_ns for c in self._cmds):
+            self._push(t_ns, rate, enc)
+        else:
+            self._complete[t_ns] = (rate, enc)
+
     def _push(self, t_ns: int, rate: float, enc) -> None:
         """A gravity_aided sample: gyro and encoders of t_ns, the latest torque commanded before it."""
-        stamp, tau = self._cmd
-        self._publish(t_ns, self.estimator.push(rate, enc, tau if 0 <= stamp < t_ns else None))
+        before = [c for c in self._cmds if 0 <= c < t_ns]
+        self._publish(t_ns, self.estimator.push(rate, enc, self._cmds[max(before)] if before else None))
 
     def _publish(self, t_ns: int, out) -> None:
         g_t_ns = t_ns
