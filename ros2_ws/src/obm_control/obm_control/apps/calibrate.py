@@ -54,7 +54,6 @@ def parser():
 
 
 def _main(argv) -> int:
-    from obm_msgs_py.jsonable import dumps
     args = parser().parse_args(argv)
     flags.check_common(args)
     if args.n < 8:
@@ -64,11 +63,7 @@ def _main(argv) -> int:
     if args.popsize < 2 or args.final_n < 1:
         raise UsageError(f"--popsize {args.popsize} / --final-n {args.final_n}: must be >= 2 / >= 1")
     r = run(n=args.n, seed=args.seed, budget_s=args.budget, popsize=args.popsize, final_n=args.final_n)
-    if args.out:
-        from pathlib import Path
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(dumps(r))
-    print(dumps(r) if args.json else format_text(r))
+    flags.emit(r, args, format_text)
     return 0
 
 

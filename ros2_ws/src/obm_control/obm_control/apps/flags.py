@@ -237,3 +237,15 @@ def parse_names(text: str | None, allowed, default, flag: str = "--only") -> lis
     if bad:
         raise UsageError(f"{flag} {','.join(bad)}: unknown controller(s); allowed: {', '.join(allowed)}")
     return names
+
+
+# ---------------------------------------------------------------------------------- output
+def emit(result: dict, args, format_text) -> None:
+    """A study's result: the JSON file ``--out`` (if given) and, on stdout, JSON (``--json``) or text."""
+    from pathlib import Path
+
+    from obm_msgs_py.jsonable import dumps
+    if getattr(args, "out", None):
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(dumps(result))
+    print(dumps(result) if args.json else format_text(result))

@@ -63,7 +63,6 @@ def parser():
 
 
 def _main(argv) -> int:
-    from obm_msgs_py.jsonable import dumps
     args = parser().parse_args(argv)
     if args.window < 5:
         raise UsageError(f"--window {args.window}: must be >= 5")
@@ -72,11 +71,7 @@ def _main(argv) -> int:
     if not args.skip >= 0:
         raise UsageError(f"--skip {args.skip:g}: must be >= 0 s")
     r = run(bag=args.bag, window=args.window, skip_s=args.skip, order=args.order, max_nfev=args.max_nfev)
-    if args.out:
-        from pathlib import Path
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(dumps(r))
-    print(dumps(r) if args.json else format_text(r))
+    flags.emit(r, args, format_text)
     return 0
 
 
