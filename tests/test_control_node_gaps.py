@@ -54,3 +54,39 @@ def test_nothing_is_published_before_the_subscribers_match(node_ctx):
         assert sorted(taus) == list(range(10, 20)) and node.unmatched_samples == 10
     finally:
         node.destroy_node()
+
+
+def test_lockstep_sample_before_the_pairing_is_answered_once_paired(node_ctx):
+    """Lockstep: the plant waits for the command of sample 0, so a sample that arrives before this
+    node's writer has paired is kept and answered once paired (not left to the command timeout);
+    the command equals a paired node's for the same sample."""
+    from obm_control.controller_node import ControllerNode
+    from obm_msgs_py import convert, topics
+    from obm_msgs_py.nodeutil import overrides
+    made = []
+
+    def node(paired):
+        n = ControllerNode(context=node_ctx, parameter_overrides=overrides(
+            {"lockstep": True, "require_matched": [f"{topics.JOINT_COMMAND}:1"]}), command_key="ab" * 32)
+        made.append(n)
+        n.count_subscribers = lambda name: 1
+        n.pub_cmd.get_subscription_count = lambda: paired[0]
+        taus = []
+        n.pub_cmd.publish = lambda m: taus.append((m.header.stamp.nanosec, tuple(convert.parse_command(m).tau)))
+        return n, taus
+    try:
+        late, got = node([0])
+        ref, want = node([1])
+        for n in (late, ref):
+            n._on_joint(convert.make_joint_states(0, *_enc(0.0)))
+        assert got == [] and late.unmatched_samples == 0 and len(want) == 1
+        late._answer_deferred()                      # the steady timer's callback, still unpaired
+        assert got == []
+        late.pub_cmd.get_subscription_count = lambda: 1
+        late._answer_deferred()
+        assert got == want and late._match_timer.is_canceled()
+        late._answer_deferred()                      # nothing deferred any more: nothing published twice
+        assert got == want
+    finally:
+        for n in made:
+            n.destroy_node()

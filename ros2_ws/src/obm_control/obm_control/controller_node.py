@@ -25,7 +25,7 @@ from rclpy.parameter import Parameter
 
 from obm_msgs_py import convert, topics
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
-from obm_msgs_py.nodeutil import Param, declare, log_final, run_node
+from obm_msgs_py.nodeutil import Param, declare, log_final, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
@@ -123,6 +123,13 @@ class ControllerNode(Node):
             raise ValueError(f"require_matched: {', '.join(unknown)} is not published by this node; "
                              f"allowed: {', '.join(own)}")
         self._own_publishers = own
+        # lockstep: a sample that arrives before this node's writers have paired waits for the pairing
+        # (the plant waits for its command); a steady timer, created before the node joins an executor
+        # (docs/rig.md), answers it once matched, then cancels itself. Realtime drops it (watchdog).
+        self._deferred = None
+        self._match_timer = None
+        if self.cfg["lockstep"] and not self._matched:
+            self._match_timer = self.create_timer(0.002, self._answer_deferred, clock=steady_clock())
         self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
                                  self._on_joint, subscription_qos(topics.JOINT_STATES))
         self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
@@ -242,9 +249,20 @@ class ControllerNode(Node):
                 self._own_publishers[name].get_subscription_count() >= n for name, n in self._required_matched)
         return self._matched
 
+    def _answer_deferred(self) -> None:
+        if not self._outputs_matched():
+            return
+        self._match_timer.cancel()
+        deferred, self._deferred = self._deferred, None
+        if deferred is not None:
+            self._compute(*deferred)
+
     def _compute(self, js, base) -> None:
         if not self._outputs_matched():
-            self.unmatched_samples += 1             # the plant's watchdog covers these periods
+            if self._match_timer is not None:
+                self._deferred = (js, base)         # lockstep: answered once paired (_answer_deferred)
+            else:
+                self.unmatched_samples += 1         # realtime: the plant's watchdog covers these periods
             return
         k = round(js.t_ns / self.Ts_ns)
         t = k * self.scenario.Ts if self.cfg["lockstep"] else js.t_ns * 1e-9
