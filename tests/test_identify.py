@@ -22,13 +22,22 @@ from obm_plant.paths import config_dir
 from obm_plant.scenario import load_scenario
 
 SCENARIO = config_dir() / "scenarios" / "identify.yaml"
+# s: the tests' records, half the command's 30 s (the fits' cost is linear in the record). What they
+# check holds on 13 s of data after the 2 s fade-in; not on 8 s: with the fine encoder the multistart
+# then settles on another link-2 mode (stiffness 1.26 against 0.70 N m/rad) and calls it identifiable
+DURATION = 15.0
+
+
+def _yaml(**effects) -> dict:
+    d = yaml.safe_load(SCENARIO.read_text())
+    d["duration"] = DURATION
+    if effects:
+        d["rig"]["effects"] = effects
+    return d
 
 
 def _scenario(**effects):
-    d = yaml.safe_load(SCENARIO.read_text())
-    if effects:
-        d["rig"]["effects"] = effects
-    return load_scenario(d)
+    return load_scenario(_yaml(**effects))
 
 
 def _truth(sc) -> dict:
@@ -151,7 +160,7 @@ def test_wrong_model_order_is_flagged(lab_result, tmp_path):
 
 
 def test_moving_base_is_refused(tmp_path):
-    d = yaml.safe_load(SCENARIO.read_text())
+    d = _yaml()
     d["oscillation"] = {"model": "single"}
     d["duration"] = 8.0
     sc = load_scenario(d)
@@ -167,7 +176,8 @@ def test_fine_encoder_recovers_friction_and_compliance(tmp_path):
     d.setdefault("sensors", {})["encoder_resolution_deg"] = 0.018
     sc = load_scenario(d)
     bag = write_headless_bag(tmp_path / "identify_fine.mcap", sc, simulate(scenario=sc).log)
-    r = ident.run(bag=bag, orders=("compliant",), max_nfev=60, split_half=False)
+    # 30 evaluations: the fit is within 10 % by then (measured: 60 changes nothing checked here)
+    r = ident.run(bag=bag, orders=("compliant",), max_nfev=30, split_half=False)
     truth = _truth(sc)
     est = r["models"]["compliant"]["estimates"]
     ok = [k for k, e in est.items() if e["identifiable"]]
