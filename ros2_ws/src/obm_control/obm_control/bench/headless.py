@@ -9,7 +9,7 @@
   (quick: 1);
 * ``headless_default_realtime_factor_compiled``: simulated / wall time of whole ``simulate()`` calls
   (rig, law, base stages, engine, metrics) of the 20 s default scenario with ``engine="compiled"``, in
-  3 fresh processes × 5 calls after each process's first (quick: 2 × 2) (dict: min, median, max);
+  3 fresh processes × 5 calls after each process's first (quick: 1 × 2) (dict: min, median, max);
 * ``headless_default_cpu_realtime_factor_compiled``: the same calls on process CPU time (simulated s /
   CPU s: what an unloaded core gives on a shared machine) (dict: min, median, max);
 * ``headless_default_realtime_factor_python``: as ``headless_default_realtime_factor_compiled`` with
@@ -17,7 +17,8 @@
 * ``headless_compiled_first_call_s``: the first ``simulate()`` call of each of those fresh processes
   (the compiled kernels loaded from the Numba cache, then the run) [s] (dict: min, median, max);
 * ``headless_compiled_compile_s``: the first ``simulate()`` call of a fresh process with an empty
-  Numba cache (``NUMBA_CACHE_DIR`` a new directory: every kernel of the run compiled) [s];
+  Numba cache (``NUMBA_CACHE_DIR`` a new directory: every kernel of the run compiled) [s]; null with
+  ``--quick`` (compiling every kernel takes ~20 s, the rest of the quick section ~15 s);
 * ``lab_headless_rtf``: as ``headless_default_realtime_factor_compiled`` for the default scenario in the
   ``lab`` rig profile (issue 20: 10 sub-steps per sample, all effects of config/rigs/lab.yaml; target
   >= 300) (dict: min, median, max);
@@ -64,12 +65,12 @@ def bench(quick: bool = False) -> dict:
     run_batch(scenarios[:n_serial], processes=1)
     serial = (time.perf_counter() - t0) * len(scenarios) / n_serial
     err_sc = load_scenario(None, duration=5.0) if quick else sc     # the arm moves from about 4 s on
-    procs, reps = (2, 2) if quick else (3, 5)
+    procs, reps = (1, 2) if quick else (3, 5)
     comp = engine_runs(None, {}, "compiled", procs, reps)
     py = engine_runs(None, {}, "python", procs, reps)
     lab = engine_runs(None, {"rig_profile": "lab"}, "compiled", procs, reps)
     lab_py = engine_runs(None, {"rig_profile": "lab"}, "python", procs, reps)
-    return {
+    out = {
         "headless_real_time_factor": rtf,
         "headless_default_realtime_factor_compiled": spread(comp["rtf"]),
         "headless_default_cpu_realtime_factor_compiled": spread(comp["cpu_rtf"]),
@@ -77,13 +78,16 @@ def bench(quick: bool = False) -> dict:
         "headless_compiled_first_call_s": spread(comp["first_s"]),
         "lab_headless_rtf": spread(lab["rtf"]),
         "lab_headless_rtf_python": spread(lab_py["rtf"]),
-        "headless_compiled_compile_s": compile_s(None, {}),
+        "headless_compiled_compile_s": None if quick else compile_s(None, {}),
         "batch100_wall_s": batch_s,
         "batch100_serial_estimate_s": serial,
         "integrator_substeps": sc.substeps,
         "integrator_max_error_rad": closed_loop_error(err_sc, sc.substeps, 10),
         "integrator_step_error_rad": step_error(err_sc, sc.substeps, 10),
     }
+    if quick:
+        out["null_reasons"] = {"headless_compiled_compile_s": "not measured with --quick (every kernel compiled: ~20 s)"}
+    return out
 
 
 parser, main = section_entry(PROG, __doc__, bench)

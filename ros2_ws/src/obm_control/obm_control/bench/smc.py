@@ -15,7 +15,7 @@ single, 1 s graph runs):
 * ``smc_table_6_3_wall_s``: ``obm smc study --table 6.3``'s study in a fresh process, the study call only [s];
 * ``smc_1khz_realtime_factor_compiled``: simulated / wall time of whole ``simulate(engine="compiled")``
   calls of the Table 6.3 cell attitude_global / double, SMC-RSSI at Ts = 1 ms, 0.18° encoders, 5×
-  torque limits (20 s), in 3 fresh processes × 5 calls after each one's first (quick: 2 × 2, 2 s runs)
+  torque limits (20 s), in 3 fresh processes × 5 calls after each one's first (quick: 1 × 2, 2 s runs)
   (dict: min, median, max);
 * ``smc_1khz_cpu_realtime_factor_compiled``: the same calls on process CPU time (dict: min, median, max);
 * ``smc_1khz_realtime_factor_python``: as ``smc_1khz_realtime_factor_compiled`` with ``engine="python"``
@@ -129,7 +129,7 @@ def engine_figures(quick: bool = False) -> dict:
     """The ``smc_1khz_*_compiled`` / ``_python`` keys (fresh processes, :func:`.common.engine_runs`)."""
     name, kw = TABLE_CELL
     kw = dict(kw, duration=2.0) if quick else kw
-    procs, reps = (2, 2) if quick else (3, 5)
+    procs, reps = (1, 2) if quick else (3, 5)
     comp = engine_runs(name, kw, "compiled", procs, reps)
     py = engine_runs(name, kw, "python", procs, reps)
     return {"smc_1khz_realtime_factor_compiled": spread(comp["rtf"]),
