@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -59,20 +58,71 @@ BAD = {
 UNKNOWN_FLAG = (["--no-such-flag"], "unrecognized arguments: --no-such-flag")
 
 
-def obm(args):
+#: one fresh interpreter imports what every verb imports, then forks a child per invocation: the child
+#: runs ``python -m obm_control.cli ARGS`` (runpy, as ``-m`` does) with its fd 1 and 2 on files, so each
+#: invocation is a process of its own as a user's is, without 90 interpreter start-ups (~1 s CPU each)
+FORK_RUNNER = r"""
+import json, os, runpy, sys, tempfile
+import numpy, numba, obm_estimation, obm_control.laws, obm_control.cli.main  # noqa: F401 (loaded once)
+jobs, out = json.loads(sys.stdin.read()), {}
+for key, args in jobs:
+    fo, fe = tempfile.TemporaryFile(), tempfile.TemporaryFile()
+    pid = os.fork()
+    if pid == 0:
+        os.dup2(fo.fileno(), 1)
+        os.dup2(fe.fileno(), 2)
+        sys.argv = ["obm", *args]
+        code = 0
+        try:
+            runpy.run_module("obm_control.cli", run_name="__main__", alter_sys=True)
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        except BaseException:
+            import traceback
+            traceback.print_exc()
+            code = 1
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    texts = []
+    for f in (fo, fe):
+        f.seek(0)
+        texts.append(f.read().decode())
+    out[key] = [os.waitstatus_to_exitcode(status), *texts]
+sys.stdout.write(json.dumps(out))
+"""
+
+
+def obm_all(jobs: dict) -> dict:
+    """{key: CompletedProcess} of ``obm ARGS`` for every {key: ARGS} (FORK_RUNNER)."""
+    import json
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.run([sys.executable, "-m", "obm_control.cli", *args], capture_output=True, text=True,
-                          env=env, timeout=300)
+    keys = {f"{i}": k for i, k in enumerate(jobs)}
+    p = subprocess.run([sys.executable, "-c", FORK_RUNNER], input=json.dumps([[i, jobs[k]] for i, k in keys.items()]),
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return {keys[i]: subprocess.CompletedProcess(jobs[keys[i]], rc, so, se)
+            for i, (rc, so, se) in json.loads(p.stdout).items()}
 
 
 @pytest.fixture(scope="module")
 def runs():
-    """{(verb, "help" | "bad"): CompletedProcess}, run a few at a time."""
+    """{(verb, "help" | "bad"): CompletedProcess}."""
     jobs = {(v.name, "help"): [*v.words, "--help"] for v in VERBS}
     jobs.update({(v.name, "bad"): [*v.words, *BAD.get(v.name, UNKNOWN_FLAG)[0]] for v in VERBS})
-    with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        futures = {k: pool.submit(obm, a) for k, a in jobs.items()}
-        return {k: f.result() for k, f in futures.items()}
+    return obm_all(jobs)
+
+
+def test_a_forked_invocation_is_the_command():
+    """The fork runner gives what a fresh ``python -m obm_control.cli`` gives (status, both streams)."""
+    args = [["simulate", "--payload-width", "-3"], ["campaign", "--help"]]
+    forked = obm_all({i: a for i, a in enumerate(args)})
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    for i, a in enumerate(args):
+        p = subprocess.run([sys.executable, "-m", "obm_control.cli", *a], capture_output=True, text=True, env=env,
+                           timeout=300)
+        assert (forked[i].returncode, forked[i].stdout, forked[i].stderr) == (p.returncode, p.stdout, p.stderr)
 
 
 def test_every_bad_invocation_is_listed_for_a_verb():

@@ -35,6 +35,7 @@ About 5 s CPU per file.
 The checks are on the file's claim (``mu_upper``, ``mu_lower``) whatever file is committed, so the
 test keeps working when better designs replace these ones.
 """
+import functools
 import json
 import re
 import warnings
@@ -367,6 +368,13 @@ def siso_mu_lower(cl, m_p):
     return best, float(ub.max())
 
 
+@functools.lru_cache(maxsize=None)
+def siso_bounds(name_ij, config, model, m_p):
+    """:func:`siso_mu_lower` of :func:`siso_loop`, once per γ-iteration design and structure (a full
+    design and its reduction share them)."""
+    return siso_mu_lower(siso_loop(name_ij, config, model), m_p)
+
+
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_mu_design_beats_its_start_and_the_gamma_iteration_designs(path):
     """μ of each design on its own structure is at most that of the γ-iteration designs K1j and K2j
@@ -378,7 +386,7 @@ def test_mu_design_beats_its_start_and_the_gamma_iteration_designs(path):
     config, model = m.group(1) + "b", MODELS[m.group(2)]
     m_p = 2 if config == "1b" else 4
     for c in "12":
-        lo, up = siso_mu_lower(siso_loop(f"K{c}{m.group(2)}", config, model), m_p)
+        lo, up = siso_bounds(f"K{c}{m.group(2)}", config, model, m_p)
         assert lo <= up * (1 + 1e-6)
         assert float(data["mu_upper"]) <= lo * (1 + 1e-3), f"K{c}{m.group(2)} has mu >= {lo:.4f}"
     # the recorded start: iteration 0 is one of those designs, and the design is not worse than it
