@@ -275,3 +275,27 @@ def test_registered_hinf_name_without_design_file_is_absent(tmp_path):
     (tmp_path / "K22.json").write_text('{"Ts": 0.01}')
     present = available_controllers(tmp_path)
     assert "K22" in present and "K11" not in present and "PID" in present
+
+
+def test_rig_profile_flag_runs_every_cell_on_that_rig(tmp_path, monkeypatch):
+    """``obm campaign --rig-profile lab``: every cell is the lab rig's run (row = simulate with
+    rig_profile lab, not the ideal one), rows go to <name>-lab/, a campaign that already varies the
+    profile refuses the flag."""
+    from obm_control.apps import campaign as app
+    from obm_control.runner import simulate
+    from obm_plant.scenario import load_scenario
+    cfg = tmp_path / "two.yaml"
+    cfg.write_text(yaml.safe_dump({"name": "two", "scenario": "attitude_global_double",
+                                   "axes": {"controller": ["PID"], "payload_width_mm": [2, 7], "duration": [6.0]}}))
+    monkeypatch.chdir(tmp_path)
+    s = app.run(config=str(cfg), workers=1, progress=False, rig_profile="lab")
+    assert Path(s["out"]) == Path("results") / "campaigns" / "two-lab"
+    rows = pq.read_table(Path(s["out"]) / "results.parquet").to_pylist()
+    assert [r["payload_width_mm"] for r in rows] == [2, 7] and all(r["error"] == "" for r in rows)
+    for r in rows:
+        kw = dict(payload_width_mm=r["payload_width_mm"], duration=6.0)
+        lab = simulate(scenario=load_scenario("attitude_global_double", rig_profile="lab", **kw)).metrics["rmse"]
+        ideal = simulate(scenario=load_scenario("attitude_global_double", **kw)).metrics["rmse"]
+        assert r["rmse"] == pytest.approx(lab, rel=1e-12) and abs(lab - ideal) > 1e-3 * ideal
+    with pytest.raises(CampaignError, match="already varies rig_profile"):
+        app.run(config="lab_robust", workers=1, progress=False, rig_profile="ideal")

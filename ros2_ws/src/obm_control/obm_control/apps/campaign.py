@@ -1,12 +1,13 @@
 """``obm campaign``: run a campaign: every cell a headless run, one Parquet row per run (docs/campaigns.md).
 
     obm campaign CONFIG [--out DIR] [--workers N] [--dask local|ADDRESS] [--resume] [--json]
-                        [--list] [--chunk N] [--no-progress] [--ensemble N]
+                        [--list] [--chunk N] [--no-progress] [--ensemble N] [--rig-profile ideal|lab]
 
 CONFIG is a YAML path or a name under config/campaigns/ (robust, smc). Results go to
 DIR/results.parquet (default results/campaigns/<name>/); finished chunks are stored as they
 complete, so an interrupted campaign (Ctrl-C, SIGTERM, kill -9) keeps its rows and ``--resume`` runs
-only the missing cells. ``--json`` prints n_runs, wall_s, runs_per_s, engine, out (and more).
+only the missing cells. ``--rig-profile lab`` runs every cell on the lab rig (docs/lab.md) into
+results/campaigns/<name>-lab/ by default. ``--json`` prints n_runs, wall_s, runs_per_s, engine, out (and more).
 """
 from __future__ import annotations
 
@@ -21,29 +22,32 @@ from . import flags
 PROG = "obm campaign"
 
 
-def cells(config, on_note=None) -> list:
+def cells(config, on_note=None, rig_profile: str | None = None) -> list:
     """The campaign's cells (index, cell_id, values), without running them."""
     from obm_control.campaign.spec import load_campaign
-    camp = load_campaign(config)
+    camp = load_campaign(config, rig_profile=rig_profile)
     for msg, _ in camp.skipped if on_note is not None else ():
         on_note(msg)
     return camp.cells
 
 
 def run(*, config, out=None, workers=None, dask=None, resume: bool = False, progress: bool = True,
-        chunk: int | None = None, ensemble: int | None = None, on_note=None) -> dict:
+        chunk: int | None = None, ensemble: int | None = None, rig_profile: str | None = None,
+        on_note=None) -> dict:
     """Run the missing cells of the campaign ``config`` into ``out`` (default
-    results/campaigns/<name>); the engine's summary dict plus ``out``. ``on_note(message)`` is called
+    results/campaigns/<name>, or <name>-<rig_profile> with ``rig_profile``: rows of another rig never
+    share a results file); the engine's summary dict plus ``out``. ``on_note(message)`` is called
     for each cell the campaign skips, before the run."""
     from obm_control.campaign.engine import run_campaign
     from obm_control.campaign.spec import load_campaign
     for flag, v in (("--workers", workers), ("--ensemble", ensemble), ("--chunk", chunk)):
         if v is not None and v < 1:
             raise UsageError(f"{flag} {v}: must be >= 1")
-    camp = load_campaign(config)
+    camp = load_campaign(config, rig_profile=rig_profile)
     for msg, _ in camp.skipped if on_note is not None else ():
         on_note(msg)
-    out = Path(out) if out else Path("results") / "campaigns" / camp.name
+    default = camp.name if rig_profile is None else f"{camp.name}-{rig_profile}"
+    out = Path(out) if out else Path("results") / "campaigns" / default
     summary = run_campaign(camp, out, workers=workers, dask=dask, resume=resume, progress=progress, chunk=chunk,
                            ensemble=ensemble)
     return {**summary, "out": str(out)}
@@ -63,6 +67,7 @@ def parser():
     ap.add_argument("--ensemble", type=int, metavar="N",
                     help="N perturbed copies per cell (obm_control.ensemble); rows get rmse_median, rmse_p05, "
                          "rmse_p95, rmse_min, rmse_max beside the unperturbed rmse")
+    flags.add_rig_profile(ap)
     return ap
 
 
@@ -73,13 +78,13 @@ def _main(argv) -> int:
     flags.check_common(args)
     note = lambda msg: print(f"note: {msg}", file=sys.stderr)      # noqa: E731
     if args.list:
-        for c in cells(args.config, note):
+        for c in cells(args.config, note, rig_profile=args.rig_profile):
             print(c.index, c.cell_id, dumps(c.values))
         return 0
     try:
         summary = run(config=args.config, out=args.out, workers=args.workers, dask=args.dask, resume=args.resume,
                       progress=not args.no_progress, chunk=args.chunk, ensemble=args.ensemble,
-                      on_note=note)
+                      rig_profile=args.rig_profile, on_note=note)
     except CampaignInterrupted as exc:
         print(str(exc), file=sys.stderr)
         return 130

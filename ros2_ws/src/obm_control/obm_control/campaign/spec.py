@@ -288,11 +288,22 @@ def resolve_campaign_path(spec) -> Path:
     return resolve_config_file(spec, "campaigns", "campaign", CampaignError)
 
 
-def load_campaign(spec, present: dict | None = None) -> Campaign:
-    """Read, validate and expand a campaign file (path or name under config/campaigns/)."""
+def load_campaign(spec, present: dict | None = None, rig_profile: str | None = None) -> Campaign:
+    """Read, validate and expand a campaign file (path or name under config/campaigns/).
+    ``rig_profile`` (``obm campaign --rig-profile``): every cell in that rig profile, as an axis of
+    one value ``rig_profile: [X]`` (refused where the file already has that axis or key)."""
     path = resolve_campaign_path(spec)
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise CampaignError(f"campaign file {path} is not valid YAML: {exc}") from None
+    if rig_profile is not None and isinstance(data, dict):
+        if rig_profile not in ("ideal", "lab"):
+            raise CampaignError(f"--rig-profile {rig_profile!r}: allowed: ideal, lab")
+        used = [k for k in ("rig_profile", "rig.profile") if k in (data.get("axes") or {})
+                or any(k in c for c in data.get("cells") or [] if isinstance(c, dict))]
+        if used:
+            raise CampaignError(f"--rig-profile {rig_profile}: campaign {path.stem!r} already varies {used[0]} "
+                                "(its own axis or cells); drop the flag or the axis")
+        data = {**data, "axes": {**(data.get("axes") or {}), "rig_profile": [rig_profile]}}
     return parse_campaign(data, name=path.stem, path=str(path), present=present)
