@@ -30,7 +30,7 @@ Measured on the committed files (this machine): recomputed and claimed upper bou
 0.4 % (K2b3red: the independent optimiser, even restarted from its neighbours' scalings, stays at
 0.7615 against the claimed 0.7586 near 40 rad/s; the project's optimiser and its lower bound give
 [0.7488, 0.7532] there), mostly within 1e-6; the lower bound meets the upper bound at the peak.
-About 5 s CPU per file.
+About 6 s CPU per file here (the neighbour restarts only near the peak, :func:`polish`: 7.4 s before).
 
 The checks are on the file's claim (``mu_upper``, ``mu_lower``) whatever file is committed, so the
 test keeps working when better designs replace these ones.
@@ -189,16 +189,26 @@ def upper_bound(M, m_p, theta0=None):
     return np.linalg.norm(Tl @ M @ Tri, 2, axis=(1, 2)), theta
 
 
-def polish(M, m_p, ub, th, sweeps=2):
+def polish(M, m_p, ub, th, sweeps=2, near=0.9):
     """Restart each frequency from its neighbours' scalings and keep the smaller bound (the scalings
     vary smoothly with ω; a start from D = I can stall: measured 0.790 against 0.753 at one point of
-    K2b3red, the LMI failing there too)."""
-    for _ in range(sweeps):
-        for shift in (1, -1):
-            ub2, th2 = upper_bound(M, m_p, np.roll(th, shift, axis=0))
-            better = ub2 < ub
-            ub, th = np.where(better, ub2, ub), np.where(better[:, None], th2, th)
-    return ub, th
+    K2b3red, the LMI failing there too). Only the frequencies whose bound is within ``near`` of the
+    peak are restarted (repeated while restarts bring new ones within it): the others cannot be the
+    peak, and an unpolished bound is still a valid bound (it can only err high)."""
+    done = np.zeros(ub.size, bool)
+    while True:
+        todo = (ub >= near * ub.max()) & ~done
+        if not todo.any():
+            return ub, th
+        idx = np.flatnonzero(todo)
+        for _ in range(sweeps):           # both neighbours' starts in one batch
+            starts = np.concatenate([np.roll(th, 1, axis=0)[todo], np.roll(th, -1, axis=0)[todo]])
+            ub2, th2 = upper_bound(np.concatenate([M[todo], M[todo]]), m_p, starts)
+            ub, th = ub.copy(), th.copy()
+            for half in (slice(0, idx.size), slice(idx.size, 2 * idx.size)):
+                better = ub2[half] < ub[idx]
+                ub[idx[better]], th[idx[better]] = ub2[half][better], th2[half][better]
+        done |= todo
 
 
 def lmi_upper(M, m_p, beta0, rtol=1e-3):
