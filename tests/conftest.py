@@ -55,14 +55,15 @@ def node_ctx(monkeypatch, request):
 #: test files that start ROS graphs (nodes in processes or threads, DDS discovery): not in test-fast
 ROS_GRAPH_FILES = {"test_ros_graph.py", "test_ros_smc.py", "test_replay_bag.py", "test_rig_intruder.py",
                    "test_fault_study.py", "test_cli_graph.py", "test_msgs_network.py", "test_msgs_bag_rosbags.py",
-                   "test_ros_ensemble.py", "test_cli_graph_info.py"}
+                   "test_ros_ensemble.py", "test_cli_graph_info.py", "test_live_protocol.py", "test_live_browser.py"}
 #: make test's xdist groups of the ROS-graph files (seconds on a loaded 2-core machine, `--durations`):
 #: the fault study 165, the intruder 100, replay 32, rosbags 19, network 15 | the CLI on a graph 156,
 #: the graph 60, graph info 21, SMC graph 21, ensemble 9
 ROS_GROUP = {**dict.fromkeys(("test_fault_study.py", "test_rig_intruder.py", "test_replay_bag.py",
                               "test_msgs_bag_rosbags.py", "test_msgs_network.py"), "ros_graph_a"),
              **dict.fromkeys(("test_cli_graph.py", "test_ros_graph.py", "test_cli_graph_info.py",
-                              "test_ros_smc.py", "test_ros_ensemble.py"), "ros_graph_b")}
+                              "test_ros_smc.py", "test_ros_ensemble.py", "test_live_protocol.py",
+                              "test_live_browser.py"), "ros_graph_b")}
 assert set(ROS_GROUP) == ROS_GRAPH_FILES
 #: single tests of more than ~10 s on an idle 2-core machine (in `make test`, not in `make test-fast`)
 SLOW_TESTS = ("test_msgs_bag_metadata.py::test_metadata_yaml_round_trips_any_string",

@@ -76,15 +76,22 @@ def request_for(name: str, design: str | None, base_source: str | None, boundary
 
 
 def run(*, name: str, design=None, boundary_layer=None, base_source=None, node: str = "controller_node",
-        domain_id=None, timeout: float = 5.0) -> dict:
-    """{"values": the request, "accepted": bool, "reason": the node's reason when rejected}."""
+        domain_id=None, timeout: float = 5.0, context=None) -> dict:
+    """{"values": the request, "accepted": bool, "reason": the node's reason when rejected}.
+    ``context``: an rclpy Context to use (the live view's); default a new one on ``domain_id``."""
     if boundary_layer is not None and not boundary_layer >= 0:
         raise UsageError(f"--boundary-layer {boundary_layer:g}: must be >= 0")
     if not timeout > 0:
         raise UsageError(f"--timeout {timeout:g}: must be > 0 s")
     values = request_for(name, design, base_source, boundary_layer)
-    ok, reason = set_parameters(values, node_name=node, domain_id=domain_id, timeout=timeout)[0]
+    ok, reason = set_parameters(values, node_name=node, domain_id=domain_id, timeout=timeout, context=context)[0]
     return {"values": values, "accepted": bool(ok), "reason": reason}
+
+
+def result_line(res: dict) -> str:
+    """The line printed for :func:`run`'s result (``accepted: …`` or ``rejected: <reason>: …``)."""
+    values = ", ".join(f"{k}={v}" for k, v in res["values"].items())
+    return ("accepted: " if res["accepted"] else f"rejected: {res['reason']}: ") + values
 
 
 def parser():
@@ -105,8 +112,7 @@ def _main(argv) -> int:
     flags.check_common(args)
     res = run(name=args.name, design=args.design, boundary_layer=args.boundary_layer, base_source=args.base_source,
               node=args.node, domain_id=args.domain_id, timeout=args.timeout)
-    values = ", ".join(f"{k}={v}" for k, v in res["values"].items())
-    print(("accepted: " if res["accepted"] else f"rejected: {res['reason']}: ") + values)
+    print(result_line(res))
     return 0 if res["accepted"] else 1
 
 

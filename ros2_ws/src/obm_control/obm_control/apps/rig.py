@@ -49,9 +49,11 @@ def scenario_with_overrides(spec, *, Ts=None, torque_limit_scale=None, payload_w
 def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None, base_source=None,
         payload_width_mm=None, resolution_deg=None, Ts=None, torque_limit_scale=None, estimator_method=None,
         bag=None, layout: str = "single-process", executor: str = "events", params=None, domain_id=None,
-        network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None, rig_profile=None) -> dict:
+        network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None, rig_profile=None,
+        live: dict | None = None) -> dict:
     """One recorded run of the rig graph; the metrics dict recomputed from its bag (and the
-    ensemble's spread, the figure paths)."""
+    ensemble's spread, the figure paths). ``live``: also start the live server (``obm live``, its own
+    process; keywords of :class:`obm_control.live.launch.LiveProcess`), the run waiting for it at start."""
     from obm_control.graph import GraphOptions, RigGraph
     from obm_control.node_params import check_parameter_file
     from obm_plant.paths import config_dir
@@ -64,11 +66,16 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
     spec, tmp = scenario_with_overrides(scenario, Ts=Ts, torque_limit_scale=torque_limit_scale,
                                         payload_width_mm=payload_width_mm, resolution_deg=resolution_deg,
                                         estimator_method=estimator_method, rig_profile=rig_profile)
+    live_proc = None
+    if live is not None:
+        from obm_control.live.launch import LiveProcess
+        live_proc = LiveProcess(scenario=spec, domain_id=domain_id, network=network, **live)
     opts = GraphOptions(scenario=spec, mode=mode, duration=duration, controller=controller, base_source=base_source,
                         bag=bag, layout=layout, executor=executor, params_file=params, domain_id=domain_id,
-                        network=network, realtime_priority=realtime_priority)
-    graph = RigGraph(opts)
+                        network=network, realtime_priority=realtime_priority,
+                        **(live_proc.graph_options() if live_proc else {}))
     try:
+        graph = RigGraph(opts)
         m = graph.run()
         if ensemble:
             from obm_control.ensemble import EnsembleSpec
@@ -76,6 +83,8 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
             m.update(run_graph_ensemble(opts=opts, scenario=graph.scenario, spec=EnsembleSpec(n=ensemble),
                                         bag=graph.bag_path))
     finally:
+        if live_proc is not None:
+            live_proc.stop()
         if tmp is not None:
             tmp.unlink(missing_ok=True)
     m.update(sampling_period=graph.scenario.Ts, torque_limit_scale=graph.scenario.torque_limit_scale)
@@ -139,6 +148,10 @@ def parser():
                          "needs CAP_SYS_NICE); default 0 = normal scheduling")
     ap.add_argument("--ensemble", type=int, metavar="N",
                     help="lockstep: also run N perturbed copies (one graph and bag each) and report the RMSE spread")
+    ap.add_argument("--live", action="store_true", help="also serve the live view (obm live: a Foxglove WebSocket "
+                    "server and the dashboard page, its own process); the run waits for it at start")
+    ap.add_argument("--live-port", type=int, default=8765, metavar="P",
+                    help="--live: WebSocket port P, the dashboard page on P+1 (default 8765; 0: any free ports)")
     flags.add_json(ap)
     flags.add_plot(ap, "write the bag's PNG figures to DIR")
     return ap
@@ -155,7 +168,8 @@ def _main(argv) -> int:
             estimator_method=args.estimator_method, bag=args.bag, layout=args.layout, executor=args.executor,
             params=args.params, domain_id=args.domain_id, network=args.network,
             realtime_priority=args.realtime_priority, ensemble=args.ensemble, plot=args.plot,
-            rig_profile=over.get("rig_profile"))
+            rig_profile=over.get("rig_profile"),
+            live={"port": args.live_port, "http_port": args.live_port and args.live_port + 1} if args.live else None)
     if args.json:
         print(dumps(m))
     else:

@@ -123,6 +123,8 @@ VERBS: tuple[Verb, ...] = (
          A + "controller_set", section=GRAPH,
          examples=("obm controller set K22", "obm controller set PID --base-source estimator",
                    "obm controller set hinf --design config/controllers/K13.json")),
+    Verb(("live",), "watch and drive the running rig (or replay a bag) in a browser or Foxglove", A + "live",
+         section=GRAPH, examples=("obm live", "obm live runs/run.mcap --rate 2", "obm live --host 0.0.0.0 --port 8765")),
     # ---- bags ------------------------------------------------------------------------------------
     Verb(("bag", "info"), "what `ros2 bag info` prints, plus the run's provenance", handler="bag:info", section=BAGS,
          examples=("obm bag info runs/run.mcap",)),

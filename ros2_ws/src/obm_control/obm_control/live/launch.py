@@ -1,0 +1,55 @@
+"""``obm rig --live``: the live server (``obm live``) in its own process beside the rig graph, and the
+start conditions that make the rig wait until it listens to every topic (:func:`.server.start_conditions`)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+from obm_msgs_py.errors import RunFailed
+
+from .server import start_conditions
+
+
+class LiveProcess:
+    """``python -m obm_control.apps.live`` started and waited for (its ready lines); ``stop()`` ends it
+    (SIGINT, as Ctrl-C) and returns its last line (the message counts)."""
+
+    def __init__(self, *, scenario=None, domain_id=None, host: str = "127.0.0.1", port: int = 8765,
+                 http_port: int | None = 8766, network=None, echo=print) -> None:
+        cmd = [sys.executable, "-m", "obm_control.apps.live", "--host", host, "--port", str(port)]
+        cmd += ["--no-page"] if http_port is None else ["--http-port", str(http_port)]
+        if scenario is not None:
+            cmd += ["--scenario", str(scenario)]
+        if domain_id is not None:
+            cmd += ["--domain-id", str(domain_id)]
+        if network is not None:
+            cmd += ["--network", network]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=dict(os.environ))
+        self.lines: list[str] = []
+        want = 1 if http_port is None else 2
+        while len(self.lines) < want:
+            line = self.proc.stdout.readline()
+            if not line:
+                code = self.proc.wait()
+                raise RunFailed(f"the live server exited before listening (status {code})")
+            self.lines.append(line.rstrip("\n"))
+            if echo:
+                echo(self.lines[-1])
+
+    def graph_options(self, n_live: int = 1) -> dict:
+        """GraphOptions keywords: the rig waits at start for the live node's subscriptions."""
+        subs, node_params = start_conditions(n_live)
+        return {"require_subscribers": subs, "node_params": node_params}
+
+    def stop(self, timeout: float = 10.0) -> str:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        rest = [line for line in (out or "").splitlines() if line.strip()]
+        return rest[-1] if rest else ""

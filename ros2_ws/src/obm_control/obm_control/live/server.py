@@ -1,0 +1,181 @@
+"""The live node: its own rclpy node (and, from ``obm live`` / ``obm rig --live``, its own process)
+subscribed to the rig's topics, republishing them on a Foxglove WebSocket server (``foxglove-sdk``)
+with their ros2msg schemas, plus the derived channels (:mod:`.feed`), and serving the dashboard.
+
+Never on the plant's per-sample path: it only subscribes (the loop readers' VOLATILE QoS,
+:func:`obm_msgs_py.qos.subscription_qos`; raw CDR, no re-serialisation), and a lockstep plant waits
+for it only at start, when the run asks for it (``require_subscribers``, :func:`start_conditions`).
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from obm_msgs_py import qos, topics
+
+from . import channels as ch
+from . import services
+from .feed import Feed
+
+NODE_NAME = "live_view"
+DEFAULT_PORT = 8765
+DEFAULT_HTTP_PORT = 8766
+
+
+def start_conditions(n_live: int = 1) -> tuple[dict, dict]:
+    """(require_subscribers for GraphOptions, node_params) that make a rig wait at start until
+    ``n_live`` live nodes' subscriptions are matched: the plant's writers (``require_matched``
+    through ``require_subscribers``) and the controller's (``controller_node.require_matched``), so
+    that a live node sees every sample from sample 0."""
+    subs = {topics.JOINT_STATES: 2 + n_live, topics.GYRO: 2 + n_live, topics.GROUND_TRUTH: 1 + n_live,
+            topics.JOINT_COMMAND: 2 + n_live, topics.REFERENCE: 1 + n_live, topics.CONTROLLER_STATE: 1 + n_live}
+    outputs = [f"{t}:{subs[t]}" for t in (topics.JOINT_COMMAND, topics.REFERENCE, topics.CONTROLLER_STATE)]
+    return subs, {"controller_node": {"require_subscribers": outputs, "require_matched": outputs}}
+
+
+@dataclass
+class LiveOptions:
+    host: str = "127.0.0.1"
+    port: int = DEFAULT_PORT            # WebSocket (0: any free port)
+    http_port: int | None = DEFAULT_HTTP_PORT   # dashboard page (None: no page; 0: any free port)
+    scenario: object = None             # the run's scenario spec (problem, payload, torque-limit scale)
+    mode: str = "live"
+    extra_services: list = field(default_factory=list)
+
+
+class LiveView:
+    """The Foxglove server, its channels and the dashboard page; ``feed(topic, cdr, t_ns)`` publishes."""
+
+    def __init__(self, opts: LiveOptions, scenario, *, services_list=(), nominal=None,
+                 playback_time_range=None, listener=None) -> None:
+        import foxglove
+        from foxglove.websocket import Capability
+        self.fox_context = foxglove.Context()
+        self.channels = ch.Channels(self.fox_context)
+        self.feed = Feed(self.channels, scenario, nominal)
+        self.scenario = scenario
+        caps = [Capability.Services, Capability.Time]
+        self.server = foxglove.start_server(
+            name=f"obm live ({opts.mode})", host=opts.host, port=opts.port, capabilities=caps,
+            supported_encodings=["json"], services=list(services_list), context=self.fox_context,
+            playback_time_range=playback_time_range, server_listener=listener)
+        self.port = self.server.port
+        self.page = None
+        if opts.http_port is not None:
+            from .page import DashboardServer
+            from ..laws import law_names
+            self.page = DashboardServer(opts.host, opts.http_port, {
+                "ws_port": self.port, "mode": opts.mode, "scenario": scenario.name, "problem": scenario.problem,
+                "controller": scenario.controller.get("name"), "laws": law_names()})
+        self.host = opts.host
+
+    @property
+    def ws_url(self) -> str:
+        return f"ws://{self.host}:{self.port}"
+
+    @property
+    def page_url(self) -> str | None:
+        return None if self.page is None else f"http://{self.host}:{self.page.port}/"
+
+    def status(self, **kw) -> None:
+        self.channels.derived(ch.STATUS, {"scenario": self.scenario.name, **kw})
+
+    def close(self) -> None:
+        if self.page is not None:
+            self.page.stop()
+        self.server.stop()
+        self.channels.close()
+
+
+class LiveNode:
+    """The rclpy node feeding a :class:`LiveView` from the rig's topics, with the controller-swap and
+    recording services. ``spin()`` until ``stop`` is set or the context shuts down."""
+
+    def __init__(self, context, opts: LiveOptions) -> None:
+        from rclpy.node import Node
+
+        from obm_plant.scenario import load_scenario
+        self.context = context
+        self.opts = opts
+        self.scenario = load_scenario(opts.scenario)
+        self.node = Node(NODE_NAME, context=context)
+        self.recording: dict | None = None
+        self._lock = threading.Lock()
+        svc = [services.json_service(services.CONTROLLER_SET, self._controller_set,
+                                     {"name": {"type": "string"}, "design": {"type": "string"},
+                                      "base_source": {"type": "string"}},
+                                     {"accepted": {"type": "boolean"}, "message": {"type": "string"}}),
+               services.json_service(services.RECORD, self._record,
+                                     {"action": {"type": "string"}, "path": {"type": "string"}},
+                                     {"recording": {"type": ["string", "null"]}, "message": {"type": "string"}})]
+        self.view = LiveView(opts, self.scenario, services_list=svc)
+        self.subs = []
+        for name in ch.RAW_TOPICS:
+            spec = topics.TOPICS[name]
+            profile = qos.subscription_qos(name)
+            self.subs.append(self.node.create_subscription(
+                spec.msg_class, name, self._callback(name), profile, raw=True))
+
+    def _callback(self, name: str):
+        from obm_msgs_py.convert import cdr_stamp_ns, has_leading_stamp
+        stamped = has_leading_stamp(topics.TOPICS[name].msg_class)
+        feed = self.view.feed
+
+        def on_data(data: bytes) -> None:
+            feed(name, data, cdr_stamp_ns(data) if stamped else None)
+        return on_data
+
+    # ---- services (called on the SDK's threads) ----------------------------------------------
+    def _controller_set(self, body: dict) -> dict:
+        with self._lock:                 # one swap at a time, as one CLI call at a time
+            return services.controller_set(body, context=self.context)
+
+    def _record(self, body: dict) -> dict:
+        action = body.get("action")
+        with self._lock:
+            if action == "start":
+                if self.recording is not None:
+                    return {"recording": self.recording["path"], "message": "already recording"}
+                from obm_msgs_py.bag import BagRecorder
+
+                from ..graph.recording import open_bag
+                from ..graph.options import default_bag_path
+                path = Path(body.get("path") or default_bag_path(self.scenario.name, "live"))
+                writer = open_bag(path, self.scenario)
+                rec = BagRecorder(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
+                self.recording = {"path": str(path), "writer": writer, "recorder": rec}
+                self.view.status(recording=str(path))
+                return {"recording": str(path), "message": f"recording {path}"}
+            if action == "stop":
+                if self.recording is None:
+                    return {"recording": None, "message": "not recording"}
+                rec = self.recording
+                self.recording = None
+                rec["recorder"].stop()
+                rec["writer"].close()
+                counts = rec["recorder"].counts
+                self.view.status(recording=None)
+                return {"recording": None, "message": f"wrote {rec['path']} ({sum(counts.values())} messages)",
+                        "path": rec["path"], "counts": counts}
+            path = self.recording and self.recording["path"]
+            if action == "status":
+                return {"recording": path, "message": f"recording {path}" if path else "not recording"}
+            return {"recording": path, "message": f"action {action!r} is unknown; allowed: start, stop, status"}
+
+    def spin(self, stop: threading.Event) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self.node)
+        try:
+            while self.context.ok() and not stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.remove_node(self.node)
+            executor.shutdown()
+
+    def close(self) -> None:
+        if self.recording is not None:
+            self._record({"action": "stop"})
+        self.view.close()
+        self.node.destroy_node()

@@ -1,0 +1,104 @@
+"""The live server on the Foxglove WebSocket protocol, from a plain WebSocket client: what it
+advertises, that the advertised ros2msg schemas decode the messages (mcap_ros2, not rclpy), that a
+lockstep run sends every recorded sample, that the derived errors equal the bag's (obm_control.metrics),
+and that the run itself is the headless one (the live node is not on the loop's path)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from livekit import HANG, FoxgloveClient, wait_until
+from rosdomain import reserve
+
+SAMPLE_TOPICS = ("/obm/joint_states", "/obm/gyro", "/obm/ground_truth", "/obm/joint_command",
+                 "/obm/base_estimate", "/obm/reference", "/obm/controller_state")
+
+
+@pytest.fixture
+def domain_id(monkeypatch):
+    did = reserve("test_live_protocol")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return did
+
+
+def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
+    from mcap_ros2._dynamic import generate_dynamic
+
+    from obm_control.baglog import read_run
+    from obm_control.graph import run_graph
+    from obm_control.live import channels
+    from obm_control.live.launch import LiveProcess
+    from obm_control.metrics import tracking_error
+    from obm_control.runner import simulate
+    from obm_msgs_py.bag import BagReader
+    from obm_plant.scenario import load_scenario
+
+    live = LiveProcess(domain_id=domain_id, port=0, http_port=None, echo=None)
+    client = None
+    try:
+        url = live.lines[0].split()[2]
+        client = FoxgloveClient(url)
+        assert client.subprotocol == "foxglove.sdk.v1"
+        want = set(channels.RAW_TOPICS) | set(channels.DERIVED)
+        wait_until(lambda: want <= set(client.topics()) and len(client.services) >= 2, "the advertisements")
+        adv = client.topics()
+        for t in channels.RAW_TOPICS:
+            assert (adv[t]["encoding"], adv[t]["schemaEncoding"]) == ("cdr", "ros2msg")
+            assert adv[t]["schemaName"] in ("sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu",
+                                            "diagnostic_msgs/msg/DiagnosticArray")
+        for t in channels.DERIVED:
+            assert (adv[t]["encoding"], adv[t]["schemaEncoding"]) == ("json", "jsonschema")
+        client.subscribe(sorted(want))
+        client.call("/obm/live/record", {"action": "status"})         # the subscriptions are in place
+        bag = tmp_path / "live.mcap"
+        subs, node_params = live.graph_options()["require_subscribers"], live.graph_options()["node_params"]
+        m = run_graph(duration=1.0, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
+                      require_subscribers=subs, node_params=node_params)
+        counts = {t: m["message_counts"][t] for t in SAMPLE_TOPICS}
+        assert counts["/obm/joint_states"] == 101
+        wait_until(lambda: all(client.count(t) >= n for t, n in counts.items()), "every sample over the socket")
+        client.call("/obm/live/record", {"action": "status"})
+        assert {t: client.count(t) for t in SAMPLE_TOPICS} == counts
+        assert client.count("/diagnostics") >= 1
+        # the advertised schema text decodes what was sent (mcap_ros2's own CDR reader) into the bag's values
+        with BagReader(bag) as reader:
+            recorded = {}
+            for rec in reader.messages(list(SAMPLE_TOPICS)):
+                recorded.setdefault(rec.topic, []).append(rec.message)
+        for t in SAMPLE_TOPICS:
+            decode = generate_dynamic(adv[t]["schemaName"], adv[t]["schema"])[adv[t]["schemaName"]]
+            sent = [decode(p) for _, p in client.messages[t]]
+            stamp = lambda msg: (msg.header.stamp.sec, msg.header.stamp.nanosec)  # noqa: E731
+            assert sorted(map(stamp, sent)) == sorted(map(stamp, recorded[t])), t
+            by_stamp = {stamp(x): x for x in recorded[t]}
+            for x in sent:
+                y = by_stamp[stamp(x)]
+                if t == "/obm/gyro":
+                    assert x.angular_velocity.z == y.angular_velocity.z
+                else:
+                    np.testing.assert_array_equal(x.position, y.position)
+                    np.testing.assert_array_equal(x.effort, y.effort)
+        # derived: the link errors are the bag's (metrics.tracking_error on read_run's log), sample by sample
+        run = read_run(bag)
+        err = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
+        ts_ns = run["scenario"].Ts * 1e9
+        import json
+        live_err = {round(json.loads(p)["stamp_ns"] / ts_ns): json.loads(p) for _, p in client.messages[channels.ERRORS]}
+        assert len(live_err) == len(err) == 101
+        for k, e in enumerate(err):
+            assert (live_err[k]["e1"], live_err[k]["e2"]) == pytest.approx(tuple(e), abs=1e-12)
+        # torque fractions: the applied torque over the motors' limits
+        tau = [json.loads(p) for _, p in client.messages[channels.TORQUE]]
+        assert len(tau) == 101 and all(abs(f) <= 1 + 1e-12 for x in tau for f in x["fraction"] if f is not None)
+        # the run with the live server attached is the headless run
+        ref = simulate(scenario=load_scenario(None, duration=1.0))
+        for key in ("q", "dq", "qb", "tau", "r"):
+            np.testing.assert_allclose(run["log"][key], ref.log[key], rtol=0, atol=1e-9, err_msg=key)
+        assert math.isfinite(m["rmse"])
+    finally:
+        if client is not None:
+            client.close()
+        last = live.stop()
+    assert last.startswith("messages")
