@@ -17,7 +17,7 @@ class LiveProcess:
     (SIGINT, as Ctrl-C) and returns its last line (the message counts)."""
 
     def __init__(self, *, scenario=None, domain_id=None, host: str = "127.0.0.1", port: int = 8765,
-                 http_port: int | None = 8766, network=None, echo=print) -> None:
+                 http_port: int | None = 8766, network=None, echo=lambda line: print(line, flush=True)) -> None:
         cmd = [sys.executable, "-m", "obm_control.apps.live", "--host", host, "--port", str(port)]
         cmd += ["--no-page"] if http_port is None else ["--http-port", str(http_port)]
         if scenario is not None:

@@ -127,14 +127,17 @@
   // ---- drawing -------------------------------------------------------------------------------
   function drawArm(id, pts, angle, estimate) {
     const cv = $(id), g = cv.getContext("2d");
-    const W = cv.width, H = cv.height, s = Math.min(W, H) / 1.3;   // metres -> pixels
+    const W = cv.width, H = cv.height;
+    const reach = Math.max(...[pts.root, pts.elbow, pts.payload].map((p) => Math.hypot(p[0], p[1])));
+    state.reach = Math.max(state.reach || 0, reach);                // metres -> pixels: the arm fills the view
+    const s = Math.min(W / 2, H * 0.8) * 0.85 / state.reach;
     g.clearRect(0, 0, W, H);
     const X = (p) => W / 2 + s * p[0], Y = (p) => H * 0.85 - s * p[1];
     g.strokeStyle = "#3a4450"; g.lineWidth = 1;
     g.beginPath(); g.moveTo(0, Y([0, 0])); g.lineTo(W, Y([0, 0])); g.stroke();
     const base = (a, color, dash) => {                        // the base: a line through O at angle a
       g.save(); g.setLineDash(dash); g.strokeStyle = color; g.lineWidth = 3;
-      const c = Math.cos(a), sn = Math.sin(a), L = 0.45;
+      const c = Math.cos(a), sn = Math.sin(a), L = 1.1 * state.reach;
       g.beginPath(); g.moveTo(X([-L * c, -L * sn]), Y([-L * c, -L * sn])); g.lineTo(X([L * c, L * sn]), Y([L * c, L * sn])); g.stroke();
       g.restore();
     };
@@ -172,8 +175,9 @@
   function drawHealth() {
     const rows = Object.entries(state.health).filter(([k]) => k !== "t");
     const bad = new Set(["overruns", "watchdog_trips", "commands_foreign", "deadline_misses"]);
+    const show = (k, v) => (v === null || v === "None" ? "–" : typeof v === "number" && k.includes("_us") ? Math.round(v) + " µs" : v);
     $("health").tBodies[0].innerHTML = rows.map(([k, v]) =>
-      `<tr><td>${k}</td><td class="${bad.has(k) && v > 0 ? "warn" : ""}" data-key="${k}">${v === null ? "–" : v}</td></tr>`).join("");
+      `<tr><td>${k}</td><td class="${bad.has(k) && v > 0 ? "warn" : ""}" data-key="${k}">${show(k, v)}</td></tr>`).join("");
   }
   function frame() {
     if (state.arm) {

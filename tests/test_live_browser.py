@@ -1,0 +1,107 @@
+"""The dashboard in a real browser (headless Chromium, the Debian package, driven by Playwright) on
+``obm rig --live``: the page connects, a plotted error value is the bag's for the same sample, a
+controller swap clicked on the page is recorded by the rig, and swaps the CLI refuses are refused with
+the CLI's own message. Skipped, with the reason, where Chromium or Playwright is missing."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+
+import pytest
+from livekit import HANG
+from rosdomain import reserve
+
+
+def _browser_or_skip():
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("no chromium on PATH (Debian package chromium; make setup installs it where it can)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed (PyPI playwright, in requirements.txt)")
+    return chromium, sync_playwright
+
+
+def _cli_controller_set(capsys, *args) -> tuple[int, str]:
+    """``obm controller set ARGS`` in this process (its own rclpy Context): status and the line it printed."""
+    from obm_control.apps import controller_set
+    capsys.readouterr()
+    code = controller_set.main(list(args))
+    out = capsys.readouterr()
+    return code, (out.err or out.out).strip()
+
+
+def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
+    chromium, sync_playwright = _browser_or_skip()
+    from obm_control.baglog import read_run, run_metrics
+    from obm_control.metrics import tracking_error
+
+    did = reserve("test_live_browser")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    bag = tmp_path / "rig.mcap"
+    # a long lockstep run, ended by SIGINT once the page has done its part (the bag is finalised)
+    rig = subprocess.Popen([sys.executable, "-m", "obm_control.cli", "rig", "--duration", "300", "--live",
+                            "--live-port", "0", "--bag", str(bag), "--domain-id", str(did)],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        url = None
+        for line in rig.stdout:
+            if line.startswith("dashboard"):
+                url = line.split()[1]
+                break
+        assert url, "obm rig --live printed no dashboard address"
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--headless=new"])
+            try:
+                page = browser.new_page(viewport={"width": 1400, "height": 1000})
+                page.goto(url)
+                page.wait_for_function("window.obmLive.connected && window.obmLive.errors.length > 50",
+                                       timeout=HANG * 1000)
+                assert page.locator("#conn").get_attribute("data-state") == "connected"
+                readout = page.locator("#err-readout")
+                shown = {k: readout.get_attribute(f"data-{k}") for k in ("stamp-ns", "e1", "e2")}
+                assert readout.inner_text().startswith("t ")
+                # a swap clicked on the page
+                page.select_option("#controller", "K22")
+                page.click("#swap")
+                page.wait_for_function("document.getElementById('swap-result').dataset.accepted !== ''",
+                                       timeout=HANG * 1000)
+                accepted = page.locator("#swap-result").inner_text()
+                assert page.locator("#swap-result").get_attribute("data-accepted") == "true", accepted
+                assert accepted == "accepted: controller.type=hinf, controller.design=K22"
+                # what the CLI refuses, the page refuses with the CLI's message: an unknown law name (the CLI's
+                # own check) and an unknown design (the node's validation, on the running rig)
+                for name, design, cli_args in (("K99", "", ["K99"]), ("hinf", "no_such_design", ["hinf", "--design",
+                                                                                                  "no_such_design"])):
+                    page.fill("#controller-name", name)
+                    page.fill("#controller-design", design)
+                    page.click("#swap")
+                    page.wait_for_function("document.getElementById('swap-result').dataset.accepted === 'false'",
+                                           timeout=HANG * 1000)
+                    code, line = _cli_controller_set(capsys, *cli_args, "--domain-id", str(did))
+                    assert code != 0 and line
+                    assert page.locator("#swap-result").inner_text() == line
+                page.wait_for_function("window.obmLive.errors.length > 150", timeout=HANG * 1000)
+                page.screenshot(path=str(tmp_path / "dashboard.png"))
+            finally:
+                browser.close()
+        assert (tmp_path / "dashboard.png").stat().st_size > 10_000
+        if os.environ.get("OBM_LIVE_SCREENSHOT"):        # docs/figures/live_dashboard.png is made this way
+            shutil.copy(tmp_path / "dashboard.png", os.environ["OBM_LIVE_SCREENSHOT"])
+    finally:
+        rig.send_signal(signal.SIGINT)
+        rig.communicate(timeout=HANG * 4)
+    run = read_run(bag)
+    m = run_metrics(run)
+    assert m["controller_switches"] >= 1 and m["controller"] == "K22"        # the bag records the switch
+    # the plotted value is the bag's for the same sample (its stamp), to the last bit of the JSON number
+    ts_ns = run["scenario"].Ts * 1e9
+    k = round(int(shown["stamp-ns"]) / ts_ns)
+    e = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
+    assert abs(run["log"]["t"][k] * 1e9 - int(shown["stamp-ns"])) < 1
+    assert (float(shown["e1"]), float(shown["e2"])) == (e[k][0], e[k][1])
