@@ -45,7 +45,7 @@ class Replay:
                                       "time": {"type": "number"}})]
         self.view = LiveView(LiveOptions(host=opts.host, port=opts.port, http_port=opts.http_port, mode="replay"),
                              self.scenario, services_list=svc, nominal=run["nominal"],
-                             playback_time_range=(self.start_ns, self.end_ns), listener=self)
+                             playback_time_range=(self.start_ns, self.end_ns), listener=_Listener(self))
         self.thread = threading.Thread(target=self._play, name="replay", daemon=True)
 
     # ---- control ----------------------------------------------------------------------------
@@ -82,7 +82,8 @@ class Replay:
         self._did_seek = True
         self.view.feed.reset()
 
-    def on_playback_control_request(self, request):        # foxglove.websocket.ServerListener
+    def playback_request(self, request):
+        """Foxglove's own playback controls (PlaybackControl capability): play/pause, speed, seek."""
         from foxglove.websocket import PlaybackCommand, PlaybackState, PlaybackStatus
         with self._cond:
             if request.seek_time is not None:
@@ -108,7 +109,7 @@ class Replay:
                     self.position_ns = min(self.end_ns, self.position_ns + int((now - wall) * self.rate * 1e9))
                 wall = now
                 batch = []
-                while self.index < len(self.messages) and self.times[self.index] <= self.position_ns:
+                while self.playing and self.index < len(self.messages) and self.times[self.index] <= self.position_ns:
                     batch.append(self.messages[self.index])
                     self.index += 1
                 if self.playing and self.index >= len(self.messages):
@@ -134,3 +135,19 @@ class Replay:
             self._cond.notify_all()
         self.thread.join(timeout=5)
         self.view.close()
+
+
+def _listener_base():
+    from foxglove.websocket import ServerListener
+    return ServerListener
+
+
+class _Listener(_listener_base()):
+    """The server listener: every callback of ``foxglove.websocket.ServerListener`` (its defaults),
+    playback requests to the :class:`Replay`."""
+
+    def __init__(self, replay: Replay) -> None:
+        self.replay = replay
+
+    def on_playback_control_request(self, playback_control_request):
+        return self.replay.playback_request(playback_control_request)
