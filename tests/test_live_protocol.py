@@ -52,6 +52,8 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
             assert (adv[t]["encoding"], adv[t]["schemaEncoding"]) == ("json", "jsonschema")
         client.subscribe(sorted(want))
         client.call("/obm/live/record", {"action": "status"})         # the subscriptions are in place
+        page_bag = tmp_path / "from-the-page.mcap"                     # the page's "Start recording"
+        assert client.call("/obm/live/record", {"action": "start", "path": str(page_bag)})["recording"] == str(page_bag)
         bag = tmp_path / "live.mcap"
         subs, node_params = live.graph_options()["require_subscribers"], live.graph_options()["node_params"]
         m = run_graph(duration=1.0, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
@@ -62,6 +64,8 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
         client.call("/obm/live/record", {"action": "status"})
         assert {t: client.count(t) for t in SAMPLE_TOPICS} == counts
         assert client.count("/diagnostics") >= 1
+        stopped = client.call("/obm/live/record", {"action": "stop"})
+        assert stopped["recording"] is None and stopped["counts"]["/obm/joint_states"] == 101
         # the advertised schema text decodes what was sent (mcap_ros2's own CDR reader) into the bag's values
         with BagReader(bag) as reader:
             recorded = {}
@@ -89,6 +93,9 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
         assert len(live_err) == len(err) == 101
         for k, e in enumerate(err):
             assert (live_err[k]["e1"], live_err[k]["e2"]) == pytest.approx(tuple(e), abs=1e-12)
+        page_run = read_run(page_bag)              # the page's recording holds the same run
+        for key in ("q", "qb", "tau", "r", "enc"):
+            np.testing.assert_array_equal(page_run["log"][key], run["log"][key], err_msg=key)
         # torque fractions: the applied torque over the motors' limits
         tau = [json.loads(p) for _, p in client.messages[channels.TORQUE]]
         assert len(tau) == 101 and all(abs(f) <= 1 + 1e-12 for x in tau for f in x["fraction"] if f is not None)

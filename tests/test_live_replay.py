@@ -64,3 +64,33 @@ def test_replay_sends_the_bag_pauses_and_seeks(bag):
         stop.set()
         server.join(30)
     assert not server.is_alive()
+
+
+def test_the_shipped_foxglove_layout_plots_fields_the_server_sends():
+    """config/foxglove/obm_live_layout.json: every plotted path names an advertised channel and a
+    field of its schema (the derived channels' JSON schemas, the raw topics' message fields)."""
+    import re
+    from pathlib import Path
+
+    from obm_control.live import channels
+    from obm_msgs_py import topics
+    doc = json.loads((Path(__file__).resolve().parents[1] / "config/foxglove/obm_live_layout.json").read_text())
+    paths = [p["value"] for c in doc["configById"].values() for p in c.get("paths", [])]
+    paths += [c["xAxisPath"]["value"] for c in doc["configById"].values() if "xAxisPath" in c]
+    paths += [c["topicPath"] for c in doc["configById"].values() if "topicPath" in c]
+    assert len(paths) >= 10
+    for path in paths:
+        topic, _, rest = path.partition(".")
+        fields = [f for f in re.sub(r"\[\d+\]", "", rest).split(".") if f]
+        if topic in channels.DERIVED:
+            node = channels.DERIVED[topic]
+            for f in fields:
+                node = node["properties"][f]
+        else:
+            assert topic in channels.RAW_TOPICS, path
+            cls = topics.TOPICS[topic].msg_class
+            for f in fields:
+                assert f in cls.get_fields_and_field_types(), path
+    # every panel the mosaic names is configured, and every configured panel is placed
+    placed = set(re.findall(r'"([A-Za-z]+![a-z]+)"', json.dumps(doc["layout"])))
+    assert placed == set(doc["configById"])
