@@ -105,7 +105,9 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
             np.testing.assert_allclose(run["log"][key], ref.log[key], rtol=0, atol=1e-9, err_msg=key)
         assert math.isfinite(m["rmse"])
     finally:
-        if client is not None:
-            client.close()
-        last = live.stop()
+        try:
+            if client is not None:
+                client.close()
+        finally:
+            last = live.stop()
     assert last.startswith("messages")

@@ -12,6 +12,15 @@ from obm_msgs_py.errors import RunFailed
 from .server import start_conditions
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the parent dies (a killed rig leaves no live server)."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)     # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 class LiveProcess:
     """``python -m obm_control.apps.live`` started and waited for (its ready lines); ``stop()`` ends it
     (SIGINT, as Ctrl-C) and returns its last line (the message counts)."""
@@ -26,7 +35,8 @@ class LiveProcess:
             cmd += ["--domain-id", str(domain_id)]
         if network is not None:
             cmd += ["--network", network]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=dict(os.environ))
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=dict(os.environ),
+                                     preexec_fn=_die_with_parent)
         self.lines: list[str] = []
         want = 1 if http_port is None else 2
         while len(self.lines) < want:

@@ -21,6 +21,7 @@ from .feed import Feed
 NODE_NAME = "live_view"
 DEFAULT_PORT = 8765
 DEFAULT_HTTP_PORT = 8766
+BACKLOG = 8192          # messages queued per client before the oldest is dropped (~0.6 s of every channel)
 
 
 def start_conditions(n_live: int = 1) -> tuple[dict, dict]:
@@ -59,7 +60,7 @@ class LiveView:
         self.server = foxglove.start_server(
             name=f"obm live ({opts.mode})", host=opts.host, port=opts.port, capabilities=caps,
             supported_encodings=["json"], services=list(services_list), context=self.fox_context,
-            playback_time_range=playback_time_range, server_listener=listener)
+            playback_time_range=playback_time_range, server_listener=listener, message_backlog_size=BACKLOG)
         self.port = self.server.port
         self.page = None
         if opts.http_port is not None:
@@ -164,13 +165,20 @@ class LiveNode:
             return {"recording": path, "message": f"action {action!r} is unknown; allowed: start, stop, status"}
 
     def spin(self, stop: threading.Event) -> None:
-        from rclpy.executors import SingleThreadedExecutor
-        executor = SingleThreadedExecutor(context=self.context)
+        """Serve the subscriptions (rclpy's EventsExecutor, the rig's own) until ``stop`` is set."""
+        from rclpy.task import Future
+
+        from obm_msgs_py.nodeutil import make_executor
+        executor = make_executor("events", self.context)
         executor.add_node(self.node)
+        done = Future()
+        watcher = threading.Thread(target=lambda: (stop.wait(), done.set_result(True)), daemon=True)
+        watcher.start()
         try:
-            while self.context.ok() and not stop.is_set():
-                executor.spin_once(timeout_sec=0.1)
+            while self.context.ok() and not done.done():
+                executor.spin_until_future_complete(done, timeout_sec=0.2)
         finally:
+            stop.set()
             executor.remove_node(self.node)
             executor.shutdown()
 

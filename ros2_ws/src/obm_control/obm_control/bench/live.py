@@ -1,0 +1,199 @@
+"""The live view's cost to a realtime rig: command latency p99 and CPU with and without ``obm live``
+and its WebSocket clients (issue: the live server adds <= 10 % to either and sustains the full rate).
+
+    python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K] [--quick] [--json]
+
+``bench(duration=10.0, repeats=3, clients=2, quick=False) -> dict``: alternating realtime 100 Hz runs
+of the default scenario (single process, this process), ``repeats`` without and ``repeats`` with the
+live server (its own process, the run waiting for its subscriptions at start) and ``clients``
+Foxglove-protocol clients (their own processes, subscribed to every channel before the run). quick:
+one 3 s pair, one client.
+
+* ``live_latency_p99_overhead_pct``: 100 (median p99 with / median p99 without − 1) [%];
+* ``live_latency_p99_us_without``: command latency p99 of the runs without (dict: min, median, max) [µs];
+* ``live_latency_p99_us_with``: the same with the live server and its clients [µs];
+* ``live_overruns_without``: overruns of the runs without (dict: min, median, max);
+* ``live_overruns_with``: the same with;
+* ``live_server_cpu_pct``: the live server's CPU time over the run's wall time (dict) [% of one core];
+* ``live_server_cpu_over_rig_pct``: that over the rig process's own CPU time in the same run (dict) [%];
+* ``live_client_rate_hz``: /obm/joint_states messages per second each client received, between its
+  first and last (dict over every client of every run: min, median, max) [Hz];
+* ``live_client_samples_fraction``: per client, messages received over the samples the bag recorded
+  (dict: min, median, max).
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .common import missing_module, ros_domain, ros_graph_lock, section_main, all_null
+
+PROG = "python -m obm_control.bench.live"
+
+
+def _spread(values) -> dict | None:
+    values = [v for v in values if v is not None]
+    if not values:
+        return None
+    return {"min": min(values), "median": statistics.median(values), "max": max(values)}
+
+
+def _cpu_s(pid: int) -> float:
+    """utime + stime of a process [s] (/proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _start_client(url: str) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, "-m", "obm_control.bench.live", "--client", url],
+                         stdout=subprocess.PIPE, text=True)
+    line = p.stdout.readline()
+    if not line.startswith("subscribed"):
+        p.kill()
+        raise RuntimeError(f"the WebSocket client did not subscribe: {line!r}")
+    return p
+
+
+def _stop_client(p: subprocess.Popen) -> dict:
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int) -> dict:
+    """One realtime run (this process), with or without the live server and ``clients`` clients."""
+    from ..graph import run_graph
+    from ..live.launch import LiveProcess
+    domain = int(ros_domain())
+    proc, cl, extra = None, [], {}
+    try:
+        if live:
+            proc = LiveProcess(domain_id=domain, port=0, http_port=None, echo=None)
+            url = proc.lines[0].split()[2]
+            cl = [_start_client(url) for _ in range(clients)]
+            extra = proc.graph_options()
+            cpu0 = _cpu_s(proc.proc.pid)
+        r0 = resource.getrusage(resource.RUSAGE_SELF)
+        w0 = time.monotonic()
+        with ros_graph_lock():
+            m = run_graph(mode="realtime", duration=duration, bag=str(tmp / f"{name}.mcap"), domain_id=domain, **extra)
+        wall = time.monotonic() - w0
+        r1 = resource.getrusage(resource.RUSAGE_SELF)
+        out = {"p99": m["latency_us"]["p99"], "overruns": m["overruns"], "recorded": m["message_counts"]["/obm/joint_states"],
+               "rig_cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "wall_s": wall}
+        if live:
+            out["live_cpu_s"] = _cpu_s(proc.proc.pid) - cpu0
+            out["clients"] = [_stop_client(c) for c in cl]
+            cl = []
+        return out
+    finally:
+        for c in cl:
+            c.kill()
+        if proc is not None:
+            proc.stop()
+
+
+def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: bool = False) -> dict:
+    reason = missing_module("rclpy", "foxglove", "websockets")
+    if reason:
+        return all_null(__doc__, reason)
+    if quick:
+        duration, repeats, clients = 3.0, 1, 1
+    without, with_ = [], []
+    with tempfile.TemporaryDirectory(prefix="obm-bench-live-") as d:
+        for i in range(repeats):
+            without.append(one_run(Path(d), f"without-{i}", duration, False, clients))
+            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients))
+    p_without = _spread(r["p99"] for r in without)
+    p_with = _spread(r["p99"] for r in with_)
+    overhead = None if not (p_without and p_with) else 100.0 * (p_with["median"] / p_without["median"] - 1.0)
+    rates, fractions = [], []
+    for r in with_:
+        for c in r["clients"]:
+            rates.append(c["rate_hz"])
+            fractions.append(c["counts"].get("/obm/joint_states", 0) / r["recorded"])
+    return {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
+            "live_latency_p99_overhead_pct": overhead,
+            "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
+            "live_overruns_without": _spread(r["overruns"] for r in without),
+            "live_overruns_with": _spread(r["overruns"] for r in with_),
+            "live_server_cpu_pct": _spread(100.0 * r["live_cpu_s"] / r["wall_s"] for r in with_),
+            "live_server_cpu_over_rig_pct": _spread(100.0 * r["live_cpu_s"] / r["rig_cpu_s"] for r in with_),
+            "live_client_rate_hz": _spread(rates), "live_client_samples_fraction": _spread(fractions)}
+
+
+def client(url: str) -> int:
+    """A Foxglove-protocol client subscribed to every channel; prints ``subscribed`` once the server has
+    handled the subscription (a service round trip), and on SIGINT one JSON line: the messages per
+    topic and the /obm/joint_states rate between its first and last message."""
+    import struct
+
+    from websockets.sync.client import connect
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    counts, topic_of, first_last = {}, {}, [None, None]
+    with connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None) as ws:
+        channels, services = {}, {}
+        while not (channels and "/obm/live/record" in services):
+            m = json.loads(ws.recv(timeout=30))
+            if m["op"] == "advertise":
+                channels.update({c["id"]: c["topic"] for c in m["channels"]})
+            elif m["op"] == "advertiseServices":
+                services.update({s["name"]: s["id"] for s in m["services"]})
+        topic_of.update(channels)
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": i} for i in channels]}))
+        ws.send(struct.pack("<BIII", 2, services["/obm/live/record"], 1, 4) + b'json{"action": "status"}')
+        answered = False
+        while not stop:
+            try:
+                m = ws.recv(timeout=0.2)
+            except TimeoutError:
+                continue
+            if isinstance(m, str):
+                continue
+            if m[0] == 3 and not answered:
+                answered = True
+                print("subscribed", flush=True)
+            elif m[0] == 1:
+                topic = topic_of.get(struct.unpack_from("<I", m, 1)[0])
+                counts[topic] = counts.get(topic, 0) + 1
+                if topic == "/obm/joint_states":
+                    now = time.monotonic()
+                    first_last[0] = first_last[0] or now
+                    first_last[1] = now
+    n = counts.get("/obm/joint_states", 0)
+    rate = (n - 1) / (first_last[1] - first_last[0]) if n > 1 and first_last[1] > first_last[0] else None
+    print(json.dumps({"counts": counts, "rate_hz": rate}), flush=True)
+    return 0
+
+
+def _arguments(ap) -> None:
+    ap.add_argument("--duration", type=float, default=10.0, help="each realtime run [s] (default 10)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs without and with the live server (default 3)")
+    ap.add_argument("--clients", type=int, default=2, help="WebSocket clients in the runs with (default 2)")
+    ap.add_argument("--client", metavar="URL", help=argparse_suppress())
+
+
+def argparse_suppress():
+    import argparse
+    return argparse.SUPPRESS
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--client"]:
+        return client(argv[1])
+    return section_main(PROG, __doc__, bench, argv, _arguments,
+                        lambda a: {"duration": a.duration, "repeats": a.repeats, "clients": a.clients})
+
+
+if __name__ == "__main__":
+    sys.exit(main())
