@@ -94,3 +94,22 @@ def test_the_shipped_foxglove_layout_plots_fields_the_server_sends():
     # every panel the mosaic names is configured, and every configured panel is placed
     placed = set(re.findall(r'"([A-Za-z]+![a-z]+)"', json.dumps(doc["layout"])))
     assert placed == set(doc["configById"])
+
+
+def test_arm_points_are_the_rigs_kinematics(nominal):
+    """derived.arm_points (floats, per sample) against obm_plant.kinematics.link_positions (NumPy), and the
+    base frame is the global one rotated by −qb about O."""
+    import numpy as np
+
+    from obm_control.live.derived import arm_points
+    from obm_plant.kinematics import link_positions
+    rng = np.random.default_rng(3)
+    for q1, q2, qb in rng.uniform(-1.5, 1.5, size=(20, 3)):
+        a = arm_points(nominal, [q1, q2], qb)
+        p0, _, pe, _, pp = link_positions(nominal, np.array([q1, q2]), qb)
+        np.testing.assert_allclose([a["global"]["root"], a["global"]["elbow"], a["global"]["payload"]],
+                                   [p0, pe, pp], rtol=0, atol=1e-15)
+        c, s = np.cos(-qb), np.sin(-qb)
+        for key in ("root", "elbow", "payload"):
+            x, y = a["global"][key]
+            np.testing.assert_allclose(a["base"][key], [c * x - s * y, s * x + c * y], rtol=0, atol=1e-15)

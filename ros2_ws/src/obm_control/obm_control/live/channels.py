@@ -73,11 +73,14 @@ class Channels:
 
 def clean(v):
     """JSON-ready: non-finite floats become null (JSON has no NaN), NumPy scalars plain numbers."""
-    if isinstance(v, dict):
+    t = type(v)
+    if t is float:
+        return v if math.isfinite(v) else None
+    if t is dict:
         return {k: clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
+    if t is list or t is tuple:
         return [clean(x) for x in v]
-    if isinstance(v, bool) or v is None or isinstance(v, (str, int)):
+    if v is None or t in (str, int, bool):
         return v
     f = float(v)
     return f if math.isfinite(f) else None

@@ -8,18 +8,21 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from obm_plant.kinematics import link_positions
-
 #: diagnostic keys of the plant_node status shown as realtime health (values as published)
 HEALTH_KEYS = ("overruns", "late_ticks", "deadline_misses", "watchdog_trips", "commands_foreign",
                "commands_saturated", "latency_us.p50", "latency_us.p99", "latency_us.max",
                "tick_lateness_us.p99", "missed_periods")
 
 
-def _xy(p) -> list[float]:
-    return [float(p[0]), float(p[1])]
+def _points(params, q1: float, q2: float, qb: float) -> dict:
+    """p0 = R(qb)[Lx, Ly]ᵀ, pe = p0 + l1 u(qb + q1), pp = pe + l2 u(qb + q1 + q2), u(θ) = [−sin θ, cos θ]ᵀ
+    (§1; :func:`obm_plant.kinematics.link_positions` on floats, one sample at a time)."""
+    c, s = math.cos(qb), math.sin(qb)
+    x0, y0 = c * params.Lx - s * params.Ly, s * params.Lx + c * params.Ly
+    th1, th12 = qb + q1, qb + q1 + q2
+    xe, ye = x0 - params.l1 * math.sin(th1), y0 + params.l1 * math.cos(th1)
+    return {"root": [x0, y0], "elbow": [xe, ye],
+            "payload": [xe - params.l2 * math.sin(th12), ye + params.l2 * math.cos(th12)]}
 
 
 def arm_points(params, q, qb: float, qb_estimate: float | None = None) -> dict:
@@ -28,13 +31,9 @@ def arm_points(params, q, qb: float, qb_estimate: float | None = None) -> dict:
 
     Returns ``{"qb", "qb_estimate", "global": {"root", "elbow", "payload"}, "base": {...}}``.
     """
-    q = np.asarray(q, dtype=float)
-    out = {"qb": float(qb), "qb_estimate": None if qb_estimate is None or not math.isfinite(qb_estimate)
-           else float(qb_estimate)}
-    for frame, angle in (("global", float(qb)), ("base", 0.0)):
-        p0, _, pe, _, pp = link_positions(params, q, angle)
-        out[frame] = {"root": _xy(p0), "elbow": _xy(pe), "payload": _xy(pp)}
-    return out
+    q1, q2, qb = float(q[0]), float(q[1]), float(qb)
+    est = None if qb_estimate is None or not math.isfinite(qb_estimate) else float(qb_estimate)
+    return {"qb": qb, "qb_estimate": est, "global": _points(params, q1, q2, qb), "base": _points(params, q1, q2, 0.0)}
 
 
 def link_errors(problem: str, params, q, qb: float, goal) -> dict:
@@ -51,8 +50,8 @@ def link_errors(problem: str, params, q, qb: float, goal) -> dict:
     elif problem == "attitude_global":
         e1, e2 = g1 - (qb + q1), g2 - (qb + q1 + q2)
     else:
-        pp = link_positions(params, np.array([q1, q2]), float(qb))[4]
-        d = math.hypot(float(pp[0]) - g1, float(pp[1]) - g2)
+        pp = _points(params, q1, q2, float(qb))["payload"]
+        d = math.hypot(pp[0] - g1, pp[1] - g2)
         return {"problem": problem, "e1": None, "e2": None, "e_deg": None, "distance": d}
     return {"problem": problem, "e1": e1, "e2": e2, "e_deg": [math.degrees(e1), math.degrees(e2)], "distance": None}
 

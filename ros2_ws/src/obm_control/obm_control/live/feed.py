@@ -11,6 +11,7 @@ from obm_plant.params import load_rig_params, with_payload
 
 from . import channels as ch
 from . import derived
+from .cdr import joint_state
 
 PENDING = 256          # samples kept while waiting for the other half (ground truth / reference)
 
@@ -49,13 +50,14 @@ class Feed:
         self.out.raw(topic, data, t_ns)
         if topic not in (topics.GROUND_TRUTH, topics.REFERENCE, topics.BASE_ESTIMATE, topics.DIAGNOSTICS):
             return
-        msg = self._deserialize(bytes(data), self._classes[topic])
         if topic == topics.DIAGNOSTICS:
+            msg = self._deserialize(bytes(data), self._classes[topic])
             t, statuses = convert.parse_diagnostics(msg)
             for st in statuses:
                 self.statuses[st.name] = st.as_dict
             self.out.derived(ch.HEALTH, {"t": t * 1e-9, **derived.health(self.statuses)}, t)
             return
+        msg = joint_state(data)                  # the three JointState topics, read from their CDR bytes
         if topic == topics.GROUND_TRUTH:
             s = convert.parse_ground_truth(msg)
             self._keep(self._truth, s)
