@@ -12,6 +12,7 @@ WebSocket, the page and the DDS discovery); ``--host 0.0.0.0`` opts out. Ctrl-C 
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -34,9 +35,13 @@ def ready_lines(view) -> list[str]:
 
 def run(*, bag=None, scenario=None, host: str = "127.0.0.1", port: int = 8765, http_port: int | None = 8766,
         domain_id=None, network=None, rate: float = 1.0, paused: bool = False, stop: threading.Event | None = None,
-        on_ready=None) -> dict:
+        on_ready=None, nice: int = 0) -> dict:
     """Serve until ``stop`` is set (or SIGINT/SIGTERM when run from the command line); returns the
-    message counts per topic. ``on_ready(view)`` is called once the server listens."""
+    message counts per topic. ``on_ready(view)`` is called once the server listens; ``nice``: raise
+    this process's niceness by that much first (the command's default 10: under CPU contention the
+    live view waits, not the rig)."""
+    if nice:
+        os.nice(nice)
     from obm_control.live.server import LiveNode, LiveOptions
     if not rate > 0:
         raise UsageError(f"--rate {rate:g}: must be > 0")
@@ -53,8 +58,6 @@ def run(*, bag=None, scenario=None, host: str = "127.0.0.1", port: int = 8765, h
         finally:
             player.close()
         return {"mode": "replay", "counts": dict(player.view.feed.counts)}
-    import os
-
     import rclpy
 
     from obm_msgs_py.network import closed_by_default
@@ -89,6 +92,8 @@ def parser():
                     help="DDS discovery range (default: LOCALHOST unless ROS_AUTOMATIC_DISCOVERY_RANGE is set)")
     ap.add_argument("--rate", type=float, default=1.0, help="replay rate (x recorded time, default 1)")
     ap.add_argument("--paused", action="store_true", help="replay: start paused")
+    ap.add_argument("--nice", type=int, default=10, metavar="N",
+                    help="run at niceness +N (default 10: the rig's threads go first when the CPU is short; 0 = as is)")
     return ap
 
 
@@ -98,6 +103,8 @@ def _main(argv) -> int:
     for flag, p in (("--port", args.port), ("--http-port", args.http_port)):
         if not 0 <= p <= 65535:
             raise UsageError(f"{flag} {p}: must be 0..65535")
+    if not 0 <= args.nice <= 19:
+        raise UsageError(f"--nice {args.nice}: must be 0..19")
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -107,7 +114,7 @@ def _main(argv) -> int:
 
     res = run(bag=args.bag, scenario=args.scenario, host=args.host, port=args.port,
               http_port=None if args.no_page else args.http_port, domain_id=args.domain_id, network=args.network,
-              rate=args.rate, paused=args.paused, stop=stop, on_ready=ready)
+              rate=args.rate, paused=args.paused, stop=stop, on_ready=ready, nice=args.nice)
     print("messages    " + (", ".join(f"{k} {v}" for k, v in sorted(res["counts"].items())) or "none"), flush=True)
     return 0
 

@@ -54,7 +54,7 @@ def _cpu_s(pid: int) -> float:
 
 def _start_client(url: str) -> subprocess.Popen:
     p = subprocess.Popen([sys.executable, "-m", "obm_control.bench.live", "--client", url],
-                         stdout=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.nice(10))
     line = p.stdout.readline()
     if not line.startswith("subscribed"):
         p.kill()
