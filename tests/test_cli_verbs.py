@@ -37,6 +37,7 @@ BAD = {
     "bench campaign": (["--repeat", "0"], "--repeat 0: must be >= 1"),
     "bench ros": (["--realtime-duration", "0"], "--realtime-duration 0: must be > 0 s"),
     "controller set": (["K22", "--timeout", "0"], "--timeout 0: must be > 0 s"),
+    "live": (["--port", "70000"], "--port 70000: must be 0..65535"),
     "bag analyze": (["/no/such/bag.mcap"], "bag /no/such/bag.mcap does not exist"),
     "bag play": (["/no/such/bag.mcap", "--rate", "-2"], "argument -r/--rate: --rate '-2': a positive speed factor or 'max'"),
     "host jitter": (["--duration", "0"], "--duration 0 / --period 0.01: must be positive"),
