@@ -14,7 +14,7 @@ HANG = 30.0          # s: bounds a wait only a hung machine exceeds; never what 
 def wait_until(cond, what, timeout=HANG, poll=0.005):
     deadline = time.monotonic() + timeout
     while not cond():
-        assert time.monotonic() < deadline, f"no result after {timeout} s waiting for {what}"
+        assert time.monotonic() < deadline, f"no result after {timeout} s waiting for {what() if callable(what) else what}"
         time.sleep(poll)
 
 

@@ -11,19 +11,28 @@ import pytest
 from livekit import HANG, FoxgloveClient, wait_until
 from rosdomain import reserve
 
+PLANT_TOPICS = ("/obm/joint_states", "/obm/gyro", "/obm/ground_truth")
 SAMPLE_TOPICS = ("/obm/joint_states", "/obm/gyro", "/obm/ground_truth", "/obm/joint_command",
                  "/obm/base_estimate", "/obm/reference", "/obm/controller_state")
 
 
+@pytest.fixture(scope="module")
+def domains():
+    """One domain per run, held for the module: a live node that has just left a domain can still be in
+    its graph for a moment and would satisfy the next run's start conditions."""
+    return {"lockstep": reserve("test_live_protocol-lockstep"), "realtime": reserve("test_live_protocol-realtime")}
+
+
 @pytest.fixture
-def domain_id(monkeypatch):
-    did = reserve("test_live_protocol")
+def domain_id(monkeypatch, domains, mode):
+    did = domains[mode]
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return did
 
 
-def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
     from mcap_ros2._dynamic import generate_dynamic
 
     from obm_control.baglog import read_run
@@ -55,17 +64,20 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
         page_bag = tmp_path / "from-the-page.mcap"                     # the page's "Start recording"
         assert client.call("/obm/live/record", {"action": "start", "path": str(page_bag)})["recording"] == str(page_bag)
         bag = tmp_path / "live.mcap"
-        subs, node_params = live.graph_options()["require_subscribers"], live.graph_options()["node_params"]
-        m = run_graph(duration=1.0, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
-                      require_subscribers=subs, node_params=node_params)
+        m = run_graph(mode=mode, duration=1.0, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
+                      **live.graph_options(mode=mode))
         counts = {t: m["message_counts"][t] for t in SAMPLE_TOPICS}
-        assert counts["/obm/joint_states"] == 101
-        wait_until(lambda: all(client.count(t) >= n for t, n in counts.items()), "every sample over the socket")
+        assert counts["/obm/joint_states"] == 101 if mode == "lockstep" else counts["/obm/joint_states"] > 50
+        # lockstep: every sample; realtime: every sample of the plant (it waits for the live node's pairing),
+        # the others from the first that reached the live node on (the controller never waits for a viewer)
+        exact = SAMPLE_TOPICS if mode == "lockstep" else PLANT_TOPICS
+        wait_until(lambda: all(client.count(t) >= counts[t] for t in exact),
+                   lambda: f"every sample over the socket: {counts} recorded, {({t: client.count(t) for t in exact})} sent")
         client.call("/obm/live/record", {"action": "status"})
-        assert {t: client.count(t) for t in SAMPLE_TOPICS} == counts
+        assert {t: client.count(t) for t in exact} == {t: counts[t] for t in exact}
         assert client.count("/diagnostics") >= 1
         stopped = client.call("/obm/live/record", {"action": "stop"})
-        assert stopped["recording"] is None and stopped["counts"]["/obm/joint_states"] == 101
+        assert stopped["recording"] is None and stopped["counts"]["/obm/joint_states"] == counts["/obm/joint_states"]
         # the advertised schema text decodes what was sent (mcap_ros2's own CDR reader) into the bag's values
         with BagReader(bag) as reader:
             recorded = {}
@@ -75,7 +87,8 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
             decode = generate_dynamic(adv[t]["schemaName"], adv[t]["schema"])[adv[t]["schemaName"]]
             sent = [decode(p) for _, p in client.messages[t]]
             stamp = lambda msg: (msg.header.stamp.sec, msg.header.stamp.nanosec)  # noqa: E731
-            assert sorted(map(stamp, sent)) == sorted(map(stamp, recorded[t])), t
+            want = sorted(map(stamp, recorded[t]))
+            assert sorted(map(stamp, sent)) == want[len(want) - len(sent):] and len(sent) > 0.9 * len(want), t
             by_stamp = {stamp(x): x for x in recorded[t]}
             for x in sent:
                 y = by_stamp[stamp(x)]
@@ -84,21 +97,23 @@ def test_lockstep_run_through_the_live_server(tmp_path, domain_id):
                 else:
                     np.testing.assert_array_equal(x.position, y.position)
                     np.testing.assert_array_equal(x.effort, y.effort)
+        if mode == "realtime":                       # the joins below need the controller's first samples
+            return
         # derived: the link errors are the bag's (metrics.tracking_error on read_run's log), sample by sample
         run = read_run(bag)
         err = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
         ts_ns = run["scenario"].Ts * 1e9
         import json
         live_err = {round(json.loads(p)["stamp_ns"] / ts_ns): json.loads(p) for _, p in client.messages[channels.ERRORS]}
-        assert len(live_err) == len(err) == 101
-        for k, e in enumerate(err):
+        assert len(live_err) == len(err) == len(run["log"]["t"])
+        for k, e in zip(sorted(live_err), err):
             assert (live_err[k]["e1"], live_err[k]["e2"]) == pytest.approx(tuple(e), abs=1e-12)
         page_run = read_run(page_bag)              # the page's recording holds the same run
         for key in ("q", "qb", "tau", "r", "enc"):
             np.testing.assert_array_equal(page_run["log"][key], run["log"][key], err_msg=key)
         # torque fractions: the applied torque over the motors' limits
         tau = [json.loads(p) for _, p in client.messages[channels.TORQUE]]
-        assert len(tau) == 101 and all(abs(f) <= 1 + 1e-12 for x in tau for f in x["fraction"] if f is not None)
+        assert len(tau) == counts["/obm/ground_truth"] and all(abs(f) <= 1 + 1e-12 for x in tau for f in x["fraction"] if f is not None)
         # the run with the live server attached is the headless run
         ref = simulate(scenario=load_scenario(None, duration=1.0))
         for key in ("q", "dq", "qb", "tau", "r"):

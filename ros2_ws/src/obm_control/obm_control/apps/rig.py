@@ -73,7 +73,7 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
     opts = GraphOptions(scenario=spec, mode=mode, duration=duration, controller=controller, base_source=base_source,
                         bag=bag, layout=layout, executor=executor, params_file=params, domain_id=domain_id,
                         network=network, realtime_priority=realtime_priority,
-                        **(live_proc.graph_options() if live_proc else {}))
+                        **(live_proc.graph_options(mode=mode) if live_proc else {}))
     try:
         graph = RigGraph(opts)
         m = graph.run()

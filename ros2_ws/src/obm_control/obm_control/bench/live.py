@@ -79,7 +79,7 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int) -> 
             proc = LiveProcess(domain_id=domain, port=0, http_port=None, echo=None)
             url = proc.lines[0].split()[2]
             cl = [_start_client(url) for _ in range(clients)]
-            extra = proc.graph_options()
+            extra = proc.graph_options(mode="realtime")
             cpu0 = _cpu_s(proc.proc.pid)
         r0 = resource.getrusage(resource.RUSAGE_SELF)
         w0 = time.monotonic()

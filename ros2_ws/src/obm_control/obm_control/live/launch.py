@@ -48,9 +48,9 @@ class LiveProcess:
             if echo:
                 echo(self.lines[-1])
 
-    def graph_options(self, n_live: int = 1) -> dict:
+    def graph_options(self, n_live: int = 1, mode: str = "lockstep") -> dict:
         """GraphOptions keywords: the rig waits at start for the live node's subscriptions."""
-        subs, node_params = start_conditions(n_live)
+        subs, node_params = start_conditions(n_live, mode)
         return {"require_subscribers": subs, "node_params": node_params}
 
     def stop(self, timeout: float = 10.0) -> str:

@@ -24,13 +24,17 @@ DEFAULT_HTTP_PORT = 8766
 BACKLOG = 8192          # messages queued per client before the oldest is dropped (~0.6 s of every channel)
 
 
-def start_conditions(n_live: int = 1) -> tuple[dict, dict]:
+def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dict]:
     """(require_subscribers for GraphOptions, node_params) that make a rig wait at start until
-    ``n_live`` live nodes' subscriptions are matched: the plant's writers (``require_matched``
-    through ``require_subscribers``) and the controller's (``controller_node.require_matched``), so
-    that a live node sees every sample from sample 0."""
+    ``n_live`` live nodes' subscriptions are in the graph, and the plant's writers matched with them
+    (``require_matched`` through ``require_subscribers``). In lockstep the controller's writers too
+    (``controller_node.require_matched``), so that a live node sees every sample from sample 0; in
+    realtime the controller must not hold its answers back for a viewer (the plant does not wait), so a
+    live node may miss the controller's first answers while its writers pair."""
     subs = {topics.JOINT_STATES: 2 + n_live, topics.GYRO: 2 + n_live, topics.GROUND_TRUTH: 1 + n_live,
             topics.JOINT_COMMAND: 2 + n_live, topics.REFERENCE: 1 + n_live, topics.CONTROLLER_STATE: 1 + n_live}
+    if mode != "lockstep":
+        return subs, {}
     outputs = [f"{t}:{subs[t]}" for t in (topics.JOINT_COMMAND, topics.REFERENCE, topics.CONTROLLER_STATE)]
     return subs, {"controller_node": {"require_subscribers": outputs, "require_matched": outputs}}
 
