@@ -63,9 +63,10 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
                 page.wait_for_function("window.obmLive.connected && window.obmLive.errors.length > 50",
                                        timeout=HANG * 1000)
                 assert page.locator("#conn").get_attribute("data-state") == "connected"
-                readout = page.locator("#err-readout")
-                shown = {k: readout.get_attribute(f"data-{k}") for k in ("stamp-ns", "e1", "e2")}
-                assert readout.inner_text().startswith("t ")
+                # what the error plot's readout shows, read at one instant (it changes with every sample)
+                shown = page.evaluate("""() => { const r = document.getElementById('err-readout');
+                    return {"stamp-ns": r.dataset.stampNs, e1: r.dataset.e1, e2: r.dataset.e2, text: r.textContent}; }""")
+                assert shown["text"].startswith("t ")
                 # a swap clicked on the page
                 page.select_option("#controller", "K22")
                 page.click("#swap")
