@@ -4,6 +4,7 @@ controller swap clicked on the page is recorded by the rig, and swaps the CLI re
 the CLI's own message. Skipped, with the reason, where Chromium or Playwright is missing."""
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -106,3 +107,4 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     e = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
     assert abs(run["log"]["t"][k] * 1e9 - int(shown["stamp-ns"])) < 1
     assert (float(shown["e1"]), float(shown["e2"])) == (e[k][0], e[k][1])
+    assert f"e1 {math.degrees(e[k][0]):.3f}° e2 {math.degrees(e[k][1]):.3f}°" in shown["text"].replace("  ", " ")
