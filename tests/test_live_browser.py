@@ -108,3 +108,53 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     assert abs(run["log"]["t"][k] * 1e9 - int(shown["stamp-ns"])) < 1
     assert (float(shown["e1"]), float(shown["e2"])) == (e[k][0], e[k][1])
     assert f"e1 {math.degrees(e[k][0]):.3f}° e2 {math.degrees(e[k][1]):.3f}°" in shown["text"].replace("  ", " ")
+
+
+def test_dashboard_replays_a_bag(tmp_path):
+    """``obm live BAG`` in the page: play, pause, scrub and rate drive the replay (no ROS graph)."""
+    import threading
+
+    from livekit import wait_until
+
+    from obm_control.apps import live
+    from obm_control.baglog import write_headless_bag
+    from obm_control.runner import simulate
+    from obm_plant.scenario import load_scenario
+    chromium, sync_playwright = _browser_or_skip()
+    sc = load_scenario("attitude_local_single", duration=4.0)
+    bag = write_headless_bag(tmp_path / "h.mcap", sc, simulate(scenario=sc).log)
+    stop, views = threading.Event(), []
+    server = threading.Thread(target=live.run, kwargs=dict(bag=bag, port=0, http_port=0, paused=True, stop=stop,
+                                                           on_ready=views.append), daemon=True)
+    server.start()
+    try:
+        wait_until(lambda: views, "the replay server")
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--headless=new"])
+            try:
+                page = browser.new_page()
+                page.goto(views[0].page_url)
+                page.wait_for_function("window.obmLive.connected && window.obmLive.status.mode === 'replay'",
+                                       timeout=HANG * 1000)
+                assert page.locator("#replay-controls").is_visible() and not page.locator("#live-controls").is_visible()
+                page.select_option("#rate", "10")
+                page.click("#play")
+                page.wait_for_function("window.obmLive.errors.length >= 200", timeout=HANG * 1000)
+                page.click("#pause")
+                page.wait_for_function("window.obmLive.status.playing === false", timeout=HANG * 1000)
+                assert page.evaluate("window.obmLive.status.rate") == 10
+                # scrub to 0.5 s: the plots restart there
+                page.evaluate("""() => { const s = document.getElementById('scrub'); s.value = '0.5';
+                                 s.dispatchEvent(new Event('change')); }""")
+                page.wait_for_function("window.obmLive.status.did_seek === true || "
+                                       "Math.abs(window.obmLive.status.time - window.obmLive.status.start - 0.5) < 1e-6",
+                                       timeout=HANG * 1000)
+                page.click("#play")
+                page.wait_for_function("window.obmLive.errors.length > 0 && window.obmLive.errors[0].t < 1.0",
+                                       timeout=HANG * 1000)
+                assert page.evaluate("window.obmLive.errors[0].t") == pytest.approx(0.5)
+            finally:
+                browser.close()
+    finally:
+        stop.set()
+        server.join(HANG)
