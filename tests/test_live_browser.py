@@ -1,5 +1,5 @@
 """The dashboard in a real browser (headless Chromium, the Debian package, driven by Playwright) on
-``obm rig --live``: the page connects, a plotted error value is the bag's for the same sample, a
+``obm rig --mode realtime --live``: the page connects, a plotted error value is the bag's for the same sample, a
 controller swap clicked on the page is recorded by the rig, and swaps the CLI refuses are refused with
 the CLI's own message. Skipped, with the reason, where Chromium or Playwright is missing."""
 from __future__ import annotations
@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from livekit import HANG
 from rosdomain import reserve
@@ -45,8 +46,9 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     bag = tmp_path / "rig.mcap"
-    # a long lockstep run, ended by SIGINT once the page has done its part (the bag is finalised)
-    rig = subprocess.Popen([sys.executable, "-m", "obm_control.cli", "rig", "--duration", "300", "--live",
+    # a long realtime run, ended by SIGINT once the page has done its part (the bag is finalised)
+    rig = subprocess.Popen([sys.executable, "-m", "obm_control.cli", "rig", "--mode", "realtime", "--duration", "300",
+                            "--live",
                             "--live-port", "0", "--bag", str(bag), "--domain-id", str(did)],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
@@ -88,7 +90,7 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
                     code, line = _cli_controller_set(capsys, *cli_args, "--domain-id", str(did))
                     assert code != 0 and line
                     assert page.locator("#swap-result").inner_text() == line
-                page.wait_for_function("window.obmLive.errors.length > 150", timeout=HANG * 1000)
+                page.wait_for_function("window.obmLive.health.overruns !== undefined", timeout=HANG * 1000)
                 page.screenshot(path=str(tmp_path / "dashboard.png"))
             finally:
                 browser.close()
@@ -102,10 +104,10 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     m = run_metrics(run)
     assert m["controller_switches"] >= 1 and m["controller"] == "K22"        # the bag records the switch
     # the plotted value is the bag's for the same sample (its stamp), to the last bit of the JSON number
-    ts_ns = run["scenario"].Ts * 1e9
-    k = round(int(shown["stamp-ns"]) / ts_ns)
+    t = run["log"]["t"]
+    k = int(np.argmin(np.abs(t - int(shown["stamp-ns"]) * 1e-9)))
+    assert abs(t[k] - int(shown["stamp-ns"]) * 1e-9) < 1e-9
     e = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
-    assert abs(run["log"]["t"][k] * 1e9 - int(shown["stamp-ns"])) < 1
     assert (float(shown["e1"]), float(shown["e2"])) == (e[k][0], e[k][1])
     assert f"e1 {math.degrees(e[k][0]):.3f}° e2 {math.degrees(e[k][1]):.3f}°" in shown["text"].replace("  ", " ")
 
