@@ -21,6 +21,7 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 	$(call step,pip,$(PY) -m pip install -q --upgrade pip)
 	$(call step,dependencies (requirements.txt),$(PY) -m pip install -q -r requirements.txt)
 	$(call step,project packages (editable),$(PY) -m pip install -q --no-deps --no-build-isolation $(EDITABLE))
+	$(call step,chromium for tests/test_live_browser.py (apt; skipped where it cannot be installed),command -v chromium || { command -v apt-get && { [ "$$(id -u)" = 0 ] && apt-get install -y -q chromium || sudo -n apt-get install -y -q chromium; }; } || echo "no chromium: tests/test_live_browser.py will skip")
 	@touch $(STAMP)
 	@echo "setup: done (details in $(LOG))"
 
