@@ -64,10 +64,12 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         page_bag = tmp_path / "from-the-page.mcap"                     # the page's "Start recording"
         assert client.call("/obm/live/record", {"action": "start", "path": str(page_bag)})["recording"] == str(page_bag)
         bag = tmp_path / "live.mcap"
-        m = run_graph(mode=mode, duration=1.0, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
+        # lockstep 5 s: the default scenario's torques and errors are zero until t = 4 s
+        duration = 5.0 if mode == "lockstep" else 1.0
+        m = run_graph(mode=mode, duration=duration, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
                       **live.graph_options(mode=mode))
         counts = {t: m["message_counts"][t] for t in SAMPLE_TOPICS}
-        assert counts["/obm/joint_states"] == 101 if mode == "lockstep" else counts["/obm/joint_states"] > 50
+        assert counts["/obm/joint_states"] == 501 if mode == "lockstep" else counts["/obm/joint_states"] > 50
         # lockstep: every sample; realtime: every sample of the plant (it waits for the live node's pairing),
         # the others from the first that reached the live node on (the controller never waits for a viewer)
         exact = SAMPLE_TOPICS if mode == "lockstep" else PLANT_TOPICS
@@ -105,7 +107,7 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         ts_ns = run["scenario"].Ts * 1e9
         import json
         live_err = {round(json.loads(p)["stamp_ns"] / ts_ns): json.loads(p) for _, p in client.messages[channels.ERRORS]}
-        assert len(live_err) == len(err) == len(run["log"]["t"])
+        assert len(live_err) == len(err) == len(run["log"]["t"]) and np.count_nonzero(err) > 100
         for k, e in zip(sorted(live_err), err):
             assert (live_err[k]["e1"], live_err[k]["e2"]) == pytest.approx(tuple(e), abs=1e-12)
         page_run = read_run(page_bag)              # the page's recording holds the same run
@@ -114,10 +116,10 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         # torque fractions: the applied torque over the motors' limits
         tau = [json.loads(p) for _, p in client.messages[channels.TORQUE]]
         assert len(tau) == counts["/obm/ground_truth"] and all(abs(f) <= 1 + 1e-12 for x in tau for f in x["fraction"] if f is not None)
-        # the run with the live server attached is the headless run
-        ref = simulate(scenario=load_scenario(None, duration=1.0))
-        for key in ("q", "dq", "qb", "tau", "r"):
-            np.testing.assert_allclose(run["log"][key], ref.log[key], rtol=0, atol=1e-9, err_msg=key)
+        # the run with the live server attached is the headless run, bit for bit
+        ref = simulate(scenario=load_scenario(None, duration=duration))
+        for key in ("q", "dq", "qb", "tau", "r", "enc", "gyro", "tau_raw"):
+            np.testing.assert_array_equal(run["log"][key], ref.log[key], err_msg=key)
         assert math.isfinite(m["rmse"])
     finally:
         try:
