@@ -45,10 +45,11 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
     from obm_plant.scenario import load_scenario
 
     live = LiveProcess(domain_id=domain_id, port=0, http_port=None, echo=None)
-    client = None
+    clients = []
     try:
         url = live.lines[0].split()[2]
-        client = FoxgloveClient(url)
+        clients = [FoxgloveClient(url), FoxgloveClient(url)]            # two viewers, each gets everything
+        client, other = clients
         assert client.subprotocol == "foxglove.sdk.v1"
         want = set(channels.RAW_TOPICS) | set(channels.DERIVED)
         wait_until(lambda: want <= set(client.topics()) and len(client.services) >= 2, "the advertisements")
@@ -59,8 +60,10 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
                                             "diagnostic_msgs/msg/DiagnosticArray")
         for t in channels.DERIVED:
             assert (adv[t]["encoding"], adv[t]["schemaEncoding"]) == ("json", "jsonschema")
-        client.subscribe(sorted(want))
-        client.call("/obm/live/record", {"action": "status"})         # the subscriptions are in place
+        wait_until(lambda: want <= set(other.topics()) and len(other.services) >= 2, "the advertisements")
+        for c in clients:
+            c.subscribe(sorted(want))
+            c.call("/obm/live/record", {"action": "status"})          # the subscriptions are in place
         page_bag = tmp_path / "from-the-page.mcap"                     # the page's "Start recording"
         assert client.call("/obm/live/record", {"action": "start", "path": str(page_bag)})["recording"] == str(page_bag)
         bag = tmp_path / "live.mcap"
@@ -73,10 +76,11 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         # lockstep: every sample; realtime: every sample of the plant (it waits for the live node's pairing),
         # the others from the first that reached the live node on (the controller never waits for a viewer)
         exact = SAMPLE_TOPICS if mode == "lockstep" else PLANT_TOPICS
-        wait_until(lambda: all(client.count(t) >= counts[t] for t in exact),
-                   lambda: f"every sample over the socket: {counts} recorded, {({t: client.count(t) for t in exact})} sent")
-        client.call("/obm/live/record", {"action": "status"})
-        assert {t: client.count(t) for t in exact} == {t: counts[t] for t in exact}
+        for c in clients:
+            wait_until(lambda: all(c.count(t) >= counts[t] for t in exact),
+                       lambda: f"every sample over the socket: {counts} recorded, {({t: c.count(t) for t in exact})} sent")
+            c.call("/obm/live/record", {"action": "status"})
+            assert {t: c.count(t) for t in exact} == {t: counts[t] for t in exact}
         assert client.count("/diagnostics") >= 1
         stopped = client.call("/obm/live/record", {"action": "stop"})
         assert stopped["recording"] is None and stopped["counts"]["/obm/joint_states"] == counts["/obm/joint_states"]
@@ -123,8 +127,8 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         assert math.isfinite(m["rmse"])
     finally:
         try:
-            if client is not None:
-                client.close()
+            for c in clients:
+                c.close()
         finally:
             last = live.stop()
     assert last.startswith("messages")
