@@ -60,19 +60,28 @@ class LiveView:
         self.channels = ch.Channels(self.fox_context)
         self.feed = Feed(self.channels, scenario, nominal)
         self.scenario = scenario
+        from obm_msgs_py.errors import RunFailed
         caps = [Capability.Services, Capability.Time]
-        self.server = foxglove.start_server(
-            name=f"obm live ({opts.mode})", host=opts.host, port=opts.port, capabilities=caps,
-            supported_encodings=["json"], services=list(services_list), context=self.fox_context,
-            playback_time_range=playback_time_range, server_listener=listener, message_backlog_size=BACKLOG)
+        try:
+            self.server = foxglove.start_server(
+                name=f"obm live ({opts.mode})", host=opts.host, port=opts.port, capabilities=caps,
+                supported_encodings=["json"], services=list(services_list), context=self.fox_context,
+                playback_time_range=playback_time_range, server_listener=listener, message_backlog_size=BACKLOG)
+        except (RuntimeError, OSError, ValueError) as exc:
+            raise RunFailed(f"cannot listen on {opts.host}:{opts.port} (--host/--port): {exc}") from None
         self.port = self.server.port
         self.page = None
         if opts.http_port is not None:
-            from .page import DashboardServer
             from ..laws import law_names
-            self.page = DashboardServer(opts.host, opts.http_port, {
-                "ws_port": self.port, "mode": opts.mode, "scenario": scenario.name, "problem": scenario.problem,
-                "controller": scenario.controller.get("name"), "laws": law_names()})
+            from .page import DashboardServer
+            try:
+                self.page = DashboardServer(opts.host, opts.http_port, {
+                    "ws_port": self.port, "mode": opts.mode, "scenario": scenario.name, "problem": scenario.problem,
+                    "controller": scenario.controller.get("name"), "laws": law_names()})
+            except OSError as exc:
+                self.server.stop()
+                raise RunFailed(f"cannot serve the page on {opts.host}:{opts.http_port} (--http-port): "
+                                f"{exc.strerror or exc}") from None
         self.host = opts.host
 
     @property
