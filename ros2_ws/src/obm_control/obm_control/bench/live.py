@@ -132,8 +132,9 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
 
 def client(url: str) -> int:
     """A Foxglove-protocol client subscribed to every channel; prints ``subscribed`` once the server has
-    handled the subscription (a service round trip), and on SIGINT one JSON line: the messages per
-    topic and the /obm/joint_states rate between its first and last message."""
+    handled the subscription (a service round trip), and after SIGINT, once 0.2 s pass without a message
+    (a client that lags still reads what is queued for it), one JSON line: the messages per topic and the
+    /obm/joint_states rate between its first and last message."""
     import struct
 
     from websockets.sync.client import connect
@@ -152,10 +153,12 @@ def client(url: str) -> int:
         ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": i} for i in channels]}))
         ws.send(struct.pack("<BIII", 2, services["/obm/live/record"], 1, 4) + b'json{"action": "status"}')
         answered = False
-        while not stop:
+        while True:
             try:
                 m = ws.recv(timeout=0.2)
             except TimeoutError:
+                if stop:            # stopped (after the run) and 0.2 s without a message: all delivered
+                    break
                 continue
             if isinstance(m, str):
                 continue
