@@ -47,8 +47,8 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     bag = tmp_path / "rig.mcap"
     # a long realtime run, ended by SIGINT once the page has done its part (the bag is finalised)
-    rig = subprocess.Popen([sys.executable, "-m", "obm_control.cli", "rig", "--mode", "realtime", "--duration", "300",
-                            "--live",
+    rig = subprocess.Popen([sys.executable, "-m", "obm_control.cli", "rig", "attitude_local_single", "--mode", "realtime",
+                            "--duration", "300", "--live",
                             "--live-port", "0", "--bag", str(bag), "--domain-id", str(did)],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
@@ -92,6 +92,15 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
                     assert page.locator("#swap-result").inner_text() == line
                 page.wait_for_function("window.obmLive.health.overruns !== undefined", timeout=HANG * 1000)
                 page.screenshot(path=str(tmp_path / "dashboard.png"))
+                # a second viewer started beside the running rig, without --scenario, takes the plant's
+                other = subprocess.Popen([sys.executable, "-m", "obm_control.apps.live", "--port", "0", "--no-page",
+                                          "--domain-id", str(did)], stdout=subprocess.PIPE, text=True)
+                try:
+                    first = other.stdout.readline()
+                finally:
+                    other.send_signal(signal.SIGINT)
+                    other.communicate(timeout=HANG)
+                assert "scenario attitude_local_single (attitude_local)" in first, first
             finally:
                 browser.close()
         assert (tmp_path / "dashboard.png").stat().st_size > 10_000

@@ -27,7 +27,8 @@ PROG = "obm live"
 
 def ready_lines(view) -> list[str]:
     """What ``obm live`` prints once the server listens (tests and ``obm rig --live`` wait for it)."""
-    lines = [f"live        websocket {view.ws_url} (foxglove.sdk.v1)"]
+    lines = [f"live        websocket {view.ws_url} (foxglove.sdk.v1), scenario {view.scenario.name} "
+             f"({view.scenario.problem})"]
     if view.page_url:
         lines.append(f"dashboard   {view.page_url}")
     return lines
@@ -81,7 +82,8 @@ def parser():
     ap = flags.parser_for(PROG, __doc__)
     ap.add_argument("bag", nargs="?", default=None, help="replay this MCAP bag instead of the running rig")
     ap.add_argument("--scenario", metavar="S", help="the running rig's scenario (its problem, payload, torque "
-                    "limits; default: default); a bag carries its own")
+                    "limits for the derived channels; default: the one the running plant_node loaded, else "
+                    "the default scenario); a bag carries its own")
     ap.add_argument("--host", default="127.0.0.1",
                     help="address to listen on (default 127.0.0.1; 0.0.0.0 opens it to the network)")
     ap.add_argument("--port", type=int, default=8765, help="WebSocket port (default 8765; 0: any free port)")

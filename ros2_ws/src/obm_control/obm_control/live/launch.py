@@ -29,8 +29,7 @@ class LiveProcess:
                  http_port: int | None = 8766, network=None, echo=lambda line: print(line, flush=True)) -> None:
         cmd = [sys.executable, "-m", "obm_control.apps.live", "--host", host, "--port", str(port)]
         cmd += ["--no-page"] if http_port is None else ["--http-port", str(http_port)]
-        if scenario is not None:
-            cmd += ["--scenario", str(scenario)]
+        cmd += ["--scenario", "" if scenario is None else str(scenario)]      # "": the default, no asking
         if domain_id is not None:
             cmd += ["--domain-id", str(domain_id)]
         if network is not None:

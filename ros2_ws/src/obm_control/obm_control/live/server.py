@@ -39,12 +39,36 @@ def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dic
     return subs, {"controller_node": {"require_subscribers": outputs, "require_matched": outputs}}
 
 
+def plant_scenario(node, context, timeout: float = 1.0) -> str | None:
+    """The scenario file the running plant_node loaded (its ``scenario`` parameter), or None when no
+    plant answers within ``timeout`` s (the rig is not running yet)."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
+    client = node.create_client(GetParameters, "/plant_node/get_parameters")
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout):
+            return None
+        future = client.call_async(GetParameters.Request(names=["scenario"]))
+        executor.spin_until_future_complete(future, timeout_sec=timeout)
+        if not future.done() or future.result() is None or not future.result().values:
+            return None
+        value = future.result().values[0].string_value
+        return value if value and Path(value).is_file() else None
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        node.destroy_client(client)
+
+
 @dataclass
 class LiveOptions:
     host: str = "127.0.0.1"
     port: int = DEFAULT_PORT            # WebSocket (0: any free port)
     http_port: int | None = DEFAULT_HTTP_PORT   # dashboard page (None: no page; 0: any free port)
-    scenario: object = None             # the run's scenario spec (problem, payload, torque-limit scale)
+    scenario: object = None             # the run's scenario spec (problem, payload, torque-limit scale);
+    #                                     None: the running plant's (else the default), "": the default
     mode: str = "live"
     extra_services: list = field(default_factory=list)
 
@@ -112,8 +136,11 @@ class LiveNode:
         from obm_plant.scenario import load_scenario
         self.context = context
         self.opts = opts
-        self.scenario = load_scenario(opts.scenario)
         self.node = Node(NODE_NAME, context=context)
+        spec = opts.scenario
+        if spec is None:                     # not given: the running plant's, else the default
+            spec = plant_scenario(self.node, context)
+        self.scenario = load_scenario(spec or None)
         self.recording: dict | None = None
         self._lock = threading.Lock()
         svc = [services.json_service(services.CONTROLLER_SET, self._controller_set,
