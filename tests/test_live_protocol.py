@@ -1,0 +1,134 @@
+"""The live server on the Foxglove WebSocket protocol, from a plain WebSocket client: what it
+advertises, that the advertised ros2msg schemas decode the messages (mcap_ros2, not rclpy), that a
+lockstep run sends every recorded sample, that the derived errors equal the bag's (obm_control.metrics),
+and that the run itself is the headless one (the live node is not on the loop's path)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from livekit import HANG, FoxgloveClient, wait_until
+from rosdomain import reserve
+
+PLANT_TOPICS = ("/obm/joint_states", "/obm/gyro", "/obm/ground_truth")
+SAMPLE_TOPICS = ("/obm/joint_states", "/obm/gyro", "/obm/ground_truth", "/obm/joint_command",
+                 "/obm/base_estimate", "/obm/reference", "/obm/controller_state")
+
+
+@pytest.fixture(scope="module")
+def domains():
+    """One domain per run, held for the module: a live node that has just left a domain can still be in
+    its graph for a moment and would satisfy the next run's start conditions."""
+    return {"lockstep": reserve("test_live_protocol-lockstep"), "realtime": reserve("test_live_protocol-realtime")}
+
+
+@pytest.fixture
+def domain_id(monkeypatch, domains, mode):
+    did = domains[mode]
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return did
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
+    from mcap_ros2._dynamic import generate_dynamic
+
+    from obm_control.baglog import read_run
+    from obm_control.graph import run_graph
+    from obm_control.live import channels
+    from obm_control.live.launch import LiveProcess
+    from obm_control.metrics import tracking_error
+    from obm_control.runner import simulate
+    from obm_msgs_py.bag import BagReader
+    from obm_plant.scenario import load_scenario
+
+    live = LiveProcess(domain_id=domain_id, port=0, http_port=None, echo=None)
+    clients = []
+    try:
+        url = live.lines[0].split()[2]
+        clients = [FoxgloveClient(url), FoxgloveClient(url)]            # two viewers, each gets everything
+        client, other = clients
+        assert client.subprotocol == "foxglove.sdk.v1"
+        want = set(channels.RAW_TOPICS) | set(channels.DERIVED)
+        wait_until(lambda: want <= set(client.topics()) and len(client.services) >= 2, "the advertisements")
+        adv = client.topics()
+        for t in channels.RAW_TOPICS:
+            assert (adv[t]["encoding"], adv[t]["schemaEncoding"]) == ("cdr", "ros2msg")
+            assert adv[t]["schemaName"] in ("sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu",
+                                            "diagnostic_msgs/msg/DiagnosticArray")
+        for t in channels.DERIVED:
+            assert (adv[t]["encoding"], adv[t]["schemaEncoding"]) == ("json", "jsonschema")
+        wait_until(lambda: want <= set(other.topics()) and len(other.services) >= 2, "the advertisements")
+        for c in clients:
+            c.subscribe(sorted(want))
+            c.call("/obm/live/record", {"action": "status"})          # the subscriptions are in place
+        page_bag = tmp_path / "from-the-page.mcap"                     # the page's "Start recording"
+        assert client.call("/obm/live/record", {"action": "start", "path": str(page_bag)})["recording"] == str(page_bag)
+        bag = tmp_path / "live.mcap"
+        # lockstep 5 s: the default scenario's torques and errors are zero until t = 4 s
+        duration = 5.0 if mode == "lockstep" else 1.0
+        m = run_graph(mode=mode, duration=duration, bag=str(bag), domain_id=domain_id, command_timeout=HANG,
+                      **live.graph_options(mode=mode))
+        counts = {t: m["message_counts"][t] for t in SAMPLE_TOPICS}
+        assert counts["/obm/joint_states"] == 501 if mode == "lockstep" else counts["/obm/joint_states"] > 50
+        # lockstep: every sample; realtime: every sample of the plant (it waits for the live node's pairing),
+        # the others from the first that reached the live node on (the controller never waits for a viewer)
+        exact = SAMPLE_TOPICS if mode == "lockstep" else PLANT_TOPICS
+        for c in clients:
+            wait_until(lambda: all(c.count(t) >= counts[t] for t in exact),
+                       lambda: f"every sample over the socket: {counts} recorded, {({t: c.count(t) for t in exact})} sent")
+            c.call("/obm/live/record", {"action": "status"})
+            assert {t: c.count(t) for t in exact} == {t: counts[t] for t in exact}
+        assert client.count("/diagnostics") >= 1
+        stopped = client.call("/obm/live/record", {"action": "stop"})
+        assert stopped["recording"] is None and stopped["counts"]["/obm/joint_states"] == counts["/obm/joint_states"]
+        # the advertised schema text decodes what was sent (mcap_ros2's own CDR reader) into the bag's values
+        with BagReader(bag) as reader:
+            recorded = {}
+            for rec in reader.messages(list(SAMPLE_TOPICS)):
+                recorded.setdefault(rec.topic, []).append(rec.message)
+        for t in SAMPLE_TOPICS:
+            decode = generate_dynamic(adv[t]["schemaName"], adv[t]["schema"])[adv[t]["schemaName"]]
+            sent = [decode(p) for _, p in client.messages[t]]
+            stamp = lambda msg: (msg.header.stamp.sec, msg.header.stamp.nanosec)  # noqa: E731
+            want = sorted(map(stamp, recorded[t]))
+            assert sorted(map(stamp, sent)) == want[len(want) - len(sent):] and len(sent) > 0.9 * len(want), t
+            by_stamp = {stamp(x): x for x in recorded[t]}
+            for x in sent:
+                y = by_stamp[stamp(x)]
+                if t == "/obm/gyro":
+                    assert x.angular_velocity.z == y.angular_velocity.z
+                else:
+                    np.testing.assert_array_equal(x.position, y.position)
+                    np.testing.assert_array_equal(x.effort, y.effort)
+        if mode == "realtime":                       # the joins below need the controller's first samples
+            return
+        # derived: the link errors are the bag's (metrics.tracking_error on read_run's log), sample by sample
+        run = read_run(bag)
+        err = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
+        ts_ns = run["scenario"].Ts * 1e9
+        import json
+        live_err = {round(json.loads(p)["stamp_ns"] / ts_ns): json.loads(p) for _, p in client.messages[channels.ERRORS]}
+        assert len(live_err) == len(err) == len(run["log"]["t"]) and np.count_nonzero(err) > 100
+        for k, e in zip(sorted(live_err), err):
+            assert (live_err[k]["e1"], live_err[k]["e2"]) == pytest.approx(tuple(e), abs=1e-12)
+        page_run = read_run(page_bag)              # the page's recording holds the same run
+        for key in ("q", "qb", "tau", "r", "enc"):
+            np.testing.assert_array_equal(page_run["log"][key], run["log"][key], err_msg=key)
+        # torque fractions: the applied torque over the motors' limits
+        tau = [json.loads(p) for _, p in client.messages[channels.TORQUE]]
+        assert len(tau) == counts["/obm/ground_truth"] and all(abs(f) <= 1 + 1e-12 for x in tau for f in x["fraction"] if f is not None)
+        # the run with the live server attached is the headless run, bit for bit
+        ref = simulate(scenario=load_scenario(None, duration=duration))
+        for key in ("q", "dq", "qb", "tau", "r", "enc", "gyro", "tau_raw"):
+            np.testing.assert_array_equal(run["log"][key], ref.log[key], err_msg=key)
+        assert math.isfinite(m["rmse"])
+    finally:
+        try:
+            for c in clients:
+                c.close()
+        finally:
+            last = live.stop()
+    assert last.startswith("messages")
