@@ -17,6 +17,7 @@ reported in /diagnostics.
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -30,6 +31,7 @@ from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
 from obm_plant.scenario import BASE_SOURCES, load_scenario
+from obm_plant.stage_trace import CONTROLLER_STAGES, StageTrace
 
 from .controller import ControllerStep
 from .laws import LawError, law_from_parameters, law_parameters
@@ -94,6 +96,7 @@ class ControllerNode(Node):
         tau_max = torque_limits(self.nominal, self.scenario.torque_limit_scale)
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
         self.Ts_ns = convert.s_to_ns(self.scenario.Ts)
+        self.trace = StageTrace(node_name, CONTROLLER_STAGES, self.scenario.n_steps)   # OBM_STAGE_TRACE
         self.pending_law = None
         self.switches = 0
         self.rejected_requests = 0
@@ -200,11 +203,16 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ samples
     def _on_joint(self, msg) -> None:
+        t_recv = time.monotonic_ns() if self.trace.on else 0
         try:
             js = convert.parse_joint_states(msg)
         except ValueError:
             self.bad_inputs += 1
             return
+        if t_recv:
+            k = js.t_ns // self.Ts_ns
+            self.trace.mark(k, 0, t_recv)           # joint_received
+            self.trace.mark(k, 1)                   # parsed
         self._joint = js
         self._try_compute()
 
@@ -263,6 +271,9 @@ class ControllerNode(Node):
             self.errors += 1
             self.get_logger().error(f"control step failed at t = {t:.3f} s: {exc}")
             return
+        trace = self.trace
+        if trace.on:
+            trace.mark(k, 2)                        # law_done
         if self._switch_sample:
             self.last_switch_torque_step = np.abs(out.tau - tau_before).tolist()
             self._switch_sample = False
@@ -270,9 +281,13 @@ class ControllerNode(Node):
                                    f"torque step {self.last_switch_torque_step}")
         frame = self.signer.tag(js.t_ns, out.tau) if self.signer is not None else ""
         self.pub_cmd.publish(convert.make_command(js.t_ns, out.tau, frame_id=frame))
+        if trace.on:
+            trace.mark(k, 3)                        # command_published
         self.pub_ref.publish(convert.make_reference(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
                                                     goals=dict(zip(("g1", "g2"), out.goal))))
         self.pub_state.publish(convert.make_controller_state(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
+        if trace.on:
+            trace.mark(k, 4)                        # outputs_published
         self.samples += 1
         if t + 1e-9 >= self._next_diag:
             self._next_diag = t + self.cfg["diagnostics_period"]
@@ -308,6 +323,7 @@ class ControllerNode(Node):
                 f"{self.bad_inputs} bad inputs")
 
     def destroy_node(self):
+        self.trace.save()
         log_final(self)
         super().destroy_node()
 

@@ -37,6 +37,7 @@ from .plant import NonFiniteStateError
 from .build import build_rig
 from .command_gate import CommandGate
 from .realtime import RealtimeClock, set_realtime_priority, sleep_until
+from .stage_trace import PLANT_STAGES, StageTrace
 from .timing import TimingStats
 from .watchdog import Watchdog
 from .zoh import advance_segments, zoh_segments
@@ -110,6 +111,7 @@ class PlantNode(Node):
         self.latency = TimingStats(self.n + 1)
         self.lateness = TimingStats(self.n + 1)     # realtime: wake-up minus deadline [us]
         self.wake_times = TimingStats(self.n + 1)   # realtime: time.monotonic() of each wake-up [s]
+        self.trace = StageTrace(node_name, PLANT_STAGES, self.n)   # OBM_STAGE_TRACE: per-sample stage stamps
         self.clock = None
         self._lock = threading.Lock()            # realtime: command callback vs sampling thread
         self._answer_time = 0.0
@@ -222,7 +224,12 @@ class PlantNode(Node):
             self._t_pub_wall = time.monotonic()
             self._waiting = True
             self._answered = False
+        trace = self.trace
+        if trace.on:
+            trace.mark(k, 0)                 # sample_ready
         self.pub_joint.publish(joint)        # first: the controller's input heads the executor's queue
+        if trace.on:
+            trace.mark(k, 1)                 # joint_published
         if gyro is not None:
             self.pub_gyro.publish(gyro)
 
@@ -233,6 +240,7 @@ class PlantNode(Node):
 
     def _on_command(self, msg) -> None:
         now = time.monotonic()
+        self._recv_ns = time.monotonic_ns() if self.trace.on else 0
         try:
             if self.signer is not None and not self.signer.verify(msg.header.frame_id,
                                                                   convert.stamp_to_ns(msg.header.stamp), msg.effort):
@@ -278,6 +286,9 @@ class PlantNode(Node):
         self.latency.add((now - self._t_pub_wall) * 1e6)
         tau = self.gate.check(effort)           # a malformed message (effort None) counts as wrong length
         self._answered = True
+        if self.trace.on:
+            self.trace.mark(self.k, 2, self._recv_ns)    # command_received
+            self.trace.mark(self.k, 3)                   # command_checked
         if tau is None:
             self._missed()
         else:
@@ -296,6 +307,10 @@ class PlantNode(Node):
             self.latency.add((now - self._t_pub_wall) * 1e6)
             tau = self.gate.check(effort)
             self._answered = True
+            if self.trace.on:
+                k = self.t_ns // self.Ts_ns
+                self.trace.mark(k, 2, self._recv_ns)     # command_received
+                self.trace.mark(k, 3)                    # command_checked
             self._answer_time = now - self._t0_wall
             if tau is None:
                 if self.watchdog.miss():
@@ -341,6 +356,8 @@ class PlantNode(Node):
             self.pub_truth.publish(truth)
             self._finish(str(exc))
             return
+        if self.trace.on:
+            self.trace.mark(self.k, 4)              # advanced
         self.k += 1
         self._publish_sample(self.k)
         self.pub_truth.publish(truth)         # after the new sample: off the command's critical path
@@ -420,6 +437,8 @@ class PlantNode(Node):
             self._finish(str(exc))
             return
         self.plant.t = t_k                      # exactly k Ts: the pieces sum to it up to rounding
+        if self.trace.on:
+            self.trace.mark(self.k, 4)              # advanced (the interval after sample self.k)
         if not answered and self.watchdog.miss():
             tau = np.zeros(2)                   # tripped at t_k: zero torque from t_k on
         self.tau = tau
@@ -476,6 +495,7 @@ class PlantNode(Node):
 
     def _finish(self, error: str = "") -> None:
         self.done = True
+        self.trace.save()
         if self.cfg["lateness_trace"] and self.lateness.n:   # per wake-up: monotonic time [s], lateness [us]
             n = min(self.lateness.n, self.n + 1)
             np.save(self.cfg["lateness_trace"], np.column_stack((self.wake_times.values[:n], self.lateness.values[:n])))
