@@ -24,7 +24,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from obm_msgs_py import convert, topics
+from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, log_final, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
@@ -126,10 +126,11 @@ class ControllerNode(Node):
             raise ValueError(f"require_matched: {', '.join(unknown)} is not published by this node; "
                              f"allowed: {', '.join(own)}")
         self._own_publishers = own
+        # raw: the samples' CDR bytes are read by obm_msgs_py.wire (no rclpy message object per sample)
         self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
-                                 self._on_joint, subscription_qos(topics.JOINT_STATES))
+                                 self._on_joint, subscription_qos(topics.JOINT_STATES), raw=True)
         self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
-                                 self._on_estimate, subscription_qos(topics.BASE_ESTIMATE))
+                                 self._on_estimate, subscription_qos(topics.BASE_ESTIMATE), raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"law {self.step.law.name} (controller.type {ctype}, design {design or '-'}), base source "
@@ -205,7 +206,7 @@ class ControllerNode(Node):
     def _on_joint(self, msg) -> None:
         t_recv = time.monotonic_ns() if self.trace.on else 0
         try:
-            js = convert.parse_joint_states(msg)
+            js = wire.parse_joint_states(msg)
         except ValueError:
             self.bad_inputs += 1
             return
@@ -218,7 +219,7 @@ class ControllerNode(Node):
 
     def _on_estimate(self, msg) -> None:
         try:
-            est = convert.parse_base_estimate(msg)
+            est = wire.parse_base_estimate(msg)
         except ValueError:
             self.bad_inputs += 1
             return
@@ -280,12 +281,12 @@ class ControllerNode(Node):
             self.get_logger().info(f"switched to {self.step.law.name} at t = {t:.3f} s, "
                                    f"torque step {self.last_switch_torque_step}")
         frame = self.signer.tag(js.t_ns, out.tau) if self.signer is not None else ""
-        self.pub_cmd.publish(convert.make_command(js.t_ns, out.tau, frame_id=frame))
+        self.pub_cmd.publish(wire.command_bytes(js.t_ns, out.tau, frame_id=frame))   # canonical CDR bytes
         if trace.on:
             trace.mark(k, 3)                        # command_published
-        self.pub_ref.publish(convert.make_reference(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
-                                                    goals=dict(zip(("g1", "g2"), out.goal))))
-        self.pub_state.publish(convert.make_controller_state(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
+        self.pub_ref.publish(wire.reference_bytes(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
+                                                  goals=dict(zip(("g1", "g2"), out.goal))))
+        self.pub_state.publish(wire.controller_state_bytes(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
         if trace.on:
             trace.mark(k, 4)                        # outputs_published
         self.samples += 1

@@ -25,7 +25,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
 
-from obm_msgs_py import convert, topics
+from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
@@ -140,8 +140,9 @@ class PlantNode(Node):
         self.pub_truth = self._pub(topics.GROUND_TRUTH)
         self.pub_diag = self._pub(topics.DIAGNOSTICS)
         self.t_ns = -1                      # no sample published yet: a command now is stale
+        # raw: the command's CDR bytes are read by obm_msgs_py.wire (no rclpy message object per sample)
         self.sub_cmd = self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
-                                                self._on_command, subscription_qos(topics.JOINT_COMMAND))
+                                                self._on_command, subscription_qos(topics.JOINT_COMMAND), raw=True)
         self._arrivals: list = []          # realtime: (arrival time [s], torque) within the current tick
         self._answered = True
         period = 0.002 if self.lockstep else self.Ts
@@ -216,9 +217,10 @@ class PlantNode(Node):
         if self.faults.cfg.active:
             enc = self.faults.encoder(k * self.Ts, enc)
             y = self.faults.gyro(k * self.Ts, y)
-        joint = convert.make_joint_states(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
-        gyro = convert.make_gyro(t_ns, y, sigma=self.gyro.sigma) if y is not None else None
-        self.pub_clock.publish(convert.make_clock(t_ns))
+        # canonical CDR bytes written directly (obm_msgs_py.wire: the bytes convert.make_* + serialize give)
+        joint = wire.joint_states_bytes(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
+        gyro = wire.gyro_bytes(t_ns, y, sigma=self.gyro.sigma) if y is not None else None
+        self.pub_clock.publish(wire.clock_bytes(t_ns))
         with self._lock:                     # before publishing: the answer may come at once
             self.t_ns = t_ns
             self._t_pub_wall = time.monotonic()
@@ -236,24 +238,20 @@ class PlantNode(Node):
     def _truth_message(self):
         """Ground truth of the current sample with the torque applied from it."""
         qb, dqb, ddqb = self.base_now
-        return convert.make_ground_truth(self.t_ns, self.plant.x[:2], self.plant.x[2:], qb, dqb, ddqb, tau=self.tau)
+        return wire.ground_truth_bytes(self.t_ns, self.plant.x[:2], self.plant.x[2:], qb, dqb, ddqb, tau=self.tau)
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """A command's CDR bytes (raw subscription): tag first, then the layout (names, two torques)."""
         now = time.monotonic()
         self._recv_ns = time.monotonic_ns() if self.trace.on else 0
         try:
-            if self.signer is not None and not self.signer.verify(msg.header.frame_id,
-                                                                  convert.stamp_to_ns(msg.header.stamp), msg.effort):
-                self._foreign()
-                return
-            cmd = convert.parse_command(msg)
-            effort, stamp = cmd.tau, cmd.t_ns
-        except (ValueError, TypeError, AttributeError, OverflowError):
-            effort, stamp = None, getattr(getattr(msg, "header", None), "stamp", None)
-            try:
-                stamp = convert.stamp_to_ns(stamp) if stamp is not None else -1
-            except (ValueError, TypeError, AttributeError, OverflowError):
-                stamp = -1
+            stamp, frame_id, effort, well_formed = wire.parse_command(data)
+        except ValueError:                      # not a JointState's bytes: malformed, no stamp
+            stamp, frame_id, effort, well_formed = -1, "", (), False
+        if self.signer is not None and not self.signer.verify(frame_id, stamp, effort):
+            self._foreign()
+            return
+        effort = np.array(effort) if well_formed else None
         if self.done or not self.started:
             return
         if self.faults.cfg.active:

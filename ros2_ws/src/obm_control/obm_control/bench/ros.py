@@ -16,7 +16,18 @@ Lockstep real-time factors (simulated / wall time of the run proper):
 * ``ros_lockstep_single_process_single_rtf``: one process, SingleThreadedExecutor;
 * ``ros_lockstep_single_process_multi_rtf``: one process, MultiThreadedExecutor (2 s: ~100× slower);
 * ``ros_lockstep_single_process_rtf``: the same as the events one (the default configuration);
-* ``ros_lockstep_multi_process_rtf``: one process per node.
+* ``ros_lockstep_multi_process_rtf``: one process per node;
+* ``ros_lockstep_rtf``: the default configuration (one process, events executor) at the default
+  scenario's 100 Hz (the events run above);
+* ``ros_lockstep_1khz_rtf``: the same at Ts = 1 ms (``--sampling-period 0.001``, 10 s, PID); null in
+  quick mode (a run of its own);
+* ``ros_latency_breakdown_us``: where a sample's time goes (``obm_control.graph.latency``, the
+  plant's and the controller's per-stage stamps, ``OBM_STAGE_TRACE``): dict per run
+  (``lockstep_single_process``: the events run; ``realtime_single_process``: the recorded realtime
+  run; ``realtime_multi_process``: the SCHED_FIFO multi-process one) of dicts per stage
+  (``plant_publish``, ``to_controller``, ``controller_parse``, ``law``, ``reply_publish``,
+  ``to_plant``, ``end_to_end``; lockstep also ``plant_check``, ``plant_advance``,
+  ``plant_next_sample``, ``cycle``) of {p50, p99, mean} [µs], and ``samples``.
 
 Realtime, ``--mode realtime`` beside the host probe (``rt_attribution.one_run``), one process,
 default scheduling; the ``ros_realtime_fifo_mp_*`` keys are the same figures for one process per
@@ -54,9 +65,21 @@ node with ``--realtime-priority 10`` (SCHED_FIFO; silently the default policy wi
 * ``ros_realtime_fifo_mp_rmse``: the same, multi-process, SCHED_FIFO;
 * ``ros_realtime_fifo_mp_rmse_over_lockstep``: the same, multi-process, SCHED_FIFO (null when the
   lockstep ē is 0).
+
+Realtime at Ts = 1 ms with SMC-RSSI (``--sampling-period 0.001 --controller SMC-RSSI``, one process,
+default scheduling, beside the host probe, as long as the recorded run above); null in quick mode:
+
+* ``ros_realtime_1khz_overruns``: sample instants the plant skipped; null in quick mode;
+* ``ros_realtime_1khz_overruns_rig``: those that were not the host's (the probe's attribution); null
+  in quick mode;
+* ``ros_realtime_1khz_latency_us``: command latency (dict: p50, p99, max) [µs]; null in quick mode
+  or when no command answered its own sample;
+* ``ros_realtime_1khz_samples_expected``: samples of the run; null in quick mode;
+* ``ros_realtime_1khz_samples_recorded``: /obm/joint_states messages in the bag; null in quick mode.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -66,9 +89,34 @@ from pathlib import Path
 
 from obm_msgs_py.errors import UsageError
 
+from obm_plant.stage_trace import ENV
+
 from .common import all_null, missing_module, quantiles, ros_domain, ros_graph_lock, section_entry
 
 PROG = "obm bench ros"
+
+
+@contextlib.contextmanager
+def stage_trace(directory: Path):
+    """``OBM_STAGE_TRACE=directory`` for the rig processes started inside (obm_plant.stage_trace)."""
+    old = os.environ.get(ENV)
+    os.environ[ENV] = str(directory)
+    try:
+        yield directory
+    finally:
+        if old is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = old
+
+
+def _breakdown(directory: Path, lockstep: bool) -> dict | None:
+    """The latency breakdown of a traced run (p50, p99, mean per stage), None without its files."""
+    from ..graph.latency import breakdown
+    try:
+        return breakdown(directory, lockstep=lockstep)
+    except (OSError, ValueError):
+        return None
 
 
 def _run(tmp: Path, name: str, *args: str) -> dict:
@@ -90,40 +138,64 @@ def bench(realtime_s: float = 60.0, quick: bool = False) -> dict:
     lockstep = {"events": ("--duration", lock_s), "single": one,
                 "multi": ("--duration", "1" if quick else "2")}      # multi: ~100x slower
     out = {}
+    breakdowns = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         for ex, extra in lockstep.items():
-            m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
-            out[f"ros_lockstep_single_process_{ex}_rtf"] = m["real_time_factor"]
             if ex == "events":
+                with stage_trace(tmp / "trace-lock"):
+                    m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
+                breakdowns["lockstep_single_process"] = _breakdown(tmp / "trace-lock", True)
                 lock_rmse = m["rmse"]
+            else:
+                m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
+            out[f"ros_lockstep_single_process_{ex}_rtf"] = m["real_time_factor"]
         out["ros_lockstep_single_process_rtf"] = out["ros_lockstep_single_process_events_rtf"]
+        out["ros_lockstep_rtf"] = out["ros_lockstep_single_process_events_rtf"]
         m = _run(tmp, "lock-mp", "--layout", "multi-process", *one)
         out["ros_lockstep_multi_process_rtf"] = m["real_time_factor"]
+        reasons1k = {}
+        if quick:
+            out["ros_lockstep_1khz_rtf"] = None
+            reasons1k["ros_lockstep_1khz_rtf"] = "not measured in quick mode"
+        else:
+            out["ros_lockstep_1khz_rtf"] = _run(tmp, "lock-1khz", "--sampling-period", "0.001",
+                                                "--duration", "10")["real_time_factor"]
         duration = 5.0 if quick else realtime_s
-        rt = realtime(tmp, duration, float(lock_s), lockstep_rmse=lock_rmse)
+        rt = realtime(tmp, duration, float(lock_s), lockstep_rmse=lock_rmse, trace=tmp / "trace-rt")
+        breakdowns["realtime_single_process"] = _breakdown(tmp / "trace-rt", False)
         # the configuration that holds the clock on a loaded machine (docs/rig.md): one process per
         # node, SCHED_FIFO (silently the default policy where CAP_SYS_NICE is missing)
         fifo = realtime(tmp, duration, float(lock_s), "--layout", "multi-process", "--realtime-priority", "10",
-                        tag="rt-fifo-mp", lockstep_rmse=lock_rmse)
+                        tag="rt-fifo-mp", lockstep_rmse=lock_rmse, trace=tmp / "trace-rt-mp")
+        breakdowns["realtime_multi_process"] = _breakdown(tmp / "trace-rt-mp", False)
+        out.update(realtime_1khz(tmp, duration, reasons1k) if not quick else
+                   {k: None for k in RT_1KHZ_KEYS})
+        if quick:
+            reasons1k.update({k: "not measured in quick mode" for k in RT_1KHZ_KEYS})
     rename = lambda k: k.replace("ros_realtime_", "ros_realtime_fifo_mp_")   # noqa: E731
     reasons = {**rt.pop("null_reasons"), **{rename(k): v for k, v in fifo.pop("null_reasons").items()}}
+    reasons.update(reasons1k)
     out.update(rt)
     out.update({rename(k): v for k, v in fifo.items()})
+    out["ros_latency_breakdown_us"] = {k: v for k, v in breakdowns.items() if v} or None
+    if out["ros_latency_breakdown_us"] is None:
+        reasons["ros_latency_breakdown_us"] = "no run left its stage traces"
     if reasons:
         out["null_reasons"] = reasons
     return out
 
 
 def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *extra: str, tag: str = "rt",
-             lockstep_rmse: float | None = None) -> dict:
+             lockstep_rmse: float | None = None, trace: Path | None = None) -> dict:
     """Issue 11's realtime figures: a recorded ``duration`` run (overruns, latency, tick lateness,
     samples expected/recorded, final |sim - wall|) and a ``rmse_duration`` realtime run's RMSE over
     the lockstep run's (PID, default scenario); the recorded run's own RMSE when the durations are
     equal, ``lockstep_rmse`` if given (a lockstep run of ``rmse_duration``). ``extra``: ``obm rig``
-    options (e.g. --layout). ``null_reasons``: {key: why it is null}."""
+    options (e.g. --layout). ``null_reasons``: {key: why it is null}. ``trace``: the recorded run
+    leaves its stage stamps there (``OBM_STAGE_TRACE``)."""
     from ..apps.rt_attribution import one_run     # beside the host probe: whose overruns they are
-    with ros_graph_lock():
+    with ros_graph_lock(), (stage_trace(trace) if trace is not None else contextlib.nullcontext()):
         a = one_run(0, duration, 30, ["--domain-id", ros_domain(), *extra], tmp)
     m = a["metrics"]
     if rmse_duration == duration:
@@ -147,6 +219,25 @@ def realtime(tmp: Path, duration: float = 60.0, rmse_duration: float = 20.0, *ex
                 ros_realtime_samples_recorded=m["completeness"]["/obm/joint_states"]["recorded"],
                 ros_realtime_clock_offset_us=a["clock_offset_us"], ros_realtime_watchdog_trips=m["watchdog_trips"],
                 ros_realtime_rmse=rt_rmse, ros_realtime_rmse_over_lockstep=ratio, null_reasons=reasons)
+
+
+RT_1KHZ_KEYS = ("ros_realtime_1khz_overruns", "ros_realtime_1khz_overruns_rig", "ros_realtime_1khz_latency_us",
+                "ros_realtime_1khz_samples_expected", "ros_realtime_1khz_samples_recorded")
+
+
+def realtime_1khz(tmp: Path, duration: float, reasons: dict) -> dict:
+    """Issue 21's 1 kHz figures: a recorded realtime run at Ts = 1 ms with SMC-RSSI beside the host
+    probe (one process, default scheduling)."""
+    from ..apps.rt_attribution import one_run
+    with ros_graph_lock():
+        a = one_run(1, duration, 30, ["--domain-id", ros_domain(), "--sampling-period", "0.001",
+                                      "--controller", "SMC-RSSI"], tmp)
+    m = a["metrics"]
+    return dict(ros_realtime_1khz_overruns=a["overruns"], ros_realtime_1khz_overruns_rig=a["overruns_rig"],
+                ros_realtime_1khz_latency_us=quantiles(m["latency_us"], "ros_realtime_1khz_latency_us", reasons,
+                                                       "command latency (no command answered its own sample)"),
+                ros_realtime_1khz_samples_expected=m["samples_expected"],
+                ros_realtime_1khz_samples_recorded=m["completeness"]["/obm/joint_states"]["recorded"])
 
 
 def _arguments(ap) -> None:

@@ -93,8 +93,8 @@ def node_parameters(opts: GraphOptions, scenario_file: Path) -> dict:
     for name in NODE_MODULES:
         vals = load_parameter_file(pfile, name) if Path(pfile).is_file() or opts.params_file else {}
         vals["scenario"] = str(scenario_file)
-        if name != "plant_node":
-            vals["use_sim_time"] = True
+        if name != "plant_node":        # no node reads the ROS clock (stamps carry k Ts): no /clock
+            vals["use_sim_time"] = False  # subscription, hence no deserialisation and callback per sample
         out[name] = vals
     # the plant starts when run() has seen every publisher matched (handshake.StartHandshake.ready)
     # and sample 0 waits until the plant's writers have paired with the controller's, the estimator's

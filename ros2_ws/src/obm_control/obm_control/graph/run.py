@@ -103,7 +103,7 @@ class RigGraph(ProcessControl):
             writer = open_bag(self.bag_path, self.scenario)
             if self.opts.bag_free_bytes is not None:
                 writer.limit_space(self.opts.bag_free_bytes)
-            rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": True}))
+            rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": False}))
             recorder = make_recorder(rec_node, writer)
             self.recorder = recorder                 # during_run hooks may watch the counts
             self._diag_sub = rec_node.create_subscription(

@@ -1,0 +1,235 @@
+"""Hot-path wire format: the per-sample messages as CDR bytes, written and read without rclpy
+message objects.
+
+The rig publishes and reads a handful of messages per sample; building an rclpy message object
+(``JointState()``, its ``Header`` and ``Time``, the name and value lists), serialising it in
+rclpy and, on the subscriber side, deserialising into a new object costs tens of µs per message
+in Python. The functions here produce the bytes directly with :mod:`struct` (classic CDR, XCDR1,
+little endian, the encapsulation rmw_fastrtps uses), exactly the canonical bytes
+:func:`obm_msgs_py.convert.serialize` gives for the message the matching ``convert.make_*``
+builds (padding zeroed, no slack: the bytes a subscriber receives), and read received bytes with
+:func:`decode_joint_state`. ``Publisher.publish(bytes)`` and ``create_subscription(..., raw=True)``
+carry them. Layouts as in :class:`~obm_msgs_py.convert.CdrCanonicalizer`: alignment relative to
+the end of the 4-byte encapsulation header, strings = uint32 length (with the NUL) + bytes + NUL,
+sequences = uint32 count + elements (an empty one is not aligned).
+"""
+from __future__ import annotations
+
+import math
+import struct
+from typing import Mapping, Sequence
+
+from .convert import NS_PER_S, BaseEstimate, JointSample, MessageLayoutError
+from .topics import (
+    BASE_ESTIMATE_NAMES,
+    COMMAND_NAMES,
+    CONTROLLER_STATE_NAMES,
+    GROUND_TRUTH_NAMES,
+    JOINT_STATE_NAMES,
+    REFERENCE_JOINT_NAMES,
+)
+
+__all__ = ["clock_bytes", "joint_state_bytes", "joint_states_bytes", "gyro_bytes", "ground_truth_bytes",
+           "command_bytes", "reference_bytes", "controller_state_bytes", "decode_joint_state",
+           "parse_joint_states", "parse_base_estimate", "parse_command"]
+
+_LE = b"\x00\x01\x00\x00"            # CDR_LE encapsulation, options 0
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+_u32 = struct.Struct("<I").pack
+_stamp = struct.Struct("<iI").pack
+_names_cache: dict[tuple[str, ...], bytes] = {}
+
+
+def _stamp_bytes(t_ns: int) -> bytes:
+    sec, nanosec = divmod(int(t_ns), NS_PER_S)
+    if not _INT32_MIN <= sec <= _INT32_MAX:
+        raise ValueError(f"time {t_ns} ns does not fit a builtin_interfaces/Time")
+    return _stamp(sec, nanosec)
+
+
+def _string(s: str) -> bytes:
+    """A CDR string at a 4-aligned position, followed by padding to the next 4-aligned one."""
+    b = s.encode()
+    body = _u32(len(b) + 1) + b + b"\x00"
+    return body + b"\x00" * ((-len(body)) % 4)
+
+
+def _names(names: tuple[str, ...]) -> bytes:
+    """sequence<string> at a 4-aligned position (its strings too: position independent)."""
+    out = _names_cache.get(names)
+    if out is None:
+        out = _u32(len(names)) + b"".join(_string(n) for n in names)
+        if len(_names_cache) < 256:
+            _names_cache[names] = out
+    return out
+
+
+def _doubles(buf: bytearray, values: Sequence[float]) -> None:
+    """Append sequence<double> (after aligning to 4; the elements to 8)."""
+    buf += b"\x00" * ((-(len(buf) - 4)) % 4)
+    n = len(values)
+    buf += _u32(n)
+    if n:
+        buf += b"\x00" * ((-(len(buf) - 4)) % 8)
+        buf += struct.pack(f"<{n}d", *values)
+
+
+def joint_state_bytes(t_ns: int, names: tuple[str, ...], position: Sequence[float] = (),
+                      velocity: Sequence[float] = (), effort: Sequence[float] = (), frame_id: str = "") -> bytes:
+    """sensor_msgs/JointState as canonical CDR bytes (values must already be floats)."""
+    buf = bytearray(_LE)
+    buf += _stamp_bytes(t_ns)
+    buf += _string(frame_id)            # the stamp ends 4-aligned; every string is padded to 4
+    buf += _names(names)
+    _doubles(buf, position)
+    _doubles(buf, velocity)
+    _doubles(buf, effort)
+    return bytes(buf)
+
+
+def clock_bytes(t_ns: int) -> bytes:
+    """rosgraph_msgs/Clock (as ``convert.make_clock``)."""
+    return _LE + _stamp_bytes(t_ns)
+
+
+def joint_states_bytes(t_ns: int, qb: float, q1: float, q2: float) -> bytes:
+    """/obm/joint_states (as ``convert.make_joint_states``)."""
+    return joint_state_bytes(t_ns, JOINT_STATE_NAMES, (float(qb), float(q1), float(q2)))
+
+
+def _floats(values, n: int, what: str) -> list[float]:
+    out = [float(v) for v in (values.reshape(-1) if hasattr(values, "reshape") else values)]
+    if len(out) != n:
+        raise ValueError(f"{what}: expected {n} values, got {len(out)}")
+    return out
+
+
+_IMU_TAIL = struct.Struct("<4d9d3d9d3d9d")
+
+
+def gyro_bytes(t_ns: int, rate: float, *, sigma: float | None = None, frame_id: str = "base") -> bytes:
+    """sensor_msgs/Imu with angular_velocity.z = rate (as ``convert.make_gyro``)."""
+    buf = bytearray(_LE)
+    buf += _stamp_bytes(t_ns)
+    buf += _string(frame_id)
+    buf += b"\x00" * ((-(len(buf) - 4)) % 8)
+    cov = [0.0] * 9
+    if sigma is not None:
+        cov[8] = float(sigma) ** 2
+    buf += _IMU_TAIL.pack(0.0, 0.0, 0.0, 1.0, -1.0, *([0.0] * 8), 0.0, 0.0, float(rate), *cov,
+                          0.0, 0.0, 0.0, -1.0, *([0.0] * 8))
+    return bytes(buf)
+
+
+def ground_truth_bytes(t_ns: int, q, dq, qb: float, dqb: float, ddqb: float, tau=None) -> bytes:
+    """/obm/ground_truth (as ``convert.make_ground_truth``)."""
+    q_, dq_ = _floats(q, 2, "q"), _floats(dq, 2, "dq")
+    tau_ = [math.nan, math.nan] if tau is None else _floats(tau, 2, "tau")
+    return joint_state_bytes(t_ns, GROUND_TRUTH_NAMES, (q_[0], q_[1], float(qb)), (dq_[0], dq_[1], float(dqb)),
+                             (tau_[0], tau_[1], float(ddqb)))
+
+
+def command_bytes(t_ns: int, tau, *, frame_id: str = "") -> bytes:
+    """/obm/joint_command (as ``convert.make_command``)."""
+    return joint_state_bytes(t_ns, COMMAND_NAMES, (), (), _floats(tau, 2, "tau"), frame_id)
+
+
+def reference_bytes(t_ns: int, r, dr=None, ddr=None, goals: Mapping[str, float] | None = None) -> bytes:
+    """/obm/reference (as ``convert.make_reference``)."""
+    goals = dict(goals or {})
+    for g in goals:
+        if g in REFERENCE_JOINT_NAMES:
+            raise ValueError(f"goal name {g!r} clashes with the joint reference names")
+    tail = [math.nan] * len(goals)
+    names = REFERENCE_JOINT_NAMES + tuple(goals)
+    pos = _floats(r, 2, "r") + [float(v) for v in goals.values()]
+    vel = _floats(dr, 2, "dr") + tail if dr is not None else ()
+    eff = _floats(ddr, 2, "ddr") + tail if ddr is not None else ()
+    return joint_state_bytes(t_ns, names, pos, vel, eff)
+
+
+def controller_state_bytes(t_ns: int, qb: float, dqb: float, tau_raw) -> bytes:
+    """/obm/controller_state (as ``convert.make_controller_state``)."""
+    tau_ = _floats(tau_raw, 2, "tau_raw")
+    return joint_state_bytes(t_ns, CONTROLLER_STATE_NAMES, (math.nan, math.nan, float(qb)),
+                             (math.nan, math.nan, float(dqb)), (tau_[0], tau_[1], math.nan))
+
+
+# ---- reading -------------------------------------------------------------------------------
+
+def decode_joint_state(data: bytes) -> tuple[int, str, tuple[str, ...], tuple, tuple, tuple]:
+    """CDR bytes of a sensor_msgs/JointState -> (stamp [ns], frame_id, names, position, velocity,
+    effort). Raises :class:`~obm_msgs_py.convert.MessageLayoutError` on bytes that do not hold one.
+    A JointState message object (a direct call, e.g. in a test) is serialised first."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        from rclpy.serialization import serialize_message
+        try:
+            data = serialize_message(data)
+        except (TypeError, AttributeError) as exc:
+            raise MessageLayoutError(f"not a JointState: {exc}") from None
+    try:
+        if data[0] != 0 or data[1] not in (0, 1):
+            raise MessageLayoutError(f"unknown CDR encapsulation {bytes(data[:4]).hex()}")
+        o = "<" if data[1] == 1 else ">"
+        sec, nanosec, n = struct.unpack_from(o + "iII", data, 4)
+        pos = 16
+        frame = bytes(data[pos:pos + n - 1]).decode()
+        pos += n
+        pos += (-(pos - 4)) % 4
+        (count,) = struct.unpack_from(o + "I", data, pos)
+        pos += 4
+        names = []
+        for _ in range(count):
+            pos += (-(pos - 4)) % 4
+            (n,) = struct.unpack_from(o + "I", data, pos)
+            pos += 4
+            names.append(bytes(data[pos:pos + n - 1]).decode())
+            pos += n
+        seqs = []
+        for _ in range(3):
+            pos += (-(pos - 4)) % 4
+            (n,) = struct.unpack_from(o + "I", data, pos)
+            pos += 4
+            if n:
+                pos += (-(pos - 4)) % 8
+                seqs.append(struct.unpack_from(f"{o}{n}d", data, pos))
+                pos += 8 * n
+            else:
+                seqs.append(())
+    except (struct.error, IndexError, UnicodeDecodeError) as exc:
+        raise MessageLayoutError(f"not a JointState: {exc}") from None
+    return sec * NS_PER_S + nanosec, frame, tuple(names), seqs[0], seqs[1], seqs[2]
+
+
+def _check(names, expected, what):
+    if names != tuple(expected):
+        raise MessageLayoutError(f"{what}: joint names {list(names)}, expected {list(expected)}")
+
+
+def _n(values, n, what):
+    if len(values) != n:
+        raise MessageLayoutError(f"{what}: expected {n} values, got {len(values)}")
+    return values
+
+
+def parse_joint_states(data: bytes) -> JointSample:
+    """/obm/joint_states bytes -> JointSample (as ``convert.parse_joint_states``)."""
+    t_ns, _, names, p, _, _ = decode_joint_state(data)
+    _check(names, JOINT_STATE_NAMES, "joint_states")
+    p = _n(p, 3, "joint_states.position")
+    return JointSample(t_ns, p[0], p[1], p[2])
+
+
+def parse_base_estimate(data: bytes) -> BaseEstimate:
+    """/obm/base_estimate bytes -> BaseEstimate (as ``convert.parse_base_estimate``)."""
+    t_ns, _, names, p, v, _ = decode_joint_state(data)
+    _check(names, BASE_ESTIMATE_NAMES, "base_estimate")
+    return BaseEstimate(t_ns, _n(p, 1, "base_estimate.position")[0], _n(v, 1, "base_estimate.velocity")[0])
+
+
+def parse_command(data: bytes) -> tuple[int, str, tuple, bool]:
+    """/obm/joint_command bytes -> (stamp [ns], frame_id, effort as sent, well_formed): well formed
+    when the names are the command's and there are two torques (``convert.parse_command`` accepts
+    exactly those)."""
+    t_ns, frame, names, _, _, effort = decode_joint_state(data)
+    return t_ns, frame, effort, names == COMMAND_NAMES and len(effort) == 2
