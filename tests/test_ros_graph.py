@@ -494,3 +494,25 @@ def test_lockstep_lab_profile_equals_headless(tmp_path, domain_id):
     m = run_graph(scenario=str(path), bag=str(tmp_path / "lab.mcap"), domain_id=domain_id, command_timeout=HANG)
     assert_same_log(ref.log, bag_log(tmp_path / "lab.mcap")["log"])
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
+
+
+@pytest.mark.parametrize("layout", ["single-process", "multi-process"])
+def test_latency_breakdown_adds_up_to_the_plants_measured_latency(tmp_path, domain_id, monkeypatch, layout):
+    """The plant's and the controller's per-stage stamps (OBM_STAGE_TRACE), joined by sample index, cut
+    the command latency into stages that follow each other (none negative) and whose sum is the
+    latency the plant measures itself (another clock read, reported on /diagnostics) within 10 %:
+    no stage missing, none attributed to another sample, one clock across the processes."""
+    from obm_control.graph import run_graph
+    from obm_control.graph.latency import LATENCY_STAGES, load, stage_durations
+    monkeypatch.setenv("OBM_STAGE_TRACE", str(tmp_path / "trace"))
+    m = run_graph(duration=2.0, bag=str(tmp_path / "b.mcap"), domain_id=domain_id, layout=layout,
+                  command_timeout=HANG)
+    assert m["missed_periods"] == 0
+    d = stage_durations(*load(tmp_path / "trace"))
+    assert d["end_to_end"].size == 200          # every sample but the last (no next sample to end its cycle)
+    for name, _, _ in LATENCY_STAGES:
+        assert np.all(d[name] >= 0), name
+    total = sum(d[name] for name, _, _ in LATENCY_STAGES)
+    assert np.median(total) == pytest.approx(m["latency_us"]["p50"], rel=0.1)
+    assert np.max(total) <= m["latency_us"]["max"] * 1.1
+    assert np.all(d["cycle"] >= d["end_to_end"])

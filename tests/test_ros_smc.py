@@ -116,3 +116,68 @@ def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
     for step in steps:                                     # bumpless: < 10 % of the limits both ways
         assert np.all(np.array(step) < 0.1 * limits), steps
     assert m["rmse"] < 1.0
+
+
+def test_rig_cli_smc_rssi_at_1khz_realtime_multi_process(tmp_path, domain_id):
+    """``obm rig --sampling-period 0.001 --controller SMC-RSSI`` in the other layout and mode than the
+    lockstep test above: every sample the plant took is in the bag and the controller answered."""
+    import json
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "obm_control.apps.rig", "--sampling-period", "0.001",
+                        "--controller", "SMC-RSSI", "--mode", "realtime", "--layout", "multi-process",
+                        "--duration", "1", "--json", "--bag", str(tmp_path / "rt.mcap"), "--domain-id", str(domain_id)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    m = json.loads(p.stdout)
+    assert m["controller"] == "SMC-RSSI" and m["sampling_period"] == 0.001 and m["samples_expected"] == 1001
+    for topic in ("/obm/joint_states", "/obm/ground_truth"):
+        assert m["completeness"][topic]["recorded"] == 1001 - m["overruns"], topic
+    assert m["message_counts"]["/obm/joint_command"] > 0 and m["latency_us"]["p50"] is not None
+
+
+def test_runtime_swap_hinf_to_implicit_smc_and_back_at_100hz(tmp_path, domain_id):
+    """At the rig's 100 Hz (the H-infinity designs' Ts) K22 -> SMC-RSSI-implicit -> K22 while running:
+    each law takes over reset from the operating point, the torque step below 10 % of the limits."""
+    from obm_control.apps.controller_set import set_parameters
+    from obm_control.graph import run_graph
+    path = _scenario_file(tmp_path, "attitude_global_double", controller="K22", duration=9.0)
+    steps, results = [], {}
+
+    def wait(plant, cond, what):
+        deadline, k = time.monotonic() + HANG, plant.k
+        while not cond():
+            if plant.k != k:
+                deadline, k = time.monotonic() + HANG, plant.k
+            if plant.done or time.monotonic() > deadline:
+                raise AssertionError(f"{what}: not reached (sample {plant.k})")
+            time.sleep(0.002)
+
+    def swap(graph):
+        try:
+            ctx = graph.nodes["controller_node"].context
+            plant, ctrl = graph.nodes["plant_node"], graph.nodes["controller_node"]
+            wait(plant, lambda: plant.k >= 500, "sample 500")         # base oscillating
+            results["to_smc"] = set_parameters({"controller.type": "smc", "controller.design": "SMC-RSSI-implicit"},
+                                               context=ctx)
+            wait(plant, lambda: ctrl.switches >= 1 and ctrl.last_switch_torque_step is not None, "the switch to SMC")
+            steps.append(list(ctrl.last_switch_torque_step))
+            wait(plant, lambda: plant.k >= 700, "sample 700")
+            results["to_hinf"] = set_parameters({"controller.type": "hinf", "controller.design": "K22"}, context=ctx)
+            wait(plant, lambda: ctrl.switches >= 2, "the switch to K22")
+            n = ctrl.samples
+            wait(plant, lambda: ctrl.samples > n, "the step after the switch to K22")
+            steps.append(list(ctrl.last_switch_torque_step))
+        except AssertionError as exc:
+            results["error"] = str(exc)
+
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "swap.mcap"), domain_id=domain_id, during_run=swap,
+                  node_params={"plant_node": {"command_timeout": HANG}})
+    assert "error" not in results, results
+    assert results["to_smc"][0][0] and results["to_hinf"][0][0]
+    assert m["controller_switches"] == 2 and m["controller"] == "K22" and m["missed_periods"] == 0
+    limits = np.array([0.2625, 0.0269])
+    assert len(steps) == 2
+    for step in steps:
+        assert np.all(np.array(step) < 0.1 * limits), steps
+    assert m["rmse"] < 1.0

@@ -282,14 +282,17 @@ class ControllerNode(Node):
             self.get_logger().info(f"switched to {self.step.law.name} at t = {t:.3f} s, "
                                    f"torque step {self.last_switch_torque_step}")
         frame = self.signer.tag(js.t_ns, out.tau) if self.signer is not None else ""
-        self.pub_cmd.publish(self._command_message(js.t_ns, out.tau, frame))
+        cmd = self._command_message(js.t_ns, out.tau, frame)
         if trace.on:
-            trace.mark(k, 3)                        # command_published
+            trace.mark(k, 3)                        # command_ready
+        self.pub_cmd.publish(cmd)
+        if trace.on:
+            trace.mark(k, 4)                        # command_published
         self.pub_ref.publish(wire.reference_bytes(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
                                                   goals=dict(zip(("g1", "g2"), out.goal))))
         self.pub_state.publish(wire.controller_state_bytes(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
         if trace.on:
-            trace.mark(k, 4)                        # outputs_published
+            trace.mark(k, 5)                        # outputs_published
         self.samples += 1
         if t + 1e-9 >= self._next_diag:
             self._next_diag = t + self.cfg["diagnostics_period"]

@@ -21,7 +21,8 @@ ENV = "OBM_STAGE_TRACE"
 #: plant_node's stages of sample k (lockstep and realtime)
 PLANT_STAGES = ("sample_ready", "joint_published", "command_received", "command_checked", "advanced")
 #: controller_node's stages of the sample it answers
-CONTROLLER_STAGES = ("joint_received", "parsed", "law_done", "command_published", "outputs_published")
+CONTROLLER_STAGES = ("joint_received", "parsed", "law_done", "command_ready", "command_published",
+                     "outputs_published")
 
 
 class StageTrace:

@@ -25,9 +25,10 @@ Lockstep real-time factors (simulated / wall time of the run proper):
   plant's and the controller's per-stage stamps, ``OBM_STAGE_TRACE``): dict per run
   (``lockstep_single_process``: the events run; ``realtime_single_process``: the recorded realtime
   run; ``realtime_multi_process``: the SCHED_FIFO multi-process one) of dicts per stage
-  (``plant_publish``, ``to_controller``, ``controller_parse``, ``law``, ``reply_publish``,
-  ``to_plant``, ``end_to_end``; lockstep also ``plant_check``, ``plant_advance``,
-  ``plant_next_sample``, ``cycle``) of {p50, p99, mean} [µs], and ``samples``.
+  (the stages ``to_controller``, ``controller_parse``, ``law``, ``reply_build``, ``to_plant`` summing
+  to ``end_to_end``; the publish calls inside them ``plant_publish``, ``reply_publish``; lockstep also
+  ``plant_check``, ``plant_advance``, ``plant_next_sample``, ``cycle``) of {p50, p99, mean} [µs], and
+  ``samples``.
 
 Realtime, ``--mode realtime`` beside the host probe (``rt_attribution.one_run``), one process,
 default scheduling; the ``ros_realtime_fifo_mp_*`` keys are the same figures for one process per

@@ -3,19 +3,23 @@
 The plant and the controller stamp each sample's stages (:mod:`obm_plant.stage_trace`, opt-in with
 ``OBM_STAGE_TRACE=DIR``); :func:`breakdown` joins the two files by sample index. The command
 latency the plant reports (``latency_us``: sample published -> its command received) is cut into
+stages that follow each other causally in either layout:
 
-1. ``plant_publish``: the plant's publish call of the encoder sample (serialise + DDS write);
-2. ``to_controller``: DDS transport, the executor's dispatch (and, with typed subscriptions,
-   rclpy's deserialisation) up to the controller's callback; in one process also every callback
-   the executor serves before it;
-3. ``controller_parse``: the controller reading the sample;
-4. ``law``: references, the control law and the saturation (``ControllerStep``);
-5. ``reply_publish``: the command's tag, message and publish call;
-6. ``to_plant``: transport and dispatch back to the plant's command callback.
+1. ``to_controller``: from the plant's publish call of the encoder sample (serialise + DDS write)
+   over the transport and the executor's dispatch (with a typed subscription also rclpy's
+   deserialisation) to the controller's callback; in one process also every callback the executor
+   serves before it;
+2. ``controller_parse``: the controller reading the sample;
+3. ``law``: references, the control law and the saturation (``ControllerStep``);
+4. ``reply_build``: the command's tag and message;
+5. ``to_plant``: the command's publish call, the transport and the dispatch to the plant's callback.
 
 Their sum is the end-to-end latency ``end_to_end`` by construction of the stamps; that it equals
 the plant's own measurement (another clock read, ``PlantNode.latency``) checks that no stage is
-missing or misattributed. Lockstep also has the rest of the cycle (``plant_check``: the tag and the
+missing or misattributed. The publish calls themselves (``plant_publish``, ``reply_publish``) are
+reported beside them: they overlap the transport (in another process the subscriber may have the
+message before the call returns), so they are parts of ``to_controller`` / ``to_plant``, not
+stages of their own. Lockstep also has the rest of the cycle (``plant_check``: the tag and the
 gate; ``plant_advance``: the integration to the next sample; ``plant_next_sample``: the next
 sample's measurement and its other publishes until it is ready) and ``cycle`` (sample ready to the
 next sample ready, i.e. Ts / real-time factor).
@@ -30,12 +34,16 @@ from obm_plant.stage_trace import CONTROLLER_STAGES, PLANT_STAGES
 
 #: (name, (node, stage) it starts at, (node, stage) it ends at); node 'p' plant, 'c' controller
 LATENCY_STAGES = (
-    ("plant_publish", ("p", "sample_ready"), ("p", "joint_published")),
-    ("to_controller", ("p", "joint_published"), ("c", "joint_received")),
+    ("to_controller", ("p", "sample_ready"), ("c", "joint_received")),
     ("controller_parse", ("c", "joint_received"), ("c", "parsed")),
     ("law", ("c", "parsed"), ("c", "law_done")),
-    ("reply_publish", ("c", "law_done"), ("c", "command_published")),
-    ("to_plant", ("c", "command_published"), ("p", "command_received")),
+    ("reply_build", ("c", "law_done"), ("c", "command_ready")),
+    ("to_plant", ("c", "command_ready"), ("p", "command_received")),
+)
+#: the publish calls, inside to_controller / to_plant (not summed)
+CALLS = (
+    ("plant_publish", ("p", "sample_ready"), ("p", "joint_published")),
+    ("reply_publish", ("c", "command_ready"), ("c", "command_published")),
 )
 CYCLE_STAGES = (
     ("plant_check", ("p", "command_received"), ("p", "command_checked")),
@@ -63,7 +71,7 @@ def stage_durations(plant: np.ndarray, controller: np.ndarray, *, lockstep: bool
     p, c = plant[:n], controller[:n]
     col = {("p", s): p[:, i] for i, s in enumerate(PLANT_STAGES)}
     col.update({("c", s): c[:, i] for i, s in enumerate(CONTROLLER_STAGES)})
-    stages = LATENCY_STAGES + (CYCLE_STAGES if lockstep else ())
+    stages = LATENCY_STAGES + CALLS + (CYCLE_STAGES if lockstep else ())
     needed = [col[a] for _, a, b in stages] + [col[b] for _, a, b in stages]
     ok = np.all(np.stack(needed) > 0, axis=0)
     if lockstep:                                    # the cycle needs the next sample's stamp too
