@@ -144,6 +144,12 @@ class PlantNode(Node):
         self.sub_cmd = self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
                                                 self._on_command, subscription_qos(topics.JOINT_COMMAND), raw=True)
         self._arrivals: list = []          # realtime: (arrival time [s], torque) within the current tick
+        # realtime with the encoder as the controller's base source: the gyro sample goes out once the
+        # command has come (or Ts/2 later), so in one process the estimator's callback does not queue
+        # before the plant's command callback (a wait that releases the interpreter lock, too)
+        self._gyro_after_answer = not self.lockstep and sc.base_source != "estimator"
+        self._answer_event = threading.Event()
+        self._pending_gyro = None
         self._answered = True
         period = 0.002 if self.lockstep else self.Ts
         self.timer = self.create_timer(period, self._on_timer, clock=steady_clock())
@@ -226,6 +232,7 @@ class PlantNode(Node):
             self._t_pub_wall = time.monotonic()
             self._waiting = True
             self._answered = False
+            self._answer_event.clear()
         trace = self.trace
         if trace.on:
             trace.mark(k, 0)                 # sample_ready
@@ -233,7 +240,19 @@ class PlantNode(Node):
         if trace.on:
             trace.mark(k, 1)                 # joint_published
         if gyro is not None:
-            self.pub_gyro.publish(gyro)
+            if self._gyro_after_answer:
+                self._pending_gyro = gyro     # realtime: published by _publish_gyro_after_answer
+            else:
+                self.pub_gyro.publish(gyro)
+
+    def _publish_gyro_after_answer(self, deadline: float) -> None:
+        """Realtime (sampling thread): publish the sample's gyro once its command is in, at the
+        latest at ``deadline`` (time.monotonic())."""
+        gyro, self._pending_gyro = self._pending_gyro, None
+        if gyro is None:
+            return
+        self._answer_event.wait(max(0.0, deadline - time.monotonic()))
+        self.pub_gyro.publish(gyro)
 
     def _truth_message(self):
         """Ground truth of the current sample with the torque applied from it."""
@@ -316,6 +335,7 @@ class PlantNode(Node):
             else:
                 self.watchdog.command()
                 self._arrivals.append((self._answer_time, tau))
+            self._answer_event.set()
 
     def _foreign(self) -> None:
         """A command not from the bound controller: never applied, counted per publisher."""
@@ -394,6 +414,7 @@ class PlantNode(Node):
             self.wake_times.add(now)
             self.lateness.add((now - self._t0_wall) * 1e6)
             self._publish_sample(0)
+            self._publish_gyro_after_answer(self._t0_wall + 0.5 * self.Ts)
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
                 now = time.monotonic()
@@ -445,6 +466,7 @@ class PlantNode(Node):
                 self._arrivals[:0] = later
         self.k = k
         self._publish_sample(k)
+        self._publish_gyro_after_answer(self._t0_wall + (k + 0.5) * self.Ts)
         self.pub_truth.publish(truth)           # after the new sample: off the command's critical path
         self._maybe_diagnostics(t_k)
 
