@@ -12,7 +12,12 @@ Realtime: a dedicated thread sleeps to the absolute deadline t0 + k Ts of each s
 wake-up skips the instants it passed (counted as ``overruns``) instead of drifting. Each sample
 integrates the plant from the previous sample to k Ts with the commands in their order of arrival
 (zero-order hold from arrival, :func:`~obm_plant.zoh.zoh_segments`) and is stamped k Ts. Tick
-lateness, command latency, deadline misses and overruns are reported on /diagnostics.
+lateness, command latency, deadline misses and overruns are reported on /diagnostics. With the encoder
+as the scenario's base source the sample's gyro reading goes out once its command has come (at the
+latest Ts/2 later), so the estimator's work does not delay the command (docs/rig.md, latency breakdown).
+
+The per-sample messages are canonical CDR bytes (:mod:`obm_msgs_py.wire`); the command subscription
+is raw. With ``OBM_STAGE_TRACE=DIR`` the node stamps each sample's stages (:mod:`.stage_trace`).
 """
 from __future__ import annotations
 
