@@ -14,7 +14,8 @@ integrates the plant from the previous sample to k Ts with the commands in their
 (zero-order hold from arrival, :func:`~obm_plant.zoh.zoh_segments`) and is stamped k Ts. Tick
 lateness, command latency, deadline misses and overruns are reported on /diagnostics. With the encoder
 as the scenario's base source the sample's gyro reading goes out once its command has come (at the
-latest Ts/2 later), so the estimator's work does not delay the command (docs/rig.md, latency breakdown).
+latest min(Ts/2, 1 ms) after the sample), so the estimator's work does not delay the command
+(docs/rig.md, latency breakdown).
 
 The per-sample messages are canonical CDR bytes (:mod:`obm_msgs_py.wire`); the command subscription
 is raw. With ``OBM_STAGE_TRACE=DIR`` the node stamps each sample's stages (:mod:`.stage_trace`).
@@ -84,6 +85,7 @@ PARAMS = (
           "needs CAP_SYS_NICE)", lo=0, hi=99),
 )
 PARAMS = read_only(PARAMS, writable=("start",))   # read once at start-up; only start is read at runtime
+GYRO_WAIT = 0.001      # realtime: longest wait [s] for the command before the sample's gyro goes out
 
 
 class PlantNode(Node):
@@ -150,10 +152,13 @@ class PlantNode(Node):
                                                 self._on_command, subscription_qos(topics.JOINT_COMMAND), raw=True)
         self._arrivals: list = []          # realtime: (arrival time [s], torque) within the current tick
         # realtime with the encoder as the controller's base source: the gyro sample goes out once the
-        # command has come (or Ts/2 later), so in one process the estimator's callback does not queue
+        # command has come (or GYRO_WAIT later), so in one process the estimator's callback does not queue
         # before the plant's command callback (a wait that releases the interpreter lock, too)
         self._gyro_after_answer = not self.lockstep and sc.base_source != "estimator"
         self._answer_event = threading.Event()
+        # at most this long after the sample instant: a controller swapped to base_source estimator at
+        # runtime waits for the estimate, hence for the gyro, so its command comes at most this much later
+        self._gyro_wait = min(0.5 * self.Ts, GYRO_WAIT)
         self._pending_gyro = None
         self._answered = True
         period = 0.002 if self.lockstep else self.Ts
@@ -419,7 +424,7 @@ class PlantNode(Node):
             self.wake_times.add(now)
             self.lateness.add((now - self._t0_wall) * 1e6)
             self._publish_sample(0)
-            self._publish_gyro_after_answer(self._t0_wall + 0.5 * self.Ts)
+            self._publish_gyro_after_answer(self._t0_wall + self._gyro_wait)
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
                 now = time.monotonic()
@@ -471,7 +476,7 @@ class PlantNode(Node):
                 self._arrivals[:0] = later
         self.k = k
         self._publish_sample(k)
-        self._publish_gyro_after_answer(self._t0_wall + (k + 0.5) * self.Ts)
+        self._publish_gyro_after_answer(self._t0_wall + k * self.Ts + self._gyro_wait)
         self.pub_truth.publish(truth)           # after the new sample: off the command's critical path
         self._maybe_diagnostics(t_k)
 
