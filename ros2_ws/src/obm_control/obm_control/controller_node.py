@@ -17,19 +17,21 @@ reported in /diagnostics.
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from obm_msgs_py import convert, topics
+from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, log_final, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
 from obm_plant.scenario import BASE_SOURCES, load_scenario
+from obm_plant.stage_trace import CONTROLLER_STAGES, StageTrace
 
 from .controller import ControllerStep
 from .laws import LawError, law_from_parameters, law_parameters
@@ -94,6 +96,7 @@ class ControllerNode(Node):
         tau_max = torque_limits(self.nominal, self.scenario.torque_limit_scale)
         self.step = ControllerStep(self.scenario, self.nominal, tau_max, law=law)
         self.Ts_ns = convert.s_to_ns(self.scenario.Ts)
+        self.trace = StageTrace(node_name, CONTROLLER_STAGES, self.scenario.n_steps)   # OBM_STAGE_TRACE
         self.pending_law = None
         self.switches = 0
         self.rejected_requests = 0
@@ -113,6 +116,7 @@ class ControllerNode(Node):
         self._joint = None          # encoder sample waiting for its base estimate
         self._estimates: dict[int, tuple] = {}
         self.pub_cmd = self._pub(topics.JOINT_COMMAND)
+        self._cmd_msg = convert.make_command(0, [0.0, 0.0])     # preallocated, refilled for every sample
         self.pub_ref = self._pub(topics.REFERENCE)
         self.pub_state = self._pub(topics.CONTROLLER_STATE)
         self.pub_diag = self._pub(topics.DIAGNOSTICS)
@@ -130,10 +134,11 @@ class ControllerNode(Node):
         self._match_timer = None
         if self.cfg["lockstep"] and not self._matched:
             self._match_timer = self.create_timer(0.002, self._answer_deferred, clock=steady_clock())
+        # raw: the samples' CDR bytes are read by obm_msgs_py.wire (no rclpy message object per sample)
         self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
-                                 self._on_joint, subscription_qos(topics.JOINT_STATES))
+                                 self._on_joint, subscription_qos(topics.JOINT_STATES), raw=True)
         self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
-                                 self._on_estimate, subscription_qos(topics.BASE_ESTIMATE))
+                                 self._on_estimate, subscription_qos(topics.BASE_ESTIMATE), raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"law {self.step.law.name} (controller.type {ctype}, design {design or '-'}), base source "
@@ -207,17 +212,22 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ samples
     def _on_joint(self, msg) -> None:
+        t_recv = time.monotonic_ns() if self.trace.on else 0
         try:
-            js = convert.parse_joint_states(msg)
+            js = wire.parse_joint_states(msg)
         except ValueError:
             self.bad_inputs += 1
             return
+        if t_recv:
+            k = js.t_ns // self.Ts_ns
+            self.trace.mark(k, 0, t_recv)           # joint_received
+            self.trace.mark(k, 1)                   # parsed
         self._joint = js
         self._try_compute()
 
     def _on_estimate(self, msg) -> None:
         try:
-            est = convert.parse_base_estimate(msg)
+            est = wire.parse_base_estimate(msg)
         except ValueError:
             self.bad_inputs += 1
             return
@@ -281,20 +291,42 @@ class ControllerNode(Node):
             self.errors += 1
             self.get_logger().error(f"control step failed at t = {t:.3f} s: {exc}")
             return
+        trace = self.trace
+        if trace.on:
+            trace.mark(k, 2)                        # law_done
         if self._switch_sample:
             self.last_switch_torque_step = np.abs(out.tau - tau_before).tolist()
             self._switch_sample = False
             self.get_logger().info(f"switched to {self.step.law.name} at t = {t:.3f} s, "
                                    f"torque step {self.last_switch_torque_step}")
         frame = self.signer.tag(js.t_ns, out.tau) if self.signer is not None else ""
-        self.pub_cmd.publish(convert.make_command(js.t_ns, out.tau, frame_id=frame))
-        self.pub_ref.publish(convert.make_reference(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
-                                                    goals=dict(zip(("g1", "g2"), out.goal))))
-        self.pub_state.publish(convert.make_controller_state(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
+        cmd = self._command_message(js.t_ns, out.tau, frame)
+        if trace.on:
+            trace.mark(k, 3)                        # command_ready
+        self.pub_cmd.publish(cmd)
+        if trace.on:
+            trace.mark(k, 4)                        # command_published
+        self.pub_ref.publish(wire.reference_bytes(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
+                                                  goals=dict(zip(("g1", "g2"), out.goal))))
+        self.pub_state.publish(wire.controller_state_bytes(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
+        if trace.on:
+            trace.mark(k, 5)                        # outputs_published
         self.samples += 1
         if t + 1e-9 >= self._next_diag:
             self._next_diag = t + self.cfg["diagnostics_period"]
             self._diagnostics(js.t_ns)
+
+    def _command_message(self, t_ns: int, tau, frame_id: str):
+        """The preallocated command message filled for this sample (as ``convert.make_command``; a
+        new message object per sample costs twice as much)."""
+        msg = self._cmd_msg
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(t_ns, convert.NS_PER_S)
+        msg.header.frame_id = frame_id
+        if len(tau) != 2:
+            raise ValueError(f"tau: expected 2 values, got {len(tau)}")
+        msg.effort = [float(tau[0]), float(tau[1])]
+        return msg
 
     def _bridge_gap(self, k: int, t: float, enc, base) -> None:
         """Realtime: step the law through the sample instants the plant skipped (overruns) before
@@ -326,6 +358,7 @@ class ControllerNode(Node):
                 f"{self.bad_inputs} bad inputs")
 
     def destroy_node(self):
+        self.trace.save()
         log_final(self)
         super().destroy_node()
 

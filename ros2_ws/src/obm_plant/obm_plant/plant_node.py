@@ -12,7 +12,13 @@ Realtime: a dedicated thread sleeps to the absolute deadline t0 + k Ts of each s
 wake-up skips the instants it passed (counted as ``overruns``) instead of drifting. Each sample
 integrates the plant from the previous sample to k Ts with the commands in their order of arrival
 (zero-order hold from arrival, :func:`~obm_plant.zoh.zoh_segments`) and is stamped k Ts. Tick
-lateness, command latency, deadline misses and overruns are reported on /diagnostics.
+lateness, command latency, deadline misses and overruns are reported on /diagnostics. With the encoder
+as the scenario's base source the sample's gyro reading goes out once its command has come (at the
+latest min(Ts/2, 1 ms) after the sample), so the estimator's work does not delay the command
+(docs/rig.md, latency breakdown).
+
+The per-sample messages are canonical CDR bytes (:mod:`obm_msgs_py.wire`); the command subscription
+is raw. With ``OBM_STAGE_TRACE=DIR`` the node stamps each sample's stages (:mod:`.stage_trace`).
 """
 from __future__ import annotations
 
@@ -25,7 +31,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
 
-from obm_msgs_py import convert, topics
+from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
@@ -37,6 +43,7 @@ from .plant import NonFiniteStateError
 from .build import build_rig
 from .command_gate import CommandGate
 from .realtime import RealtimeClock, set_realtime_priority, sleep_until
+from .stage_trace import PLANT_STAGES, StageTrace
 from .timing import TimingStats
 from .watchdog import Watchdog
 from .zoh import advance_segments, zoh_segments
@@ -78,6 +85,7 @@ PARAMS = (
           "needs CAP_SYS_NICE)", lo=0, hi=99),
 )
 PARAMS = read_only(PARAMS, writable=("start",))   # read once at start-up; only start is read at runtime
+GYRO_WAIT = 0.001      # realtime: longest wait [s] for the command before the sample's gyro goes out
 
 
 class PlantNode(Node):
@@ -110,6 +118,7 @@ class PlantNode(Node):
         self.latency = TimingStats(self.n + 1)
         self.lateness = TimingStats(self.n + 1)     # realtime: wake-up minus deadline [us]
         self.wake_times = TimingStats(self.n + 1)   # realtime: time.monotonic() of each wake-up [s]
+        self.trace = StageTrace(node_name, PLANT_STAGES, self.n)   # OBM_STAGE_TRACE: per-sample stage stamps
         self.clock = None
         self._lock = threading.Lock()            # realtime: command callback vs sampling thread
         self._answer_time = 0.0
@@ -138,9 +147,19 @@ class PlantNode(Node):
         self.pub_truth = self._pub(topics.GROUND_TRUTH)
         self.pub_diag = self._pub(topics.DIAGNOSTICS)
         self.t_ns = -1                      # no sample published yet: a command now is stale
+        # raw: the command's CDR bytes are read by obm_msgs_py.wire (no rclpy message object per sample)
         self.sub_cmd = self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
-                                                self._on_command, subscription_qos(topics.JOINT_COMMAND))
+                                                self._on_command, subscription_qos(topics.JOINT_COMMAND), raw=True)
         self._arrivals: list = []          # realtime: (arrival time [s], torque) within the current tick
+        # realtime with the encoder as the controller's base source: the gyro sample goes out once the
+        # command has come (or GYRO_WAIT later), so in one process the estimator's callback does not queue
+        # before the plant's command callback (a wait that releases the interpreter lock, too)
+        self._gyro_after_answer = not self.lockstep and sc.base_source != "estimator"
+        self._answer_event = threading.Event()
+        # at most this long after the sample instant: a controller swapped to base_source estimator at
+        # runtime waits for the estimate, hence for the gyro, so its command comes at most this much later
+        self._gyro_wait = min(0.5 * self.Ts, GYRO_WAIT)
+        self._pending_gyro = None
         self._answered = True
         period = 0.002 if self.lockstep else self.Ts
         self.timer = self.create_timer(period, self._on_timer, clock=steady_clock())
@@ -214,38 +233,54 @@ class PlantNode(Node):
         if self.faults.cfg.active:
             enc = self.faults.encoder(k * self.Ts, enc)
             y = self.faults.gyro(k * self.Ts, y)
-        joint = convert.make_joint_states(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
-        gyro = convert.make_gyro(t_ns, y, sigma=self.gyro.sigma) if y is not None else None
-        self.pub_clock.publish(convert.make_clock(t_ns))
+        # canonical CDR bytes written directly (obm_msgs_py.wire: the bytes convert.make_* + serialize give)
+        joint = wire.joint_states_bytes(t_ns, float(enc[0]), float(enc[1]), float(enc[2]))
+        gyro = wire.gyro_bytes(t_ns, y, sigma=self.gyro.sigma) if y is not None else None
+        self.pub_clock.publish(wire.clock_bytes(t_ns))
         with self._lock:                     # before publishing: the answer may come at once
             self.t_ns = t_ns
             self._t_pub_wall = time.monotonic()
             self._waiting = True
             self._answered = False
+            self._answer_event.clear()
+        trace = self.trace
+        if trace.on:
+            trace.mark(k, 0)                 # sample_ready
         self.pub_joint.publish(joint)        # first: the controller's input heads the executor's queue
+        if trace.on:
+            trace.mark(k, 1)                 # joint_published
         if gyro is not None:
-            self.pub_gyro.publish(gyro)
+            if self._gyro_after_answer:
+                self._pending_gyro = gyro     # realtime: published by _publish_gyro_after_answer
+            else:
+                self.pub_gyro.publish(gyro)
+
+    def _publish_gyro_after_answer(self, deadline: float) -> None:
+        """Realtime (sampling thread): publish the sample's gyro once its command is in, at the
+        latest at ``deadline`` (time.monotonic())."""
+        gyro, self._pending_gyro = self._pending_gyro, None
+        if gyro is None:
+            return
+        self._answer_event.wait(max(0.0, deadline - time.monotonic()))
+        self.pub_gyro.publish(gyro)
 
     def _truth_message(self):
         """Ground truth of the current sample with the torque applied from it."""
         qb, dqb, ddqb = self.base_now
-        return convert.make_ground_truth(self.t_ns, self.plant.x[:2], self.plant.x[2:], qb, dqb, ddqb, tau=self.tau)
+        return wire.ground_truth_bytes(self.t_ns, self.plant.x[:2], self.plant.x[2:], qb, dqb, ddqb, tau=self.tau)
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """A command's CDR bytes (raw subscription): tag first, then the layout (names, two torques)."""
         now = time.monotonic()
+        self._recv_ns = time.monotonic_ns() if self.trace.on else 0
         try:
-            if self.signer is not None and not self.signer.verify(msg.header.frame_id,
-                                                                  convert.stamp_to_ns(msg.header.stamp), msg.effort):
-                self._foreign()
-                return
-            cmd = convert.parse_command(msg)
-            effort, stamp = cmd.tau, cmd.t_ns
-        except (ValueError, TypeError, AttributeError, OverflowError):
-            effort, stamp = None, getattr(getattr(msg, "header", None), "stamp", None)
-            try:
-                stamp = convert.stamp_to_ns(stamp) if stamp is not None else -1
-            except (ValueError, TypeError, AttributeError, OverflowError):
-                stamp = -1
+            stamp, frame_id, effort, well_formed = wire.parse_command(data)
+        except ValueError:                      # not a JointState's bytes: malformed, no stamp
+            stamp, frame_id, effort, well_formed = -1, "", (), False
+        if self.signer is not None and not self.signer.verify(frame_id, stamp, effort):
+            self._foreign()
+            return
+        effort = np.array(effort) if well_formed else None
         if self.done or not self.started:
             return
         if self.faults.cfg.active:
@@ -278,6 +313,9 @@ class PlantNode(Node):
         self.latency.add((now - self._t_pub_wall) * 1e6)
         tau = self.gate.check(effort)           # a malformed message (effort None) counts as wrong length
         self._answered = True
+        if self.trace.on:
+            self.trace.mark(self.k, 2, self._recv_ns)    # command_received
+            self.trace.mark(self.k, 3)                   # command_checked
         if tau is None:
             self._missed()
         else:
@@ -296,6 +334,10 @@ class PlantNode(Node):
             self.latency.add((now - self._t_pub_wall) * 1e6)
             tau = self.gate.check(effort)
             self._answered = True
+            if self.trace.on:
+                k = self.t_ns // self.Ts_ns
+                self.trace.mark(k, 2, self._recv_ns)     # command_received
+                self.trace.mark(k, 3)                    # command_checked
             self._answer_time = now - self._t0_wall
             if tau is None:
                 if self.watchdog.miss():
@@ -303,6 +345,7 @@ class PlantNode(Node):
             else:
                 self.watchdog.command()
                 self._arrivals.append((self._answer_time, tau))
+            self._answer_event.set()
 
     def _foreign(self) -> None:
         """A command not from the bound controller: never applied, counted per publisher."""
@@ -341,6 +384,8 @@ class PlantNode(Node):
             self.pub_truth.publish(truth)
             self._finish(str(exc))
             return
+        if self.trace.on:
+            self.trace.mark(self.k, 4)              # advanced
         self.k += 1
         self._publish_sample(self.k)
         self.pub_truth.publish(truth)         # after the new sample: off the command's critical path
@@ -379,6 +424,7 @@ class PlantNode(Node):
             self.wake_times.add(now)
             self.lateness.add((now - self._t0_wall) * 1e6)
             self._publish_sample(0)
+            self._publish_gyro_after_answer(self._t0_wall + self._gyro_wait)
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
                 now = time.monotonic()
@@ -420,6 +466,8 @@ class PlantNode(Node):
             self._finish(str(exc))
             return
         self.plant.t = t_k                      # exactly k Ts: the pieces sum to it up to rounding
+        if self.trace.on:
+            self.trace.mark(self.k, 4)              # advanced (the interval after sample self.k)
         if not answered and self.watchdog.miss():
             tau = np.zeros(2)                   # tripped at t_k: zero torque from t_k on
         self.tau = tau
@@ -428,6 +476,7 @@ class PlantNode(Node):
                 self._arrivals[:0] = later
         self.k = k
         self._publish_sample(k)
+        self._publish_gyro_after_answer(self._t0_wall + k * self.Ts + self._gyro_wait)
         self.pub_truth.publish(truth)           # after the new sample: off the command's critical path
         self._maybe_diagnostics(t_k)
 
@@ -476,6 +525,7 @@ class PlantNode(Node):
 
     def _finish(self, error: str = "") -> None:
         self.done = True
+        self.trace.save()
         if self.cfg["lateness_trace"] and self.lateness.n:   # per wake-up: monotonic time [s], lateness [us]
             n = min(self.lateness.n, self.n + 1)
             np.save(self.cfg["lateness_trace"], np.column_stack((self.wake_times.values[:n], self.lateness.values[:n])))
