@@ -9,7 +9,11 @@ live server (its own process, the run waiting for its subscriptions at start) an
 Foxglove-protocol clients (their own processes, subscribed to every channel before the run). quick:
 one 3 s pair, one client.
 
-* ``live_latency_p99_overhead_pct``: 100 (median p99 with / median p99 without − 1) [%];
+* ``live_duration_s``: each run's length [s];
+* ``live_repeats``: runs without and with the live server (as many each);
+* ``live_clients``: WebSocket clients in each run with the live server;
+* ``live_latency_p99_overhead_pct``: 100 (median p99 with / median p99 without − 1) [%]; null (as
+  the other figures below) when the runs measured no command latency;
 * ``live_latency_p99_us_without``: command latency p99 of the runs without (dict: min, median, max) [µs];
 * ``live_latency_p99_us_with``: the same with the live server and its clients [µs];
 * ``live_overruns_without``: overruns of the runs without (dict: min, median, max);
@@ -120,7 +124,7 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
         for c in r["clients"]:
             rates.append(c["rate_hz"])
             fractions.append(c["counts"].get("/obm/joint_states", 0) / r["recorded"])
-    return {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
+    out = {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
             "live_latency_p99_overhead_pct": overhead,
             "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
             "live_overruns_without": _spread(r["overruns"] for r in without),
@@ -128,6 +132,11 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
             "live_server_cpu_pct": _spread(100.0 * r["live_cpu_s"] / r["wall_s"] for r in with_),
             "live_server_cpu_over_rig_pct": _spread(100.0 * r["live_cpu_s"] / r["rig_cpu_s"] for r in with_),
             "live_client_rate_hz": _spread(rates), "live_client_samples_fraction": _spread(fractions)}
+    reasons = {k: "no run measured it (no command answered its own sample, or no client message)"
+               for k, v in out.items() if v is None}
+    if reasons:
+        out["null_reasons"] = reasons
+    return out
 
 
 def client(url: str) -> int:

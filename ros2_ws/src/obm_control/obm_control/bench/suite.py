@@ -43,8 +43,8 @@ from ..apps import flags
 
 PROG = "obm bench"
 #: section -> module; the order of the output
-SECTIONS = {s: f"obm_control.bench.{s}" for s in ("headless", "hinf", "estimation", "ros", "smc", "mu", "campaign")}
-QUICK_ORDER = ("ros", "smc", "campaign", "mu", "hinf", "estimation", "headless")   # the ROS graphs first
+SECTIONS = {s: f"obm_control.bench.{s}" for s in ("headless", "hinf", "estimation", "ros", "smc", "mu", "campaign", "live")}
+QUICK_ORDER = ("ros", "smc", "live", "campaign", "mu", "hinf", "estimation", "headless")   # the ROS graphs first
 
 
 def run_section(name: str, quick: bool) -> dict:
