@@ -21,6 +21,18 @@ def domain_id(monkeypatch):
     return did
 
 
+def wait(plant, cond, what):
+    """Poll until ``cond``; a run that ends first, or HANG s without a new sample (a hang, not a
+    slow machine: 1 kHz lockstep under load runs at ~0.2x real time), stop the hook with the reason."""
+    deadline, k = time.monotonic() + HANG, plant.k
+    while not cond():
+        if plant.k != k:
+            deadline, k = time.monotonic() + HANG, plant.k
+        if plant.done or time.monotonic() > deadline:
+            raise AssertionError(f"{what}: not reached (sample {plant.k}, run {'ended' if plant.done else 'hung'})")
+        time.sleep(0.002)
+
+
 def _scenario_file(tmp_path, name, **kw):
     from obm_plant.scenario import load_scenario
     sc = load_scenario(name, **kw)
@@ -68,17 +80,6 @@ def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
     from obm_control.apps.controller_set import set_parameters
     path = _scenario_file(tmp_path, "attitude_global_double", Ts=0.001, duration=8.0, resolution_deg=0.0018)
     steps, results = [], {}
-
-    def wait(plant, cond, what):
-        """Poll until ``cond``; a run that ends first, or HANG s without a new sample (a hang, not a
-        slow machine: 1 kHz lockstep under load runs at ~0.2x real time), stop the hook with the reason."""
-        deadline, k = time.monotonic() + HANG, plant.k
-        while not cond():
-            if plant.k != k:
-                deadline, k = time.monotonic() + HANG, plant.k
-            if plant.done or time.monotonic() > deadline:
-                raise AssertionError(f"{what}: not reached (sample {plant.k}, run {'ended' if plant.done else 'hung'})")
-            time.sleep(0.002)
 
     def swap(graph):
         try:
@@ -143,15 +144,6 @@ def test_runtime_swap_hinf_to_implicit_smc_and_back_at_100hz(tmp_path, domain_id
     from obm_control.graph import run_graph
     path = _scenario_file(tmp_path, "attitude_global_double", controller="K22", duration=9.0)
     steps, results = [], {}
-
-    def wait(plant, cond, what):
-        deadline, k = time.monotonic() + HANG, plant.k
-        while not cond():
-            if plant.k != k:
-                deadline, k = time.monotonic() + HANG, plant.k
-            if plant.done or time.monotonic() > deadline:
-                raise AssertionError(f"{what}: not reached (sample {plant.k})")
-            time.sleep(0.002)
 
     def swap(graph):
         try:

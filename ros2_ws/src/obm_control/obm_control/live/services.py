@@ -2,7 +2,7 @@
 Foxglove client) may ask of the rig.
 
 ``/obm/live/controller_set``  {"name", "design"?, "base_source"?} -> {"accepted", "message", "values"}:
-    the same validated swap as ``obm controller set`` (:mod:`obm_control.apps.controller_set`): the
+    the same validated swap as ``obm controller set`` (:mod:`obm_control.controller_swap`): the
     same request (``request_for``), the same node-side validation, and the same line the CLI prints
     (``accepted: …`` / ``rejected: <reason>: …`` / ``obm controller set: error: …``).
 ``/obm/live/record``          {"action": "start"|"stop", "path"?} -> {"recording", "message"}
@@ -50,12 +50,12 @@ def controller_set(body: dict, *, context, timeout: float = 5.0) -> dict:
     live node's rclpy ``context``; ``message`` is the line the CLI prints for the same request."""
     from obm_msgs_py.errors import expected_errors, message_of
 
-    from ..apps import controller_set as cli
+    from .. import controller_swap as cli
     name = str(body.get("name") or "").strip()
     design = body.get("design") or None
     base_source = body.get("base_source") or None
     try:
         res = cli.run(name=name, design=design, base_source=base_source, timeout=timeout, context=context)
     except expected_errors() as exc:
-        return {"accepted": False, "message": f"{cli.PROG}: error: {message_of(exc)}", "values": None}
+        return {"accepted": False, "message": f"{cli.CLI_PROG}: error: {message_of(exc)}", "values": None}
     return {"accepted": res["accepted"], "message": cli.result_line(res), "values": res["values"]}
