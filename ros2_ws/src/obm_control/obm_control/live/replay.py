@@ -73,7 +73,9 @@ class Replay:
             else:
                 return {**self.state(), "error": f"command {cmd!r} is unknown; allowed: play, pause, seek, rate"}
             self._cond.notify_all()
-            return self.state()
+            # the answer to a seek says so: the page clears its plots on it, not only on the next
+            # broadcast status (which can come after the answer, and new samples after that)
+            return {**self.state(), **({"did_seek": True} if cmd == "seek" else {})}
 
     def _seek(self, t_ns: int) -> None:
         t_ns = min(max(int(t_ns), self.start_ns), self.end_ns)

@@ -39,9 +39,10 @@ def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dic
     return subs, {"controller_node": {"require_subscribers": outputs, "require_matched": outputs}}
 
 
-def plant_scenario(node, context, timeout: float = 1.0) -> str | None:
+def plant_scenario(node, context, timeout: float = 5.0) -> str | None:
     """The scenario file the running plant_node loaded (its ``scenario`` parameter), or None when no
-    plant answers within ``timeout`` s (the rig is not running yet)."""
+    plant answers within ``timeout`` s (the rig is not running yet). 5 s: discovering a running
+    plant's service can take over 1 s on a loaded machine (the default scenario was taken then)."""
     from rcl_interfaces.srv import GetParameters
     from rclpy.executors import SingleThreadedExecutor
     client = node.create_client(GetParameters, "/plant_node/get_parameters")
@@ -140,6 +141,9 @@ class LiveNode:
         spec = opts.scenario
         if spec is None:                     # not given: the running plant's, else the default
             spec = plant_scenario(self.node, context)
+            if spec is None:
+                self.node.get_logger().warning("no running plant_node answered within 5 s: derived channels use "
+                                               "the default scenario (give --scenario for another)")
         self.scenario = load_scenario(spec or None)
         self.recording: dict | None = None
         self._lock = threading.Lock()
