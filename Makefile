@@ -31,8 +31,10 @@ run: setup
 run-headless: setup
 	$(PY) -m obm_control.apps.simulate $(SCENARIO)
 
-# one pytest worker per core; a file's tests together, the ROS-graph files in two groups (tests/conftest.py)
-PYTEST_PAR := -n auto --dist loadgroup
+# one pytest worker per core and one more (the ROS-graph tests wait on discovery, quiet periods and
+# realtime runs: a third worker fills those waits); a file's tests together, the ROS-graph files in two
+# groups (tests/conftest.py), so at most two graphs run at once
+PYTEST_PAR := -n $(shell echo $$(( $$(nproc) + 1 ))) --dist loadgroup
 
 test: setup
 	$(PY) -m pytest -q $(PYTEST_PAR) tests
