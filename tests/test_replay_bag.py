@@ -99,13 +99,17 @@ class Sink:
 
         from obm_msgs_py import convert, topics
         from obm_msgs_py.nodeutil import make_executor
-        from obm_msgs_py.qos import subscription_qos
+        from obm_msgs_py.qos import recorder_qos
         self.node = rclpy.create_node(f"replay_sink_{next(_ids)}", context=ctx)
         self.got = {n: [] for n in names}
         self.clock: list[int] = []
+        # the recorder's QoS (TRANSIENT_LOCAL, as the player's writers): the player starts once its
+        # writers have matched, but a VOLATILE reader that has not yet matched the writer on its own
+        # side acknowledges what comes before as not its own and never delivers it (seen once with
+        # both cores busy: 0 of 50 gyro messages); a transient-local reader gets the writer's history
         for name in names:
             self.node.create_subscription(topics.TOPICS[name].msg_class, name, self.got[name].append,
-                                          subscription_qos(name), raw=True)
+                                          recorder_qos(name), raw=True)
         if clock:
             # best effort like the ROS clock QoS, deep enough that no tick is overwritten unread
             self.node.create_subscription(topics.TOPICS[topics.CLOCK].msg_class, topics.CLOCK,
