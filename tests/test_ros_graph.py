@@ -105,13 +105,15 @@ def test_lockstep_multi_process_equals_headless(tmp_path, domain_id):
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
 
 
-def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
+def _estimator_loop_equals_headless(tmp_path, domain_id, sc):
+    """The lockstep graph of ``sc`` (base source estimator) against its headless run: the whole log,
+    and the estimates the controller used."""
+    import yaml
+
     from obm_control.graph import run_graph
     from obm_control.runner import simulate
     from obm_plant.scenario import load_scenario
-    sc = load_scenario(None, controller="K22", duration=8.0).replace(base_source="estimator")
     path = tmp_path / "sc.yaml"
-    import yaml
     path.write_text(yaml.safe_dump(sc.to_dict()))
     ref = simulate(scenario=load_scenario(str(path)))
     run_graph(scenario=str(path), bag=str(tmp_path / "e.mcap"), domain_id=domain_id, command_timeout=HANG)
@@ -120,23 +122,20 @@ def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
     np.testing.assert_allclose(run["base_estimate"][:, 0], ref.log["qb_ctrl"], atol=1e-12)
 
 
+def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
+    from obm_plant.scenario import load_scenario
+    sc = load_scenario(None, controller="K22", duration=8.0).replace(base_source="estimator")
+    _estimator_loop_equals_headless(tmp_path, domain_id, sc)
+
+
 def test_lockstep_with_the_gravity_aided_estimator_equals_headless(tmp_path, domain_id):
     """The estimator that also reads the encoders and the commanded torque: in lockstep it waits for the
     command answering t_{k−1} (another path than the plant's samples), so the graph's estimates and
     the whole loop equal the headless run's."""
-    from obm_control.graph import run_graph
-    from obm_control.runner import simulate
     from obm_plant.scenario import load_scenario
-    import yaml
     sc = load_scenario(None, controller="PID", duration=4.0).replace(base_source="estimator",
                                                                      estimator={"method": "gravity_aided"})
-    path = tmp_path / "sc.yaml"
-    path.write_text(yaml.safe_dump(sc.to_dict()))
-    ref = simulate(scenario=load_scenario(str(path)))
-    run_graph(scenario=str(path), bag=str(tmp_path / "g.mcap"), domain_id=domain_id, command_timeout=HANG)
-    run = bag_log(tmp_path / "g.mcap")
-    assert_same_log(ref.log, run["log"])
-    np.testing.assert_allclose(run["base_estimate"][:, 0], ref.log["qb_ctrl"], atol=1e-12)
+    _estimator_loop_equals_headless(tmp_path, domain_id, sc)
 
 
 def test_runtime_swap_pid_to_hinf_and_rejections(tmp_path, domain_id):
