@@ -170,14 +170,17 @@ def test_moving_base_is_refused(tmp_path):
 
 
 def test_fine_encoder_recovers_friction_and_compliance(tmp_path):
-    """The same excitation with a 10× finer encoder (0.018°, synthetic data): the friction, the
-    compliance and the torque constants are pinned and recovered within 10 %."""
+    """The same excitation (the tests' 15 s) with a 10× finer encoder (0.018°, synthetic data): the
+    friction, the compliance and the torque constants are pinned and recovered within 10 %."""
     d = yaml.safe_load(SCENARIO.read_text())
+    d["duration"] = DURATION
     d.setdefault("sensors", {})["encoder_resolution_deg"] = 0.018
     sc = load_scenario(d)
     bag = write_headless_bag(tmp_path / "identify_fine.mcap", sc, simulate(scenario=sc).log)
-    # 30 evaluations: the fit is within 10 % by then (measured: 60 changes nothing checked here)
-    r = ident.run(bag=bag, orders=("compliant",), max_nfev=30, split_half=False)
+    # 30 evaluations: the fit is within 10 % by then (measured: 60 changes nothing checked here). The
+    # split halves are what keep an interval honest: without them breakaway_2 is called identifiable
+    # at -14 % under OPENBLAS_CORETYPE=Sandybridge (its Jacobian interval alone is too narrow)
+    r = ident.run(bag=bag, orders=("compliant",), max_nfev=30)
     truth = _truth(sc)
     est = r["models"]["compliant"]["estimates"]
     ok = [k for k, e in est.items() if e["identifiable"]]

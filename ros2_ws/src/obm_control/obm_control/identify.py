@@ -86,6 +86,7 @@ MODE_STARTS_HZ = (15.0, 25.0, 40.0)         # motor-side frequencies sqrt(k/J_m)
 J_M_START = 2e-5                            # kg m², the starts' motor inertia
 START_NFEV = 30
 RSS_TOL = 0.05                              # relative residual-sum margin of an equally good other minimum
+CONTINUE_TOL = 0.10                         # short-fit residual-sum margin within which a start is continued
 
 
 class IdentificationError(UserError, ValueError):
@@ -347,7 +348,8 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict
 def _other_minima(summary: dict, fit: dict, others) -> None:
     """Profile-likelihood check over the starts: a start that ends within :data:`RSS_TOL` of the best
     residual sum with a parameter more than 10 % away makes that parameter not identifiable (the cost
-    has two minima the data cannot tell apart). The starts' RSS is an upper bound (short fits)."""
+    has two minima the data cannot tell apart). A start's RSS is an upper bound (a short fit, or a
+    continued one stopped at its budget)."""
     est = summary["estimates"]
     summary["other_minima"] = []
     for f, t in others:
@@ -384,7 +386,7 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
         th_start = theta0
         if order == "compliant":
             # the two-mass mode makes the cost multimodal in (k, J_m): short fits from a few motor-side
-            # frequencies sqrt(k/J_m)/2π, the best one continued
+            # frequencies sqrt(k/J_m)/2π, the best ones continued
             tried = []
             for f in MODE_STARTS_HZ:
                 th = theta0.copy()
@@ -394,10 +396,17 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
                              max_nfev=START_NFEV)
                 starts_tried[f"{f:g} Hz"] = math.sqrt(short["rss"] / short["n"])
                 tried.append((f, short))
-            best = min(tried, key=lambda ft: ft[1]["rss"])[1]
-            th_start = best["theta"]
-        fit = _fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub, theta0=th_start,
-                   max_nfev=max_nfev)
+            # every start whose short fit is within CONTINUE_TOL of the best is continued and the lowest
+            # final residual kept: short fits that end in a near tie are ordered by rounding (the BLAS
+            # kernel), and the runner-up can be the one that ends lower
+            rss_min = min(t["rss"] for _, t in tried)
+            cont = [(f, _fit(rec, compliance=True, window=window, skip_s=skip_s, nsub=nsub, theta0=t["theta"],
+                             max_nfev=max_nfev)) for f, t in tried if t["rss"] <= (1 + CONTINUE_TOL) * rss_min]
+            tried = [(f, next((c for fc, c in cont if fc == f), t)) for f, t in tried]
+            best = fit = min((c for _, c in cont), key=lambda c: c["rss"])
+        else:
+            fit = _fit(rec, compliance=False, window=window, skip_s=skip_s, nsub=nsub, theta0=th_start,
+                       max_nfev=max_nfev)
         halves = None
         if split_half:
             halves = [_fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub,
@@ -405,6 +414,7 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
         fits[order] = _summary(fit, rel_ci_max, corr_max, halves)
         if order == "compliant":
             fits[order]["mode_starts_rms_counts"] = starts_tried
+            fits[order]["mode_starts_continued"] = [f"{f:g} Hz" for f, _ in cont]
             _other_minima(fits[order], fit, [(f, t) for f, t in tried if t is not best])
     chosen = min(fits, key=lambda o: fits[o]["bic"])
     out = {"models": fits, "chosen_model": chosen, "wall_s": time.perf_counter() - t0,
