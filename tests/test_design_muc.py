@@ -140,7 +140,9 @@ def test_muc_certified_and_realisation_independent(rp_loop):
     L = np.asarray(r1["scaling_left"], float)
     Tri = np.linalg.inv(_right_scaling(L, st))
     g_ind, _ = peak_gain(control.ss(G.A, G.B @ Tri, L @ G.C, L @ G.D @ Tri))
-    assert g_ind == pytest.approx(r1["muc"], rel=1e-5)
+    # 1e-4: the loop's quasi-integrator at -1e-5 makes the norm's last digits kernel-dependent (under
+    # OPENBLAS_CORETYPE=Sandybridge the two norms differ by 1.03e-5 relative, 6.5e-6 on Haswell)
+    assert g_ind == pytest.approx(r1["muc"], rel=1e-4)
 
 
 def _right_scaling(Ll, structure):

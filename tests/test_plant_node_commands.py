@@ -19,3 +19,35 @@ def test_a_command_before_the_first_sample_is_stale_not_a_crash(node_ctx, monkey
     finally:
         plant.started = False
         plant.destroy_node()
+
+
+def test_the_last_samples_late_answer_is_counted_before_the_run_ends(node_ctx, monkeypatch):
+    """Realtime: the answer to the last sample that comes after the next tick is waited for (up to
+    command_timeout) and counted as stale before the final status, as the recorder records it; before,
+    the plant finished at the tick and dropped it uncounted (a busy host: bag one command ahead)."""
+    import threading
+    import time
+    monkeypatch.delenv("OBM_COMMAND_KEY", raising=False)
+    from obm_msgs_py import wire
+    from obm_msgs_py.nodeutil import overrides
+    from obm_plant.plant_node import PlantNode
+    plant = PlantNode(context=node_ctx, parameter_overrides=overrides(
+        {"mode": "realtime", "autostart": False, "duration": 0.05, "command_timeout": 30.0}))
+    try:
+        plant.started = True
+        plant._t0_wall = time.monotonic()       # what _start_realtime sets
+        n = plant.n
+        plant._publish_sample(n)                # the last sample, not answered by its next tick
+        plant.k = n
+        late = threading.Thread(target=lambda: (time.sleep(0.05),
+                                                plant._on_command(wire.command_bytes(n * plant.Ts_ns, [0.01, 0.0]))))
+        late.start()
+        t0 = time.monotonic()
+        plant._realtime_tick(n, time.monotonic())
+        late.join()
+        assert plant.done
+        assert plant.stale_commands == 1
+        assert time.monotonic() - t0 < 29.0      # ended by the answer, not by the timeout
+    finally:
+        plant.started = False
+        plant.destroy_node()

@@ -53,7 +53,8 @@ PARAMS = (
     Param("scenario", "", "scenario YAML path or name under config/scenarios/ ('' = default)"),
     Param("mode", "lockstep", "timing mode", choices=("lockstep", "realtime")),
     Param("duration", 0.0, "run length [s] (0 = the scenario's)", lo=0.0, hi=1e6),
-    Param("command_timeout", 0.5, "lockstep: wall-clock wait for a command before a miss [s]", lo=1e-4, hi=60.0),
+    Param("command_timeout", 0.5, "lockstep: wall-clock wait for a command before a miss; realtime: for the "
+          "last sample's late answer before the run ends [s]", lo=1e-4, hi=60.0),
     Param("watchdog_periods", 5, "consecutive missed periods before the torque drops to zero", lo=1, hi=100000),
     Param("diagnostics_period", 1.0, "diagnostics period [s of sample time]", lo=0.01, hi=3600.0),
     Param("require_subscribers", ["/obm/joint_states:1"],
@@ -330,6 +331,8 @@ class PlantNode(Node):
         with self._lock:
             if stamp != self.t_ns or self._answered:
                 self.stale_commands += 1
+                if stamp == self.t_ns:          # a late answer: the last sample's ends the run's wait
+                    self._answer_event.set()
                 return
             self.latency.add((now - self._t_pub_wall) * 1e6)
             tau = self.gate.check(effort)
@@ -453,6 +456,8 @@ class PlantNode(Node):
             self.deadline_misses += 1
         truth = self._truth_message()
         if self.k >= self.n:                    # the last sample has been answered (or timed out)
+            if not answered:                    # late: wait for it (bounded), so the final status counts
+                self._answer_event.wait(self.cfg["command_timeout"])    # it (stale) like the recorder does
             self.pub_truth.publish(truth)
             self._finish()
             return
