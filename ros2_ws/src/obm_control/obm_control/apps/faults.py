@@ -287,7 +287,9 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     # take over is off by degrees
     t_after = (restart + RECOVERY) * run["scenario"].Ts
     after = _window_rmse(m["bag"], t_after)
-    clean_after = max(_headless_window_rmse(duration + KILL_RUN_EXTRA, t_after), c)
+    # no window left (the bag holds no command of the restarted controller): the row fails, it does not raise
+    headless_after = _headless_window_rmse(duration + KILL_RUN_EXTRA, t_after)
+    clean_after = c if headless_after is None else max(headless_after, c)
     ok = m["watchdog_trips"] >= 1 and held_ok and restart < len(tau) and zero == restart - trip and stale == 0 \
         and int(st["commands_foreign"]) == 0 and st.get("finished") == "true" \
         and abs(recorded_last - last) <= 1 \
