@@ -69,6 +69,7 @@ class ProcessControl:
     def kill_process(self, name: str, sig: int = signal.SIGKILL) -> None:
         """Fault injection: kill node process ``name`` (multi-process layout); the run goes on."""
         self.killed.add(name)
+        self.kill_counts[name] = self.kill_counts.get(name, 0) + 1
         self.procs[name].send_signal(sig)
         self.procs[name].wait()
 

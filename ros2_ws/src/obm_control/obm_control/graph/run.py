@@ -28,6 +28,8 @@ from .options import GraphOptions, RunFiles, check_options, default_bag_path, no
 from .processes import ProcessControl
 from .recording import make_recorder, open_bag
 
+COMMAND_PAIRING_WAIT = 15.0     # s: the longest the end of a run waits for the recorder's commands
+
 
 @dataclass
 class WatchState:
@@ -60,6 +62,7 @@ class RigGraph(ProcessControl):
         self.nodes: dict[str, Node] = {}
         self.procs: dict[str, subprocess.Popen] = {}
         self.killed: set[str] = set()           # node processes killed on purpose (fault study)
+        self.kill_counts: dict[str, int] = {}   # kills per node over the run
         self.plant_finished = False
         self.plant_started = False
         # the plant applies only commands tagged with this run's key (obm_msgs_py.command_auth);
@@ -119,8 +122,11 @@ class RigGraph(ProcessControl):
             wall0 = time.perf_counter()
             self._spin(executor, done, watch)
             wall = time.perf_counter() - wall0
-            end = time.monotonic() + (0.3 if self.opts.layout == "single-process" else 1.0)
-            while time.monotonic() < end:            # drain: last ground truth and diagnostics
+            # drain: the last ground truth and diagnostics, and (bounded) every command the plant took
+            t_drain = time.monotonic()
+            end = t_drain + (0.3 if self.opts.layout == "single-process" else 1.0)
+            while time.monotonic() < end or (not self._commands_at_recorder(recorder)
+                                             and time.monotonic() < t_drain + COMMAND_PAIRING_WAIT):
                 executor.spin_once(timeout_sec=0.02)
             recorder.drain()
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
@@ -193,7 +199,9 @@ class RigGraph(ProcessControl):
             for name, p in list(self.procs.items()):
                 if name == "plant_node" and p.poll() == 0:
                     self.plant_finished = True       # its last diagnostics may still be in flight
-                if p.poll() is not None and not self.plant_finished and name not in self.killed:
+                # a killed process, or the one a restart has replaced since the snapshot, is no error
+                if p.poll() is not None and not self.plant_finished and name not in self.killed \
+                        and self.procs.get(name) is p:
                     state.error = f"{name} exited early with status {p.returncode}"
                     self.stop.set()
             if (self.plant_finished or self.stop.is_set()) and not done.done():
@@ -210,6 +218,21 @@ class RigGraph(ProcessControl):
         spin_until(executor, done)
         if self._watch_state.error is not None:
             raise RuntimeError(self._watch_state.error)
+
+    def _commands_at_recorder(self, recorder) -> bool:
+        """The recorder has received as many commands as the plant's final status says it took
+        (accepted + rejected), less one per controller kill (SIGKILL can fall between the dying
+        controller's sends to the plant and to the recorder). A restarted controller's writer pairs
+        with the plant's reader at once but, seen with Fast DDS, with the recorder's reader up to ~6 s
+        later; its TRANSIENT_LOCAL history then delivers what it sent (docs/rig.md). True if there
+        is nothing to compare (no final plant status, or commands not recorded)."""
+        st = self.plant_status
+        received = recorder.received
+        if st.get("finished") != "true" or topics.JOINT_COMMAND not in received:
+            return True
+        taken = sum(int(st.get(k, 0)) for k in ("commands_accepted", "commands_rejected_nonfinite",
+                                                 "commands_rejected_length"))
+        return received[topics.JOINT_COMMAND] + self.kill_counts.get("controller_node", 0) >= taken
 
     def _on_diagnostics(self, msg) -> None:
         _, statuses = convert.parse_diagnostics(msg)
