@@ -75,7 +75,18 @@ SLOW_TESTS = ("test_msgs_bag_metadata.py::test_metadata_yaml_round_trips_any_str
               "test_estimation_study.py::", "test_fuzz_readers.py::", "test_control_scenario.py::test_cli")
 
 
+#: the longest xdist groups first (worker seconds in an idle `make test`: the two ROS-graph groups
+#: ~240 and ~300, identify 99, the quick bench 86, the μ files 70), so that no long file starts
+#: last and leaves the other workers idle at the end (xdist hands out groups in collection order)
+LONG_FIRST = ("ros_graph_b", "ros_graph_a", "test_identify.py", "test_bench.py", "test_design_mu_files.py")
+
+
 def pytest_collection_modifyitems(config, items):
+    def rank(item):
+        name = Path(str(item.fspath)).name
+        group = ROS_GROUP.get(name, name)
+        return LONG_FIRST.index(group) if group in LONG_FIRST else len(LONG_FIRST)
+    items.sort(key=rank)                # stable: the order within a group is kept
     for item in items:
         name = Path(str(item.fspath)).name
         if name in ROS_GRAPH_FILES:
