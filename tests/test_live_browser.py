@@ -1,11 +1,12 @@
 """The dashboard in a real browser (headless Chromium, the Debian package, driven by Playwright) on
 ``obm rig --mode realtime --live``: the page connects, a plotted error value is the bag's for the same sample, a
-controller swap clicked on the page is recorded by the rig, and swaps the CLI refuses are refused with
-the CLI's own message. Skipped, with the reason, where Chromium or Playwright is missing."""
+controller swap clicked on the page is recorded by the rig, swaps the CLI refuses are refused with
+the CLI's own message, and a recording started and stopped on the page holds the rig's own samples. Skipped, with the reason, where Chromium or Playwright is missing."""
 from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -41,6 +42,7 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     chromium, sync_playwright = _browser_or_skip()
     from obm_control.baglog import read_run, run_metrics
     from obm_control.metrics import tracking_error
+    from obm_msgs_py.bag import BagReader
 
     did = reserve("test_live_browser")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
@@ -50,7 +52,7 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     rig = subprocess.Popen([sys.executable, "-m", "obm_control.cli", "rig", "attitude_local_single", "--mode", "realtime",
                             "--duration", "300", "--live",
                             "--live-port", "0", "--bag", str(bag), "--domain-id", str(did)],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=tmp_path)
     try:
         url = None
         for line in rig.stdout:
@@ -91,6 +93,19 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
                     assert code != 0 and line
                     assert page.locator("#swap-result").inner_text() == line
                 page.wait_for_function("window.obmLive.health.overruns !== undefined", timeout=HANG * 1000)
+                # a recording started and stopped on the page, over at least 1 s of samples
+                page.click("#record")
+                page.wait_for_function("document.getElementById('record-result').textContent.startsWith('recording ')",
+                                       timeout=HANG * 1000)
+                assert page.locator("#record").inner_text() == "Stop recording"
+                t_rec = int(page.locator("#err-readout").get_attribute("data-stamp-ns"))
+                page.wait_for_function(f"Number(document.getElementById('err-readout').dataset.stampNs) > {t_rec + 10**9}",
+                                       timeout=HANG * 1000)
+                page.click("#record")
+                page.wait_for_function("document.getElementById('record-result').textContent.startsWith('wrote ')",
+                                       timeout=HANG * 1000)
+                wrote = page.locator("#record-result").inner_text()
+                assert page.locator("#record").inner_text() == "Start recording"
                 page.screenshot(path=str(tmp_path / "dashboard.png"))
                 # a second viewer started beside the running rig, without --scenario, takes the plant's
                 other = subprocess.Popen([sys.executable, "-m", "obm_control.apps.live", "--port", "0", "--no-page",
@@ -119,6 +134,29 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     e = tracking_error(run["scenario"].problem, run["true_params"], run["log"])
     assert (float(shown["e1"]), float(shown["e2"])) == (e[k][0], e[k][1])
     assert f"e1 {math.degrees(e[k][0]):.3f}° e2 {math.degrees(e[k][1]):.3f}°" in shown["text"].replace("  ", " ")
+    # the page's recording (runs/ under the rig's working directory): a stretch of the run, the rig's own
+    # bag's bytes sample for sample
+    m_wrote = re.fullmatch(r"wrote (\S+\.mcap) \((\d+) messages\)", wrote)
+    assert m_wrote, wrote
+    page_bag = tmp_path / m_wrote.group(1)
+    assert page_bag.parent == tmp_path / "runs"
+
+    def joint_states(path):
+        with BagReader(path) as r:
+            return {(m.message.header.stamp.sec, m.message.header.stamp.nanosec): m.data
+                    for m in r.messages("/obm/joint_states")}, sum(r.message_counts.values())
+    part, n_part = joint_states(page_bag)
+    whole, _ = joint_states(bag)
+    assert n_part == int(m_wrote.group(2))
+    assert len(part) >= 100                                   # >= 1 s at 100 Hz
+    assert all(whole[k] == v for k, v in part.items())
+    # from its first sample to its last, every sample of the rig's bag (a realtime overrun skips a
+    # sample index in both); the sample writers are TRANSIENT_LOCAL (docs/rig.md), so the recording
+    # also holds up to 1000 samples from before the click
+    stamps = sorted(sec * 10**9 + ns for sec, ns in part)
+    assert sorted(k for k in (sec * 10**9 + ns for sec, ns in whole) if stamps[0] <= k <= stamps[-1]) == stamps
+    # at the stop the recording may trail the page's readout by the callbacks still in flight (seen: 2)
+    assert stamps[0] <= t_rec and stamps[-1] >= t_rec + 10**9 - 10 * 10_000_000
 
 
 def test_dashboard_replays_a_bag(tmp_path):
