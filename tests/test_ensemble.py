@@ -128,3 +128,45 @@ def test_campaign_rows_carry_the_ensemble_and_resume_keeps_it(tmp_path):
             (ref["rmse_median"], ref["rmse_p05"], ref["rmse_p95"])
     with pytest.raises(CampaignError, match="ensemble"):
         run_campaign(camp, tmp_path, workers=1, progress=False, resume=True, ensemble=5)
+
+
+def _simulate_json(*args):
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "attitude_global_double",
+                        "--controller", "K22", "--rig-profile", "lab", "--duration", "6", "--json", *args],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def test_seed_alone_runs_one_perturbed_trial():
+    """``obm simulate --seed S`` (no --ensemble): one trial of the ensemble's perturbation family,
+    member 0 of the ensemble with seed S, lab edge-noise seed included; two seeds fly different
+    trajectories, the same seed reproduces in a fresh process, no seed is the unperturbed run."""
+    from obm_control.apps.simulate import run as simulate_app
+    from obm_plant.lab import noise_seed, resolve_lab
+    sc = load_scenario("attitude_global_double", controller="K22", rig_profile="lab", duration=6.0)
+    a, a2, b = _simulate_json("--seed", "3"), _simulate_json("--seed", "3"), _simulate_json("--seed", "4")
+    assert a["seed"] == 3 and b["seed"] == 4
+    assert a["rmse"] == pytest.approx(a2["rmse"], rel=1e-12) and a["perturbation"] == a2["perturbation"]
+    assert abs(a["rmse"] - b["rmse"]) > 1e-3 * a["rmse"]          # the chaotic loop separates the draws
+    m3 = member_scenarios(sc, EnsembleSpec(n=2, seed=3))[0]
+    assert a["perturbation"] == {**m3.perturbation, "gyro_seed": m3.gyro["seed"],
+                                 "edge_noise_seed": noise_seed(m3, resolve_lab(m3.rig))}
+    assert a["perturbation"]["edge_noise_seed"] != b["perturbation"]["edge_noise_seed"]
+    assert a["rmse"] == pytest.approx(simulate(scenario=m3).metrics["rmse"], rel=1e-12)
+    plain = simulate_app(scenario=sc)
+    assert "seed" not in plain and "perturbation" not in plain and sc.perturbation == {}
+    assert plain["rmse"] == pytest.approx(simulate(scenario=sc).metrics["rmse"], rel=1e-12)
+    assert plain["rmse"] not in (a["rmse"], b["rmse"])
+
+
+def test_a_negative_seed_is_refused():
+    from obm_control.apps.simulate import run as simulate_app
+    sc = load_scenario("attitude_global_double", duration=1.0)
+    with pytest.raises(EnsembleError, match="seed -1 must be an integer between 0 and"):
+        simulate_app(scenario=sc, seed=-1)
+    with pytest.raises(EnsembleError, match="seed"):
+        EnsembleSpec(seed=-2)
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--seed", "-1"],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and bad.stderr.strip().count("\n") == 0 and "--seed -1" in bad.stderr

@@ -11,8 +11,14 @@ the distribution. Member i (i = 0 … N−1) of an ensemble perturbs the scenari
 * the initial joint angles q1(0), q2(0): uniform in ±``q0_rad`` rad;
 * the gyro's noise seed (matters with ``base_source: estimator``),
 
-drawn from ``numpy.random.default_rng([seed, i])``, so member i is the same on every machine. The
-unperturbed run (the scenario as given) is reported beside the ensemble as ``rmse``.
+drawn from ``numpy.random.default_rng([seed, i])``, so member i is the same on every machine. With
+the lab rig profile the encoder edge-noise seed is drawn from the gyro seed
+(:func:`obm_plant.lab.noise_seed`), so it differs between members too. The unperturbed run (the
+scenario as given) is reported beside the ensemble as ``rmse``.
+
+A *trial* with seed S (:func:`trial_scenario`, ``obm simulate --seed S``) is one draw of the same
+family: member 0 of the ensemble with seed S, so ``--seed S`` alone runs the first member of
+``--ensemble N --seed S``.
 """
 from __future__ import annotations
 
@@ -58,6 +64,7 @@ class EnsembleSpec:
             raise EnsembleError(f"ensemble size {self.n!r} must be an integer 1..100000")
         if not (0.0 <= self.encoder_offset_quanta <= 0.5):
             raise EnsembleError(f"encoder offset {self.encoder_offset_quanta!r} quanta must be in [0, 0.5]")
+        check_seed(self.seed)
         if not (0.0 <= self.q0_rad <= 0.01):
             raise EnsembleError(f"initial-state perturbation {self.q0_rad!r} rad must be in [0, 0.01]")
 
@@ -75,6 +82,24 @@ def member_perturbation(spec: EnsembleSpec, i: int, encoder_res: float) -> tuple
     block = {"encoder_offset_rad": [float(a * u[1]), float(a * u[2])], "base_encoder_offset_rad": float(a * u[0]),
              "q0_rad": [float(spec.q0_rad * u[3]), float(spec.q0_rad * u[4])]}
     return block, int(rng.integers(0, 2**32 - 1))
+
+
+def check_seed(seed) -> int:
+    """``seed`` as an int in 0 … 2**32 − 1 (numpy's seed range), else :class:`EnsembleError`."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= 2**32 - 1:
+        raise EnsembleError(f"seed {seed!r} must be an integer between 0 and {2**32 - 1}")
+    return int(seed)
+
+
+def trial_scenario(scenario, seed: int, spec: EnsembleSpec | None = None):
+    """One perturbed trial of ``scenario`` drawn with ``seed``: member 0 of the ensemble with that seed
+    (encoder zero offsets, initial angles, gyro seed and, in the lab profile, the edge-noise seed
+    derived from it). ``spec`` sets the perturbation sizes (default :class:`EnsembleSpec`'s); its
+    ``n`` and ``seed`` are ignored."""
+    spec = spec or EnsembleSpec()
+    one = EnsembleSpec(n=1, seed=check_seed(seed), encoder_offset_quanta=spec.encoder_offset_quanta,
+                       q0_rad=spec.q0_rad)
+    return member_scenarios(scenario, one)[0]
 
 
 def member_scenarios(scenario, spec: EnsembleSpec) -> list:

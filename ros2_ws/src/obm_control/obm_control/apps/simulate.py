@@ -2,7 +2,7 @@
 
     obm simulate [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG] [--duration S]
                  [--base-source encoder|estimator] [--sampling-period S] [--torque-limit-scale X]
-                 [--estimator-method proposed|resonant] [--rig-profile ideal|lab] [--ensemble N [--seed S]]
+                 [--estimator-method proposed|resonant] [--rig-profile ideal|lab] [--seed S] [--ensemble N]
                  [--json] [--plot DIR]
 
 SCENARIO is a YAML path or a name under config/scenarios/ (default: the embedded default,
@@ -11,6 +11,11 @@ config/rigs/lab.yaml, docs/lab.md; the scenario's ``rig.effects`` apply). ``--en
 (:mod:`obm_control.ensemble`: encoder zero offsets within 1e-3 quantum, initial angles within 1e-9
 rad, gyro seeds; with the lab profile also the encoder edge-noise seed) and reports rmse_median, rmse_p05, rmse_p95, rmse_min, rmse_max beside the
 unperturbed rmse: the quantised loop is chaotic, one run is one draw (docs/findings.md).
+``--seed S`` without ``--ensemble`` runs one perturbed trial instead of the unperturbed scenario:
+the same perturbation family drawn with seed S (member 0 of ``--ensemble N --seed S``,
+:func:`obm_control.ensemble.trial_scenario`); its metrics carry ``seed`` and ``perturbation``.
+Without ``--seed`` the run is the scenario as given. With ``--ensemble N``, S (default 0) seeds the
+members and the reported ``rmse`` stays the unperturbed run's.
 ``torque_rms_above_20hz`` (per joint, N m): the chattering measure, the rms of the applied torque's
 content above 20 Hz over the steady-state window (:func:`obm_control.metrics.torque_rms_above`).
 """
@@ -28,21 +33,47 @@ ENSEMBLE_KEYS = ("ensemble_n", "rmse_median", "rmse_p05", "rmse_p95", "rmse_min"
                  "ensemble_rmse")
 
 
-def run(*, scenario, ensemble: int | None = None, seed: int = 0, plot: str | None = None) -> dict:
-    """Metrics of one headless run of ``scenario`` (a validated Scenario), plus its ensemble spread
-    (``ensemble`` perturbed copies drawn with ``seed``) and the figure paths (``plot``)."""
+def run(*, scenario, ensemble: int | None = None, seed: int | None = None, plot: str | None = None) -> dict:
+    """Metrics of one headless run, plus an ensemble spread and figure paths.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    ensemble : int, optional
+        Also run this many perturbed copies drawn with ``seed`` (default 0) and report their spread;
+        the run itself is then the unperturbed scenario.
+    seed : int, optional
+        Without ``ensemble``: run one perturbed trial drawn with this seed
+        (:func:`obm_control.ensemble.trial_scenario`) in place of the scenario as given; the metrics
+        carry ``seed`` and ``perturbation``. None (default): the scenario as given.
+    plot : str, optional
+        Directory for the run's figures.
+    """
+    from obm_control.ensemble import check_seed, trial_scenario
     from obm_control.metrics import run_summary
     from obm_control.runner import simulate
+    if seed is not None:
+        seed = check_seed(seed)
     sc = scenario
+    trial = ensemble is None and seed is not None
+    if trial:
+        sc = trial_scenario(scenario, seed)
     res = simulate(scenario=sc)
     m = run_summary(sc, res)
+    if trial:
+        m["seed"] = seed
+        m["perturbation"] = {**sc.perturbation, "gyro_seed": int(sc.gyro["seed"])}
+        if sc.rig_profile == "lab":
+            from obm_plant.lab import noise_seed, resolve_lab
+            m["perturbation"]["edge_noise_seed"] = noise_seed(sc, resolve_lab(sc.rig))
     if sc.rig_profile != "ideal":
         m["rig_profile"] = sc.rig_profile
         m["rig_status"] = _rig_status(sc)
     if ensemble is not None:
         from obm_control.runner import simulate_any
         from obm_control.ensemble import EnsembleSpec, run as run_ensemble
-        ens = run_ensemble(scenario=sc, spec=EnsembleSpec(n=ensemble, seed=seed),
+        ens = run_ensemble(scenario=sc, spec=EnsembleSpec(n=ensemble, seed=0 if seed is None else seed),
                            simulate=lambda **kw: simulate_any(**kw)[0])
         m.update({k: ens[k] for k in ENSEMBLE_KEYS})
     if plot:
@@ -66,7 +97,8 @@ def format_text(sc, m: dict) -> str:
              f"controller  {m['controller']}"]
     if sc.torque_limit_scale != 1.0:
         lines.append(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
-    lines.append(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s)")
+    trial = f"; trial seed {m['seed']}" if "seed" in m else ""
+    lines.append(f"RMSE        {m['rmse']:.4f} {m['rmse_unit']}  (steady state, last 4 s{trial})")
     if "ensemble_n" in m:
         from obm_control.ensemble import format_interval
         lines.append(f"ensemble    {format_interval(m)} {m['rmse_unit']}  (median [p05–p95] of {m['ensemble_n']} "
@@ -95,7 +127,8 @@ def parser():
     ap.add_argument("scenario", nargs="?", default=None, help="scenario YAML path or name (default: default)")
     flags.add_scenario_overrides(ap, rig_profile=True)
     ap.add_argument("--ensemble", type=int, metavar="N", help="also run N perturbed copies and report the RMSE spread")
-    flags.add_seed(ap, help="seed of the ensemble's draws, >= 0 (default 0)")
+    flags.add_seed(ap, default=None, help="alone: run one perturbed trial drawn with seed S (the ensemble's "
+                   "perturbations); with --ensemble: seed of the members (default 0); 0..2**32-1")
     flags.add_json(ap)
     flags.add_plot(ap)
     return ap
