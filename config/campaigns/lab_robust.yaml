@@ -10,7 +10,7 @@ axes:
   problem: [attitude_local, attitude_global, position_global]
   oscillation: [single, double, bretschneider]
   controller:
-    include: [PID, "K[12][123]", "K[12]b[123]red"]
+    include: [PID, "K[12][123]", "K[12]b[123]red", SMC-RSSI-implicit]
     design_Ts: 0.01
   payload_width_mm: {start: 0, stop: 10, step: 1}
   encoder_resolution_deg: [0.18]
