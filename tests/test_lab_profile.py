@@ -45,7 +45,7 @@ def test_lab_scenario_round_trips_through_its_dict():
     assert load_scenario("attitude_global_double", rig_profile="lab").replace(rig={}) .rig_profile == "ideal"
 
 
-@pytest.mark.parametrize("ctrl", ["PID", "K22"])
+@pytest.mark.parametrize("ctrl", ["PID", "K22", "SMC-RSSI-implicit"])   # the last: in the lab_robust campaign
 def test_lab_compiled_engine_equals_the_per_sample_loop(ctrl):
     sc = load_scenario("attitude_global_double", controller=ctrl, rig_profile="lab", duration=6.0)
     a, b = simulate(scenario=sc, engine="python"), simulate(scenario=sc, engine="compiled")
