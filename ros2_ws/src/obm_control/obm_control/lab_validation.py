@@ -1,7 +1,7 @@
 """Validation of the lab rig profile on what its calibration did not use (issue 20, item 3).
 
 * Fig. 5.31 (§5.3.2): attitude control in global coordinates, double-frequency base, payload widths
-  0, 2, 5, 8, 10 mm, three trials each (trial s = the perturbed member of ``EnsembleSpec(n=1, seed=s)``:
+  0, 2, 5, 8, 10 mm, three trials each (trial s = :func:`obm_control.ensemble.trial_scenario` with seed s, as `obm simulate --seed s`:
   encoder zero offsets, gyro and encoder-noise seeds), the mean reported; K22, K2b2red, PID; both
   rig profiles. The pattern the book reports on the experimental OBM: K22 and K2b2red flat over the
   widths (max/min ≤ 1.3), PID worse at small widths than at 8–10 mm, chattering in its torque
@@ -17,7 +17,7 @@ import numpy as np
 
 from obm_plant.scenario import load_scenario
 
-from .ensemble import EnsembleSpec, member_scenarios, summarise
+from .ensemble import EnsembleSpec, member_scenarios, summarise, trial_scenario
 from .runner import SimulationError, simulate
 
 WIDTHS = (0.0, 2.0, 5.0, 8.0, 10.0)
@@ -31,7 +31,7 @@ def _lab(sc, profile):
 
 
 def _trial(sc, seed):
-    m = member_scenarios(sc, EnsembleSpec(n=1, seed=seed))[0]
+    m = trial_scenario(sc, seed)              # what `obm simulate --seed S` runs
     try:
         r = simulate(scenario=m)
     except SimulationError:
