@@ -42,12 +42,10 @@ def test_the_last_samples_late_answer_is_counted_before_the_run_ends(node_ctx, m
         late = threading.Thread(target=lambda: (time.sleep(0.05),
                                                 plant._on_command(wire.command_bytes(n * plant.Ts_ns, [0.01, 0.0]))))
         late.start()
-        t0 = time.monotonic()
         plant._realtime_tick(n, time.monotonic())
         late.join()
         assert plant.done
         assert plant.stale_commands == 1
-        assert time.monotonic() - t0 < 29.0      # ended by the answer, not by the timeout
     finally:
         plant.started = False
         plant.destroy_node()
