@@ -39,8 +39,12 @@ def test_the_last_samples_late_answer_is_counted_before_the_run_ends(node_ctx, m
         n = plant.n
         plant._publish_sample(n)                # the last sample, not answered by its next tick
         plant.k = n
-        late = threading.Thread(target=lambda: (time.sleep(0.05),
-                                                plant._on_command(wire.command_bytes(n * plant.Ts_ns, [0.01, 0.0]))))
+        def answer_late():                       # once the tick has begun (it marks the sample answered)
+            deadline = time.monotonic() + 60.0
+            while not plant._answered and time.monotonic() < deadline:
+                time.sleep(0.001)
+            plant._on_command(wire.command_bytes(n * plant.Ts_ns, [0.01, 0.0]))
+        late = threading.Thread(target=answer_late)
         late.start()
         plant._realtime_tick(n, time.monotonic())
         late.join()
