@@ -125,6 +125,33 @@ def test_design_script_json_output(tmp_path, capsys):
                                        "K21, K22, K23, K1b1, K1b2, K1b3, K2b1, K2b2, K2b3\n")
 
 
+def test_design_at_another_sampling_period(tmp_path, capsys):
+    """``obm design --Ts 0.001``: the synthesis is continuous, so γ and the continuous controller's
+    frequency response are the committed 10 ms file's; the discrete controller at 1 ms is that
+    continuous one's FOH discretisation (python-control's c2d, an independent discretisation) and
+    follows it closer than the 10 ms one does; a bad Ts and --Ts with a μ design are refused."""
+    from obm_control.apps import design as mod
+    assert mod.main(["--only", "K22", "--Ts", "0.001", "--out", str(tmp_path)]) == 0
+    d1, d10 = load_design(tmp_path / "K22.json", expected_Ts=0.001), load_design(config_dir() / "controllers" / "K22.json")
+    assert d1.Ts == 0.001 and d1.gamma == pytest.approx(d10.gamma, rel=1e-6)
+    w = np.logspace(-1, 3, 60)
+    fr = lambda A, B, C, D: np.array([(C @ np.linalg.solve(1j * x * np.eye(len(A)) - A, B) + D).item() for x in w])
+    c1, c10 = fr(d1.Ac, d1.Bc, d1.Cc, d1.Dc), fr(d10.Ac, d10.Bc, d10.Cc, d10.Dc)
+    np.testing.assert_allclose(c1, c10, rtol=1e-6)
+    ref = control.c2d(control.ss(d1.Ac, d1.Bc, d1.Cc, d1.Dc), 0.001, method="foh")
+    z = np.exp(1j * w * 0.001)
+    frd = lambda A, B, C, D, zz: np.array([(C @ np.linalg.solve(x * np.eye(len(A)) - A, B) + D).item() for x in zz])
+    np.testing.assert_allclose(frd(d1.Ad, d1.Bd, d1.Cd, d1.Dd, z), frd(ref.A, ref.B, ref.C, ref.D, z), rtol=1e-6)
+    low = w <= 100.0                                   # below ~16 Hz: the faster discretisation is closer
+    err = lambda Ad, Bd, Cd, Dd, Ts: np.max(np.abs(frd(Ad, Bd, Cd, Dd, np.exp(1j * w[low] * Ts)) - c1[low]) / np.abs(c1[low]))
+    assert err(d1.Ad, d1.Bd, d1.Cd, d1.Dd, 0.001) < err(d10.Ad, d10.Bd, d10.Cd, d10.Dd, 0.01)
+    capsys.readouterr()
+    assert mod.main(["--only", "K22", "--Ts", "0", "--out", str(tmp_path)]) == 2
+    assert mod.main(["--only", "K1b2", "--Ts", "0.001", "--out", str(tmp_path)]) == 2
+    err_text = capsys.readouterr().err
+    assert "--Ts 0: must be > 0" in err_text and "--Ts applies to the gamma-iteration designs" in err_text
+
+
 def test_F_search_single_point_flies_like_committed_K22():
     """The F-search machinery at F = [66, 24] designs K22 afresh and flies it once: its cost lies in the
     committed K22's ensemble (16 members, widened by ±30 %) — one quantised trajectory is one draw, so

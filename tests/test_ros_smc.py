@@ -1,4 +1,4 @@
-"""The ROS 2 rig graph at 1 kHz with the sliding-mode laws: lockstep == headless, runtime swap to and from SMC;
+"""The ROS 2 rig graph at 1 kHz with the sliding-mode laws: lockstep == headless, runtime swaps PID -> SMC -> H-infinity (K22 at 1 ms);
 the discrete-time SMC-RSSI-implicit at the rig's 100 Hz, lockstep == headless."""
 from __future__ import annotations
 
@@ -75,9 +75,16 @@ def test_lockstep_100hz_implicit_smc_equals_headless(tmp_path, domain_id):
     assert m["controller"] == "SMC-RSSI-implicit" and m["missed_periods"] == 0
 
 
-def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
-    from obm_control.graph import run_graph
+def test_runtime_swaps_pid_smc_hinf_at_1khz(tmp_path, domain_id):
+    """At the book's 1 ms, while running: PID -> SMC-RSSI -> K22 (discretised at 1 ms by
+    ``obm design --Ts 0.001``, selected by path); each switch's torque step below 10 % of the limits,
+    bad requests refused. (Back into the explicit SMC-RSSI from K22 the first output carries the
+    law's k sgn(s) of a rounding-level s: measured 0.061-0.062 N m, docs/smc.md.)"""
+    from obm_control.apps import design
     from obm_control.apps.controller_set import set_parameters
+    from obm_control.graph import run_graph
+    design.run(only="K22", out=tmp_path / "designs", Ts=0.001)
+    k22 = str(tmp_path / "designs" / "K22.json")
     path = _scenario_file(tmp_path, "attitude_global_double", Ts=0.001, duration=8.0, resolution_deg=0.0018)
     steps, results = [], {}
 
@@ -87,34 +94,40 @@ def test_runtime_swap_pid_to_smc_and_back_at_1khz(tmp_path, domain_id):
         except AssertionError as exc:                  # a during_run thread's exception is not the test's
             results["error"] = str(exc)
 
-    def _swap(graph):
+    def switch(graph, params, k_after, what):
         ctx = graph.nodes["controller_node"].context
         plant, ctrl = graph.nodes["plant_node"], graph.nodes["controller_node"]
+        wait(plant, lambda: plant.k >= k_after, f"sample {k_after}")
+        n_sw = ctrl.switches
+        results[what] = set_parameters(params, context=ctx)
+        wait(plant, lambda: ctrl.switches > n_sw, f"the switch to {what}")
+        n = ctrl.samples                               # the switching step sets the torque step, then counts
+        wait(plant, lambda: ctrl.samples > n, f"the step after the switch to {what}")
+        steps.append((what, list(ctrl.last_switch_torque_step)))
+        results[f"k_{what}"] = plant.k
+
+    def _swap(graph):
+        ctx = graph.nodes["controller_node"].context
+        plant = graph.nodes["plant_node"]
         wait(plant, lambda: plant.k >= 6000, "sample 6000")  # base oscillating since 4 s
         results["bad_phi"] = set_parameters({"controller.boundary_layer": -1.0}, context=ctx)
         results["bad_set"] = set_parameters({"controller.type": "smc", "controller.design": "fast.yaml"}, context=ctx)
-        results["to_smc"] = set_parameters({"controller.type": "smc", "controller.design": "SMC-RSSI"}, context=ctx)
-        wait(plant, lambda: ctrl.switches >= 1 and ctrl.last_switch_torque_step is not None, "the switch to SMC")
-        steps.append(list(ctrl.last_switch_torque_step))
-        results["k_smc"] = plant.k
-        wait(plant, lambda: plant.k >= 7000, "sample 7000")
-        results["to_pid"] = set_parameters({"controller.type": "pid"}, context=ctx)
-        wait(plant, lambda: ctrl.switches >= 2, "the switch to PID")
-        n = ctrl.samples                               # the switching step sets the torque step, then counts
-        wait(plant, lambda: ctrl.samples > n, "the step after the switch to PID")
-        steps.append(list(ctrl.last_switch_torque_step))
-        results["k_pid"] = plant.k
+        results["bad_hinf"] = set_parameters({"controller.type": "hinf", "controller.design": "K22"}, context=ctx)
+        switch(graph, {"controller.type": "smc", "controller.design": "SMC-RSSI"}, 6000, "smc")
+        switch(graph, {"controller.type": "hinf", "controller.design": k22}, 6700, "hinf")
 
     m = run_graph(scenario=str(path), bag=str(tmp_path / "swap.mcap"), domain_id=domain_id, during_run=swap,
                   node_params={"plant_node": {"command_timeout": HANG}})
     assert "error" not in results, results
-    print("switched to SMC by sample", results["k_smc"], "back to PID by sample", results["k_pid"], "of 8000")
-    assert results["to_smc"][0][0] and results["to_pid"][0][0]
+    print("switches at samples", [results[f"k_{w}"] for w in ("smc", "hinf")], "of 8000;", steps)
+    assert all(results[w][0][0] for w in ("smc", "hinf"))
     assert not results["bad_phi"][0][0] and not results["bad_set"][0][0]
     assert "allowed: nominal, robust, example" in results["bad_set"][0][1]
-    assert m["controller_switches"] == 2 and m["controller"] == "PID"
+    # the 10 ms K22 file at a 1 ms loop: refused by the node's validation, the law kept
+    assert not results["bad_hinf"][0][0] and "designed for Ts = 0.01 s" in results["bad_hinf"][0][1]
+    assert m["controller_switches"] == 2 and m["controller"] == "K22"
     limits = np.array([0.2625, 0.0269])
-    for step in steps:                                     # bumpless: < 10 % of the limits both ways
+    for what, step in steps:                               # bumpless: < 10 % of the limits each way
         assert np.all(np.array(step) < 0.1 * limits), steps
     assert m["rmse"] < 1.0
 

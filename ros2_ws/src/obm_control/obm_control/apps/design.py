@@ -1,12 +1,16 @@
 """``obm design``: regenerate the γ-iteration H∞ controllers K11…K23 (spec §7.1–§7.5) as design files.
 
-    obm design [--only K11,K22] [--out DIR] [--json] [--margin 0.1]
+    obm design [--only K11,K22] [--out DIR] [--json] [--margin 0.1] [--Ts 0.01]
     obm design --only K1b2,K2b2 [--out DIR] [--json] [--max-iter 20] [--max-order 3]
     obm design --search-F [--F1 20:90:1] [--F2 20:90:1] [--workers N] [--json]
 
 Writes DIR/<name>.json (default config/controllers/) with the continuous and discrete state
 space, Ts, discretisation, weights, γ, order, poles, zeros and the creation parameters.
 ``--json`` prints per controller: name, gamma, order, poles, zeros (continuous, [re, im]).
+``--Ts`` (γ-iteration designs): the sampling period the continuous controller is discretised at
+(default 0.01 s, the rig's); the synthesis is continuous, so γ and the continuous controller do not
+depend on it. E.g. ``--only K22 --Ts 0.001 --out DIR`` for a loop at the book's 1 ms (select the
+file with ``controller.design``: ``obm controller set hinf --design DIR/K22.json``).
 
 μ-synthesis names K1b1…K2b3 (spec §7.5, obm_control.design.dk) run the D–K iteration with a
 progress line per iteration on stderr, then the balanced truncation K<name>red; both files are
@@ -24,6 +28,7 @@ The full grid 20…90 × 20…90 is 5041 design+simulation pairs.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import tempfile
 import time
@@ -113,9 +118,11 @@ def search_F(F1_values, F2_values, name: str = "K22", scenario: str = "attitude_
 
 
 def run(*, only: str | None = None, out=None, margin: float | None = None, max_iter: int | None = None,
-        max_order: int | None = None) -> dict:
+        max_order: int | None = None, Ts: float | None = None) -> dict:
     """Design and write the controllers of ``only`` into ``out``: {"designs": summaries, "failed": [...]}.
-    A μ design that fails is listed in ``failed`` and the others continue."""
+    A μ design that fails is listed in ``failed`` and the others continue. ``Ts``: the γ-iteration
+    designs' sampling period (default the rig's 0.01 s); refused for the μ designs (their D–K loop
+    is run at the rig's period)."""
     from obm_control.design.dk import MU_NAMES
     from obm_control.design.synthesis import CONTROLLER_NAMES, DEFAULT_MARGIN
     from obm_plant.paths import config_dir
@@ -127,8 +134,13 @@ def run(*, only: str | None = None, out=None, margin: float | None = None, max_i
     if max_order is not None and not 0 <= max_order <= 12:
         raise UsageError(f"--max-order {max_order}: must be between 0 and 12")
     names = parse_names(only)
+    if Ts is not None:
+        if not (math.isfinite(Ts) and 0.0 < Ts <= 0.1):
+            raise UsageError(f"--Ts {Ts:g}: must be > 0 and <= 0.1 s")
+        if any(n in MU_NAMES for n in names):
+            raise UsageError("--Ts applies to the gamma-iteration designs K11..K23 only (pick them with --only)")
     out = Path(out) if out else config_dir() / "controllers"
-    summary = generate([n for n in names if n in CONTROLLER_NAMES], out, margin=margin)
+    summary = generate([n for n in names if n in CONTROLLER_NAMES], out, margin=margin, Ts=Ts)
     mu_summary, failed = generate_mu([n for n in names if n in MU_NAMES], out, max_iter=max_iter,
                                      max_order=max_order)
     return {"out": str(out), "designs": summary, "mu_designs": mu_summary, "failed": failed}
@@ -169,6 +181,8 @@ def parser():
     ap.add_argument("--max-order", type=int, default=None,
                     help="maximum order of each fitted D-scaling entry (K1b1..K2b3; default 3; the monograph's "
                          "full orders 92-98 come from high-order fits, e.g. 8)")
+    ap.add_argument("--Ts", type=float, default=None,
+                    help="sampling period the gamma-iteration designs are discretised at [s] (default 0.01)")
     ap.add_argument("--search-F", action="store_true", help="rerun the direct search for F = [F1, F2] [4.62]")
     ap.add_argument("--F1", default="20:90:1", help="F1 grid LO:HI[:STEP] [1/s^2] for --search-F (default 20:90:1)")
     ap.add_argument("--F2", default="20:90:1", help="F2 grid LO:HI[:STEP] [1/s] for --search-F (default 20:90:1)")
@@ -191,7 +205,8 @@ def _main(argv) -> int:
             print(f"best F = {res['F_best']}  (||e_s||_F = {res['cost_best']:.4f} deg; "
                   f"{res['controller']} on {res['scenario']})")
         return 0
-    res = run(only=args.only, out=args.out, margin=args.margin, max_iter=args.max_iter, max_order=args.max_order)
+    res = run(only=args.only, out=args.out, margin=args.margin, max_iter=args.max_iter, max_order=args.max_order,
+              Ts=args.Ts)
     text = format_json(res) if args.json else format_text(res)
     if text:
         print(text)
