@@ -60,7 +60,9 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   sigma_tau2: 2.0e-7   # gravity_aided only: N m sqrt(s), the same for joint 2, > 0
 #~   base_model: band     # gravity_aided only: band (band-limited base acceleration) | jerk | roll
 #~   omega_c: 3.0         # gravity_aided band model: rad/s, corner of the base acceleration's band, > 0
-#~   zeta_c: 0.7          # gravity_aided band model: damping ratio, > 0
+#~   zeta_c: 0.15         # gravity_aided band model: damping ratio, > 0
+#~   omega_track_s: 5.0   # gravity_aided band model: s, omega_c tracked online from the filter's own qb, dqb
+#~                        #   (this time constant; 0 = omega_c fixed), >= 0
 #~   sigma_ddqb: 0.7      # gravity_aided band model: rad/s^2, stationary sigma of the base acceleration, > 0
 #~   sigma_jerk: 1.0      # gravity_aided jerk model: rad/s^3 sqrt(s), white jerk, > 0
 #~   omega_0: 2.236       # gravity_aided roll model: rad/s, the hull's roll frequency, > 0
@@ -72,7 +74,7 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~                        #   combined by likelihood (0 = one EKF)
 #~   payload: estimate    # gravity_aided only: estimate (payload mass a state) | consider (carried as uncertainty) | fixed
 #~   sigma_m2: 6.0e-3     # gravity_aided only: kg, prior sigma of the payload mass, > 0
-#~   sigma_m2_rate: 1.0e-5  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0
+#~   sigma_m2_rate: 1.0e-7  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0
 #~   m2_bias: 0.0         # gravity_aided only: kg, the model's payload-mass error (studies), |.| <= 1
 #~   gyro_sigma: 0.0      # gravity_aided only: rad/s per sample, 0 = the scenario's sensors.gyro.sigma_deg_s
 #~   noise_inflation: 2.0  # gravity_aided only: the filter's measurement sigmas x this (quantisation is not white), > 0

@@ -161,8 +161,8 @@ ESTIMATOR_KEYS = {
     "proposed": ("t_fft", "dt_fft", "n_modes", "n_hinf", "detect_pfa", "comp_fade_s"),
     "resonant": ("omega_lo", "omega_hi", "n_res", "zeta", "t_psd", "t_avg", "t_update", "t_lik", "bias_bw_ratio",
                  "t_first"),
-    "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "sigma_ddqb", "sigma_jerk",
-                      "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
+    "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "omega_track_s", "sigma_ddqb",
+                      "sigma_jerk", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
                       "sigma_qb0", "friction", "sigma_friction0", "sigma_friction_rate", "friction_v"),
 }
 Window = Annotated[float, Field(gt=0.0, le=1e5)]
@@ -204,7 +204,8 @@ class EstimatorBlock(StrictModel):
     sigma_tau2: Annotated[float, Field(gt=0.0, le=10.0)] = 2e-7
     base_model: Literal["band", "jerk", "roll"] = "band"
     omega_c: Annotated[float, Field(gt=0.0, le=1e4)] = 3.0
-    zeta_c: Annotated[float, Field(gt=0.0, le=10.0)] = 0.7
+    zeta_c: Annotated[float, Field(gt=0.0, le=10.0)] = 0.15
+    omega_track_s: Annotated[float, Field(ge=0.0, le=1e5)] = 5.0
     sigma_ddqb: Annotated[float, Field(gt=0.0, le=1e4)] = 0.7
     sigma_jerk: Annotated[float, Field(gt=0.0, le=1e6)] = 1.0
     omega_0: Annotated[float, Field(gt=0.0, le=1e4)] = 2.236
@@ -215,7 +216,7 @@ class EstimatorBlock(StrictModel):
     bank_sigma_jerk: Annotated[float, Field(ge=0.0, le=1e6)] = 100.0
     payload: Literal["estimate", "consider", "fixed"] = "estimate"
     sigma_m2: Annotated[float, Field(gt=0.0, le=10.0)] = 6e-3
-    sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-5
+    sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-7
     m2_bias: Annotated[float, Field(ge=-1.0, le=1.0)] = 0.0
     gyro_sigma: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
     noise_inflation: Annotated[float, Field(gt=0.0, le=100.0)] = 2.0

@@ -10,6 +10,8 @@ from ..config import check_keys, finite_positive
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
 BASE_MODELS = ("band", "jerk", "roll")
 FRICTION_MODELS = ("none", "coulomb")
+#: bounds of the tracked band centre ω̂_c [rad/s] (``omega_track_s`` > 0)
+OMEGA_TRACK_MIN, OMEGA_TRACK_MAX = 1.0, 8.0
 
 
 @dataclass(frozen=True)
@@ -25,7 +27,11 @@ class GravityAidedConfig:
     base_model        band      ``band``: band-limited base acceleration (ω_c, ζ_c, σ_q̈b);
                                 ``jerk``: white jerk of intensity sigma_jerk²
     omega_c           3.0       band model: corner frequency of q̈b [rad/s]
-    zeta_c            0.7       band model: damping ratio
+    zeta_c            0.15      band model: damping ratio (0.15: a narrow band around ω_c)
+    omega_track_s     5.0       band model: ω_c tracked online, ω̂_c² = E[q̂̇b²] / E[(q̂b − E q̂b)²]
+                                (exponential windows of this time constant [s] on the filter's own
+                                q̂b, q̂̇b; updated once per second from t = this, clipped to
+                                [OMEGA_TRACK_MIN, OMEGA_TRACK_MAX]); 0 = ω_c fixed
     sigma_ddqb        0.7       band model: stationary σ of q̈b [rad/s²]
     sigma_jerk        1.0       jerk model: white jerk √S_j [rad/s³ √s]
     omega_0, zeta_0   2.236, 0.11  roll model: the hull's roll frequency [rad/s], damping ratio
@@ -36,7 +42,7 @@ class GravityAidedConfig:
     payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
                                 uncertainty, Schmidt–Kalman, not estimated), ``fixed`` (nominal)
     sigma_m2          6e-3      prior σ of Δm2 [kg] (widths 0…10 mm span ±1.05e-2 kg)
-    sigma_m2_rate     1e-5      payload random walk [kg/√s]
+    sigma_m2_rate     1e-7      payload random walk [kg/√s] (the payload does not change in a run)
     m2_bias           0.0       the model's payload mass error [kg] (studies: a wrong payload)
     gyro_sigma        0.0       gyro noise σ per sample [rad/s]; 0 = the scenario's gyro σ
     noise_inflation   2.0       the filter's measurement σ (encoders res/√12, gyro σ) × this:
@@ -56,7 +62,8 @@ class GravityAidedConfig:
     sigma_tau2: float = 2e-7
     base_model: str = "band"
     omega_c: float = 3.0
-    zeta_c: float = 0.7
+    zeta_c: float = 0.15
+    omega_track_s: float = 5.0
     sigma_ddqb: float = 0.7
     sigma_jerk: float = 1.0
     omega_0: float = 2.236
@@ -67,7 +74,7 @@ class GravityAidedConfig:
     bank_sigma_jerk: float = 100.0
     payload: str = "estimate"
     sigma_m2: float = 6e-3
-    sigma_m2_rate: float = 1e-5
+    sigma_m2_rate: float = 1e-7
     m2_bias: float = 0.0
     gyro_sigma: float = 0.0
     noise_inflation: float = 2.0
@@ -84,6 +91,10 @@ class GravityAidedConfig:
                   "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f",
                   "noise_inflation", "sigma_friction0", "sigma_friction_rate", "friction_v"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
+        v = self.omega_track_s
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
+            raise ValueError(f"estimator.omega_track_s must be a finite number >= 0 (got {v!r})")
+        object.__setattr__(self, "omega_track_s", float(v))
         for k in ("m2_bias", "gyro_sigma"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or abs(v) == float("inf"):

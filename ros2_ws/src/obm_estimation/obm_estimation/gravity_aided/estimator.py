@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import GravityAidedConfig
+from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, GravityAidedConfig
 from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
 
 GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
@@ -47,6 +47,9 @@ class GravityAidedOutput:
         Normalised innovation squared of this sample (3 degrees of freedom).
     n_saturated : int
         Samples whose commanded torque was clipped to the limits (the clipped torque is used).
+    omega_c : float
+        The band model's current centre ω̂_c [rad/s] (tracked when ``omega_track_s`` > 0; NaN for the
+        other base models).
     """
 
     t: float
@@ -65,6 +68,7 @@ class GravityAidedOutput:
     selected_mask: int = 0
     fallback: bool = False
     kept_model: bool = False
+    omega_c: float = math.nan
 
     @property
     def selected(self) -> tuple:
@@ -172,6 +176,11 @@ class GravityAidedEstimator:
                 m.P0b = m.P0b.copy()
                 m.P0b[0] = c.sigma_qb0 ** 2
         self.n_members = len(self.members)
+        # ω_c tracking (band model): ω̂_c² = E[q̂̇b²] / E[(q̂b − E q̂b)²] on member 0's own estimates
+        self.track = base_model is None and c.base_model == "band" and c.omega_track_s > 0.0
+        self._a_w = min(1.0, self.dt / c.omega_track_s) if self.track else 0.0
+        self._n_upd = max(1, int(round(1.0 / self.dt)))
+        self._t_track = c.omega_track_s
         self.a_lik = 1.0 - min(1.0, self.dt / self.T_LIK)
         self.startup_n = int(round(STARTUP_S / self.dt))
         self.reset()
@@ -218,6 +227,33 @@ class GravityAidedEstimator:
         self._res[:] = 0.0
         self._res[8:] = 1.0 / self.n_members
         self.n_skipped = self.n_dropped = self.n_saturated = 0
+        if self.track:
+            self.omega_c = c.omega_c
+            v0 = math.radians(1.0) ** 2              # start: the ratio is the configured ω_c
+            self._wstat = [0.0, v0, c.omega_c ** 2 * v0]
+            self._set_band(c.omega_c)
+        else:
+            self.omega_c = c.omega_c if c.base_model == "band" else math.nan
+
+    def _set_band(self, w: float) -> None:
+        """Member 0's band model at centre ``w`` (A_b, Q_b; the states keep their meaning)."""
+        c = self.config
+        Ab, _, Qb, _, _ = band_model(w, c.zeta_c, c.sigma_ddqb, self.dt)
+        m = self.members[0]
+        m.Ab, m.Qb = np.ascontiguousarray(Ab), np.ascontiguousarray(Qb)
+        self.omega_c = w
+
+    def _track(self, qb: float, dqb: float, j: int) -> None:
+        """After sample ``j``: update the windows with member 0's a-posteriori q̂b, q̂̇b; once per second
+        (from t = omega_track_s) move ω_c to the ratio."""
+        a, s = self._a_w, self._wstat
+        s[0] += a * (qb - s[0])
+        d = qb - s[0]
+        s[1] += a * (d * d - s[1])
+        s[2] += a * (dqb * dqb - s[2])
+        if (j + 1) % self._n_upd == 0 and (j + 1) * self.dt >= self._t_track and s[1] > 0.0:
+            w = min(max(math.sqrt(s[2] / s[1]), OMEGA_TRACK_MIN), OMEGA_TRACK_MAX)
+            self._set_band(w)
 
     def _restart(self, m: _Member, enc) -> None:
         """A member back to the prior around the current encoder readings (non-finite or non-positive
@@ -279,16 +315,21 @@ class GravityAidedEstimator:
         else:
             st = "ok"
         t = self.j * self.dt
+        w_now = self.omega_c
+        if self.track:
+            x0 = self.members[0].x
+            self._track(float(x0[4]), float(x0[5]), self.j)
         self.j += 1
         return GravityAidedOutput(t, qb, dqb, ddqb, st, self.n_skipped, self.n_dropped,
                                   self.model_params.m2 + dm, sq, math.sqrt(max(pm, 0.0)), nis, self.n_saturated,
-                                  selected_mask=1 << int(best))
+                                  selected_mask=1 << int(best), omega_c=w_now)
 
     def run(self, ys, enc, tau) -> dict:
         """Offline run of a whole record (the same EKF steps as :meth:`push`, one compiled loop per
         member, then the same likelihood combination): ``ys`` (K,) gyro, ``enc`` (K, 2) encoder readings
         q1, q2, ``tau`` (K, 2) the torque commanded at each sample. Returns arrays ``t``, ``qb``,
-        ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis`` (of the highest-weight member), ``weights``."""
+        ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis`` (of the highest-weight member), ``weights``,
+        ``omega_c`` (the band centre in force at each sample)."""
         ys = np.ascontiguousarray(ys, dtype=float)
         z = np.ascontiguousarray(np.asarray(enc, dtype=float)[:, :2])
         tau = np.ascontiguousarray(tau, dtype=float)
@@ -300,13 +341,20 @@ class GravityAidedEstimator:
             raise ValueError("gravity_aided.run starts from a fresh estimator (call reset())")
         s1, s2, sm = self.s
         recs = []
-        for m in self.members:
-            m.x[0], m.x[1] = z[0]
+        omega = np.full(K, self.omega_c)
+        for i, m in enumerate(self.members):
             rec = np.zeros((K, 7))
             m.x[0], m.x[1] = z[0]
-            k_ekf_run(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, tau, z, ys, self.dt, s1, s2,
-                      sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]), float(self.tau_max[1]),
-                      rec)
+            step = self._n_upd if (self.track and i == 0) else K
+            for k0 in range(0, K, step):          # member 0 tracking ω_c: one compiled chunk per update
+                k1 = min(K, k0 + step)
+                k_ekf_run(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, tau, z, ys, self.dt, s1,
+                          s2, sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]),
+                          float(self.tau_max[1]), rec, k0, k1)
+                if step < K:
+                    for k in range(k0, k1):
+                        omega[k] = self.omega_c
+                        self._track(float(rec[k, 0]), float(rec[k, 1]), k)
             recs.append(rec)
         self.j = K
         R = np.stack(recs)                                    # (members, K, 7)
@@ -325,4 +373,4 @@ class GravityAidedEstimator:
         best = np.argmax(W, axis=0)
         return {"t": np.arange(K) * self.dt, "qb": qb, "dqb": np.sum(W * R[:, :, 1], axis=0),
                 "ddqb": np.sum(W * R[:, :, 2], axis=0), "m2": self.model_params.m2 + np.sum(W * R[:, :, 3], axis=0),
-                "sigma_qb": np.sqrt(var), "nis": R[best, np.arange(K), 5], "weights": W.T}
+                "sigma_qb": np.sqrt(var), "nis": R[best, np.arange(K), 5], "weights": W.T, "omega_c": omega}

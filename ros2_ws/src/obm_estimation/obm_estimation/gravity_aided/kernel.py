@@ -320,18 +320,18 @@ def k_combine(outs, fails, L, a_lik, res):
 
 @nb.njit(**_JIT)
 def k_ekf_run(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau, z, y, Ts, s_tau1, s_tau2, s_m, r_enc, r_gyro, consider,
-              tau_max1, tau_max2, rec):
-    """All samples of an offline run. ``tau`` (K, 2): the torque *commanded* at each sample (applied over
-    the following period after clipping), ``z`` (K, 2) encoder readings, ``y`` (K,) gyro.
-    ``rec`` (K, 7): q̂b, q̂̇b, q̂̈b, Δm̂2, σ_qb, NIS, ln det S per sample. Sample 0 is the measurement update only."""
+              tau_max1, tau_max2, rec, k0, k1):
+    """Samples k0 ≤ k < k1 of an offline run (0, K: all). ``tau`` (K, 2): the torque *commanded* at each
+    sample (applied over the following period after clipping), ``z`` (K, 2) encoder readings, ``y`` (K,)
+    gyro. ``rec`` (K, 7): q̂b, q̂̇b, q̂̈b, Δm̂2, σ_qb, NIS, ln det S per sample (rows k0…k1−1 written).
+    Sample 0 is the measurement update only; a later k0 continues from ``x``, ``P`` at sample k0 − 1."""
     n = x.shape[0]
     nb_ = Ab.shape[0]
     work = np.zeros((9, n))
     F = np.zeros((n, n))
     Pn = np.zeros((n, n))
     out = np.zeros(12)
-    K = y.shape[0]
-    for k in range(K):
+    for k in range(k0, k1):
         if k == 0:
             t1 = 0.0
             t2 = 0.0
