@@ -209,3 +209,29 @@ def test_closed_loop_feeds_the_estimator_encoders_and_the_previous_applied_torqu
     assert math.degrees(math.sqrt(np.mean((L["qb_ctrl"] - L["qb"])[late] ** 2))) < 0.5   # it is a sensor
     with pytest.raises(EngineError, match="does not cover the estimator method 'gravity_aided'"):
         simulate(scenario=sc, engine="compiled")
+
+
+@pytest.mark.parametrize("w", [2.0, 4.5])
+def test_band_centre_tracks_the_base_frequency(w):
+    """``omega_track_s`` > 0: the band model's centre is ω̂_c² = E[q̂̇b²] / E[(q̂b − E q̂b)²] on the
+    filter's own estimates. For a base qb = b + A sin(ω t) the closed form of that ratio is ω² (the
+    mean tilt b does not enter), whatever the start ω_c = 3: after 25 s the median ω̂_c is within 12 %
+    of ω and every update within 16 %, on both sides of the start. The tolerance is the filter's own
+    bias, not the window's ripple (±1/(4 ω T) in ω̂ from sin² / cos², 2.5 % at 2 rad/s): with 2° at
+    2 rad/s the base rate (4°/s) is half the gyro's σ per sample, the filter's q̂̇b comes out 9 % low
+    and ω̂_c 11 % low (1.78 rad/s); at 4.5 rad/s ω̂_c is within 0.5 %. With ``omega_track_s: 0`` the
+    centre stays at ω_c, and the streaming and offline paths agree."""
+    p = load_rig_params()
+    t, qb, y, enc, tau = held_still(p, [30.0, 60.0], T=45.0, tilt_deg=3.0, amp_deg=2.0, w=w)
+    r = _est(p, noise_inflation=1.0).run(y, enc, tau)
+    late = t >= 25.0
+    wc = r["omega_c"][late]
+    assert abs(np.median(wc) / w - 1.0) < 0.12, (np.median(wc), w)
+    assert np.max(np.abs(wc / w - 1.0)) < 0.16, (wc.min(), wc.max(), w)
+    assert r["omega_c"][0] == 3.0                                  # the configured start
+    r0 = _est(p, noise_inflation=1.0, omega_track_s=0.0).run(y, enc, tau)
+    assert np.all(r0["omega_c"] == 3.0)
+    est = _est(p, noise_inflation=1.0)
+    n = 700
+    o = [est.push(y[k], enc[k], tau[k - 1] if k else None) for k in range(n)]
+    assert np.array_equal([x.omega_c for x in o], _est(p, noise_inflation=1.0).run(y[:n], enc[:n], tau[:n])["omega_c"])
