@@ -74,7 +74,7 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~                        #   combined by likelihood (0 = one EKF)
 #~   payload: estimate    # gravity_aided only: estimate (payload mass a state) | consider (carried as uncertainty) | fixed
 #~   sigma_m2: 6.0e-3     # gravity_aided only: kg, prior sigma of the payload mass, > 0
-#~   sigma_m2_rate: 1.0e-7  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0
+#~   sigma_m2_rate: 1.0e-6  # gravity_aided only: kg/sqrt(s), payload-mass random walk, > 0
 #~   m2_bias: 0.0         # gravity_aided only: kg, the model's payload-mass error (studies), |.| <= 1
 #~   gyro_sigma: 0.0      # gravity_aided only: rad/s per sample, 0 = the scenario's sensors.gyro.sigma_deg_s
 #~   noise_inflation: 2.0  # gravity_aided only: the filter's measurement sigmas x this (quantisation is not white), > 0

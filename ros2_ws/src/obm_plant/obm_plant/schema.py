@@ -216,7 +216,7 @@ class EstimatorBlock(StrictModel):
     bank_sigma_jerk: Annotated[float, Field(ge=0.0, le=1e6)] = 100.0
     payload: Literal["estimate", "consider", "fixed"] = "estimate"
     sigma_m2: Annotated[float, Field(gt=0.0, le=10.0)] = 6e-3
-    sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-7
+    sigma_m2_rate: Annotated[float, Field(gt=0.0, le=10.0)] = 1e-6
     m2_bias: Annotated[float, Field(ge=-1.0, le=1.0)] = 0.0
     gyro_sigma: Annotated[float, Field(ge=0.0, le=1e3)] = 0.0
     noise_inflation: Annotated[float, Field(gt=0.0, le=100.0)] = 2.0

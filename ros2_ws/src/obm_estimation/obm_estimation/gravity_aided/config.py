@@ -12,6 +12,8 @@ BASE_MODELS = ("band", "jerk", "roll")
 FRICTION_MODELS = ("none", "coulomb")
 #: bounds of the tracked band centre ω̂_c [rad/s] (``omega_track_s`` > 0)
 OMEGA_TRACK_MIN, OMEGA_TRACK_MAX = 1.0, 8.0
+#: the largest change of ω̂_c per update (a factor; updates once per second)
+OMEGA_TRACK_STEP = 1.2
 
 
 @dataclass(frozen=True)
@@ -31,7 +33,8 @@ class GravityAidedConfig:
     omega_track_s     5.0       band model: ω_c tracked online, ω̂_c² = E[q̂̇b²] / E[(q̂b − E q̂b)²]
                                 (exponential windows of this time constant [s] on the filter's own
                                 q̂b, q̂̇b; updated once per second from t = this, clipped to
-                                [OMEGA_TRACK_MIN, OMEGA_TRACK_MAX]); 0 = ω_c fixed
+                                [OMEGA_TRACK_MIN, OMEGA_TRACK_MAX], at most ×/÷ OMEGA_TRACK_STEP
+                                per update); 0 = ω_c fixed
     sigma_ddqb        0.7       band model: stationary σ of q̈b [rad/s²]
     sigma_jerk        1.0       jerk model: white jerk √S_j [rad/s³ √s]
     omega_0, zeta_0   2.236, 0.11  roll model: the hull's roll frequency [rad/s], damping ratio
@@ -42,7 +45,8 @@ class GravityAidedConfig:
     payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
                                 uncertainty, Schmidt–Kalman, not estimated), ``fixed`` (nominal)
     sigma_m2          6e-3      prior σ of Δm2 [kg] (widths 0…10 mm span ±1.05e-2 kg)
-    sigma_m2_rate     1e-7      payload random walk [kg/√s] (the payload does not change in a run)
+    sigma_m2_rate     1e-6      payload random walk [kg/√s] (the payload does not change in a run;
+                                1e-7 lets the band member diverge on an A1 position_global run)
     m2_bias           0.0       the model's payload mass error [kg] (studies: a wrong payload)
     gyro_sigma        0.0       gyro noise σ per sample [rad/s]; 0 = the scenario's gyro σ
     noise_inflation   2.0       the filter's measurement σ (encoders res/√12, gyro σ) × this:
@@ -74,7 +78,7 @@ class GravityAidedConfig:
     bank_sigma_jerk: float = 100.0
     payload: str = "estimate"
     sigma_m2: float = 6e-3
-    sigma_m2_rate: float = 1e-7
+    sigma_m2_rate: float = 1e-6
     m2_bias: float = 0.0
     gyro_sigma: float = 0.0
     noise_inflation: float = 2.0

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, GravityAidedConfig
+from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, OMEGA_TRACK_STEP, GravityAidedConfig
 from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
 
 GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
@@ -252,7 +252,9 @@ class GravityAidedEstimator:
         s[1] += a * (d * d - s[1])
         s[2] += a * (dqb * dqb - s[2])
         if (j + 1) % self._n_upd == 0 and (j + 1) * self.dt >= self._t_track and s[1] > 0.0:
-            w = min(max(math.sqrt(s[2] / s[1]), OMEGA_TRACK_MIN), OMEGA_TRACK_MAX)
+            w0 = self.omega_c
+            w = min(max(math.sqrt(s[2] / s[1]), w0 / OMEGA_TRACK_STEP, OMEGA_TRACK_MIN),
+                    w0 * OMEGA_TRACK_STEP, OMEGA_TRACK_MAX)
             self._set_band(w)
 
     def _restart(self, m: _Member, enc) -> None:
