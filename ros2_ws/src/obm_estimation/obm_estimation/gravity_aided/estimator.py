@@ -8,6 +8,7 @@ The model's parameters are the nominal rig (the payload's mass is a state, or ca
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -74,6 +75,19 @@ class GravityAidedOutput:
     def selected(self) -> tuple:
         """No filter bank: always empty (attribute shared with ``EstimatorOutput``)."""
         return ()
+
+
+#: the tracked band centre's grid: ω̂_c = OMEGA_GRID^n
+OMEGA_GRID = 1.005
+
+
+@functools.lru_cache(maxsize=1024)
+def _band_ab_qb(w: float, zeta: float, sigma: float, dt: float):
+    """(A_b, Q_b) of :func:`.kernel.band_model` (cached; read-only arrays)."""
+    Ab, _, Qb, _, _ = band_model(w, zeta, sigma, dt)
+    Ab, Qb = np.ascontiguousarray(Ab), np.ascontiguousarray(Qb)
+    Ab.flags.writeable = Qb.flags.writeable = False
+    return Ab, Qb
 
 
 class _Member:
@@ -236,11 +250,13 @@ class GravityAidedEstimator:
             self.omega_c = c.omega_c if c.base_model == "band" else math.nan
 
     def _set_band(self, w: float) -> None:
-        """Member 0's band model at centre ``w`` (A_b, Q_b; the states keep their meaning)."""
+        """Member 0's band model at centre ``w`` (A_b, Q_b; the states keep their meaning). The tracked
+        centre is rounded to a log grid of OMEGA_GRID steps (0.5 %) (:meth:`_track`) whose models are
+        cached, so the Van Loan ``expm`` runs once per grid point and process, not once per second."""
         c = self.config
-        Ab, _, Qb, _, _ = band_model(w, c.zeta_c, c.sigma_ddqb, self.dt)
+        Ab, Qb = _band_ab_qb(w, c.zeta_c, c.sigma_ddqb, self.dt)
         m = self.members[0]
-        m.Ab, m.Qb = np.ascontiguousarray(Ab), np.ascontiguousarray(Qb)
+        m.Ab, m.Qb = Ab, Qb
         self.omega_c = w
 
     def _track(self, qb: float, dqb: float, j: int) -> None:
@@ -255,7 +271,7 @@ class GravityAidedEstimator:
             w0 = self.omega_c
             w = min(max(math.sqrt(s[2] / s[1]), w0 / OMEGA_TRACK_STEP, OMEGA_TRACK_MIN),
                     w0 * OMEGA_TRACK_STEP, OMEGA_TRACK_MAX)
-            self._set_band(w)
+            self._set_band(OMEGA_GRID ** round(math.log(w) / math.log(OMEGA_GRID)))
 
     def _restart(self, m: _Member, enc) -> None:
         """A member back to the prior around the current encoder readings (non-finite or non-positive
