@@ -14,7 +14,8 @@ gyro and joint samples are both there (either may arrive first) and the command 
 has come (it reaches this node by another path than the plant's samples; in lockstep the plant sent
 t_k only after that command, so it comes, and the estimate equals the headless one); if a later
 sample is complete first (realtime: a command lost or late), the waiting one is pushed with the
-latest command before it. The diagnostics add ``m2`` [kg], ``sigma_qb`` [rad], ``nis``, ``saturated``.
+latest command before it. The diagnostics add ``m2`` [kg], ``sigma_qb`` [rad], ``nis``, ``saturated``,
+``omega_c`` [rad/s] (the band centre).
 """
 from __future__ import annotations
 
@@ -148,7 +149,7 @@ class EstimatorNode(Node):
                 {"samples": self.samples, "selected": " ".join(map(str, out.selected)), "status": out.status,
                  "skipped_samples": out.n_skipped, "dropped_filters": out.n_dropped, "models": out.n_models,
                  "bad_inputs": self.bad_inputs,
-                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb", "m2", "nis")
+                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb", "m2", "nis", "omega_c")
                     if hasattr(out, k)},
                  **({"saturated": out.n_saturated} if hasattr(out, "n_saturated") else {})}))
 
