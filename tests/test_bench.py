@@ -149,3 +149,28 @@ def test_quick_bench_prints_every_promised_key(quick_bench):
     assert "bench_errors" not in out, out["bench_errors"]
     assert out["bench_quick"] is True
     assert problems(out, promised()) == []
+
+
+def test_live_bench_bare_subscriber_control():
+    """``--subscriber bare``: the control (a process that only subscribes) runs the same alternating
+    realtime pair; the live server's and clients' figures are null with the control's reason, a topic
+    the live server does not carry is refused in one line, and the control fails the run if it heard
+    nothing (checked in the bench itself)."""
+    domain = reserve("test_bench_bare")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    cmd = [sys.executable, "-m", "obm_control.bench.live", "--quick", "--json", "--subscriber", "bare"]
+    bad = subprocess.run(cmd + ["--topics", "/obm/nope"], capture_output=True, text=True, env=env, cwd=ROOT,
+                         timeout=60)
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0, bad.stderr
+    assert "--topics /obm/nope: not the live server's" in bad.stderr
+    p = subprocess.run(cmd + ["--topics", "/obm/ground_truth,/diagnostics"], capture_output=True, text=True,
+                       env=env, cwd=ROOT, timeout=240)
+    assert p.returncode == 0, p.stderr[-4000:]
+    out = json.loads(p.stdout)
+    assert out["live_clients"] == 0 and out["live_repeats"] == 1
+    nulls = {"live_server_cpu_pct", "live_server_cpu_over_rig_pct", "live_client_rate_hz",
+             "live_client_samples_fraction"}
+    assert {k for k, v in out.items() if v is None} == nulls
+    assert all("bare-subscriber control" in out["null_reasons"][k] for k in nulls)
+    assert problems(out, documented("live.py")) == []
+    assert 0 < out["live_latency_p99_us_with"]["median"] < 1e6

@@ -1,13 +1,21 @@
 """The live view's cost to a realtime rig: command latency p99 and CPU with and without ``obm live``
 and its WebSocket clients (issue: the live server adds <= 10 % to either and sustains the full rate).
 
-    python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K] [--quick] [--json]
+    python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K]
+                                     [--subscriber live|bare] [--topics T,...] [--quick] [--json]
 
-``bench(duration=10.0, repeats=3, clients=2, quick=False) -> dict``: alternating realtime 100 Hz runs
-of the default scenario (single process, this process), ``repeats`` without and ``repeats`` with the
-live server (its own process, the run waiting for its subscriptions at start) and ``clients``
-Foxglove-protocol clients (their own processes, subscribed to every channel before the run). quick:
-one 3 s pair, one client.
+``bench(duration=10.0, repeats=3, clients=2, quick=False, subscriber="live", topics=None) -> dict``:
+alternating realtime 100 Hz runs of the default scenario (single process, this process), ``repeats``
+without and ``repeats`` with the live server (its own process, the run waiting for its subscriptions
+at start) and ``clients`` Foxglove-protocol clients (their own processes, subscribed to every channel
+before the run). quick: one 3 s pair, one client.
+
+The control ``subscriber="bare"``: instead of the live server, a process (niced +10 like it) that
+subscribes to the live server's topics with its QoS and drops the bytes (no WebSocket, no derived
+channels, no clients): what one more DDS reader on the rig's topics costs by itself. ``topics``
+(bare only): subscribe to these of them only (default all of
+:data:`obm_control.live.channels.RAW_TOPICS`). The live server's and clients' keys are null then
+(``live_clients`` 0).
 
 * ``live_duration_s``: each run's length [s];
 * ``live_repeats``: runs without and with the live server (as many each);
@@ -19,11 +27,13 @@ one 3 s pair, one client.
 * ``live_overruns_without``: overruns of the runs without (dict: min, median, max);
 * ``live_overruns_with``: the same with;
 * ``live_server_cpu_pct``: the live server's CPU time over the run's wall time (dict) [% of one core];
+  null with the bare subscriber (as the three below);
 * ``live_server_cpu_over_rig_pct``: that over the rig process's own CPU time in the same run (dict) [%];
+  null likewise;
 * ``live_client_rate_hz``: /obm/joint_states messages per second each client received, between its
-  first and last (dict over every client of every run: min, median, max) [Hz];
+  first and last (dict over every client of every run: min, median, max) [Hz]; null likewise;
 * ``live_client_samples_fraction``: per client, messages received over the samples the bag recorded
-  (dict: min, median, max).
+  (dict: min, median, max); null likewise.
 """
 from __future__ import annotations
 
@@ -72,14 +82,76 @@ def _stop_client(p: subprocess.Popen) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int) -> dict:
-    """One realtime run (this process), with or without the live server and ``clients`` clients."""
+def _bare_topics(topics) -> list[str]:
+    from ..live.channels import RAW_TOPICS
+    if not topics:
+        return list(RAW_TOPICS)
+    unknown = [t for t in topics if t not in RAW_TOPICS]
+    if unknown:
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--topics {','.join(unknown)}: not the live server's; allowed: {', '.join(RAW_TOPICS)}")
+    return list(topics)
+
+
+def bare_subscriber(domain: int, topics: list[str]) -> int:
+    """The control: subscribe (raw, the live node's QoS) to ``topics``, print ``ready``, count until SIGINT
+    and print the count as one JSON line."""
+    import threading
+
+    import rclpy
+    from rclpy.node import Node
+
+    from obm_msgs_py import qos
+    from obm_msgs_py import topics as tp
+    from obm_msgs_py.nodeutil import make_executor
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = Node("bench_bare_subscriber", context=ctx)
+    n = [0]
+    subs = [node.create_subscription(tp.TOPICS[t].msg_class, t, lambda _d: n.__setitem__(0, n[0] + 1),
+                                     qos.subscription_qos(t), raw=True) for t in topics]
+    executor = make_executor("events", ctx)
+    executor.add_node(node)
+    print("ready", flush=True)
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.2)
+    finally:
+        executor.shutdown()
+        for sub in subs:
+            node.destroy_subscription(sub)
+        node.destroy_node()
+        ctx.try_shutdown()
+    print(json.dumps({"messages": n[0]}), flush=True)
+    return 0
+
+
+def _start_bare(domain: int, topics: list[str]) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, "-m", "obm_control.bench.live", "--bare-subscriber", str(domain),
+                          ",".join(topics)], stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.nice(10))
+    line = p.stdout.readline()
+    if not line.startswith("ready"):
+        p.kill()
+        raise RuntimeError(f"the bare subscriber did not start: {line!r}")
+    return p
+
+
+def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None) -> dict:
+    """One realtime run (this process), with or without the live server and ``clients`` clients (or,
+    ``bare``: with the bare subscriber to these topics instead)."""
     from ..graph import run_graph
     from ..live.launch import LiveProcess
+    from ..live.server import start_conditions
     domain = int(ros_domain())
-    proc, cl, extra = None, [], {}
+    proc, cl, extra, sub = None, [], {}, None
     try:
-        if live:
+        if live and bare is not None:
+            sub = _start_bare(domain, bare)
+            subs, _ = start_conditions(1, "realtime")
+            extra = {"require_subscribers": {t: n for t, n in subs.items() if t in bare}}
+        elif live:
             proc = LiveProcess(domain_id=domain, port=0, http_port=None, echo=None)
             url = proc.lines[0].split()[2]
             cl = [_start_client(url) for _ in range(clients)]
@@ -93,7 +165,12 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int) -> 
         r1 = resource.getrusage(resource.RUSAGE_SELF)
         out = {"p99": m["latency_us"]["p99"], "overruns": m["overruns"], "recorded": m["message_counts"]["/obm/joint_states"],
                "rig_cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "wall_s": wall}
-        if live:
+        if sub is not None:
+            sub.send_signal(signal.SIGINT)
+            last = (sub.communicate(timeout=30)[0] or "").strip().splitlines()[-1:]
+            if not (last and last[0].startswith("{") and json.loads(last[0])["messages"] > 0):
+                raise RuntimeError("the bare subscriber received no message")   # it would have measured nothing
+        if live and bare is None:
             out["live_cpu_s"] = _cpu_s(proc.proc.pid) - cpu0
             out["clients"] = [_stop_client(c) for c in cl]
             cl = []
@@ -103,25 +180,35 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int) -> 
             c.kill()
         if proc is not None:
             proc.stop()
+        if sub is not None and sub.poll() is None:
+            sub.kill()
+            sub.wait()
 
 
-def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: bool = False) -> dict:
+def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: bool = False,
+          subscriber: str = "live", topics=None) -> dict:
     reason = missing_module("rclpy", "foxglove", "websockets")
     if reason:
         return all_null(__doc__, reason)
+    if subscriber not in ("live", "bare"):
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--subscriber {subscriber}: allowed: live, bare")
+    bare = _bare_topics(topics) if subscriber == "bare" else None
     if quick:
         duration, repeats, clients = 3.0, 1, 1
+    if bare is not None:
+        clients = 0
     without, with_ = [], []
     with tempfile.TemporaryDirectory(prefix="obm-bench-live-") as d:
         for i in range(repeats):
             without.append(one_run(Path(d), f"without-{i}", duration, False, clients))
-            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients))
+            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients, bare))
     p_without = _spread(r["p99"] for r in without)
     p_with = _spread(r["p99"] for r in with_)
     overhead = None if not (p_without and p_with) else 100.0 * (p_with["median"] / p_without["median"] - 1.0)
     rates, fractions = [], []
     for r in with_:
-        for c in r["clients"]:
+        for c in r.get("clients", ()):
             rates.append(c["rate_hz"])
             fractions.append(c["counts"].get("/obm/joint_states", 0) / r["recorded"])
     out = {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
@@ -129,10 +216,13 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
             "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
             "live_overruns_without": _spread(r["overruns"] for r in without),
             "live_overruns_with": _spread(r["overruns"] for r in with_),
-            "live_server_cpu_pct": _spread(100.0 * r["live_cpu_s"] / r["wall_s"] for r in with_),
-            "live_server_cpu_over_rig_pct": _spread(100.0 * r["live_cpu_s"] / r["rig_cpu_s"] for r in with_),
+            "live_server_cpu_pct": _spread(100.0 * r["live_cpu_s"] / r["wall_s"] for r in with_ if "live_cpu_s" in r),
+            "live_server_cpu_over_rig_pct": _spread(100.0 * r["live_cpu_s"] / r["rig_cpu_s"] for r in with_
+                                                    if "live_cpu_s" in r),
             "live_client_rate_hz": _spread(rates), "live_client_samples_fraction": _spread(fractions)}
-    reasons = {k: "no run measured it (no command answered its own sample, or no client message)"
+    reasons = {k: ("the bare-subscriber control has no live server or client" if bare is not None and
+                   (k.startswith("live_server") or k.startswith("live_client")) else
+                   "no run measured it (no command answered its own sample, or no client message)")
                for k, v in out.items() if v is None}
     if reasons:
         out["null_reasons"] = reasons
@@ -191,6 +281,9 @@ def _arguments(ap) -> None:
     ap.add_argument("--duration", type=float, default=10.0, help="each realtime run [s] (default 10)")
     ap.add_argument("--repeats", type=int, default=3, help="runs without and with the live server (default 3)")
     ap.add_argument("--clients", type=int, default=2, help="WebSocket clients in the runs with (default 2)")
+    ap.add_argument("--subscriber", choices=("live", "bare"), default="live",
+                    help="what listens in the runs with: the live server (default) or the bare-subscriber control")
+    ap.add_argument("--topics", metavar="T,...", help="--subscriber bare: these of the live server's topics only")
     ap.add_argument("--client", metavar="URL", help=argparse_suppress())
 
 
@@ -203,8 +296,15 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--client"]:
         return client(argv[1])
-    return section_main(PROG, __doc__, bench, argv, _arguments,
-                        lambda a: {"duration": a.duration, "repeats": a.repeats, "clients": a.clients})
+    if argv[:1] == ["--bare-subscriber"]:
+        return bare_subscriber(int(argv[1]), argv[2].split(","))
+    from ..cli.args import run_main
+    return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
+
+
+def _kwargs(a) -> dict:
+    return {"duration": a.duration, "repeats": a.repeats, "clients": a.clients, "subscriber": a.subscriber,
+            "topics": a.topics.split(",") if a.topics else None}
 
 
 if __name__ == "__main__":
