@@ -155,8 +155,10 @@ def test_dashboard_drives_the_rig(tmp_path, monkeypatch, capsys):
     # also holds up to 1000 samples from before the click
     stamps = sorted(sec * 10**9 + ns for sec, ns in part)
     assert sorted(k for k in (sec * 10**9 + ns for sec, ns in whole) if stamps[0] <= k <= stamps[-1]) == stamps
-    # at the stop the recording may trail the page's readout by the callbacks still in flight (seen: 2)
-    assert stamps[0] <= t_rec and stamps[-1] >= t_rec + 10**9 - 10 * 10_000_000
+    # and through the readout at the stop: the stop drains the recorder to the newest sample the view has
+    # (a recording begins with the writers' history, so on a loaded machine it ran over 1 s behind: seen)
+    assert stamps[0] <= t_rec and stamps[-1] > t_rec + 10**9
+    assert "behind the view" not in wrote
 
 
 def test_dashboard_replays_a_bag(tmp_path):

@@ -132,3 +132,49 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         finally:
             last = live.stop()
     assert last.startswith("messages")
+
+
+def test_a_view_whose_reader_pairs_late_still_gets_the_first_samples():
+    """The live view reads with the writers' TRANSIENT_LOCAL history: samples published before its
+    reader paired still reach it. (With the loop readers' VOLATILE QoS they were lost; a busy machine
+    lost the controller's and the estimator's first 65 samples that way when a recording started from
+    the page had already made the run's subscriber count.) Fails on a VOLATILE reader: 0 of 5."""
+    import threading
+
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from obm_control.live.server import LiveNode, LiveOptions
+    from obm_msgs_py import qos, topics
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=reserve("test_live_protocol-late"))
+    live, stop, spinner = None, threading.Event(), None
+    try:
+        writer = Node("late_pairing_writer", context=ctx)
+        pub = writer.create_publisher(JointState, topics.JOINT_STATES, qos.publisher_qos(topics.JOINT_STATES))
+
+        def publish(k):
+            msg = JointState()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 10_000_000 * k
+            msg.name, msg.position = ["qb", "q1", "q2"], [0.0, 0.001 * k, 0.0]
+            pub.publish(msg)
+        for k in range(5):
+            publish(k)                               # before the live view exists: only the history has them
+        live = LiveNode(ctx, LiveOptions(port=0, http_port=None, scenario=""))
+        spinner = threading.Thread(target=live.spin, args=(stop,), daemon=True)
+        spinner.start()
+        counts = live.view.feed.counts
+        wait_until(lambda: counts.get(topics.JOINT_STATES, 0) >= 5,
+                   lambda: f"the 5 samples from before the pairing ({counts.get(topics.JOINT_STATES, 0)} came)",
+                   timeout=20)
+        publish(5)                                   # and the live ones after them
+        wait_until(lambda: counts.get(topics.JOINT_STATES, 0) >= 6, "the sample after the pairing", timeout=20)
+        assert counts[topics.JOINT_STATES] == 6
+    finally:
+        stop.set()
+        if spinner is not None:
+            spinner.join(timeout=10)
+        if live is not None:
+            live.close()
+        ctx.try_shutdown()

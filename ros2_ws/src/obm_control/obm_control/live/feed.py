@@ -38,6 +38,7 @@ class Feed:
         self._estimate: OrderedDict = OrderedDict()
         self.statuses: dict[str, dict] = {}
         self.counts: dict[str, int] = {}
+        self.last_ns: dict[str, int] = {}        # the newest stamp seen per topic (a recording's stop drains to it)
 
     def reset(self) -> None:
         """Forget the half-joined samples (a replay seek)."""
@@ -47,6 +48,8 @@ class Feed:
 
     def __call__(self, topic: str, data: bytes, t_ns: int | None = None) -> None:
         self.counts[topic] = self.counts.get(topic, 0) + 1
+        if t_ns is not None:
+            self.last_ns[topic] = max(t_ns, self.last_ns.get(topic, t_ns))
         self.out.raw(topic, data, t_ns)
         if topic not in (topics.GROUND_TRUTH, topics.REFERENCE, topics.BASE_ESTIMATE, topics.DIAGNOSTICS):
             return

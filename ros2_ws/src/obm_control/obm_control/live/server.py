@@ -2,9 +2,13 @@
 subscribed to the rig's topics, republishing them on a Foxglove WebSocket server (``foxglove-sdk``)
 with their ros2msg schemas, plus the derived channels (:mod:`.feed`), and serving the dashboard.
 
-Never on the plant's per-sample path: it only subscribes (the loop readers' VOLATILE QoS,
-:func:`obm_msgs_py.qos.subscription_qos`; raw CDR, no re-serialisation), and a lockstep plant waits
-for it only at start, when the run asks for it (``require_subscribers``, :func:`start_conditions`).
+Never on the plant's per-sample path: it only subscribes (raw CDR, no re-serialisation), and a
+lockstep plant waits for it only at start, when the run asks for it (``require_subscribers``,
+:func:`start_conditions`). Its readers take the writers' own QoS (:func:`obm_msgs_py.qos.publisher_qos`:
+TRANSIENT_LOCAL on the sample topics, like the recorder), so a reader that pairs after the first samples
+still gets them from the writer's history: the start conditions count subscribers, and another
+subscriber of the same topic (a recording started from the page, the recorder, a second viewer) can
+make the count before this node's own reader has paired.
 """
 from __future__ import annotations
 
@@ -21,7 +25,8 @@ from .feed import Feed
 NODE_NAME = "live_view"
 DEFAULT_PORT = 8765
 DEFAULT_HTTP_PORT = 8766
-BACKLOG = 8192          # messages queued per client before the oldest is dropped (~0.6 s of every channel)
+BACKLOG = 65536         # messages queued per client before the oldest is dropped (~6 s of every channel at 1 kHz,
+#                         a whole 5 s lockstep burst of ~6,500 messages several times over; ~20 MB for a stalled client)
 
 
 def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dict]:
@@ -127,6 +132,38 @@ class LiveView:
         self.channels.close()
 
 
+STOP_DRAIN_S = 10.0     # at most this long a recording's stop waits for its recorder to catch up with the view
+
+
+def _page_recorder():
+    """A BagRecorder that keeps the newest /obm/joint_states stamp it wrote (``last_ns``)."""
+    from obm_msgs_py.bag import BagRecorder
+    from obm_msgs_py.convert import cdr_stamp_ns
+
+    class PageRecorder(BagRecorder):
+        last_ns = None
+
+        def _on_message(self, topic, data, info):
+            super()._on_message(topic, data, info)
+            if topic == topics.JOINT_STATES:
+                self.last_ns = max(cdr_stamp_ns(data), self.last_ns or 0)
+    return PageRecorder
+
+
+def _drain(recorder, target_ns, timeout: float = STOP_DRAIN_S) -> int:
+    """Wait until ``recorder`` has written the joint-state sample ``target_ns`` (the newest the view has
+    shown): a recording started mid-run first writes the writers' history (up to 1000 samples per topic),
+    so on a loaded machine it can run seconds behind the view. Returns how far it is still behind [ns]
+    (0: caught up) after at most ``timeout`` s; the executor keeps serving it meanwhile (another thread)."""
+    import time
+    if target_ns is None:
+        return 0
+    deadline = time.monotonic() + timeout
+    while (recorder.last_ns or -1) < target_ns and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return max(0, target_ns - (recorder.last_ns if recorder.last_ns is not None else 0))
+
+
 class LiveNode:
     """The rclpy node feeding a :class:`LiveView` from the rig's topics, with the controller-swap and
     recording services. ``spin()`` until ``stop`` is set or the context shuts down."""
@@ -158,7 +195,7 @@ class LiveNode:
         self.subs = []
         for name in ch.RAW_TOPICS:
             spec = topics.TOPICS[name]
-            profile = qos.subscription_qos(name)
+            profile = qos.publisher_qos(name)       # the writer's history too (see the module docstring)
             self.subs.append(self.node.create_subscription(
                 spec.msg_class, name, self._callback(name), profile, raw=True))
 
@@ -182,13 +219,11 @@ class LiveNode:
             if action == "start":
                 if self.recording is not None:
                     return {"recording": self.recording["path"], "message": "already recording"}
-                from obm_msgs_py.bag import BagRecorder
-
                 from ..graph.recording import open_bag
                 from ..graph.options import default_bag_path
                 path = Path(body.get("path") or default_bag_path(self.scenario.name, "live"))
                 writer = open_bag(path, self.scenario)
-                rec = BagRecorder(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
+                rec = _page_recorder()(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
                 self.recording = {"path": str(path), "writer": writer, "recorder": rec}
                 self.view.status(recording=str(path))
                 return {"recording": str(path), "message": f"recording {path}"}
@@ -197,11 +232,13 @@ class LiveNode:
                     return {"recording": None, "message": "not recording"}
                 rec = self.recording
                 self.recording = None
+                behind = _drain(rec["recorder"], self.view.feed.last_ns.get(topics.JOINT_STATES))
                 rec["recorder"].stop()
                 rec["writer"].close()
                 counts = rec["recorder"].counts
                 self.view.status(recording=None)
-                return {"recording": None, "message": f"wrote {rec['path']} ({sum(counts.values())} messages)",
+                lag = f"; {behind * 1e-9:.2f} s of samples behind the view at the stop" if behind else ""
+                return {"recording": None, "message": f"wrote {rec['path']} ({sum(counts.values())} messages{lag})",
                         "path": rec["path"], "counts": counts}
             path = self.recording and self.recording["path"]
             if action == "status":
