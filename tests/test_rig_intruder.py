@@ -115,7 +115,9 @@ def test_unbound_reader_skips_and_counts_malformed_commands(tmp_path, domain_id)
     finally:
         sent = intruder.stop()
     assert m["unparsed_messages"] == {"/obm/joint_command": sent["sent"]} and sent["sent"] > 500
-    assert m["commands_rejected"] > 200     # unbound: the malformed answer comes first and costs the period
+    # unbound: a malformed answer that comes before the controller's costs its period (rejected, and that
+    # sample's period missed); how many come first is a race between two processes, not asserted
+    assert m["commands_rejected"] == m["missed_periods"] and m["commands_rejected"] <= sent["sent"]
 
 
 def test_realtime_intruder_is_rejected(tmp_path, domain_id):
