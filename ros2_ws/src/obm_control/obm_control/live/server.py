@@ -151,8 +151,8 @@ def _page_recorder():
 
 
 def _drain(recorder, target_ns, timeout: float = STOP_DRAIN_S) -> int:
-    """Wait until ``recorder`` has written the joint-state sample ``target_ns`` (the newest the view has
-    shown): a recording started mid-run first writes the writers' history (up to 1000 samples per topic),
+    """Wait until ``recorder`` has written the joint-state sample ``target_ns`` (the newest sample of any
+    topic the view has: under load one subscription can lag another in the same process): a recording started mid-run first writes the writers' history (up to 1000 samples per topic),
     so on a loaded machine it can run seconds behind the view. Returns how far it is still behind [ns]
     (0: caught up) after at most ``timeout`` s; the executor keeps serving it meanwhile (another thread)."""
     import time
@@ -232,7 +232,8 @@ class LiveNode:
                     return {"recording": None, "message": "not recording"}
                 rec = self.recording
                 self.recording = None
-                behind = _drain(rec["recorder"], self.view.feed.last_ns.get(topics.JOINT_STATES))
+                behind = _drain(rec["recorder"], max((t for name, t in self.view.feed.last_ns.items()
+                                                     if name != topics.DIAGNOSTICS), default=None))
                 rec["recorder"].stop()
                 rec["writer"].close()
                 counts = rec["recorder"].counts
