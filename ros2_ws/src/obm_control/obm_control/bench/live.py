@@ -66,14 +66,19 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _start_client(url: str) -> subprocess.Popen:
-    p = subprocess.Popen([sys.executable, "-m", "obm_control.bench.live", "--client", url],
+def _start_helper(args: list[str], ready: str, what: str) -> subprocess.Popen:
+    """This module as a helper process (niced +10, like the live server) once it prints ``ready``."""
+    p = subprocess.Popen([sys.executable, "-m", "obm_control.bench.live", *args],
                          stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.nice(10))
     line = p.stdout.readline()
-    if not line.startswith("subscribed"):
+    if not line.startswith(ready):
         p.kill()
-        raise RuntimeError(f"the WebSocket client did not subscribe: {line!r}")
+        raise RuntimeError(f"{what} did not start: {line!r}")
     return p
+
+
+def _start_client(url: str) -> subprocess.Popen:
+    return _start_helper(["--client", url], "subscribed", "the WebSocket client")
 
 
 def _stop_client(p: subprocess.Popen) -> dict:
@@ -129,13 +134,7 @@ def bare_subscriber(domain: int, topics: list[str]) -> int:
 
 
 def _start_bare(domain: int, topics: list[str]) -> subprocess.Popen:
-    p = subprocess.Popen([sys.executable, "-m", "obm_control.bench.live", "--bare-subscriber", str(domain),
-                          ",".join(topics)], stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.nice(10))
-    line = p.stdout.readline()
-    if not line.startswith("ready"):
-        p.kill()
-        raise RuntimeError(f"the bare subscriber did not start: {line!r}")
-    return p
+    return _start_helper(["--bare-subscriber", str(domain), ",".join(topics)], "ready", "the bare subscriber")
 
 
 def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None) -> dict:

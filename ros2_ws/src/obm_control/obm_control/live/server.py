@@ -152,16 +152,18 @@ def _page_recorder():
 
 def _drain(recorder, target_ns, timeout: float = STOP_DRAIN_S) -> int:
     """Wait until ``recorder`` has written the joint-state sample ``target_ns`` (the newest sample of any
-    topic the view has: under load one subscription can lag another in the same process): a recording started mid-run first writes the writers' history (up to 1000 samples per topic),
-    so on a loaded machine it can run seconds behind the view. Returns how far it is still behind [ns]
-    (0: caught up) after at most ``timeout`` s; the executor keeps serving it meanwhile (another thread)."""
+    topic the view has: under load one subscription can lag another in the same process). A recording
+    started mid-run first writes the writers' history (up to 1000 samples per topic), so on a loaded
+    machine it can run seconds behind the view. Returns how far it is still behind [ns] (0: caught up)
+    after at most ``timeout`` s; the executor keeps serving it meanwhile (another thread)."""
     import time
     if target_ns is None:
         return 0
+    written = lambda: recorder.last_ns if recorder.last_ns is not None else 0   # noqa: E731
     deadline = time.monotonic() + timeout
-    while (recorder.last_ns or -1) < target_ns and time.monotonic() < deadline:
+    while written() < target_ns and time.monotonic() < deadline:
         time.sleep(0.01)
-    return max(0, target_ns - (recorder.last_ns if recorder.last_ns is not None else 0))
+    return max(0, target_ns - written())
 
 
 class LiveNode:
