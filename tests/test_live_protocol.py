@@ -77,13 +77,8 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         # the others from the first that reached the live node on (the controller never waits for a viewer)
         exact = SAMPLE_TOPICS if mode == "lockstep" else PLANT_TOPICS
         for c in clients:
-            try:
-                wait_until(lambda: all(c.count(t) >= counts[t] for t in exact),
-                           lambda: f"every sample over the socket: {counts} recorded, {({t: c.count(t) for t in exact})} sent")
-            except AssertionError as exc:
-                # a known, open defect (docs/live.md, "Known defect"): now and then a client gets only part of
-                # several topics (whole time windows missing), under load and once idle; cause not found yet
-                pytest.xfail(f"known live-view sample loss: {exc}")
+            wait_until(lambda: all(c.count(t) >= counts[t] for t in exact),
+                       lambda: f"every sample over the socket: {counts} recorded, {({t: c.count(t) for t in exact})} sent")
             c.call("/obm/live/record", {"action": "status"})
             assert {t: c.count(t) for t in exact} == {t: counts[t] for t in exact}
         assert client.count("/diagnostics") >= 1

@@ -9,6 +9,11 @@ Everything ROS-message-related lives in this package; import the submodules:
 * :mod:`obm_msgs_py.bag`     — BagWriter / BagReader / BagRecorder (rosbag2-compatible MCAP)
 
 ``topics`` is importable without rclpy; the other modules need the ROS 2 Python packages.
+Importing the package names obm's Fast DDS profile in the environment (:mod:`obm_msgs_py.middleware`),
+before any rclpy participant exists.
 """
 
+from . import middleware as _middleware
+
 __version__ = "0.1.0"
+_middleware.configure()

@@ -235,6 +235,37 @@ def spin_until(executor, done=None, period: float = 1.0) -> None:
         executor.spin_until_future_complete(fut, timeout_sec=period)
 
 
+ACK_TIMEOUT = 3.0      # s: at most this long a node's end waits for its subscribers' acknowledgements
+
+
+def flush_publishers(nodes, timeout: float = ACK_TIMEOUT) -> list[str]:
+    """Wait until every subscriber matched with a reliable publisher of ``nodes`` has acknowledged
+    everything published (``wait_for_all_acked``), at most ``timeout`` s for all of them together;
+    returns the topics still unacknowledged (empty: every subscriber has every message).
+
+    A node must not be destroyed before this: a reliable reader that lost messages in transit (a
+    starved process whose receive queue overflowed) gets them again only from its writer, on the
+    writer's next heartbeat, and a destroyed writer takes the repair with it (under load the live
+    view lost the last seconds of a lockstep run this way). Readers acknowledge on the writer's
+    heartbeat, every 50 ms with obm's middleware profile (:mod:`obm_msgs_py.middleware`; Fast DDS's
+    own 3 s made this wait ~2 s per run). A reader that died without leaving the graph never
+    acknowledges: the shared deadline bounds the wait."""
+    import time
+
+    from rclpy.duration import Duration
+    from rclpy.qos import ReliabilityPolicy
+    deadline = time.monotonic() + timeout
+    late = []
+    for node in nodes:
+        for pub in list(node.publishers):
+            if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE or pub.get_subscription_count() == 0:
+                continue
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                late.append(pub.topic_name)
+    return late
+
+
 def log_final(node, how: str = "finished") -> None:
     """Log the node's last line once: ``<how>: <node.summary()>`` (samples, misses, ...) at INFO."""
     if getattr(node, "_final_logged", False):
@@ -271,7 +302,7 @@ def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int
 
     rclpy.init(args=argv if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
+    node = executor = None
     try:
         node = make_node()
         executor = make_executor("events", node.context)
@@ -284,6 +315,11 @@ def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int
             node.on_stop(stop["reason"])
         if linger > 0 and node.context.ok():            # let the last messages go out
             executor.spin_until_future_complete(Future(), timeout_sec=linger)
+        if node.context.ok():                           # every subscriber has every message
+            late = flush_publishers([node])
+            if late:
+                node.get_logger().warning(f"subscribers did not acknowledge every message within "
+                                          f"{ACK_TIMEOUT:g} s on {', '.join(sorted(set(late)))}")
         log_final(node, stop.get("reason", "finished"))
         return int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -293,6 +329,9 @@ def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
     finally:
+        if executor is not None:           # off the executor before destroyed (as graph.run)
+            executor.remove_node(node)
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from obm_msgs_py import convert, topics
 from obm_msgs_py.command_auth import new_key
 from obm_msgs_py.network import closed_by_default
-from obm_msgs_py.nodeutil import make_executor, overrides, spin_until
+from obm_msgs_py.nodeutil import flush_publishers, make_executor, overrides, spin_until
 from obm_plant.scenario import load_scenario
 
 from ..baglog import RUN_RECORD, read_run, run_metrics
@@ -72,6 +72,7 @@ class RigGraph(ProcessControl):
         self.plant_status: dict = {}
         self.recorder_received: dict[str, int] = {}
         self.bag_write_error: str | None = None
+        self.unacknowledged: list[str] = []     # in-process publishers' topics not fully acknowledged at the end
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
@@ -91,6 +92,7 @@ class RigGraph(ProcessControl):
             t: n - metrics["completeness"][t]["recorded"] for t, n in received.items() if t in metrics["completeness"]}
         metrics["bag"] = str(self.bag_path)
         metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
+        metrics["unacknowledged_topics"] = self.unacknowledged
         return metrics
 
     def _run(self) -> dict:
@@ -128,6 +130,9 @@ class RigGraph(ProcessControl):
             while time.monotonic() < end or (not self._commands_at_recorder(recorder)
                                              and time.monotonic() < t_drain + COMMAND_PAIRING_WAIT):
                 executor.spin_once(timeout_sec=0.02)
+            # in-process nodes: every subscriber (a live view elsewhere too) has every message before the
+            # writers go (node processes do this themselves, nodeutil.run_node)
+            self.unacknowledged = sorted(set(flush_publishers(self.nodes.values())))
             recorder.drain()
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
@@ -143,10 +148,14 @@ class RigGraph(ProcessControl):
                 self.bag_write_error = writer.write_error
                 if self.recorder is not None:
                     self.recorder_received = self.recorder.received
+            # off the executor before destroyed: the EventsExecutor's middleware callbacks hold the
+            # entities, and a destroyed one it still serves can crash the process (ros2/rclpy#1644)
+            if executor is not None:
+                for node in self.nodes.values():
+                    executor.remove_node(node)
+                executor.shutdown()
             for node in self.nodes.values():
                 node.destroy_node()
-            if executor is not None:
-                executor.shutdown()
             ctx.try_shutdown()
             self._restore_signal_handlers(old_handlers)
             if old_policy is not None:
