@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gc
 import multiprocessing as mp
+import signal
 
 
 def fork_context():
@@ -18,5 +19,12 @@ def fork_context():
 
 
 def worker_init() -> None:
-    """Pool initializer: inherited objects leave the collector's generations (``gc.freeze``)."""
+    """Pool initializer: SIGTERM ends the worker (its default action), whatever handler the parent had
+    when it forked, and inherited objects leave the collector's generations (``gc.freeze``).
+
+    The campaign forks its pool after installing a SIGTERM handler that raises KeyboardInterrupt; a
+    worker inherited it, and where the exception came in a finaliser it was printed and ignored, the
+    worker lived on, and ``Pool.terminate()`` (one SIGTERM, then join) waited for it forever: 1 of 60
+    SIGTERMed campaigns hung so (a stack dump showed the parent in ``terminate`` joining a sleeping worker)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     gc.freeze()
