@@ -241,7 +241,7 @@ ACK_TIMEOUT = 3.0      # s: at most this long a node's end waits for its subscri
 def flush_publishers(nodes, timeout: float = ACK_TIMEOUT) -> list[str]:
     """Wait until every subscriber matched with a reliable publisher of ``nodes`` has acknowledged
     everything published (``wait_for_all_acked``), at most ``timeout`` s for all of them together;
-    returns the topics still unacknowledged (empty: every subscriber has every message).
+    returns the topics still unacknowledged, sorted, each once (empty: every subscriber has every message).
 
     A node must not be destroyed before this: a reliable reader that lost messages in transit (a
     starved process whose receive queue overflowed) gets them again only from its writer, on the
@@ -263,7 +263,7 @@ def flush_publishers(nodes, timeout: float = ACK_TIMEOUT) -> list[str]:
             left = max(0.0, deadline - time.monotonic())
             if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
                 late.append(pub.topic_name)
-    return late
+    return sorted(set(late))
 
 
 def log_final(node, how: str = "finished") -> None:
@@ -319,7 +319,7 @@ def run_node(make_node, argv=None, *, finished=None, linger: float = 0.0) -> int
             late = flush_publishers([node])
             if late:
                 node.get_logger().warning(f"subscribers did not acknowledge every message within "
-                                          f"{ACK_TIMEOUT:g} s on {', '.join(sorted(set(late)))}")
+                                          f"{ACK_TIMEOUT:g} s on {', '.join(late)}")
         log_final(node, stop.get("reason", "finished"))
         return int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):

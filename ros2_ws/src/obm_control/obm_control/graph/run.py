@@ -132,7 +132,7 @@ class RigGraph(ProcessControl):
                 executor.spin_once(timeout_sec=0.02)
             # in-process nodes: every subscriber (a live view elsewhere too) has every message before the
             # writers go (node processes do this themselves, nodeutil.run_node)
-            self.unacknowledged = sorted(set(flush_publishers(self.nodes.values())))
+            self.unacknowledged = flush_publishers(self.nodes.values())
             recorder.drain()
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
