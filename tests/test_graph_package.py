@@ -79,3 +79,30 @@ def test_smc_parameter_sets_are_attached(tmp_path):
         assert media == "application/yaml" and yaml.safe_load(data) == yaml.safe_load((controllers / name).read_text())
     for name in jsons:
         assert w.items[f"config/controllers/{name}"][1] == "application/json"
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_the_live_start_conditions_hold_back_every_writer_the_view_reads(mode, tmp_path):
+    """With a live view attached (``obm rig --live``) the plant's writers of every topic the view reads,
+    /diagnostics included, wait at sample 0 for one more matched reader than the rig's own (the recorder
+    and the controller/estimator on the samples, the recorder and the run's health reader on
+    /diagnostics); in lockstep the controller's writers too. /diagnostics is VOLATILE, so a view that
+    paired after the start had none of it (a busy clone: 501 samples per topic, 0 diagnostics)."""
+    from obm_control.graph import GraphOptions
+    from obm_control.graph.options import node_parameters
+    from obm_control.live import channels
+    from obm_control.live.server import start_conditions
+    from obm_msgs_py import topics
+    subs, params = start_conditions(1, mode)
+    node = node_parameters(GraphOptions(mode=mode, require_subscribers=subs, node_params=params), tmp_path / "s.yaml")
+    matched = {name: dict((i.rpartition(":")[0], int(i.rpartition(":")[2])) for i in node[name]["require_matched"])
+               for name in ("plant_node", "controller_node")}
+    rig_own = {topics.JOINT_STATES: 2, topics.GYRO: 2, topics.GROUND_TRUTH: 1, topics.DIAGNOSTICS: 2,
+               topics.JOINT_COMMAND: 2, topics.REFERENCE: 1, topics.CONTROLLER_STATE: 1}
+    plant = (topics.JOINT_STATES, topics.GYRO, topics.GROUND_TRUTH, topics.DIAGNOSTICS)
+    controller = (topics.JOINT_COMMAND, topics.REFERENCE, topics.CONTROLLER_STATE, topics.DIAGNOSTICS)
+    assert set(plant) | set(controller) <= set(channels.RAW_TOPICS)
+    assert {t: matched["plant_node"].get(t) for t in plant} == {t: rig_own[t] + 1 for t in plant}
+    want_controller = {t: rig_own[t] + 1 for t in controller} if mode == "lockstep" else \
+        {t: rig_own[t] for t in controller if t != topics.DIAGNOSTICS}     # realtime: never waits for a view
+    assert {t: matched["controller_node"][t] for t in matched["controller_node"]} == want_controller

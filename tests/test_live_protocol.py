@@ -81,8 +81,9 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
                        lambda: f"every sample over the socket: {counts} recorded, {({t: c.count(t) for t in exact})} sent")
             c.call("/obm/live/record", {"action": "status"})
             assert {t: c.count(t) for t in exact} == {t: counts[t] for t in exact}
-        # not yet a handshake: /diagnostics is VOLATILE and outside the start conditions (a busy clone got 0);
-        # on failure the message gives the live node's own counts (its last line), to tell pairing from relay
+        # /diagnostics is VOLATILE: the start conditions hold the plant's and the controller's writers
+        # until the view's reader has paired (a busy clone got 0 without); on failure the message gives the
+        # live node's own counts (its last line), to tell pairing from relay
         assert client.count("/diagnostics") >= 1, f"no /diagnostics at the client; the live node: {live.stop()}"
         stopped = client.call("/obm/live/record", {"action": "stop"})
         assert stopped["recording"] is None and stopped["counts"]["/obm/joint_states"] == counts["/obm/joint_states"]

@@ -183,7 +183,8 @@ class PlantNode(Node):
 
     def _outputs_matched(self) -> bool:
         """Every 'topic:count' of require_matched paired with this node's writer of that topic."""
-        own = {topics.JOINT_STATES: self.pub_joint, topics.GYRO: self.pub_gyro, topics.GROUND_TRUTH: self.pub_truth}
+        own = {topics.JOINT_STATES: self.pub_joint, topics.GYRO: self.pub_gyro, topics.GROUND_TRUTH: self.pub_truth,
+               topics.DIAGNOSTICS: self.pub_diag}
         for item in self.cfg["require_matched"]:
             if not item:
                 continue

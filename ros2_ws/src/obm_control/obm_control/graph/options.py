@@ -100,9 +100,9 @@ def node_parameters(opts: GraphOptions, scenario_file: Path) -> dict:
     # and sample 0 waits until the plant's writers have paired with the controller's, the estimator's
     # and the recorder's subscriptions (else, on a loaded machine, sample 0 can reach none of them)
     matched = {topics.JOINT_STATES: 2, topics.GYRO: 2, topics.GROUND_TRUTH: 1}
-    for t, n in opts.require_subscribers.items():      # extra subscribers the run waits for (tests)
-        if t in matched:
-            matched[t] = max(matched[t], int(n))
+    for t, n in opts.require_subscribers.items():      # extra subscribers the run waits for (a live view)
+        if t in matched or t == topics.DIAGNOSTICS:    # on the plant's own writers
+            matched[t] = max(matched.get(t, 0), int(n))
     out["plant_node"].update(mode=opts.mode, autostart=False,
                              require_matched=[f"{t}:{n}" for t, n in matched.items()])
     if opts.command_timeout is not None:

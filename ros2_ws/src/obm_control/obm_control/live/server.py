@@ -35,12 +35,21 @@ def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dic
     (``require_matched`` through ``require_subscribers``). In lockstep the controller's writers too
     (``controller_node.require_matched``), so that a live node sees every sample from sample 0; in
     realtime the controller must not hold its answers back for a viewer (the plant does not wait), so a
-    live node may miss the controller's first answers while its writers pair."""
+    live node may miss the controller's first answers while its writers pair.
+
+    /diagnostics is a start condition too (2 + ``n_live``: the run's recorder and its health reader,
+    and the live nodes), on the plant's writer and, in lockstep, the controller's: its writers stay
+    VOLATILE (the ROS convention, so a reader of the topic also matches other packages' diagnostics),
+    so a live reader that pairs after the run has begun gets none of the diagnostics published before.
+    Under load that pairing can lag the sample topics' by seconds (a lost discovery message is repaired
+    at the next discovery heartbeat), longer than a lockstep run."""
     subs = {topics.JOINT_STATES: 2 + n_live, topics.GYRO: 2 + n_live, topics.GROUND_TRUTH: 1 + n_live,
-            topics.JOINT_COMMAND: 2 + n_live, topics.REFERENCE: 1 + n_live, topics.CONTROLLER_STATE: 1 + n_live}
+            topics.JOINT_COMMAND: 2 + n_live, topics.REFERENCE: 1 + n_live, topics.CONTROLLER_STATE: 1 + n_live,
+            topics.DIAGNOSTICS: 2 + n_live}
     if mode != "lockstep":
         return subs, {}
-    outputs = [f"{t}:{subs[t]}" for t in (topics.JOINT_COMMAND, topics.REFERENCE, topics.CONTROLLER_STATE)]
+    outputs = [f"{t}:{subs[t]}" for t in (topics.JOINT_COMMAND, topics.REFERENCE, topics.CONTROLLER_STATE,
+                                          topics.DIAGNOSTICS)]
     return subs, {"controller_node": {"require_subscribers": outputs, "require_matched": outputs}}
 
 
