@@ -174,3 +174,24 @@ def test_live_bench_bare_subscriber_control():
     assert all("bare-subscriber control" in out["null_reasons"][k] for k in nulls)
     assert problems(out, documented("live.py")) == []
     assert 0 < out["live_latency_p99_us_with"]["median"] < 1e6
+
+
+def test_pooled_p99_overhead_against_closed_forms():
+    """The live bench's pooled p99: of every run's samples together (two runs 1..1000 and 1001..2000
+    pool to 1..2000, whose p99 by linear interpolation is 1 + 0.99 * 1999); a uniform 10 % slow-down
+    of every sample is +10 %, with a zero-width interval when an arm's runs are alike; an arm whose runs are 1.0x and 1.2x the other's
+    lies, with every bootstrap draw, between 0 and +20 %."""
+    import numpy as np
+
+    from obm_control.bench.live import pooled_p99_overhead
+    a, b = np.arange(1.0, 1001.0), np.arange(1001.0, 2001.0)
+    r = pooled_p99_overhead([a, b], [1.1 * a, 1.1 * b])
+    assert r["without"] == pytest.approx(1.0 + 0.99 * 1999.0, rel=1e-12)
+    assert r["with"] == pytest.approx(1.1 * (1.0 + 0.99 * 1999.0), rel=1e-12)
+    assert r["overhead_pct"] == pytest.approx(10.0, rel=1e-9)
+    r = pooled_p99_overhead([a, a], [1.1 * a, 1.1 * a])          # identical runs: every draw is the estimate
+    assert r["ci90_pct"]["lo"] == pytest.approx(10.0, rel=1e-9) and r["ci90_pct"]["hi"] == pytest.approx(10.0, rel=1e-9)
+    r = pooled_p99_overhead([a, a], [a, 1.2 * a])
+    lo, hi = r["ci90_pct"]["lo"], r["ci90_pct"]["hi"]
+    assert -1e-9 <= lo <= r["overhead_pct"] <= hi <= 20.0 + 1e-9 and lo < hi
+    assert pooled_p99_overhead([a], []) is None and pooled_p99_overhead([np.zeros(0)], [a]) is None

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "config/nodes/rig.yaml"
 PLANT_KEYS = ("scenario, mode, duration, command_timeout, watchdog_periods, diagnostics_period, "
               "require_subscribers, require_matched, autostart, start, start_timeout, settle_time, gc_freeze, switch_interval, "
-              "lateness_trace, fault, realtime_priority, use_sim_time, start_type_description_service")
+              "lateness_trace, latency_trace, fault, realtime_priority, use_sim_time, start_type_description_service")
 
 
 def test_committed_parameter_files_validate():

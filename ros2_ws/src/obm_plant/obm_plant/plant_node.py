@@ -72,6 +72,7 @@ PARAMS = (
     Param("switch_interval", 0.0005, "realtime: sys.setswitchinterval [s], how soon the sampling thread gets "
           "the interpreter from a busy callback (Python's default 0.005)", lo=1e-5, hi=0.1),
     Param("lateness_trace", "", "realtime: write each wake-up's time.monotonic() [s] and lateness [us] (n x 2 .npy) at the end"),
+    Param("latency_trace", "", "write each answered sample's command latency [us] (.npy, in arrival order) at the end"),
     Param("fault.command_drop", 0.0, "fault injection: fraction of received commands dropped", lo=0.0, hi=1.0),
     Param("fault.command_duplicate", 0.0, "fault injection: fraction of commands received twice", lo=0.0, hi=1.0),
     Param("fault.command_delay", 0.0, "fault injection: delay of delayed commands [s wall]", lo=0.0, hi=60.0),
@@ -535,6 +536,8 @@ class PlantNode(Node):
         if self.cfg["lateness_trace"] and self.lateness.n:   # per wake-up: monotonic time [s], lateness [us]
             n = min(self.lateness.n, self.n + 1)
             np.save(self.cfg["lateness_trace"], np.column_stack((self.wake_times.values[:n], self.lateness.values[:n])))
+        if self.cfg["latency_trace"]:                        # what latency_us summarises, sample by sample
+            np.save(self.cfg["latency_trace"], self.latency.values[:min(self.latency.n, len(self.latency.values))])
         self.error = error
         self.exit_code = 1 if error else 0
         self._waiting = False

@@ -1,14 +1,17 @@
 """The live view's cost to a realtime rig: command latency p99 and CPU with and without ``obm live``
 and its WebSocket clients (issue: the live server adds <= 10 % to either and sustains the full rate).
 
-    python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K]
+    python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K] [--realtime-priority P]
                                      [--subscriber live|bare] [--topics T,...] [--quick] [--json]
 
-``bench(duration=10.0, repeats=3, clients=2, quick=False, subscriber="live", topics=None) -> dict``:
+``bench(duration=10.0, repeats=3, clients=2, quick=False, subscriber="live", topics=None,
+realtime_priority=0) -> dict``:
 alternating realtime 100 Hz runs of the default scenario (single process, this process), ``repeats``
 without and ``repeats`` with the live server (its own process, the run waiting for its subscriptions
 at start) and ``clients`` Foxglove-protocol clients (their own processes, subscribed to every channel
-before the run). quick: one 3 s pair, one client.
+before the run). quick: one 3 s pair, one client. ``realtime_priority`` > 0: the rig runs SCHED_FIFO
+(``obm rig --realtime-priority``, :class:`obm_control.graph.GraphOptions`), as a rig that must keep time
+would; the live server and its clients stay SCHED_OTHER at niceness +10.
 
 The control ``subscriber="bare"``: instead of the live server, a process (niced +10 like it) that
 subscribes to the live server's topics with its QoS and drops the bytes (no WebSocket, no derived
@@ -20,10 +23,20 @@ channels, no clients): what one more DDS reader on the rig's topics costs by its
 * ``live_duration_s``: each run's length [s];
 * ``live_repeats``: runs without and with the live server (as many each);
 * ``live_clients``: WebSocket clients in each run with the live server;
+* ``live_realtime_priority``: the rig's SCHED_FIFO priority (0: the default policy);
 * ``live_latency_p99_overhead_pct``: 100 (median p99 with / median p99 without − 1) [%]; null (as
   the other figures below) when the runs measured no command latency;
 * ``live_latency_p99_us_without``: command latency p99 of the runs without (dict: min, median, max) [µs];
 * ``live_latency_p99_us_with``: the same with the live server and its clients [µs];
+* ``live_latency_p99_pooled_overhead_pct``: 100 (p99 with / p99 without − 1) [%], each p99 that of every
+  run's samples pooled (a 10 s run's own p99 is its tenth-worst sample and spreads several-fold between
+  runs of one configuration; the pooled p99 of 15 runs is the 150th-worst of 15,000); null like the
+  overhead above;
+* ``live_latency_p99_pooled_overhead_ci90_pct``: a 90 % interval of that (dict: lo, hi) [%]: the runs of
+  each arm resampled with replacement (a cluster bootstrap, 2000 draws, seed 0: between-run spread is
+  most of the uncertainty, so runs, not samples, are the unit; one run per arm gives lo = hi); null likewise;
+* ``live_latency_p99_pooled_us_without``: the pooled p99 of the runs without [µs]; null likewise;
+* ``live_latency_p99_pooled_us_with``: the pooled p99 of the runs with [µs]; null likewise;
 * ``live_overruns_without``: overruns of the runs without (dict: min, median, max);
 * ``live_overruns_with``: the same with;
 * ``live_server_cpu_pct``: the live server's CPU time over the run's wall time (dict) [% of one core];
@@ -137,9 +150,31 @@ def _start_bare(domain: int, topics: list[str]) -> subprocess.Popen:
     return _start_helper(["--bare-subscriber", str(domain), ",".join(topics)], "ready", "the bare subscriber")
 
 
-def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None) -> dict:
+def pooled_p99_overhead(without, with_, *, draws: int = 2000, seed: int = 0) -> dict | None:
+    """The p99 of each arm's pooled per-sample latencies (``without``, ``with_``: one array per run [µs]),
+    the overhead 100 (p99 with / p99 without − 1) [%] and its 90 % cluster-bootstrap interval ``ci90_pct``
+    {lo, hi} (runs resampled with replacement within each arm). None when an arm has no sample."""
+    import numpy as np
+    without = [np.asarray(v, float) for v in without if len(v)]
+    with_ = [np.asarray(v, float) for v in with_ if len(v)]
+    if not (without and with_):
+        return None
+    p99 = lambda runs: float(np.percentile(np.concatenate(runs), 99))     # noqa: E731
+    p0, p1 = p99(without), p99(with_)
+    rng = np.random.default_rng(seed)
+    boot = [100.0 * (p99([with_[i] for i in rng.integers(len(with_), size=len(with_))])
+                     / p99([without[i] for i in rng.integers(len(without), size=len(without))]) - 1.0)
+            for _ in range(draws)]
+    lo, hi = np.percentile(boot, [5, 95])
+    return {"without": p0, "with": p1, "overhead_pct": 100.0 * (p1 / p0 - 1.0), "ci90_pct": {"lo": float(lo), "hi": float(hi)}}
+
+
+def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None,
+            realtime_priority: int = 0) -> dict:
     """One realtime run (this process), with or without the live server and ``clients`` clients (or,
-    ``bare``: with the bare subscriber to these topics instead)."""
+    ``bare``: with the bare subscriber to these topics instead); ``latencies``: every answered sample's
+    command latency [µs] (the plant's ``latency_trace``)."""
+    import numpy as np
     from ..graph import run_graph
     from ..live.launch import LiveProcess
     from ..live.server import start_conditions
@@ -158,12 +193,17 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
             cpu0 = _cpu_s(proc.proc.pid)
         r0 = resource.getrusage(resource.RUSAGE_SELF)
         w0 = time.monotonic()
+        trace = tmp / f"{name}-latency.npy"
+        node_params = {**extra.pop("node_params", {})}
+        node_params["plant_node"] = {**node_params.get("plant_node", {}), "latency_trace": str(trace)}
         with ros_graph_lock():
-            m = run_graph(mode="realtime", duration=duration, bag=str(tmp / f"{name}.mcap"), domain_id=domain, **extra)
+            m = run_graph(mode="realtime", duration=duration, bag=str(tmp / f"{name}.mcap"), domain_id=domain,
+                          node_params=node_params, realtime_priority=realtime_priority, **extra)
         wall = time.monotonic() - w0
         r1 = resource.getrusage(resource.RUSAGE_SELF)
         out = {"p99": m["latency_us"]["p99"], "overruns": m["overruns"], "recorded": m["message_counts"]["/obm/joint_states"],
-               "rig_cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "wall_s": wall}
+               "rig_cpu_s": (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), "wall_s": wall,
+               "latencies": np.load(trace) if trace.is_file() else np.zeros(0)}
         if sub is not None:
             sub.send_signal(signal.SIGINT)
             last = (sub.communicate(timeout=30)[0] or "").strip().splitlines()[-1:]
@@ -185,13 +225,16 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
 
 
 def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: bool = False,
-          subscriber: str = "live", topics=None) -> dict:
+          subscriber: str = "live", topics=None, realtime_priority: int = 0) -> dict:
     reason = missing_module("rclpy", "foxglove", "websockets")
     if reason:
         return all_null(__doc__, reason)
     if subscriber not in ("live", "bare"):
         from obm_msgs_py.errors import UsageError
         raise UsageError(f"--subscriber {subscriber}: allowed: live, bare")
+    if not 0 <= int(realtime_priority) <= 98:
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--realtime-priority {realtime_priority}: allowed: 0 (the default policy) .. 98")
     bare = _bare_topics(topics) if subscriber == "bare" else None
     if quick:
         duration, repeats, clients = 3.0, 1, 1
@@ -200,19 +243,25 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
     without, with_ = [], []
     with tempfile.TemporaryDirectory(prefix="obm-bench-live-") as d:
         for i in range(repeats):
-            without.append(one_run(Path(d), f"without-{i}", duration, False, clients))
-            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients, bare))
+            without.append(one_run(Path(d), f"without-{i}", duration, False, clients, None, realtime_priority))
+            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients, bare, realtime_priority))
     p_without = _spread(r["p99"] for r in without)
     p_with = _spread(r["p99"] for r in with_)
     overhead = None if not (p_without and p_with) else 100.0 * (p_with["median"] / p_without["median"] - 1.0)
+    pooled = pooled_p99_overhead([r["latencies"] for r in without], [r["latencies"] for r in with_])
     rates, fractions = [], []
     for r in with_:
         for c in r.get("clients", ()):
             rates.append(c["rate_hz"])
             fractions.append(c["counts"].get("/obm/joint_states", 0) / r["recorded"])
     out = {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
+            "live_realtime_priority": realtime_priority,
             "live_latency_p99_overhead_pct": overhead,
             "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
+            "live_latency_p99_pooled_overhead_pct": pooled and pooled["overhead_pct"],
+            "live_latency_p99_pooled_overhead_ci90_pct": pooled and pooled["ci90_pct"],
+            "live_latency_p99_pooled_us_without": pooled and pooled["without"],
+            "live_latency_p99_pooled_us_with": pooled and pooled["with"],
             "live_overruns_without": _spread(r["overruns"] for r in without),
             "live_overruns_with": _spread(r["overruns"] for r in with_),
             "live_server_cpu_pct": _spread(100.0 * r["live_cpu_s"] / r["wall_s"] for r in with_ if "live_cpu_s" in r),
@@ -283,6 +332,8 @@ def _arguments(ap) -> None:
     ap.add_argument("--subscriber", choices=("live", "bare"), default="live",
                     help="what listens in the runs with: the live server (default) or the bare-subscriber control")
     ap.add_argument("--topics", metavar="T,...", help="--subscriber bare: these of the live server's topics only")
+    ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+                    help="the rig's SCHED_FIFO priority 1..98 (default 0: the default policy)")
     ap.add_argument("--client", metavar="URL", help=argparse_suppress())
 
 
@@ -303,7 +354,7 @@ def main(argv=None) -> int:
 
 def _kwargs(a) -> dict:
     return {"duration": a.duration, "repeats": a.repeats, "clients": a.clients, "subscriber": a.subscriber,
-            "topics": a.topics.split(",") if a.topics else None}
+            "topics": a.topics.split(",") if a.topics else None, "realtime_priority": a.realtime_priority}
 
 
 if __name__ == "__main__":
