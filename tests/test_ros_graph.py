@@ -495,6 +495,39 @@ def test_lockstep_lab_profile_equals_headless(tmp_path, domain_id):
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
 
 
+def _dds_participants() -> int:
+    """This process's Fast DDS participants, after a collection: its ``dds.ev.<n>`` threads, one per
+    participant (beside dds.udp, dds.shm and dds.asyn ones; dds.shm.wdog is one per process)."""
+    import gc
+    import os
+    gc.collect()
+    n = 0
+    for t in os.listdir("/proc/self/task"):
+        try:
+            n += open(f"/proc/self/task/{t}/comm").read().startswith("dds.ev.")
+        except OSError:                          # a thread that ended while listed
+            pass
+    return n
+
+
+def test_realtime_runs_in_process_leave_no_participant_behind(tmp_path, domain_id):
+    """The realtime plant's process-wide settings (gc.freeze, the switch interval) are undone when it is
+    destroyed. Before, an in-process realtime run's frozen objects included its rclpy context, so its DDS
+    participant (8 threads and its discovery traffic) outlived the run, one more per run: a live bench of
+    30 runs in one process saw the command latency p99 climb from 0.9 to 7.8 ms over the runs."""
+    import gc
+    import sys
+
+    from obm_control.graph import run_graph
+    switch, frozen, before = sys.getswitchinterval(), gc.get_freeze_count(), _dds_participants()
+    for i in range(2):
+        m = run_graph(mode="realtime", duration=0.5, bag=str(tmp_path / f"r{i}.mcap"), domain_id=domain_id)
+        assert m["message_counts"]["/obm/joint_states"] > 0
+        wait_until(lambda: _dds_participants() == before, f"the run's DDS participant to go (run {i}, {before} before)",
+                   timeout=30)
+    assert sys.getswitchinterval() == switch and gc.get_freeze_count() == frozen
+
+
 @pytest.mark.parametrize("layout", ["single-process", "multi-process"])
 def test_latency_breakdown_adds_up_to_the_plants_measured_latency(tmp_path, domain_id, monkeypatch, layout):
     """The plant's and the controller's per-stage stamps (OBM_STAGE_TRACE), joined by sample index, cut

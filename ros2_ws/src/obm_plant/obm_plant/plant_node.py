@@ -207,7 +207,8 @@ class PlantNode(Node):
             self._ready_since = now
         if self._ready_since is not None and now - self._ready_since >= self.cfg["settle_time"] \
                 and self._outputs_matched():
-            if not self.lockstep:
+            if not self.lockstep:               # process-wide changes, undone by destroy_node
+                self._process_settings = (sys.getswitchinterval(), bool(self.cfg["gc_freeze"]))
                 sys.setswitchinterval(self.cfg["switch_interval"])
                 if self.cfg["gc_freeze"]:       # before t0: a full collection takes tens of ms
                     gc.collect()
@@ -528,6 +529,12 @@ class PlantNode(Node):
         thread = getattr(self, "_rt_thread", None)
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
+        settings = getattr(self, "_process_settings", None)
+        if settings is not None:                # a realtime start's changes, in a process that lives on
+            self._process_settings = None       # (an in-process graph, a test, a bench): frozen objects are
+            sys.setswitchinterval(settings[0])  # never collected, and the run's rclpy context and its DDS
+            if settings[1]:                     # participant (8 threads, its discovery traffic) were among
+                gc.unfreeze()                   # them: every realtime run left one behind
         return super().destroy_node()
 
     def _finish(self, error: str = "") -> None:
