@@ -40,9 +40,8 @@ def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dic
     /diagnostics is a start condition too (2 + ``n_live``: the run's recorder and its health reader,
     and the live nodes), on the plant's writer and, in lockstep, the controller's: its writers stay
     VOLATILE (the ROS convention, so a reader of the topic also matches other packages' diagnostics),
-    so a live reader that pairs after the run has begun gets none of the diagnostics published before.
-    Under load that pairing can lag the sample topics' by seconds (a lost discovery message is repaired
-    at the next discovery heartbeat), longer than a lockstep run."""
+    so a live reader that pairs after the run has begun gets none of the diagnostics published before
+    (a busy clone's lockstep run: every sample at the view, no diagnostics; docs/live.md)."""
     subs = {topics.JOINT_STATES: 2 + n_live, topics.GYRO: 2 + n_live, topics.GROUND_TRUTH: 1 + n_live,
             topics.JOINT_COMMAND: 2 + n_live, topics.REFERENCE: 1 + n_live, topics.CONTROLLER_STATE: 1 + n_live,
             topics.DIAGNOSTICS: 2 + n_live}
