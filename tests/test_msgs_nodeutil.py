@@ -93,3 +93,44 @@ def test_plant_and_estimator_start_up_parameters_are_read_only():
     tables = node_tables()
     assert [p.name for p in tables["plant_node"] if not p.read_only] == ["start"]
     assert all(p.read_only for p in tables["estimator_node"])
+
+
+def test_inputs_matched_answers_from_the_readers_side(node_ctx):
+    """``~/inputs_matched`` says success only once every listed subscription has paired with a publisher
+    (what the start handshake asks the controller and the estimator): False with no publisher, True once
+    one exists and the reader has paired with it."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    from obm_msgs_py.nodeutil import INPUTS_MATCHED, add_inputs_matched_service
+    loop, asker, writer = (Node(n, context=node_ctx) for n in ("loop_node", "asker", "writer"))
+    executor = SingleThreadedExecutor(context=node_ctx)
+    for n in (loop, asker, writer):
+        executor.add_node(n)
+    sub = loop.create_subscription(String, "/obm_test/in", lambda _m: None, 10)
+    add_inputs_matched_service(loop, [sub])
+    client = asker.create_client(Trigger, f"/loop_node/{INPUTS_MATCHED}")
+
+    def ask():
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=30)
+        assert future.done()
+        return future.result()
+    try:
+        assert client.wait_for_service(timeout_sec=30)
+        first = ask()
+        assert not first.success and first.message == "/obm_test/in: 0"
+        writer.create_publisher(String, "/obm_test/in", 10)
+        deadline = time.monotonic() + 30
+        while not (answer := ask()).success:
+            assert time.monotonic() < deadline, answer.message
+            executor.spin_once(timeout_sec=0.05)
+        assert answer.message == "/obm_test/in: 1" and sub.get_publisher_count() == 1
+    finally:
+        executor.shutdown()
+        for n in (loop, asker, writer):
+            n.destroy_node()

@@ -26,7 +26,7 @@ from rclpy.parameter import Parameter
 
 from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
-from obm_msgs_py.nodeutil import Param, declare, log_final, run_node, steady_clock
+from obm_msgs_py.nodeutil import Param, add_inputs_matched_service, declare, log_final, run_node, steady_clock
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.actuators import torque_limits
 from obm_plant.params import load_rig_params
@@ -135,10 +135,11 @@ class ControllerNode(Node):
         if self.cfg["lockstep"] and not self._matched:
             self._match_timer = self.create_timer(0.002, self._answer_deferred, clock=steady_clock())
         # raw: the samples' CDR bytes are read by obm_msgs_py.wire (no rclpy message object per sample)
-        self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
-                                 self._on_joint, subscription_qos(topics.JOINT_STATES), raw=True)
-        self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
-                                 self._on_estimate, subscription_qos(topics.BASE_ESTIMATE), raw=True)
+        inputs = [self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
+                                           self._on_joint, subscription_qos(topics.JOINT_STATES), raw=True),
+                  self.create_subscription(topics.TOPICS[topics.BASE_ESTIMATE].msg_class, topics.BASE_ESTIMATE,
+                                           self._on_estimate, subscription_qos(topics.BASE_ESTIMATE), raw=True)]
+        add_inputs_matched_service(self, inputs)        # the graph's start handshake asks it
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"law {self.step.law.name} (controller.type {ctype}, design {design or '-'}), base source "

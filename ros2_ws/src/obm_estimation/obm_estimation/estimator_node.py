@@ -24,7 +24,7 @@ import sys
 from rclpy.node import Node
 
 from obm_msgs_py import convert, topics
-from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node
+from obm_msgs_py.nodeutil import Param, add_inputs_matched_service, declare, log_final, read_only, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import load_scenario
 
@@ -58,8 +58,8 @@ class EstimatorNode(Node):
                                          publisher_qos(topics.BASE_ESTIMATE))
         self.pub_diag = self.create_publisher(topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS,
                                               publisher_qos(topics.DIAGNOSTICS))
-        self.create_subscription(topics.TOPICS[topics.GYRO].msg_class, topics.GYRO, self._on_gyro,
-                                 subscription_qos(topics.GYRO))
+        inputs = [self.create_subscription(topics.TOPICS[topics.GYRO].msg_class, topics.GYRO, self._on_gyro,
+                                           subscription_qos(topics.GYRO))]
         est = self.estimator
         self.arm = getattr(est, "needs_arm", False)
         self._gyro_wait: dict[int, float] = {}      # gyro samples waiting for their joint sample
@@ -68,10 +68,12 @@ class EstimatorNode(Node):
         self._complete: dict[int, tuple] = {}       # (rate, enc) of samples waiting for the command before them
         self._Ts_ns = round(sc.Ts * 1e9)
         if self.arm:
-            self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
-                                     self._on_joints, subscription_qos(topics.JOINT_STATES))
-            self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
-                                     self._on_command, subscription_qos(topics.JOINT_COMMAND))
+            inputs.append(self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
+                                                   self._on_joints, subscription_qos(topics.JOINT_STATES)))
+            inputs.append(self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class,
+                                                   topics.JOINT_COMMAND, self._on_command,
+                                                   subscription_qos(topics.JOINT_COMMAND)))
+        add_inputs_matched_service(self, inputs)        # the graph's start handshake asks it
         method = est_cfg.get("method", "proposed")
         detail = (f"FFT window {est.Nw} samples, model rebuilt every {est.M} samples, {est.n_filters} filters"
                   if method == "proposed" else

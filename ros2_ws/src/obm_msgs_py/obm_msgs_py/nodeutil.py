@@ -266,6 +266,29 @@ def flush_publishers(nodes, timeout: float = ACK_TIMEOUT) -> list[str]:
     return sorted(set(late))
 
 
+INPUTS_MATCHED = "inputs_matched"     # the service each loop node offers, ~/inputs_matched (std_srvs/Trigger)
+
+
+def add_inputs_matched_service(node, subscriptions) -> None:
+    """``~/inputs_matched`` (std_srvs/srv/Trigger) on ``node``: success once every one of
+    ``subscriptions`` has paired with at least one publisher, seen from the reader's side
+    (``get_publisher_count``); the message lists the counts.
+
+    The reader's side is what a start handshake needs to ask for: a writer that has paired with a
+    reader (its ``get_subscription_count``, the plant's ``require_matched``) sends to it, but a VOLATILE
+    reader that has not yet paired with that writer drops the sample, and after its own pairing it does
+    not ask for what it dropped. Seen once in a clean clone: a multi-process lockstep controller never
+    got sample 0 and the plant waited its whole command timeout for the answer."""
+    from std_srvs.srv import Trigger
+
+    def answer(_request, response):
+        counts = {sub.topic_name: sub.get_publisher_count() for sub in subscriptions}
+        response.success = all(n >= 1 for n in counts.values())
+        response.message = ", ".join(f"{t}: {n}" for t, n in counts.items())
+        return response
+    node.create_service(Trigger, f"~/{INPUTS_MATCHED}", answer)
+
+
 def log_final(node, how: str = "finished") -> None:
     """Log the node's last line once: ``<how>: <node.summary()>`` (samples, misses, ...) at INFO."""
     if getattr(node, "_final_logged", False):
