@@ -10,8 +10,9 @@ from livekit import wait_until
 def test_sample_0_waits_for_a_diagnostics_reader_which_then_gets_the_first_diagnostics(node_ctx, monkeypatch):
     """With ``require_matched: /diagnostics:1`` the plant does not start while no reader of its
     diagnostics exists, and starts once one has paired; that reader, VOLATILE like every /diagnostics
-    reader, receives the diagnostics of t = 0 (in lockstep published once sample 0 is answered). Before, the plant refused the topic (ValueError: not
-    published by plant_node), and a live view whose diagnostics reader paired late got none."""
+    reader, receives the diagnostics of t = 0 (in lockstep published once sample 0 is answered).
+    Before, the plant refused the topic (ValueError: not published by plant_node), and a live view whose
+    diagnostics reader paired late got none."""
     monkeypatch.delenv("OBM_COMMAND_KEY", raising=False)
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node

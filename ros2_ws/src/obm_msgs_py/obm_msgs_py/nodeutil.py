@@ -276,9 +276,9 @@ def add_inputs_matched_service(node, subscriptions) -> None:
 
     The reader's side is what a start handshake needs to ask for: a writer that has paired with a
     reader (its ``get_subscription_count``, the plant's ``require_matched``) sends to it, but a VOLATILE
-    reader that has not yet paired with that writer drops the sample, and after its own pairing it does
-    not ask for what it dropped. Seen once in a clean clone: a multi-process lockstep controller never
-    got sample 0 and the plant waited its whole command timeout for the answer."""
+    reader that has not yet paired with that writer can drop the sample and, after its own pairing, not
+    ask for it (the likely cause, inferred, of what a clean clone showed once: a multi-process lockstep
+    controller never got sample 0 and the plant waited its whole command timeout for the answer)."""
     from std_srvs.srv import Trigger
 
     def answer(_request, response):

@@ -529,12 +529,15 @@ class PlantNode(Node):
         thread = getattr(self, "_rt_thread", None)
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
+        # undo a realtime start's process-wide changes, for a process that lives on (an in-process graph,
+        # a test, a bench): frozen objects are never collected, and the run's rclpy context and its DDS
+        # participant (8 threads, its discovery traffic) were among them, one left behind per run
         settings = getattr(self, "_process_settings", None)
-        if settings is not None:                # a realtime start's changes, in a process that lives on
-            self._process_settings = None       # (an in-process graph, a test, a bench): frozen objects are
-            sys.setswitchinterval(settings[0])  # never collected, and the run's rclpy context and its DDS
-            if settings[1]:                     # participant (8 threads, its discovery traffic) were among
-                gc.unfreeze()                   # them: every realtime run left one behind
+        if settings is not None:
+            self._process_settings = None
+            sys.setswitchinterval(settings[0])
+            if settings[1]:
+                gc.unfreeze()
         return super().destroy_node()
 
     def _finish(self, error: str = "") -> None:
