@@ -77,12 +77,15 @@ def test_no_gravity_falls_back_to_gyro_only():
     static tilt is then unobservable and q̂b is the integral of the rate estimate, a random walk from
     the wrong start. Over six seeds: the error stays large (rms > 1°), the filter's own σ says so
     (> 3°, growing, status gyro-only) and is honest: the normalised error e/σ has rms in 0.4–1.6
-    (not ≫ 1: no invented precision). With gravity the same run has σ < 0.35° and status ok."""
+    (not ≫ 1: no invented precision) — the EKF alone (``guard_nis: 0``). With the guard (the
+    default) the output is then the gyro-only method's: every sample equals ``resonant`` run on the
+    same gyro record. With gravity the same run has σ < 0.35° and status ok."""
+    from obm_estimation.resonant import ResonantConfig, ResonantEstimator
     p = load_rig_params().replace(g=0.0)
     z, errs = [], []
     for seed in range(6):
         t, qb, y, enc, tau = held_still(p, [30.0, 60.0], T=30.0, seed=seed)
-        r = _est(p).run(y, enc, tau)
+        r = _est(p, guard_nis=0).run(y, enc, tau)
         late = t >= 10.0
         e, s = (r["qb"] - qb)[late], r["sigma_qb"][late]
         z.append(e / s)
@@ -94,6 +97,10 @@ def test_no_gravity_falls_back_to_gyro_only():
     est = _est(p)
     out = [est.push(y[k], enc[k], tau[k - 1] if k else None) for k in range(300)]
     assert out[-1].status == "gyro-only"
+    gyro_only = ResonantEstimator(ResonantConfig(), TS).run(y[:300])
+    assert all(o.fallback for o in out)
+    np.testing.assert_array_equal([o.qb for o in out], gyro_only["qb"])
+    np.testing.assert_array_equal([o.dqb for o in out], gyro_only["dqb"])
     p9 = load_rig_params()
     t, qb, y, enc, tau = held_still(p9, [30.0, 60.0], T=3.0)
     est = _est(p9)

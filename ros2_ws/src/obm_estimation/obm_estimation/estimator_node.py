@@ -151,9 +151,11 @@ class EstimatorNode(Node):
                 {"samples": self.samples, "selected": " ".join(map(str, out.selected)), "status": out.status,
                  "skipped_samples": out.n_skipped, "dropped_filters": out.n_dropped, "models": out.n_models,
                  "bad_inputs": self.bad_inputs,
-                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb", "m2", "nis", "omega_c")
-                    if hasattr(out, k)},
-                 **({"saturated": out.n_saturated} if hasattr(out, "n_saturated") else {})}))
+                 **{k: float(getattr(out, k)) for k in ("omega", "R", "bias", "sigma_qb", "m2", "nis", "omega_c",
+                                                        "nis_mean") if hasattr(out, k)},
+                 **({"saturated": out.n_saturated} if hasattr(out, "n_saturated") else {}),
+                 **({"guard_trips": out.n_guard_trips, "fallback": bool(out.fallback)}
+                    if hasattr(out, "n_guard_trips") else {})}))
 
     def _log_changes(self, prev, out, t_ns: int) -> None:
         """Log the estimator's state changes: model rebuilt, filters dropped, status."""
@@ -167,6 +169,10 @@ class EstimatorNode(Node):
         if prev is not None and out.n_dropped > prev.n_dropped:
             log.warning(f"filter dropped at {t} (dropped this model period: mask {getattr(out, 'dropped_mask', 0):#x}, "
                         f"{out.n_dropped} drops so far)")
+        trips = getattr(out, "n_guard_trips", 0)
+        if prev is not None and trips > getattr(prev, "n_guard_trips", 0):
+            log.warning(f"consistency guard tripped at {t} (#{trips}: windowed NIS {out.nis_mean:.3g}): the base "
+                        "estimate is the gyro-only fallback's until the arm's model fits again")
         if prev is None or out.status != prev.status:
             log.debug(f"status {prev.status if prev else '-'} -> {out.status} at {t}")
 

@@ -14,7 +14,8 @@
 * ``estimation_study_wall_s``: wall time of the six-case study (A1…C2, seed 0) with every method
   (``obm estimate``: ship roll, gyro, all estimators, RMSE; quick: case A1 only) [s].
 * ``gravity_aided_us_per_sample``: mean wall time of ``push(y, enc, tau_prev)`` of ``method:
-  gravity_aided`` at Ts = 0.01 s (the EKF on the arm, 9 states) over 3000 samples (quick: 1000) [µs];
+  gravity_aided`` at Ts = 0.01 s (the EKF on the arm, 9 states, and the consistency guard's gyro-only
+  fallback beside it) over 3000 samples (quick: 1000) [µs];
 * ``gravity_study_wall_s``: the gravity-aided study (:mod:`obm_control.gravity_study`: six closed-loop
   160 s runs with attitude_global, gravity_aided and resonant on each; quick: A1 only) [s].
 Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s;

@@ -10,6 +10,8 @@ from ..config import check_keys, finite_positive
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
 BASE_MODELS = ("band", "jerk", "roll")
 FRICTION_MODELS = ("none", "coulomb")
+#: the gyro-only methods the consistency guard can fall back to
+GUARD_FALLBACKS = ("resonant", "proposed")
 #: bounds of the tracked band centre ω̂_c [rad/s] (``omega_track_s`` > 0)
 OMEGA_TRACK_MIN, OMEGA_TRACK_MAX = 1.0, 8.0
 #: the largest change of ω̂_c per update (a factor; updates once per second)
@@ -58,6 +60,17 @@ class GravityAidedConfig:
     sigma_friction0   2e-3      friction prior σ [N m] (both joints)
     sigma_friction_rate 1e-5    friction random walk [N m/√s]
     friction_v        0.01      smoothing velocity of the sign [rad/s]
+    guard_nis         10.0      consistency guard: when the mean NIS over ``guard_window_s``
+                                exceeds this many times a consistent filter's (3 /
+                                noise_inflation², 0.75 by default), the output is the gyro-only
+                                ``guard_fallback`` estimate until the mean has stayed below 1.5×
+                                the consistent one for ``guard_recover_s`` (doubled after every
+                                further trip; guard.py); 0 = off
+    guard_window_s    0.2       time constant of the guard's exponential NIS mean [s]
+    guard_recover_s   1.0       how long the NIS mean must stay low to return to the arm after
+                                the first trip [s]
+    guard_fallback    resonant  the gyro-only method run beside the EKF (``resonant``,
+                                ``proposed``; its defaults), used while the guard holds
     ================= ========= ===============================================================
     """
 
@@ -87,13 +100,18 @@ class GravityAidedConfig:
     sigma_friction0: float = 2e-3
     sigma_friction_rate: float = 1e-5
     friction_v: float = 0.01
+    guard_nis: float = 10.0
+    guard_window_s: float = 0.2
+    guard_recover_s: float = 1.0
+    guard_fallback: str = "resonant"
 
     def __post_init__(self):
         if self.method != "gravity_aided":
             raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
         for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0", "omega_c",
                   "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f",
-                  "noise_inflation", "sigma_friction0", "sigma_friction_rate", "friction_v"):
+                  "noise_inflation", "sigma_friction0", "sigma_friction_rate", "friction_v", "guard_window_s",
+                  "guard_recover_s"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
         v = self.omega_track_s
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
@@ -108,6 +126,13 @@ class GravityAidedConfig:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.bank_sigma_jerk must be a finite number >= 0 (got {v!r})")
         object.__setattr__(self, "bank_sigma_jerk", float(v))
+        v = self.guard_nis
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
+            raise ValueError(f"estimator.guard_nis must be a finite number >= 0 (got {v!r})")
+        object.__setattr__(self, "guard_nis", float(v))
+        if self.guard_fallback not in GUARD_FALLBACKS:
+            raise ValueError(f"estimator.guard_fallback must be one of {', '.join(GUARD_FALLBACKS)} "
+                             f"(got {self.guard_fallback!r})")
         if self.gyro_sigma < 0.0:
             raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
         if self.base_model not in BASE_MODELS:

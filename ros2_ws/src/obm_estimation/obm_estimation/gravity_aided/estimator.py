@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, OMEGA_TRACK_STEP, GravityAidedConfig
+from .guard import RELEASE_RATIO, ConsistencyGuard
 from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
 
-GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset")
+GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset", "gyro-fallback")
 _GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
 #: σ of q̂b above which the arm pins nothing (status ``gyro-only``) [rad]
 GYRO_ONLY_SIGMA = math.radians(1.0)
@@ -37,7 +38,9 @@ class GravityAidedOutput:
     status : str
         One of ``GRAVITY_STATUSES``: ``startup`` (first second), ``ok``, ``gyro-only`` (σ_qb > 1°: the arm
         carries no angle information, e.g. g = 0), ``skipped-sample`` (non-finite gyro: encoders only),
-        ``reset`` (innovation covariance not positive: update skipped).
+        ``reset`` (innovation covariance not positive: update skipped), ``gyro-fallback`` (the
+        consistency guard holds: the EKF's NIS says its model is wrong, and ``qb``, ``dqb`` are the
+        gyro-only fallback's; :mod:`.guard`).
     n_skipped, n_dropped : int
         Non-finite gyro samples; skipped updates.
     m2 : float
@@ -51,6 +54,13 @@ class GravityAidedOutput:
     omega_c : float
         The band model's current centre ω̂_c [rad/s] (tracked when ``omega_track_s`` > 0; NaN for the
         other base models).
+    fallback : bool
+        The consistency guard holds: ``qb``, ``dqb`` come from the gyro-only fallback and ``ddqb`` is
+        NaN (the gyro-only methods do not estimate it); ``sigma_qb``, ``nis`` stay the EKF's.
+    n_guard_trips : int
+        Times the guard has tripped so far.
+    nis_mean : float
+        The guard's windowed NIS mean (NaN without a guard).
     """
 
     t: float
@@ -70,6 +80,8 @@ class GravityAidedOutput:
     fallback: bool = False
     kept_model: bool = False
     omega_c: float = math.nan
+    n_guard_trips: int = 0
+    nis_mean: float = math.nan
 
     @property
     def selected(self) -> tuple:
@@ -197,6 +209,15 @@ class GravityAidedEstimator:
         self._t_track = c.omega_track_s
         self.a_lik = 1.0 - min(1.0, self.dt / self.T_LIK)
         self.startup_n = int(round(STARTUP_S / self.dt))
+        # the consistency guard and the gyro-only estimator it falls back to (run on every sample, so
+        # it is converged when needed); none for a given base model (the bounds' oracle)
+        self.guard = self.fallback = None
+        if c.guard_nis > 0.0 and base_model is None:
+            nis0 = 3.0 / c.noise_inflation ** 2            # a consistent filter's mean NIS
+            self.guard = ConsistencyGuard(c.guard_nis * nis0, RELEASE_RATIO * nis0, c.guard_window_s,
+                                          c.guard_recover_s, self.dt, members=len(self.members))
+            from ..estimator import make_estimator      # (that module imports this one lazily)
+            self.fallback = make_estimator({"method": c.guard_fallback}, self.dt)
         self.reset()
 
     @property
@@ -241,6 +262,9 @@ class GravityAidedEstimator:
         self._res[:] = 0.0
         self._res[8:] = 1.0 / self.n_members
         self.n_skipped = self.n_dropped = self.n_saturated = 0
+        if self.guard is not None:
+            self.guard.reset()
+            self.fallback.reset()
         if self.track:
             self.omega_c = c.omega_c
             v0 = math.radians(1.0) ** 2              # start: the ratio is the configured ω_c
@@ -322,7 +346,19 @@ class GravityAidedEstimator:
         k_combine(self._outs, fails, self.L, self.a_lik, self._res)
         qb, dqb, ddqb, dm, var, best, nis, pm = self._res[:8].tolist()
         sq = math.sqrt(max(var, 0.0))
-        if not ok:
+        held = gated = False
+        trips, nis_mean = 0, math.nan
+        if self.guard is not None:
+            fb = self.fallback.push(y)
+            held = self.guard.step(self._outs[:, 3].tolist())
+            # while the arm pins nothing (σ_qb > 1°) or the EKF is starting, the gyro-only method's too
+            gated = held or sq > GYRO_ONLY_SIGMA or self.j < self.startup_n
+            trips, nis_mean = self.guard.trips, self.guard.mean
+            if gated:
+                qb, dqb, ddqb = fb.qb, fb.dqb, math.nan
+        if held:
+            st = "gyro-fallback"
+        elif not ok:
             st = "skipped-sample"
         elif fail_any:
             st = "reset"
@@ -340,14 +376,16 @@ class GravityAidedEstimator:
         self.j += 1
         return GravityAidedOutput(t, qb, dqb, ddqb, st, self.n_skipped, self.n_dropped,
                                   self.model_params.m2 + dm, sq, math.sqrt(max(pm, 0.0)), nis, self.n_saturated,
-                                  selected_mask=1 << int(best), omega_c=w_now)
+                                  selected_mask=1 << int(best), omega_c=w_now, fallback=gated,
+                                  n_guard_trips=trips, nis_mean=nis_mean)
 
     def run(self, ys, enc, tau) -> dict:
         """Offline run of a whole record (the same EKF steps as :meth:`push`, one compiled loop per
         member, then the same likelihood combination): ``ys`` (K,) gyro, ``enc`` (K, 2) encoder readings
         q1, q2, ``tau`` (K, 2) the torque commanded at each sample. Returns arrays ``t``, ``qb``,
         ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis`` (of the highest-weight member), ``weights``,
-        ``omega_c`` (the band centre in force at each sample)."""
+        ``omega_c`` (the band centre in force at each sample), ``fallback`` (the samples on which the
+        consistency guard held: ``qb``, ``dqb`` the fallback's there, ``ddqb`` NaN)."""
         ys = np.ascontiguousarray(ys, dtype=float)
         z = np.ascontiguousarray(np.asarray(enc, dtype=float)[:, :2])
         tau = np.ascontiguousarray(tau, dtype=float)
@@ -389,6 +427,14 @@ class GravityAidedEstimator:
         qb = np.sum(W * R[:, :, 0], axis=0)
         var = np.sum(W * (R[:, :, 4] ** 2 + (R[:, :, 0] - qb) ** 2), axis=0)
         best = np.argmax(W, axis=0)
-        return {"t": np.arange(K) * self.dt, "qb": qb, "dqb": np.sum(W * R[:, :, 1], axis=0),
-                "ddqb": np.sum(W * R[:, :, 2], axis=0), "m2": self.model_params.m2 + np.sum(W * R[:, :, 3], axis=0),
-                "sigma_qb": np.sqrt(var), "nis": R[best, np.arange(K), 5], "weights": W.T, "omega_c": omega}
+        nis = R[best, np.arange(K), 5]
+        dqb, ddqb = np.sum(W * R[:, :, 1], axis=0), np.sum(W * R[:, :, 2], axis=0)
+        held = np.zeros(K, dtype=bool)
+        sigma_qb = np.sqrt(var)
+        if self.guard is not None:
+            held = self.guard.run(R[:, :, 5]) | (sigma_qb > GYRO_ONLY_SIGMA) | (np.arange(K) < self.startup_n)
+            fb = self.fallback.run(ys)
+            qb, dqb, ddqb = np.where(held, fb["qb"], qb), np.where(held, fb["dqb"], dqb), np.where(held, np.nan, ddqb)
+        return {"t": np.arange(K) * self.dt, "qb": qb, "dqb": dqb,
+                "ddqb": ddqb, "m2": self.model_params.m2 + np.sum(W * R[:, :, 3], axis=0),
+                "sigma_qb": sigma_qb, "nis": nis, "weights": W.T, "omega_c": omega, "fallback": held}
