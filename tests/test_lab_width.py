@@ -56,3 +56,19 @@ def test_the_nominal_model_not_the_lab_makes_k22_depend_on_the_payload():
     med = lambda w, m: cell(controller="K22", width=w, matched_model=m, n=16)["rmse_median"]
     assert med(0.0, False) / med(10.0, False) > 1.6
     assert abs(med(0.0, True) / med(10.0, True) - 1.0) < 0.15
+
+
+def test_a_relaxed_gamma_k22_is_no_flatter():
+    """K22 re-synthesised at the book's γ = 0.86 (the same weights; the central controller at that
+    bound): the achieved norm lies between γ_opt and the bound, its fastest pole is slower than the
+    committed design's (−212 rad/s at 1.1 γ_opt, docs/hinf.md) — less bandwidth — and yet its ē on
+    the ideal rig still falls by more than 1.6x from 0 to 10 mm (ensemble medians, N = 8; measured
+    2.33 with N = 16 over the five widths, docs/lab.md)."""
+    from obm_control.lab_width import relaxed_gamma
+    (row,) = relaxed_gamma(gammas=(0.86,), n=8)
+    assert row["gamma_opt"] < row["gamma"] < row["gamma_bound"] == 0.86
+    assert -150.0 < row["fastest_pole"] < 0.0
+    med = row["ideal"]["medians"]
+    assert med["0"] / med["10"] > 1.6, med
+    with pytest.raises(ValueError, match="not above"):
+        relaxed_gamma(gammas=(0.3,), n=1)

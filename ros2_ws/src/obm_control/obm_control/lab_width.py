@@ -53,15 +53,17 @@ def _scenario(controller: str, width: float, profile: str, effects: dict | None)
 
 
 def cell(*, controller: str, width: float, profile: str = "ideal", effects: dict | None = None,
-         matched_model: bool = False, n: int = 16, seed: int = 0) -> dict:
-    """Ensemble summary (:func:`obm_control.ensemble.summarise`) of one controller at one width."""
+         matched_model: bool = False, n: int = 16, seed: int = 0, design=None) -> dict:
+    """Ensemble summary (:func:`obm_control.ensemble.summarise`) of one controller at one width;
+    ``design``: fly this H∞ design (a ``ControllerDesign``) instead of the committed one."""
     from .laws import make_law
+    from .laws.hinf import HinfLaw
     from .runner import ensemble_rmse_fast, simulate
     sc = _scenario(controller, width, profile, effects)
     nom = load_rig_params()
     if matched_model:
         nom = with_payload(nom, width)
-    law = make_law(controller, sc, nom)
+    law = make_law(controller, sc, nom) if design is None else HinfLaw(design, nom, Ts=sc.Ts)
     members = member_scenarios(sc, EnsembleSpec(n=n, seed=seed))
     v = ensemble_rmse_fast(scenario=sc, members=members, nominal=nom, law=law)
     if v is None:                       # a law the compiled engine does not cover
@@ -236,6 +238,31 @@ DEFAULT_VARIANTS = {
 }
 
 
+def relaxed_gamma(*, gammas=(0.86, 1.2, 2.0), controller: str = "K22", n: int = 16, seed: int = 0) -> list:
+    """Is a higher γ flatter? ``controller`` re-synthesised (:func:`~.design.synthesis.design_siso`) with
+    its central controller at γ_bound = each of ``gammas`` (the committed K22 sits at 1.1 γ_opt =
+    0.5343; the book's K22 has γ = 0.859, Table 4.2) and flown over the widths in both profiles.
+    Returns one row per γ: ``gamma_bound``, ``gamma`` (achieved), ``fastest_pole`` [rad/s] and per
+    profile the ensemble medians and their max/min."""
+    from .design.designfile import design_from_dict, design_to_dict
+    from .design.synthesis import design_siso
+    g_opt = design_siso(controller).gamma_opt
+    rows = []
+    for g in gammas:
+        if not g > g_opt:
+            raise ValueError(f"γ = {g} is not above {controller}'s γ_opt = {g_opt:.4f}")
+        d = design_siso(controller, margin=g / g_opt - 1.0)
+        cd = design_from_dict(design_to_dict(d), where=f"{controller} at γ {g}")
+        row = {"gamma_bound": d.gamma_bound, "gamma": d.gamma, "gamma_opt": g_opt,
+               "fastest_pole": float(np.min(np.linalg.eigvals(d.K.A).real))}
+        for prof in ("ideal", "lab"):
+            med = [cell(controller=controller, width=w, profile=prof, n=n, seed=seed, design=cd)["rmse_median"]
+                   for w in WIDTHS]
+            row[prof] = {"medians": dict(zip((f"{w:g}" for w in WIDTHS), med)), "max_over_min": max(med) / min(med)}
+        rows.append(row)
+    return rows
+
+
 def run(*, n: int = 16, seed: int = 0, variants: dict | None = None, controllers=CONTROLLERS) -> dict:
     """:func:`fig531` over ``variants`` (default: both profiles, every lab effect off in turn, and
     the matched model in both profiles) and :func:`noise_prediction`."""
@@ -252,8 +279,19 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=16, help="ensemble members per cell (default 16)")
     ap.add_argument("--seed", type=int, default=0, help="ensemble seed (default 0)")
     ap.add_argument("--out", help="directory for lab_width.{md,json} (default: print the table)")
+    ap.add_argument("--relaxed-gamma", metavar="G[,G...]",
+                    help="instead: K22 re-synthesised at these γ bounds, flown over the widths (relaxed_gamma)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.relaxed_gamma:
+        rows = relaxed_gamma(gammas=[float(g) for g in args.relaxed_gamma.split(",")], n=args.n, seed=args.seed)
+        print("| γ bound | γ achieved | fastest pole [rad/s] | ideal: ē at " + " / ".join(f"{w:g}" for w in WIDTHS)
+              + " mm | max/min | lab: ē | max/min |\n|---|---|---|---|---|---|---|")
+        for r in rows:
+            cells = [" / ".join(f"{v:.3f}" for v in r[p]["medians"].values()) + f" | {r[p]['max_over_min']:.2f}"
+                     for p in ("ideal", "lab")]
+            print(f"| {r['gamma_bound']:.4g} | {r['gamma']:.3f} | {r['fastest_pole']:.0f} | {cells[0]} | {cells[1]} |")
+        return 0
     r = run(n=args.n, seed=args.seed)
     r["wall_s"] = time.perf_counter() - t0
     md = to_markdown(r["fig531"], r["noise_prediction"])
