@@ -108,6 +108,42 @@ def test_sliding_condition_on_the_exact_nominal_plant(nominal, setname, phi):
             assert sdot == pytest.approx(-ps.joints[j].k * sw - ddr[j], rel=1e-7, abs=1e-7)
 
 
+def test_a_switch_enters_the_surface_with_the_equivalent_control(nominal, nominal_set):
+    """A switch into SMC-RSSI (``reset(obs, tau0)``: another law held the plant) puts s at 0 and its first
+    torque is the equivalent control: on the exact nominal plant (sympy) ṡ = −r̈, no k·sgn(s) term
+    (s is zero up to rounding; sgn(0) ∈ [−1, 1] contains 0). A run's start (``tau0`` None) keeps the
+    printed law: ṡ + r̈ = −k sgn(s) with the rounding-level s. The sample after the entry has the full
+    switching term again."""
+    ps = nominal_set
+    syms, M, rest = _spec_model_sympy()
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        q, dq = rng.uniform(-1.5, 1.5, 2), rng.uniform(-3, 3, 2)
+        r, dr = rng.uniform(-1.5, 1.5, 2), rng.uniform(-2, 2, 2)
+        qb, Ts = float(rng.uniform(-0.3, 0.3)), 1e-3
+        obs = _obs(q, dq, qb, r, dr, Ts)
+
+        def sdots(law, o):
+            tau = law.step(o)
+            sub = dict(zip(syms, (*o.q, *o.dq, o.qb)))
+            ddq = np.array((M.subs(sub).inv() * (sp.Matrix(tau) - rest.subs(sub))).evalf(), dtype=float).ravel()
+            e, I = o.q - o.r, law.integral
+            return [_sdot_sympy(ps.joints[j], e[j], (o.dq - o.dr)[j], I[j], ddq[j]) for j in range(2)]
+        entry = SmcLaw(ps, nominal, Ts=Ts)
+        entry.reset(obs, np.zeros(2))
+        for j, (sdot, s) in enumerate(sdots(entry, obs)):
+            assert abs(s) < 1e-9
+            assert sdot == pytest.approx(0.0, abs=1e-6), (j, sdot)          # ṡ = −r̈ with r̈ = 0
+        start = SmcLaw(ps, nominal, Ts=Ts)
+        start.reset(obs, None)
+        for j, (sdot, s) in enumerate(sdots(start, obs)):
+            assert abs(s) < 1e-9
+            assert abs(sdot) == pytest.approx(ps.joints[j].k, rel=1e-6) or abs(sdot) < 1e-6
+        nxt = _obs(q + dq * Ts, dq, qb, r + dr * Ts, dr, Ts)             # the following sample
+        for j, (sdot, s) in enumerate(sdots(entry, nxt)):
+            assert sdot == pytest.approx(-ps.joints[j].k * np.sign(s), rel=1e-5, abs=1e-5), (j, sdot, s)
+
+
 def test_smci_equals_rssi_with_constant_gains(nominal, nominal_set):
     """SMC-I (constant-gain kernel) == SMC-RSSI (cosh kernel) with a_min = a_max, b_min = b_max, closed loop."""
     from obm_control.runner import simulate

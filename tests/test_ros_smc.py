@@ -77,9 +77,10 @@ def test_lockstep_100hz_implicit_smc_equals_headless(tmp_path, domain_id):
 
 def test_runtime_swaps_pid_smc_hinf_at_1khz(tmp_path, domain_id):
     """At the book's 1 ms, while running: PID -> SMC-RSSI -> K22 (discretised at 1 ms by
-    ``obm design --Ts 0.001``, selected by path); each switch's torque step below 10 % of the limits,
-    bad requests refused. (Back into the explicit SMC-RSSI from K22 the first output carries the
-    law's k sgn(s) of a rounding-level s: measured 0.061-0.062 N m, docs/smc.md.)"""
+    ``obm design --Ts 0.001``, selected by path) -> SMC-RSSI; each switch's torque step below 10 % of
+    the limits, bad requests refused. (Back into the explicit SMC-RSSI from K22 the law enters the
+    surface with its equivalent control; before it did, its first output carried k sgn(s) of a
+    rounding-level s: 0.061-0.062 N m, 23-24 % of the limits, docs/smc.md.)"""
     from obm_control.apps import design
     from obm_control.apps.controller_set import set_parameters
     from obm_control.graph import run_graph
@@ -115,17 +116,18 @@ def test_runtime_swaps_pid_smc_hinf_at_1khz(tmp_path, domain_id):
         results["bad_hinf"] = set_parameters({"controller.type": "hinf", "controller.design": "K22"}, context=ctx)
         switch(graph, {"controller.type": "smc", "controller.design": "SMC-RSSI"}, 6000, "smc")
         switch(graph, {"controller.type": "hinf", "controller.design": k22}, 6700, "hinf")
+        switch(graph, {"controller.type": "smc", "controller.design": "SMC-RSSI"}, 7300, "smc_again")
 
     m = run_graph(scenario=str(path), bag=str(tmp_path / "swap.mcap"), domain_id=domain_id, during_run=swap,
                   node_params={"plant_node": {"command_timeout": HANG}})
     assert "error" not in results, results
-    print("switches at samples", [results[f"k_{w}"] for w in ("smc", "hinf")], "of 8000;", steps)
-    assert all(results[w][0][0] for w in ("smc", "hinf"))
+    print("switches at samples", [results[f"k_{w}"] for w in ("smc", "hinf", "smc_again")], "of 8000;", steps)
+    assert all(results[w][0][0] for w in ("smc", "hinf", "smc_again"))
     assert not results["bad_phi"][0][0] and not results["bad_set"][0][0]
     assert "allowed: nominal, robust, example" in results["bad_set"][0][1]
     # the 10 ms K22 file at a 1 ms loop: refused by the node's validation, the law kept
     assert not results["bad_hinf"][0][0] and "designed for Ts = 0.01 s" in results["bad_hinf"][0][1]
-    assert m["controller_switches"] == 2 and m["controller"] == "K22"
+    assert m["controller_switches"] == 3 and m["controller"] == "SMC-RSSI"
     limits = np.array([0.2625, 0.0269])
     for what, step in steps:                               # bumpless: < 10 % of the limits each way
         assert np.all(np.array(step) < 0.1 * limits), steps

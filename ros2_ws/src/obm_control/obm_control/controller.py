@@ -3,6 +3,14 @@
 :class:`ControllerStep` is the one definition of a control sample, used by the headless runner and by
 ``controller_node``. It holds the backward-difference velocity estimators (§5) and the active law,
 and supports a bumpless law switch at a sample boundary.
+
+**Bumpless switch.** The new law is reset from the operating point with the torque τ0 applied last
+(``law.reset(obs, τ0)``: PID and H∞ reproduce τ0 through their states; a sliding-mode law cannot, its
+state only places the surface). Whatever the law's first torque τ_new,0, the step then adds the
+offset δ_n = λⁿ (τ0 − τ_new,0), λ = exp(−Ts / TRANSFER_S), to its n-th output after the switch, so
+the first torque is τ0 and the difference glides out with time constant TRANSFER_S (an initial-value
+offset that decays, the classical bumpless transfer for a law whose state cannot absorb it). For PID
+and H∞ δ is at rounding level.
 """
 from __future__ import annotations
 
@@ -18,6 +26,10 @@ from obm_plant.sensors import BackwardDifference
 
 from .laws import Observation, make_law
 from .references import Reference
+
+#: time constant of a switch's decaying torque offset [s] (module docstring); 5 samples at 100 Hz,
+#: 50 at 1 kHz
+TRANSFER_S = 0.05
 
 
 @dataclass
@@ -59,6 +71,8 @@ class ControllerStep:
         self.tau_prev = np.zeros(2)
         self._reset_pending = True
         self._tau0 = None
+        self._offset = None                     # a switch's decaying torque offset δ_n (or None)
+        self._decay = math.exp(-self.Ts / TRANSFER_S)
 
     def switch(self, law, bumpless: bool = True) -> None:
         """Replace the law; it is reset from the operating point at the next sample."""
@@ -84,10 +98,19 @@ class ControllerStep:
 
     def __call__(self, t: float, enc, base=None) -> ControlOutput:
         obs, goal = self.observe(t, enc, base)
+        entry = None
         if self._reset_pending:
             self.law.reset(obs, self._tau0)
-            self._reset_pending, self._tau0 = False, None
+            entry, self._reset_pending, self._tau0 = self._tau0, False, None
         tau_raw = np.asarray(self.law.step(obs), dtype=float)
+        if entry is not None:                    # δ_0 = τ0 − τ_new,0: the first torque is τ0 itself
+            self._offset, tau_raw = entry - tau_raw, np.array(entry, dtype=float)
+        elif self._offset is not None:
+            tau_raw = tau_raw + self._offset
+        if self._offset is not None:
+            self._offset = self._offset * self._decay
+            if not np.any(np.abs(self._offset) > 1e-12 * self.tau_max):    # glided out
+                self._offset = None
         u = tau_raw.tolist()
         if tau_raw.shape != (2,) or not math.isfinite(u[0] + u[1]):
             raise FloatingPointError(f"law {self.law.name} returned a non-finite torque {tau_raw} at t = {t:.3f} s")

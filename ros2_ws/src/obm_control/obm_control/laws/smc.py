@@ -378,6 +378,7 @@ class SmcLaw:
             self._g = np.array([g.row() for g in self.parameters.joints])
             self._kernel = k_smc_rssi_step
         self._st = np.zeros(6)           # ∫e1, ∫e2, e_prev1, e_prev2, s1, s2
+        self._entry = False              # the next sample is a switch's entry on the surface
 
     @property
     def s(self) -> np.ndarray:
@@ -391,9 +392,14 @@ class SmcLaw:
     def reset(self, obs: Observation, tau0=None) -> None:
         """Restart on the surface: ∫e such that s = 0 at this sample (bumpless start or switch).
 
-        The law's first output is then the equivalent control M_n v (plus k·sgn of a rounding-level s),
-        which continues any law that held the plant at the operating point; ``tau0`` is not needed.
-        ė at this sample is taken as q̇ − ṙ (the previous error is set to match it).
+        The law's first output is then the equivalent control M_n v, which continues any law that held
+        the plant at the operating point. On a switch from another law (``tau0`` given: its torque is
+        not needed otherwise) the switching term of that first sample is taken as 0: s is zero there
+        by construction but computed to a rounding level whose sign is arbitrary, and the set-valued
+        sgn(0) ∈ [−1, 1] [6.17] contains the equivalent control's 0; the printed law's full k·sgn(s)
+        would otherwise step the torque by k M_n on the first sample (docs/smc.md, reset / swap).
+        A run's start (``tau0`` None) keeps the printed law's sgn. ė at this sample is taken as
+        q̇ − ṙ (the previous error is set to match it).
         """
         e = -np.asarray(obs.e, dtype=float)
         de = np.asarray(obs.dq, dtype=float) - np.asarray(obs.dr, dtype=float)
@@ -401,10 +407,14 @@ class SmcLaw:
             self._st[2 + j] = e[j] - de[j] * obs.Ts
             self._st[j] = -(de[j] + float(g.a(e[j])) * e[j]) / float(g.b(e[j])) - e[j] * obs.Ts
             self._st[4 + j] = 0.0
+        self._entry = tau0 is not None
 
     def step(self, obs: Observation) -> np.ndarray:
         (q1, q2), (dq1, dq2), (e1, e2) = obs.q.tolist(), obs.dq.tolist(), obs.e.tolist()   # floats unbox fastest
-        t1, t2 = self._kernel(self._p, self._g, self._st, q1, q2, dq1, dq2, obs.qb, -e1, -e2, obs.Ts, self.phi)
+        phi = self.phi
+        if self._entry:                   # sat(s/∞) = 0: the switching term is off for this one sample
+            phi, self._entry = math.inf, False
+        t1, t2 = self._kernel(self._p, self._g, self._st, q1, q2, dq1, dq2, obs.qb, -e1, -e2, obs.Ts, phi)
         return np.array((t1, t2))
 
     def compiled_state(self) -> CompiledLaw | None:
