@@ -83,6 +83,9 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   sigma_friction0: 2.0e-3      # gravity_aided coulomb: N m, prior sigma of the friction levels, > 0
 #~   sigma_friction_rate: 1.0e-5  # gravity_aided coulomb: N m/sqrt(s), their random walk, > 0
 #~   friction_v: 0.01     # gravity_aided coulomb: rad/s, smoothing velocity of the sign, > 0
+#~   guard_nis: 10.0      # gravity_aided only: consistency guard, trip at this × the consistent mean NIS (0 = off)
+#~   guard_window_s: 0.2  # gravity_aided only: s, time constant of the guard's NIS mean, > 0
+#~   guard_recover_s: 1.0 # gravity_aided only: s, low NIS needed to return to the arm (doubles per trip), > 0
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
 #~ perturbation:          # one run's physical perturbations (ensembles draw them: --ensemble N, obm_control.ensemble)

@@ -10,8 +10,6 @@ from ..config import check_keys, finite_positive
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
 BASE_MODELS = ("band", "jerk", "roll")
 FRICTION_MODELS = ("none", "coulomb")
-#: the gyro-only methods the consistency guard can fall back to
-GUARD_FALLBACKS = ("resonant", "proposed")
 #: bounds of the tracked band centre ω̂_c [rad/s] (``omega_track_s`` > 0)
 OMEGA_TRACK_MIN, OMEGA_TRACK_MAX = 1.0, 8.0
 #: the largest change of ω̂_c per update (a factor; updates once per second)
@@ -63,14 +61,13 @@ class GravityAidedConfig:
     guard_nis         10.0      consistency guard: when the mean NIS over ``guard_window_s``
                                 exceeds this many times a consistent filter's (3 /
                                 noise_inflation², 0.75 by default), the output is the gyro-only
-                                ``guard_fallback`` estimate until the mean has stayed below 1.5×
+                                method's estimate (``resonant`` with its defaults, run beside
+                                the EKF) until the mean has stayed below 1.5×
                                 the consistent one for ``guard_recover_s`` (doubled after every
                                 further trip; guard.py); 0 = off
     guard_window_s    0.2       time constant of the guard's exponential NIS mean [s]
     guard_recover_s   1.0       how long the NIS mean must stay low to return to the arm after
                                 the first trip [s]
-    guard_fallback    resonant  the gyro-only method run beside the EKF (``resonant``,
-                                ``proposed``; its defaults), used while the guard holds
     ================= ========= ===============================================================
     """
 
@@ -103,7 +100,6 @@ class GravityAidedConfig:
     guard_nis: float = 10.0
     guard_window_s: float = 0.2
     guard_recover_s: float = 1.0
-    guard_fallback: str = "resonant"
 
     def __post_init__(self):
         if self.method != "gravity_aided":
@@ -130,9 +126,6 @@ class GravityAidedConfig:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.guard_nis must be a finite number >= 0 (got {v!r})")
         object.__setattr__(self, "guard_nis", float(v))
-        if self.guard_fallback not in GUARD_FALLBACKS:
-            raise ValueError(f"estimator.guard_fallback must be one of {', '.join(GUARD_FALLBACKS)} "
-                             f"(got {self.guard_fallback!r})")
         if self.gyro_sigma < 0.0:
             raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
         if self.base_model not in BASE_MODELS:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, OMEGA_TRACK_STEP, GravityAidedConfig
+from ..resonant import ResonantConfig, ResonantEstimator
 from .guard import RELEASE_RATIO, ConsistencyGuard
 from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
 
@@ -216,8 +217,7 @@ class GravityAidedEstimator:
             nis0 = 3.0 / c.noise_inflation ** 2            # a consistent filter's mean NIS
             self.guard = ConsistencyGuard(c.guard_nis * nis0, RELEASE_RATIO * nis0, c.guard_window_s,
                                           c.guard_recover_s, self.dt, members=len(self.members))
-            from ..estimator import make_estimator      # (that module imports this one lazily)
-            self.fallback = make_estimator({"method": c.guard_fallback}, self.dt)
+            self.fallback = ResonantEstimator(ResonantConfig(), self.dt)     # the gyro-only method
         self.reset()
 
     @property
