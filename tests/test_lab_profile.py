@@ -105,6 +105,24 @@ def test_campaign_survivors_criteria():
     assert r["order"]["ideal"] == ["A", "B", "C"] and r["order"]["lab"] == ["A", "B", "C"]
 
 
+def test_campaign_survivors_keep_two_encoder_resolutions_apart():
+    """A table with two encoder resolutions (lab_smc_1khz): the same law's cells at 0.18° and 0.0018°
+    are two controllers (labelled with the resolution), not one cell overwritten by the other; each
+    cell keeps its law, resolution and Ts for the limit-cycle pass."""
+    from obm_control.lab_validation import campaign_survivors
+
+    def row(prof, res, med):
+        return {"rig_profile": prof, "problem": "attitude_global", "oscillation": "double", "controller_axis": "S",
+                "payload_width_mm": 5.0, "rmse_median": med, "saturated_fraction_any": 0.0,
+                "encoder_resolution_deg": res, "Ts": 0.001}
+    s = campaign_survivors([row("ideal", 0.18, 0.1), row("lab", 0.18, 0.5), row("ideal", 0.0018, 0.01),
+                            row("lab", 0.0018, 0.015)])
+    assert set(s["controllers"]) == {"S 0.18°", "S 0.0018°"}
+    assert not s["controllers"]["S 0.18°"]["survives"] and s["controllers"]["S 0.0018°"]["survives"]
+    assert sorted((c["law"], c["encoder_resolution_deg"], c["Ts"]) for c in s["cells"]) == \
+        [("S", 0.0018, 0.001), ("S", 0.18, 0.001)]
+
+
 def test_simulate_rig_profile_flag(capsys):
     import json
     from obm_control.apps import simulate as app

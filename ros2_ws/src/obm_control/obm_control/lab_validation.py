@@ -173,7 +173,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="docs/results", help="directory of lab_validation.{md,json,png}")
     ap.add_argument("--n", type=int, default=8, help="ensemble members of the tables (default 8)")
     ap.add_argument("--campaign", metavar="PARQUET",
-                    help="instead: the survivors of a lab_robust campaign table into lab_robust.{md,csv}")
+                    help="instead: the survivors of a lab_robust campaign table into NAME.{md,csv}")
+    ap.add_argument("--name", default="lab_robust", choices=sorted(CAMPAIGN_INTROS),
+                    help="the campaign: file stem and title of --campaign's tables (default lab_robust)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -187,11 +189,11 @@ def main(argv=None) -> int:
         wall = time.perf_counter() - t0
         s = campaign_survivors(table, osc)
         n = len(s["cells"])
-        md = survivors_markdown(s) + (f"\nLimit-cycle pass: {n} cells × 2 profiles × 3 members ({6 * n} runs) in "
+        md = survivors_markdown(s, name=args.name) + (f"\nLimit-cycle pass: {n} cells × 2 profiles × 3 members ({6 * n} runs) in "
                                       f"{wall:.0f} s, one process (`python -m obm_control.lab_validation --campaign "
                                       "PARQUET`).\n")
-        (out / "lab_robust.md").write_text(md)
-        with open(out / "lab_robust.csv", "w", newline="") as f:
+        (out / f"{args.name}.md").write_text(md)
+        with open(out / f"{args.name}.csv", "w", newline="") as f:
             wr = csv.DictWriter(f, fieldnames=list(s["cells"][0]))
             wr.writeheader()
             for c in s["cells"]:
@@ -235,8 +237,12 @@ def limit_cycle_ratios(cells, n: int = 3, seed: int = 0) -> dict:
     nominal = load_rig_params()
     out = {}
     for c in cells:
-        base = load_scenario(f"{c['problem']}_{c['oscillation']}", controller=c["controller"],
+        base = load_scenario(f"{c['problem']}_{c['oscillation']}", controller=c.get("law", c["controller"]),
                              payload_width_mm=c["width_mm"])
+        if c.get("Ts"):                              # a campaign's own sampling period (1 kHz laws)
+            base = base.replace(Ts=float(c["Ts"]))
+        if c.get("encoder_resolution_deg"):
+            base = base.replace(encoder_resolution_deg=float(c["encoder_resolution_deg"]))
         params = with_payload(nominal, c["width_mm"])
         med = {}
         for prof in ("ideal", "lab"):
@@ -261,7 +267,11 @@ def campaign_survivors(table, osc_ratios: dict | None = None) -> dict:
     profiles. With ``osc_ratios`` (:func:`limit_cycle_ratios`) a cell whose ratio reaches
     :data:`OSC_RATIO_MAX` (a limit cycle of link 2) does not survive either."""
     rows = table.to_pylist() if hasattr(table, "to_pylist") else list(table)
-    key = lambda r: (r["problem"], r["oscillation"], r["controller_axis"], float(r["payload_width_mm"]))
+    resolutions = sorted({r.get("encoder_resolution_deg") for r in rows} - {None})
+    # with several encoder resolutions in one table a controller's label carries its resolution
+    label = (lambda r: f"{r['controller_axis']} {r['encoder_resolution_deg']:g}°") if len(resolutions) > 1 \
+        else (lambda r: r["controller_axis"])
+    key = lambda r: (r["problem"], r["oscillation"], label(r), float(r["payload_width_mm"]))
     ideal = {key(r): r for r in rows if r["rig_profile"] == "ideal"}
     lab = {key(r): r for r in rows if r["rig_profile"] == "lab"}
     cells = []
@@ -273,7 +283,9 @@ def campaign_survivors(table, osc_ratios: dict | None = None) -> dict:
         ratio = ml / mi if mi and ml else math.inf
         sat = float(rl.get("saturated_fraction_any") or 0.0)
         osc = None if osc_ratios is None else osc_ratios.get(k)
-        cells.append({"problem": k[0], "oscillation": k[1], "controller": k[2], "width_mm": k[3], "ideal": mi,
+        cells.append({"problem": k[0], "oscillation": k[1], "controller": k[2], "width_mm": k[3],
+                      "law": rl["controller_axis"], "Ts": rl.get("Ts"),
+                      "encoder_resolution_deg": rl.get("encoder_resolution_deg"), "ideal": mi,
                       "lab": ml, "ratio": ratio, "saturated": sat, "osc_ratio": osc,
                       "survives": ratio <= RATIO_MAX and sat <= SATURATION_MAX
                       and (osc is None or osc < OSC_RATIO_MAX)})
@@ -308,11 +320,23 @@ def campaign_survivors(table, osc_ratios: dict | None = None) -> dict:
                          "osc_ratio_max": OSC_RATIO_MAX if osc_ratios is not None else None}}
 
 
-def survivors_markdown(s: dict, wall: dict | None = None) -> str:
-    lines = ["# The robust campaign in the lab rig profile", "",
-             "`obm campaign lab_robust --ensemble 8 --workers 2` (config/campaigns/lab_robust.yaml): every 100 Hz "
-             "controller × payload width 0–10 mm × base motion × problem, both rig profiles, ensemble medians of 8 "
-             "members per cell. A cell survives the hardware effects when its lab median is at most "
+#: what a campaign's survivor table covers (``--name``): its title and first sentence
+CAMPAIGN_INTROS = {
+    "lab_robust": ("The robust campaign in the lab rig profile",
+                   "`obm campaign lab_robust --ensemble 8 --workers 2` (config/campaigns/lab_robust.yaml): every "
+                   "100 Hz controller × payload width 0–10 mm × base motion × problem, both rig profiles"),
+    "lab_smc_1khz": ("The explicit SMC-RSSI at 1 kHz in the lab rig profile",
+                     "`obm campaign lab_smc_1khz --ensemble 8 --workers 2` (config/campaigns/lab_smc_1khz.yaml): "
+                     "SMC-RSSI and SMC-RSSI-robust at Ts = 1 ms (the lab loop delay 0.2 Ts = 0.2 ms) × payload "
+                     "width 0–10 mm × base "
+                     "motion × problem × encoder (the rig's 0.18°, chapter 6's 0.0018°), both rig profiles"),
+}
+
+
+def survivors_markdown(s: dict, wall: dict | None = None, name: str = "lab_robust") -> str:
+    title, intro = CAMPAIGN_INTROS[name]
+    lines = [f"# {title}", "",
+             f"{intro}, ensemble medians of 8 members per cell. A cell survives the hardware effects when its lab median is at most "
              f"{s['criteria']['ratio_max']:g}× the ideal one and the lab run saturates in at most "
              f"{100 * s['criteria']['saturation_max']:g} % of its samples"
              + (f", and link 2 shows no limit cycle: its error rms above 3 Hz (attitude: link 2's angle in the "
