@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, OMEGA_TRACK_STEP, GravityAidedConfig
 from ..resonant import ResonantConfig, ResonantEstimator
+from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, OMEGA_TRACK_STEP, GravityAidedConfig
 from .guard import RELEASE_RATIO, ConsistencyGuard
 from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
 
@@ -56,8 +56,9 @@ class GravityAidedOutput:
         The band model's current centre ω̂_c [rad/s] (tracked when ``omega_track_s`` > 0; NaN for the
         other base models).
     fallback : bool
-        The consistency guard holds: ``qb``, ``dqb`` come from the gyro-only fallback and ``ddqb`` is
-        NaN (the gyro-only methods do not estimate it); ``sigma_qb``, ``nis`` stay the EKF's.
+        ``qb``, ``dqb`` come from the gyro-only fallback (the consistency guard holds, the first
+        second, or σ_qb > 1°) and ``ddqb`` is NaN (the gyro-only methods do not estimate it);
+        ``sigma_qb``, ``nis`` stay the EKF's.
     n_guard_trips : int
         Times the guard has tripped so far.
     nis_mean : float
@@ -384,8 +385,8 @@ class GravityAidedEstimator:
         member, then the same likelihood combination): ``ys`` (K,) gyro, ``enc`` (K, 2) encoder readings
         q1, q2, ``tau`` (K, 2) the torque commanded at each sample. Returns arrays ``t``, ``qb``,
         ``dqb``, ``ddqb``, ``m2``, ``sigma_qb``, ``nis`` (of the highest-weight member), ``weights``,
-        ``omega_c`` (the band centre in force at each sample), ``fallback`` (the samples on which the
-        consistency guard held: ``qb``, ``dqb`` the fallback's there, ``ddqb`` NaN)."""
+        ``omega_c`` (the band centre in force at each sample), ``fallback`` (the samples whose ``qb``,
+        ``dqb`` are the gyro-only fallback's, as :attr:`GravityAidedOutput.fallback`; ``ddqb`` NaN there)."""
         ys = np.ascontiguousarray(ys, dtype=float)
         z = np.ascontiguousarray(np.asarray(enc, dtype=float)[:, :2])
         tau = np.ascontiguousarray(tau, dtype=float)
@@ -429,12 +430,13 @@ class GravityAidedEstimator:
         best = np.argmax(W, axis=0)
         nis = R[best, np.arange(K), 5]
         dqb, ddqb = np.sum(W * R[:, :, 1], axis=0), np.sum(W * R[:, :, 2], axis=0)
-        held = np.zeros(K, dtype=bool)
+        gated = np.zeros(K, dtype=bool)
         sigma_qb = np.sqrt(var)
-        if self.guard is not None:
-            held = self.guard.run(R[:, :, 5]) | (sigma_qb > GYRO_ONLY_SIGMA) | (np.arange(K) < self.startup_n)
+        if self.guard is not None:          # the same rules as push: guard, σ_qb > 1°, the first second
+            gated = self.guard.run(R[:, :, 5]) | (sigma_qb > GYRO_ONLY_SIGMA) | (np.arange(K) < self.startup_n)
             fb = self.fallback.run(ys)
-            qb, dqb, ddqb = np.where(held, fb["qb"], qb), np.where(held, fb["dqb"], dqb), np.where(held, np.nan, ddqb)
+            qb, dqb = np.where(gated, fb["qb"], qb), np.where(gated, fb["dqb"], dqb)
+            ddqb = np.where(gated, np.nan, ddqb)
         return {"t": np.arange(K) * self.dt, "qb": qb, "dqb": dqb,
                 "ddqb": ddqb, "m2": self.model_params.m2 + np.sum(W * R[:, :, 3], axis=0),
-                "sigma_qb": sigma_qb, "nis": nis, "weights": W.T, "omega_c": omega, "fallback": held}
+                "sigma_qb": sigma_qb, "nis": nis, "weights": W.T, "omega_c": omega, "fallback": gated}

@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-#: the release level as a multiple of the consistent NIS mean: while the guard holds on the lab rig
-#: (a compliant link 2 the model does not have) the EKF's mean is 1.6-2x the consistent one, on the
-#: ideal rig 0.8-1.07x (docs/estimation.md)
+#: the release level as a multiple of the consistent NIS mean: above the windowed minimum's typical
+#: level when the model fits (its median is 0.97-1.09x the consistent mean on the ideal rig's ship
+#: cells, docs/estimation.md), so a model that fits again is released
 RELEASE_RATIO = 1.5
 
 
@@ -54,8 +54,7 @@ class ConsistencyGuard:
         self.trip, self.release = float(trip), float(release)
         self.a = min(1.0, float(dt) / float(window_s))
         self.n_recover = max(1, int(math.ceil(float(recover_s) / float(dt) - 1e-9)))
-        #: the longest hold asked for: 2^MAX_DOUBLINGS T_r
-        self.max_doublings = 10
+        self.max_doublings = 10          # the longest release wait: 2^10 T_r
         self.means = np.zeros(int(members))
         self.reset()
 
