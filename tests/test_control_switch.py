@@ -49,6 +49,10 @@ def test_switch_offset_glides_out_with_the_transfer_time_constant(nominal):
     np.testing.assert_array_equal(new.resets[0], [0.1, -0.01])
     step.switch(new, bumpless=False)
     np.testing.assert_array_equal(step(7.0, enc).tau, new.tau)
+    step.switch(_Constant([0.2, 0.0]))                                  # a glide under way ...
+    step(7.01, enc)
+    step.switch(new, bumpless=False)                                    # ... dropped by a fresh reset
+    np.testing.assert_array_equal(step(7.02, enc).tau, new.tau)
 
 
 @pytest.mark.slow

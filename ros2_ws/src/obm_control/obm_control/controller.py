@@ -75,10 +75,14 @@ class ControllerStep:
         self._decay = math.exp(-self.Ts / TRANSFER_S)
 
     def switch(self, law, bumpless: bool = True) -> None:
-        """Replace the law; it is reset from the operating point at the next sample."""
+        """Replace the law; it is reset from the operating point at the next sample (``bumpless``: from
+        the torque applied last, bridged by the decaying offset; else fresh, and an offset still
+        gliding out from an earlier switch is dropped)."""
         self.law = law
         self._reset_pending = True
         self._tau0 = self.tau_prev.copy() if bumpless else None
+        if not bumpless:
+            self._offset = None
 
     def observe(self, t: float, enc, base=None):
         """(Observation, filtered goal) from encoder readings ``enc`` = [qb, q1, q2] (and optional ``base`` = (qb, q̇b)).
