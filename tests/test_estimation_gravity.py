@@ -158,7 +158,8 @@ def test_saturated_torque_is_clipped_like_the_plant():
 def test_node_pairs_gyro_and_joints_by_stamp(node_ctx):
     """estimator_node with method gravity_aided: a gyro sample is pushed with the joint sample of the
     same stamp (whichever arrives first) and the latest torque commanded before it; the estimates equal
-    the library's on the same samples, and /diagnostics carries m2, sigma_qb, nis, saturated."""
+    the library's on the same samples, and /diagnostics carries m2, sigma_qb, nis, saturated and the
+    consistency guard's nis_mean, guard_trips, fallback."""
     from obm_estimation.estimator_node import EstimatorNode
     from obm_estimation.gravity_aided import GravityAidedEstimator
     from obm_msgs_py import convert
@@ -185,7 +186,8 @@ def test_node_pairs_gyro_and_joints_by_stamp(node_ctx):
         ref = make_estimator({"method": "gravity_aided"}, TS, rig=_node_rig()).run(y, enc, tau)
         np.testing.assert_allclose([e.qb for e in est], ref["qb"], rtol=0, atol=1e-9)
         vals = dict(diags[-1][1][0].values)
-        assert {"m2", "sigma_qb", "nis", "saturated"} <= set(vals) and vals["status"] == "ok"
+        assert {"m2", "sigma_qb", "nis", "saturated", "nis_mean"} <= set(vals) and vals["status"] == "ok"
+        assert vals["guard_trips"] == "0" and vals["fallback"] == "false"          # the arm's model fits
     finally:
         node.destroy_node()
 
