@@ -59,7 +59,8 @@ class GravityAidedConfig:
     sigma_friction_rate 1e-5    friction random walk [N m/√s]
     friction_v        0.01      smoothing velocity of the sign [rad/s]
     guard_nis         10.0      consistency guard: when the mean NIS over ``guard_window_s``
-                                exceeds this many times a consistent filter's (3 /
+                                (the smallest over the bank's members) exceeds this many
+                                times a consistent filter's (3 /
                                 noise_inflation², 0.75 by default), the output is the gyro-only
                                 method's estimate (``resonant`` with its defaults, run beside
                                 the EKF) until the mean has stayed below 1.5×
