@@ -162,7 +162,7 @@ def test_node_pairs_gyro_and_joints_by_stamp(node_ctx):
     consistency guard's nis_mean, guard_trips, fallback."""
     from obm_estimation.estimator_node import EstimatorNode
     from obm_estimation.gravity_aided import GravityAidedEstimator
-    from obm_msgs_py import convert
+    from obm_msgs_py import convert, wire
     from obm_msgs_py.nodeutil import overrides
 
     p = load_rig_params()
@@ -172,7 +172,7 @@ def test_node_pairs_gyro_and_joints_by_stamp(node_ctx):
     try:
         assert isinstance(node.estimator, GravityAidedEstimator)
         est, diags = [], []
-        node.pub.publish = lambda m: est.append(convert.parse_base_estimate(m))
+        node.pub.publish = lambda m: est.append(wire.parse_base_estimate(m))   # the CDR bytes sent
         node.pub_diag.publish = lambda m: diags.append(convert.parse_diagnostics(m))
         for k in range(t.size):
             ns = int(round(t[k] * 1e9))

@@ -12,7 +12,7 @@ def test_node_runs_the_resonant_method_and_reports_it(node_ctx):
     from obm_estimation import make_estimator
     from obm_estimation.estimator_node import EstimatorNode
     from obm_estimation.resonant import ResonantEstimator
-    from obm_msgs_py import convert
+    from obm_msgs_py import convert, wire
     from obm_msgs_py.nodeutil import overrides
 
     node = EstimatorNode(context=node_ctx, parameter_overrides=overrides(
@@ -20,7 +20,7 @@ def test_node_runs_the_resonant_method_and_reports_it(node_ctx):
     try:
         assert isinstance(node.estimator, ResonantEstimator)
         est, diags = [], []
-        node.pub.publish = lambda m: est.append(convert.parse_base_estimate(m))
+        node.pub.publish = lambda m: est.append(wire.parse_base_estimate(m))   # the CDR bytes sent
         node.pub_diag.publish = lambda m: diags.append(convert.parse_diagnostics(m))
         dt = 0.01                                   # the scenario's Ts
         t = np.arange(800) * dt

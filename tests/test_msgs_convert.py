@@ -250,3 +250,22 @@ def test_canonicalizer_rejects_bad_bytes():
         canon.canonicalize(bad, JointState, strict=True)
     with pytest.raises(cv.CdrLayoutError):
         canon.canonicalize(b"\x00\x07\x00\x00" + good[4:], JointState, strict=True)
+
+
+def test_canonicalizer_cache_is_keyed_on_the_layout_and_zeroes_garbage():
+    """The cached plan (one struct read of the length fields, one of the padding) against hand-placed
+    bytes: frame_id "a" has two padding bytes at 18–19, where "abc" of the same message size has its
+    'c' and NUL; a plan reused across them would zero that data."""
+    canon = cv.CdrCanonicalizer()
+    a = cv.serialize(cv.make_command(5, [1, 2], frame_id="a"))
+    b = cv.serialize(cv.make_command(5, [1, 2], frame_id="abc"))
+    assert len(a) == len(b) and a[12:20] == b"\x02\x00\x00\x00a\x00\x00\x00" and b[16:20] == b"abc\x00"
+    dirty = bytearray(a)
+    dirty[18:20] = b"\xee\xee"                  # garbage in the string's padding
+    for _ in range(2):                          # the walk, then the cached plan
+        assert canon.canonicalize(bytes(dirty), JointState, strict=True) == a
+        assert canon.canonicalize(a, JointState, strict=True) == a
+    assert canon.canonicalize(b, JointState, strict=True) == b          # same size, other length field
+    slack = bytes(dirty) + b"\x01\x02\x03\x04"  # serializer slack after the last field: dropped
+    assert canon.canonicalize(slack, JointState, strict=True) == a
+    assert canon.canonicalize(slack, JointState, strict=True) == a

@@ -43,6 +43,7 @@ def test_encoders_equal_rclpy_serialisation(t, canon):
         assert w.reference_bytes(t, q, dr, ddr, goals) == \
             rclpy_bytes(c.make_reference(t, q, dr, ddr, goals=goals), canon)
     assert w.controller_state_bytes(t, a, b, q) == rclpy_bytes(c.make_controller_state(t, a, b, q), canon)
+    assert w.base_estimate_bytes(t, a, b) == rclpy_bytes(c.make_base_estimate(t, a, b), canon)
 
 
 def test_encoders_reject_what_convert_rejects():
@@ -77,6 +78,16 @@ def test_readers_equal_convert_parsers(t, canon):
             assert (stamp, frame, eff, ok) == (t, tag, tuple(effort), False)
             with pytest.raises(ValueError):
                 c.parse_command(bad)             # convert rejects exactly these too
+    for frame in ("base", "", "imu_link_x"):            # the frame's length moves the 8-aligned doubles
+        imu = c.make_gyro(t, -0.0123, sigma=0.003, frame_id=frame)
+        imu.angular_velocity.x, imu.angular_velocity.y = 7.0, 8.0      # neighbours of z, told apart
+        for raw in (serialize_message(imu), rclpy_bytes(imu, canon)):
+            got, ref = w.parse_gyro(raw), c.parse_gyro(imu)
+            assert (got.t_ns, got.rate) == (ref.t_ns, ref.rate) == (t, -0.0123)
+        with pytest.raises(ValueError):
+            w.parse_gyro(rclpy_bytes(imu, canon)[:-9])                # cut inside the last covariance
+    with pytest.raises(ValueError):
+        w.parse_gyro(rclpy_bytes(c.make_joint_states(t, 0.1, 0.2, 0.3), canon))   # too short for an Imu
     with pytest.raises(ValueError):
         w.parse_joint_states(rclpy_bytes(c.make_joint_states(t, 0.1, 0.2, 0.3), canon)[:-3])
     with pytest.raises(ValueError):
@@ -88,3 +99,5 @@ def test_a_message_object_is_read_too():
     got = w.parse_joint_states(c.make_joint_states(5, 1.0, 2.0, 3.0))
     assert (got.t_ns, got.qb, got.q1, got.q2) == (5, 1.0, 2.0, 3.0)
     assert w.parse_command(c.make_command(7, [0.5, 0.25], frame_id="t")) == (7, "t", (0.5, 0.25), True)
+    got = w.parse_gyro(c.make_gyro(9, 0.75))
+    assert (got.t_ns, got.rate) == (9, 0.75)

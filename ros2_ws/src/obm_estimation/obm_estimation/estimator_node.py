@@ -23,7 +23,7 @@ import sys
 
 from rclpy.node import Node
 
-from obm_msgs_py import convert, topics
+from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.nodeutil import Param, add_inputs_matched_service, declare, log_final, read_only, run_node
 from obm_msgs_py.qos import publisher_qos, subscription_qos
 from obm_plant.scenario import load_scenario
@@ -58,8 +58,10 @@ class EstimatorNode(Node):
                                          publisher_qos(topics.BASE_ESTIMATE))
         self.pub_diag = self.create_publisher(topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS,
                                               publisher_qos(topics.DIAGNOSTICS))
+        # raw subscriptions read with obm_msgs_py.wire, the estimate published as its CDR bytes: no rclpy
+        # message objects per sample (as the controller; docs/rig.md "What was cut")
         inputs = [self.create_subscription(topics.TOPICS[topics.GYRO].msg_class, topics.GYRO, self._on_gyro,
-                                           subscription_qos(topics.GYRO))]
+                                           subscription_qos(topics.GYRO), raw=True)]
         est = self.estimator
         self.arm = getattr(est, "needs_arm", False)
         self._gyro_wait: dict[int, float] = {}      # gyro samples waiting for their joint sample
@@ -69,10 +71,10 @@ class EstimatorNode(Node):
         self._Ts_ns = round(sc.Ts * 1e9)
         if self.arm:
             inputs.append(self.create_subscription(topics.TOPICS[topics.JOINT_STATES].msg_class, topics.JOINT_STATES,
-                                                   self._on_joints, subscription_qos(topics.JOINT_STATES)))
+                                                   self._on_joints, subscription_qos(topics.JOINT_STATES), raw=True))
             inputs.append(self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class,
                                                    topics.JOINT_COMMAND, self._on_command,
-                                                   subscription_qos(topics.JOINT_COMMAND)))
+                                                   subscription_qos(topics.JOINT_COMMAND), raw=True))
         add_inputs_matched_service(self, inputs)        # the graph's start handshake asks it
         method = est_cfg.get("method", "proposed")
         detail = (f"FFT window {est.Nw} samples, model rebuilt every {est.M} samples, {est.n_filters} filters"
@@ -83,8 +85,8 @@ class EstimatorNode(Node):
 
     def _on_joints(self, msg) -> None:
         try:
-            j = convert.parse_joint_states(msg)
-        except (ValueError, AttributeError):
+            j = wire.parse_joint_states(msg)
+        except ValueError:
             self.bad_inputs += 1
             return
         if j.t_ns in self._gyro_wait:
@@ -95,13 +97,15 @@ class EstimatorNode(Node):
 
     def _on_command(self, msg) -> None:
         try:
-            c = convert.parse_command(msg)
-        except (ValueError, AttributeError):
+            t_ns, _, tau, well_formed = wire.parse_command(msg)
+        except ValueError:
+            well_formed = False
+        if not well_formed:
             self.bad_inputs += 1
             return
-        self._cmds[c.t_ns] = [float(v) for v in c.tau]
+        self._cmds[t_ns] = [float(v) for v in tau]
         self._trim(self._cmds)
-        for t in sorted(t for t in self._complete if t - self._Ts_ns <= c.t_ns):
+        for t in sorted(t for t in self._complete if t - self._Ts_ns <= t_ns):
             self._push(t, *self._complete.pop(t))
 
     @staticmethod
@@ -111,8 +115,8 @@ class EstimatorNode(Node):
 
     def _on_gyro(self, msg) -> None:
         try:
-            g = convert.parse_gyro(msg)
-        except (ValueError, AttributeError):
+            g = wire.parse_gyro(msg)
+        except ValueError:
             self.bad_inputs += 1
             return
         if not self.arm:
@@ -143,7 +147,7 @@ class EstimatorNode(Node):
         self._log_changes(self.last, out, g_t_ns)
         self.last = out
         self.samples += 1
-        self.pub.publish(convert.make_base_estimate(g_t_ns, out.qb, out.dqb))
+        self.pub.publish(wire.base_estimate_bytes(g_t_ns, out.qb, out.dqb))
         if g_t_ns >= self._next_diag:
             self._next_diag = g_t_ns + self._diag_ns
             self.pub_diag.publish(convert.make_diagnostics(

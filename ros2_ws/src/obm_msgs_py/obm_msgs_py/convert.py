@@ -530,15 +530,18 @@ class CdrCanonicalizer:
         """Copy of ``data`` with padding zeroed.  If the bytes do not walk cleanly, raise
         :class:`CdrLayoutError` when ``strict``; otherwise return them unchanged, counted in
         ``failures`` with the reason in ``last_failure``."""
-        buf = bytearray(data)
-        key = (msg_class, len(buf), bytes(buf[:2]))
+        key = (msg_class, len(data), bytes(data[:2]))
         plan = self._plans.get(key)
         if plan is not None:
-            pads, reads, end, order = plan
-            if all(struct.unpack_from(order + "I", buf, p)[0] == v for p, v in reads):
+            read_fields, read_values, pad_fields, zeros, pads, end = plan
+            if read_fields.unpack_from(data) == read_values:    # the same layout as the cached walk
+                if pad_fields.unpack_from(data) == zeros and end == len(data):
+                    return data if type(data) is bytes else bytes(data)     # canonical already
+                buf = bytearray(data)
                 for a, b in pads:
                     buf[a:b] = bytes(b - a)
                 return bytes(buf[:end])
+        buf = bytearray(data)
         self._pads, self._reads = [], []
         try:
             if len(buf) < 4 or buf[0] != 0 or buf[1] not in (0, 1):
@@ -552,8 +555,21 @@ class CdrCanonicalizer:
             self.last_failure = f"{msg_class.__name__}: {type(exc).__name__}: {exc}"
             return bytes(data)
         if len(self._plans) < 4096:             # bounded cache
-            self._plans[key] = (tuple(self._pads), tuple(self._reads), end, order)
+            self._plans[key] = self._plan(order, end)
         return bytes(buf[:end])                 # drop serializer slack after the last field
+
+    def _plan(self, order: str, end: int) -> tuple:
+        """The walk just done as two :class:`struct.Struct` reads: its length fields (equal values
+        mean the same layout) and its padding bytes (all zero: the bytes are canonical as they are)."""
+        reads, pads = sorted(self._reads), sorted(self._pads)
+        fmt, at = order, 0
+        for p, _ in reads:
+            fmt, at = fmt + f"{p - at}xI", p + 4
+        pad_fmt, at = order, 0
+        for a, b in pads:
+            pad_fmt, at = pad_fmt + f"{a - at}x{b - a}s", b
+        return (struct.Struct(fmt), tuple(v for _, v in reads), struct.Struct(pad_fmt),
+                tuple(bytes(b - a) for a, b in pads), tuple(pads), end)
 
     def _align(self, buf: bytearray, pos: int, n: int) -> int:
         pad = (-(pos - 4)) % n

@@ -19,7 +19,7 @@ import math
 import struct
 from typing import Mapping, Sequence
 
-from .convert import NS_PER_S, BaseEstimate, JointSample, MessageLayoutError
+from .convert import NS_PER_S, BaseEstimate, GyroSample, JointSample, MessageLayoutError
 from .topics import (
     BASE_ESTIMATE_NAMES,
     COMMAND_NAMES,
@@ -30,8 +30,8 @@ from .topics import (
 )
 
 __all__ = ["clock_bytes", "joint_state_bytes", "joint_states_bytes", "gyro_bytes", "ground_truth_bytes",
-           "command_bytes", "reference_bytes", "controller_state_bytes", "decode_joint_state",
-           "parse_joint_states", "parse_base_estimate", "parse_command"]
+           "command_bytes", "reference_bytes", "controller_state_bytes", "base_estimate_bytes",
+           "decode_joint_state", "parse_joint_states", "parse_base_estimate", "parse_command", "parse_gyro"]
 
 _LE = b"\x00\x01\x00\x00"            # CDR_LE encapsulation, options 0
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
@@ -155,18 +155,53 @@ def controller_state_bytes(t_ns: int, qb: float, dqb: float, tau_raw) -> bytes:
                              (math.nan, math.nan, float(dqb)), (tau_[0], tau_[1], math.nan))
 
 
+def base_estimate_bytes(t_ns: int, qb: float, dqb: float) -> bytes:
+    """/obm/base_estimate (as ``convert.make_base_estimate``)."""
+    return joint_state_bytes(t_ns, BASE_ESTIMATE_NAMES, (float(qb),), (float(dqb),))
+
+
 # ---- reading -------------------------------------------------------------------------------
+
+def _as_bytes(data, what: str):
+    """Received bytes as they are; a message object (a direct call, e.g. in a test) serialised."""
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return data
+    from rclpy.serialization import serialize_message
+    try:
+        return serialize_message(data)
+    except (TypeError, AttributeError) as exc:
+        raise MessageLayoutError(f"not a {what}: {exc}") from None
+
+
+_IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9       # orientation, its covariance, angular velocity, ..., the last covariance
+_IMU_RATE_Z = 4 + 9 + 2                    # index of angular_velocity.z among them
+
+
+def parse_gyro(data: bytes) -> GyroSample:
+    """/obm/gyro bytes (sensor_msgs/Imu) -> GyroSample with angular_velocity.z (as
+    ``convert.parse_gyro``). Raises :class:`~obm_msgs_py.convert.MessageLayoutError` on bytes that
+    do not hold an Imu."""
+    data = _as_bytes(data, "Imu")
+    try:
+        if data[0] != 0 or data[1] not in (0, 1):
+            raise MessageLayoutError(f"unknown CDR encapsulation {bytes(data[:4]).hex()}")
+        o = "<" if data[1] == 1 else ">"
+        sec, nanosec, n = struct.unpack_from(o + "iII", data, 4)
+        pos = 16 + n                                  # after header.frame_id (its length counts the NUL)
+        pos += (-(pos - 4)) % 8                       # the doubles are 8-aligned
+        if len(data) < pos + 8 * _IMU_DOUBLES:
+            raise MessageLayoutError(f"not an Imu: {len(data)} bytes, its layout needs {pos + 8 * _IMU_DOUBLES}")
+        (rate,) = struct.unpack_from(o + "d", data, pos + 8 * _IMU_RATE_Z)
+    except (struct.error, IndexError) as exc:
+        raise MessageLayoutError(f"not an Imu: {exc}") from None
+    return GyroSample(sec * NS_PER_S + nanosec, rate)
+
 
 def decode_joint_state(data: bytes) -> tuple[int, str, tuple[str, ...], tuple, tuple, tuple]:
     """CDR bytes of a sensor_msgs/JointState -> (stamp [ns], frame_id, names, position, velocity,
     effort). Raises :class:`~obm_msgs_py.convert.MessageLayoutError` on bytes that do not hold one.
     A JointState message object (a direct call, e.g. in a test) is serialised first."""
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        from rclpy.serialization import serialize_message
-        try:
-            data = serialize_message(data)
-        except (TypeError, AttributeError) as exc:
-            raise MessageLayoutError(f"not a JointState: {exc}") from None
+    data = _as_bytes(data, "JointState")
     try:
         if data[0] != 0 or data[1] not in (0, 1):
             raise MessageLayoutError(f"unknown CDR encapsulation {bytes(data[:4]).hex()}")

@@ -25,5 +25,5 @@ class TimingStats:
         v = self.values[: min(self.n, len(self.values))]
         if v.size == 0:
             return {"p50": None, "p99": None, "max": None, "n": 0}
-        return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)), "max": float(v.max()),
-                "n": int(self.n)}
+        p50, p99 = np.percentile(v, (50, 99))          # one partition for both
+        return {"p50": float(p50), "p99": float(p99), "max": float(v.max()), "n": int(self.n)}
