@@ -66,6 +66,7 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
             c.call("/obm/live/record", {"action": "status"})          # the subscriptions are in place
         page_bag = tmp_path / "from-the-page.mcap"                     # the page's "Start recording"
         assert client.call("/obm/live/record", {"action": "start", "path": str(page_bag)})["recording"] == str(page_bag)
+        _assert_reads_the_relay_only(domain_id)
         bag = tmp_path / "live.mcap"
         # lockstep 5 s: the default scenario's torques and errors are zero until t = 4 s
         duration = 5.0 if mode == "lockstep" else 1.0
@@ -135,6 +136,23 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
         finally:
             last = live.stop()
     assert last.startswith("messages")
+
+
+def _assert_reads_the_relay_only(domain_id):
+    """The view beside ``obm rig --live`` (and its page's recording) reads the recorder's relay: no
+    reader of its own on the loop's topics (obm_control.live.relay)."""
+    import rclpy
+    from rclpy.node import Node
+
+    from obm_control.live import relay
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        probe = Node("relay_probe", context=ctx)
+        wait_until(lambda: probe.count_subscribers(relay.TOPIC) >= 1, "the live view's reader of the relay")
+        assert {t: probe.count_subscribers(t) for t in SAMPLE_TOPICS} == {t: 0 for t in SAMPLE_TOPICS}
+    finally:
+        ctx.try_shutdown()
 
 
 def test_a_view_whose_reader_pairs_late_still_gets_the_first_samples():

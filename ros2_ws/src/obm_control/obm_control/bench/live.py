@@ -2,16 +2,19 @@
 and its WebSocket clients (issue: the live server adds <= 10 % to either and sustains the full rate).
 
     python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K] [--realtime-priority P]
-                                     [--subscriber live|bare] [--topics T,...] [--quick] [--json]
+                                     [--subscriber live|bare] [--topics T,...] [--source relay|topics]
+                                     [--quick] [--json]
 
 ``bench(duration=10.0, repeats=3, clients=2, quick=False, subscriber="live", topics=None,
-realtime_priority=0) -> dict``:
+realtime_priority=0, source="relay") -> dict``:
 alternating realtime 100 Hz runs of the default scenario (single process, this process), ``repeats``
 without and ``repeats`` with the live server (its own process, the run waiting for its subscriptions
 at start) and ``clients`` Foxglove-protocol clients (their own processes, subscribed to every channel
 before the run). quick: one 3 s pair, one client. ``realtime_priority`` > 0: the rig runs SCHED_FIFO
 (``obm rig --realtime-priority``, :class:`obm_control.graph.GraphOptions`), as a rig that must keep time
-would; the live server and its clients stay SCHED_OTHER at niceness +10.
+would; the live server and its clients stay SCHED_OTHER at niceness +10. ``source``: what the live
+server reads, the run's recorder relay (``relay``, what ``obm rig --live`` does) or the rig's topics
+(``topics``, what a standalone ``obm live`` does; :mod:`obm_control.live.relay`).
 
 The control ``subscriber="bare"``: instead of the live server, a process (niced +10 like it) that
 subscribes to the live server's topics with its QoS and drops the bytes (no WebSocket, no derived
@@ -24,6 +27,7 @@ channels, no clients): what one more DDS reader on the rig's topics costs by its
 * ``live_repeats``: runs without and with the live server (as many each);
 * ``live_clients``: WebSocket clients in each run with the live server;
 * ``live_realtime_priority``: the rig's SCHED_FIFO priority (0: the default policy);
+* ``live_source``: what the live server read (``relay`` or ``topics``; null with the bare subscriber);
 * ``live_latency_p99_overhead_pct``: 100 (median p99 with / median p99 without − 1) [%]; null (as
   the other figures below) when the runs measured no command latency;
 * ``live_latency_p99_us_without``: command latency p99 of the runs without (dict: min, median, max) [µs];
@@ -170,7 +174,7 @@ def pooled_p99_overhead(without, with_, *, draws: int = 2000, seed: int = 0) -> 
 
 
 def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None,
-            realtime_priority: int = 0) -> dict:
+            realtime_priority: int = 0, source: str = "relay") -> dict:
     """One realtime run (this process), with or without the live server and ``clients`` clients (or,
     ``bare``: with the bare subscriber to these topics instead); ``latencies``: every answered sample's
     command latency [µs] (the plant's ``latency_trace``)."""
@@ -186,7 +190,7 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
             subs, _ = start_conditions(1, "realtime")
             extra = {"require_subscribers": {t: n for t, n in subs.items() if t in bare}}
         elif live:
-            proc = LiveProcess(domain_id=domain, port=0, http_port=None, echo=None)
+            proc = LiveProcess(domain_id=domain, port=0, http_port=None, echo=None, source=source)
             url = proc.lines[0].split()[2]
             cl = [_start_client(url) for _ in range(clients)]
             extra = proc.graph_options(mode="realtime")
@@ -225,13 +229,16 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
 
 
 def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: bool = False,
-          subscriber: str = "live", topics=None, realtime_priority: int = 0) -> dict:
+          subscriber: str = "live", topics=None, realtime_priority: int = 0, source: str = "relay") -> dict:
     reason = missing_module("rclpy", "foxglove", "websockets")
     if reason:
         return all_null(__doc__, reason)
     if subscriber not in ("live", "bare"):
         from obm_msgs_py.errors import UsageError
         raise UsageError(f"--subscriber {subscriber}: allowed: live, bare")
+    if source not in ("relay", "topics"):
+        from obm_msgs_py.errors import UsageError
+        raise UsageError(f"--source {source}: allowed: relay, topics")
     if not 0 <= int(realtime_priority) <= 98:
         from obm_msgs_py.errors import UsageError
         raise UsageError(f"--realtime-priority {realtime_priority}: allowed: 0 (the default policy) .. 98")
@@ -244,7 +251,7 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
     with tempfile.TemporaryDirectory(prefix="obm-bench-live-") as d:
         for i in range(repeats):
             without.append(one_run(Path(d), f"without-{i}", duration, False, clients, None, realtime_priority))
-            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients, bare, realtime_priority))
+            with_.append(one_run(Path(d), f"with-{i}", duration, True, clients, bare, realtime_priority, source))
     p_without = _spread(r["p99"] for r in without)
     p_with = _spread(r["p99"] for r in with_)
     overhead = None if not (p_without and p_with) else 100.0 * (p_with["median"] / p_without["median"] - 1.0)
@@ -255,7 +262,7 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
             rates.append(c["rate_hz"])
             fractions.append(c["counts"].get("/obm/joint_states", 0) / r["recorded"])
     out = {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
-            "live_realtime_priority": realtime_priority,
+            "live_realtime_priority": realtime_priority, "live_source": None if bare is not None else source,
             "live_latency_p99_overhead_pct": overhead,
             "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
             "live_latency_p99_pooled_overhead_pct": pooled and pooled["overhead_pct"],
@@ -334,6 +341,8 @@ def _arguments(ap) -> None:
     ap.add_argument("--topics", metavar="T,...", help="--subscriber bare: these of the live server's topics only")
     ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
                     help="the rig's SCHED_FIFO priority 1..98 (default 0: the default policy)")
+    ap.add_argument("--source", choices=("relay", "topics"), default="relay",
+                    help="what the live server reads: the recorder's relay (default, as obm rig --live) or the rig's topics")
     ap.add_argument("--client", metavar="URL", help=argparse_suppress())
 
 
@@ -354,7 +363,8 @@ def main(argv=None) -> int:
 
 def _kwargs(a) -> dict:
     return {"duration": a.duration, "repeats": a.repeats, "clients": a.clients, "subscriber": a.subscriber,
-            "topics": a.topics.split(",") if a.topics else None, "realtime_priority": a.realtime_priority}
+            "topics": a.topics.split(",") if a.topics else None, "realtime_priority": a.realtime_priority,
+            "source": a.source}
 
 
 if __name__ == "__main__":

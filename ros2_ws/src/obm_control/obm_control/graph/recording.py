@@ -39,6 +39,7 @@ def attach_designs(writer, scenario) -> None:
         writer.add_attachment(f"design/{Path(design).name}", Path(design).read_bytes(), _media_type(Path(design)))
 
 
-def make_recorder(rec_node, writer) -> BagRecorder:
-    """Deferred recorder: callbacks only queue bytes; the watch timer writes them between samples."""
-    return BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True)
+def make_recorder(rec_node, writer, tap=None) -> BagRecorder:
+    """Deferred recorder: callbacks only queue bytes; the watch timer writes them between samples
+    (and hands each to ``tap``, the live relay, if given)."""
+    return BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True, tap=tap)

@@ -69,6 +69,7 @@ class RigGraph(ProcessControl):
         # handed to the plant and the controller at start, never published or set as a parameter
         self.command_key = new_key() if opts.command_binding else None
         self.recorder = None
+        self.relay = None                       # the live relay (opts.live_relay)
         self.plant_status: dict = {}
         self.recorder_received: dict[str, int] = {}
         self.bag_write_error: str | None = None
@@ -109,7 +110,10 @@ class RigGraph(ProcessControl):
             if self.opts.bag_free_bytes is not None:
                 writer.limit_space(self.opts.bag_free_bytes)
             rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": False}))
-            recorder = make_recorder(rec_node, writer)
+            if self.opts.live_relay:            # the live view reads the recorder's batches, not the loop's topics
+                from ..live.relay import LiveRelay
+                self.relay = LiveRelay(rec_node)
+            recorder = make_recorder(rec_node, writer, tap=self.relay.add if self.relay else None)
             self.recorder = recorder                 # during_run hooks may watch the counts
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)
@@ -134,6 +138,9 @@ class RigGraph(ProcessControl):
             # writers go (node processes do this themselves, nodeutil.run_node)
             self.unacknowledged = flush_publishers(self.nodes.values())
             recorder.drain()
+            if self.relay is not None:          # the last batch, acknowledged by the views before the node goes
+                self.relay.flush()
+                self.unacknowledged += flush_publishers([rec_node])
             writer.add_metadata(RUN_RECORD, {"mode": self.opts.mode, "layout": self.opts.layout,
                                              "executor": self.opts.executor, "wall_time_s": repr(wall),
                                              # written after the run (no longer secret): lets any
@@ -193,7 +200,8 @@ class RigGraph(ProcessControl):
 
         def watch():
             plant = self.nodes.get("plant_node")
-            if not state.start_sent and self.handshake.ready(recorder):
+            if not state.start_sent and self.handshake.ready(recorder) and \
+                    (self.relay is None or self.relay.readers() >= self.opts.live_relay):
                 state.start_sent = True
                 self.handshake.send()
             if plant is not None:
@@ -202,6 +210,8 @@ class RigGraph(ProcessControl):
                 state.during_run_called = True
                 threading.Thread(target=self.opts.during_run, args=(self,), daemon=True).start()
             recorder.drain()
+            if self.relay is not None:
+                self.relay.due(time.monotonic())
             if time.monotonic() > state.next_flush:      # a killed run still leaves a readable bag
                 writer.flush()
                 state.next_flush = time.monotonic() + 0.5

@@ -1,5 +1,6 @@
 """``obm rig --live``: the live server (``obm live``) in its own process beside the rig graph, and the
-start conditions that make the rig wait until it listens to every topic (:func:`.server.start_conditions`)."""
+start conditions that make the rig wait until it listens: to the recorder's relay (:mod:`.relay`, the
+default) or to every topic (``source="topics"``, :func:`.server.start_conditions`)."""
 from __future__ import annotations
 
 import os
@@ -26,8 +27,10 @@ class LiveProcess:
     (SIGINT, as Ctrl-C) and returns its last line (the message counts)."""
 
     def __init__(self, *, scenario=None, domain_id=None, host: str = "127.0.0.1", port: int = 8765,
-                 http_port: int | None = 8766, network=None, echo=lambda line: print(line, flush=True)) -> None:
-        cmd = [sys.executable, "-m", "obm_control.apps.live", "--host", host, "--port", str(port)]
+                 http_port: int | None = 8766, network=None, echo=lambda line: print(line, flush=True),
+                 source: str = "relay") -> None:
+        self.source = source
+        cmd = [sys.executable, "-m", "obm_control.apps.live", "--host", host, "--port", str(port), "--source", source]
         cmd += ["--no-page"] if http_port is None else ["--http-port", str(http_port)]
         cmd += ["--scenario", "" if scenario is None else str(scenario)]      # "": the default, no asking
         if domain_id is not None:
@@ -48,7 +51,10 @@ class LiveProcess:
                 echo(self.lines[-1])
 
     def graph_options(self, n_live: int = 1, mode: str = "lockstep") -> dict:
-        """GraphOptions keywords: the rig waits at start for the live node's subscriptions."""
+        """GraphOptions keywords: the rig waits at start for the live node's subscriptions (relay: the
+        recorder relays to ``n_live`` views and waits for their readers)."""
+        if self.source == "relay":
+            return {"live_relay": n_live}
         subs, node_params = start_conditions(n_live, mode)
         return {"require_subscribers": subs, "node_params": node_params}
 

@@ -85,6 +85,8 @@ class LiveOptions:
     #                                     None: the running plant's (else the default), "": the default
     mode: str = "live"
     extra_services: list = field(default_factory=list)
+    source: str = "topics"              # "topics": subscribe to the rig's topics; "relay": to the batches of
+    #                                     the run's recorder (obm rig --live; obm_control.live.relay)
 
 
 class LiveView:
@@ -158,6 +160,31 @@ def _page_recorder():
     return PageRecorder
 
 
+class _RelayRecording:
+    """The page's recording when the view reads the relay: the relayed bytes (the run's own bag's)
+    written as they come, so nothing subscribes to the rig's topics for it and it is never behind."""
+
+    def __init__(self, writer) -> None:
+        self.writer = writer
+        self.last_ns = None
+        self._counts: dict[str, int] = {}
+        for name in topics.RECORDED_TOPICS:
+            writer.add_topic(name, topics.TOPICS[name].type)
+
+    def write(self, topic: str, data: bytes, log_ns: int) -> None:
+        if self.writer.write(topic, data, log_ns):
+            self._counts[topic] = self._counts.get(topic, 0) + 1
+            if topic == topics.JOINT_STATES:
+                self.last_ns = log_ns
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict(self._counts)
+
+    def stop(self) -> None:
+        """Nothing to unsubscribe: the batches stop coming here when the recording is dropped."""
+
+
 def _drain(recorder, target_ns, timeout: float = STOP_DRAIN_S) -> int:
     """Wait until ``recorder`` has written the joint-state sample ``target_ns`` (the newest sample of any
     topic the view has: under load one subscription can lag another in the same process). A recording
@@ -193,6 +220,7 @@ class LiveNode:
                                                "the default scenario (give --scenario for another)")
         self.scenario = load_scenario(spec or None)
         self.recording: dict | None = None
+        self.bad_batches = 0
         self._lock = threading.Lock()
         svc = [services.json_service(services.CONTROLLER_SET, self._controller_set,
                                      {"name": {"type": "string"}, "design": {"type": "string"},
@@ -203,11 +231,37 @@ class LiveNode:
                                      {"recording": {"type": ["string", "null"]}, "message": {"type": "string"}})]
         self.view = LiveView(opts, self.scenario, services_list=svc)
         self.subs = []
+        if opts.source == "relay":
+            from std_msgs.msg import UInt8MultiArray
+
+            from . import relay
+            self.subs.append(self.node.create_subscription(UInt8MultiArray, relay.TOPIC, self._on_batch,
+                                                           relay.relay_qos(), raw=True))
+            return
+        if opts.source != "topics":
+            raise ValueError(f"live source {opts.source!r} is unknown; allowed: topics, relay")
         for name in ch.RAW_TOPICS:
             spec = topics.TOPICS[name]
             profile = qos.publisher_qos(name)       # the writer's history too (see the module docstring)
             self.subs.append(self.node.create_subscription(
                 spec.msg_class, name, self._callback(name), profile, raw=True))
+
+    def _on_batch(self, data: bytes) -> None:
+        """A relay batch: every frame to the view (the raw channels it serves, the derived ones), and
+        to the page's recording if one runs (the bytes the run's own bag got)."""
+        from . import relay
+        feed, raw = self.view.feed, ch.RAW_TOPICS
+        try:
+            for topic, cdr, log_ns in relay.frames(data):
+                rec = self.recording
+                if rec is not None:
+                    rec["recorder"].write(topic, cdr, log_ns)
+                if topic in raw:
+                    feed(topic, cdr, log_ns)
+        except ValueError as exc:
+            self.bad_batches += 1
+            if self.bad_batches == 1:
+                self.node.get_logger().warning(f"live relay: a batch not read ({exc})")
 
     def _callback(self, name: str):
         from obm_msgs_py.convert import cdr_stamp_ns, has_leading_stamp
@@ -233,7 +287,8 @@ class LiveNode:
                 from ..graph.options import default_bag_path
                 path = Path(body.get("path") or default_bag_path(self.scenario.name, "live"))
                 writer = open_bag(path, self.scenario)
-                rec = _page_recorder()(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
+                rec = _RelayRecording(writer) if self.opts.source == "relay" else \
+                    _page_recorder()(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
                 self.recording = {"path": str(path), "writer": writer, "recorder": rec}
                 self.view.status(recording=str(path))
                 return {"recording": str(path), "message": f"recording {path}"}

@@ -38,16 +38,21 @@ class BagRecorder:
         :meth:`drain` (called by the owner, e.g. from an idle-time timer) writes them, in arrival
         order; this keeps canonicalisation and writing off a control loop's critical path.
         With ``log_time='clock'`` the log time is still taken on arrival.
+    :param tap: called as ``tap(topic, data, log_time_ns)`` with every message handed to the writer
+        (the bytes as written, also when the bag has stopped on a write error), after the write; a
+        live view's relay (``obm_control.live.relay``).
     """
 
     def __init__(self, node: Any, topics: Iterable[str | TopicSpec | tuple[str, str]],
                  writer: BagWriter, *, clock: Any = None, log_time: str = "header",
                  publish_time: str = "log", qos: Any = None,
                  offered_qos: Callable[[str], Any] | None = None,
-                 canonicalize: bool = False, callback_group: Any = None, deferred: bool = False) -> None:
+                 canonicalize: bool = False, callback_group: Any = None, deferred: bool = False,
+                 tap: Callable[[str, bytes, int], None] | None = None) -> None:
         if deferred and publish_time != "log":
             raise ValueError("deferred recording needs publish_time='log'")
         self._deferred = deferred
+        self._tap = tap
         self._queue: collections.deque = collections.deque()
         if log_time not in ("header", "clock"):
             raise ValueError("log_time must be 'header' or 'clock'")
@@ -140,6 +145,8 @@ class BagRecorder:
             else:
                 pub_ns = log_ns
             ok = self._writer.write(topic, data, max(log_ns, 0), max(pub_ns, 0))
+            if self._tap is not None:
+                self._tap(topic, data, max(log_ns, 0))
         except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
             self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
             return
