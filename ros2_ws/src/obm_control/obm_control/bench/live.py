@@ -27,7 +27,6 @@ channels, no clients): what one more DDS reader on the rig's topics costs by its
 * ``live_repeats``: runs without and with the live server (as many each);
 * ``live_clients``: WebSocket clients in each run with the live server;
 * ``live_realtime_priority``: the rig's SCHED_FIFO priority (0: the default policy);
-* ``live_source``: what the live server read (``relay`` or ``topics``; null with the bare subscriber);
 * ``live_latency_p99_overhead_pct``: 100 (median p99 with / median p99 without − 1) [%]; null (as
   the other figures below) when the runs measured no command latency;
 * ``live_latency_p99_us_without``: command latency p99 of the runs without (dict: min, median, max) [µs];
@@ -262,7 +261,7 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
             rates.append(c["rate_hz"])
             fractions.append(c["counts"].get("/obm/joint_states", 0) / r["recorded"])
     out = {"live_duration_s": duration, "live_repeats": repeats, "live_clients": clients,
-            "live_realtime_priority": realtime_priority, "live_source": None if bare is not None else source,
+            "live_realtime_priority": realtime_priority,
             "live_latency_p99_overhead_pct": overhead,
             "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
             "live_latency_p99_pooled_overhead_pct": pooled and pooled["overhead_pct"],
