@@ -577,3 +577,28 @@ def test_deferred_recorder_writes_on_drain_in_arrival_order(tmp_path):
     assert [g.data for g in got] == [cv.serialize(m) for _, m in msgs]
     with pytest.raises(ValueError, match="deferred"):
         bag.BagRecorder(_FakeNode(), [topics.CLOCK], w, deferred=True, publish_time="source")
+
+
+def test_the_recorders_tap_gets_what_the_bag_gets(tmp_path):
+    """``tap`` (the live relay's feed) sees every message written, as written (canonical bytes, log
+    time), in the bag's order; a tap that raises is counted in tap_errors and the bag is unaffected."""
+    node = _FakeNode()
+    w = bag.BagWriter(tmp_path / "tap.mcap")
+    seen = []
+
+    def tap(topic, data, log_ns):
+        seen.append((topic, data, log_ns))
+        if len(seen) == 2:
+            raise RuntimeError("a relay that failed once")
+    rec = bag.BagRecorder(node, [topics.JOINT_STATES, topics.CLOCK], w, canonicalize=True, deferred=True, tap=tap)
+    msgs = [(topics.CLOCK, cv.make_clock(k * PERIOD)) if k % 2 else
+            (topics.JOINT_STATES, cv.make_joint_states(k * PERIOD, 0.1 * k, 0.2, 0.3)) for k in range(4)]
+    for name, m in msgs:
+        node.subs[name][1](serialize_message(m))
+    assert seen == [] and rec.drain() == 4
+    assert rec.counts == {topics.JOINT_STATES: 2, topics.CLOCK: 2} and rec.errors == {topics.JOINT_STATES: 0, topics.CLOCK: 0}
+    assert rec.tap_errors == {topics.CLOCK: 1}
+    w.close()
+    with bag.BagReader(tmp_path / "tap.mcap") as r:
+        got = [(g.topic, g.data, g.log_time_ns) for g in r.messages(log_time_order=False)]
+    assert seen == got and [d for _, d, _ in got] == [cv.serialize(m) for _, m in msgs]

@@ -297,8 +297,9 @@ class LiveNode:
                     return {"recording": None, "message": "not recording"}
                 rec = self.recording
                 self.recording = None
-                behind = _drain(rec["recorder"], max((t for name, t in self.view.feed.last_ns.items()
-                                                     if name != topics.DIAGNOSTICS), default=None))
+                behind = 0 if isinstance(rec["recorder"], _RelayRecording) else \
+                    _drain(rec["recorder"], max((t for name, t in self.view.feed.last_ns.items()
+                                                if name != topics.DIAGNOSTICS), default=None))
                 rec["recorder"].stop()
                 rec["writer"].close()
                 counts = rec["recorder"].counts

@@ -40,7 +40,8 @@ class BagRecorder:
         With ``log_time='clock'`` the log time is still taken on arrival.
     :param tap: called as ``tap(topic, data, log_time_ns)`` with every message handed to the writer
         (the bytes as written, also when the bag has stopped on a write error), after the write; a
-        live view's relay (``obm_control.live.relay``).
+        live view's relay (``obm_control.live.relay``). An exception in it is counted in
+        :attr:`tap_errors` and logged, never taken for a recording error.
     """
 
     def __init__(self, node: Any, topics: Iterable[str | TopicSpec | tuple[str, str]],
@@ -68,6 +69,7 @@ class BagRecorder:
         self._received: dict[str, int] = {}
         self._errors: dict[str, int] = {}
         self._not_canonical: dict[str, int] = {}
+        self.tap_errors: dict[str, int] = {}     # messages the tap raised on, per topic
         self._reasons: dict[str, str] = {}
         self._use_stamp: dict[str, bool] = {}
         self._classes: dict[str, type] = {}
@@ -145,11 +147,14 @@ class BagRecorder:
             else:
                 pub_ns = log_ns
             ok = self._writer.write(topic, data, max(log_ns, 0), max(pub_ns, 0))
-            if self._tap is not None:
-                self._tap(topic, data, max(log_ns, 0))
         except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
             self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
             return
+        if self._tap is not None:
+            try:
+                self._tap(topic, data, max(log_ns, 0))
+            except Exception as exc:  # noqa: BLE001 - the bag goes on whatever its tap does
+                self._report(self.tap_errors, topic, f"not passed on: {type(exc).__name__}: {exc}")
         if ok:
             with self._lock:
                 self._counts[topic] += 1
