@@ -199,3 +199,44 @@ def test_a_view_whose_reader_pairs_late_still_gets_the_first_samples():
         if live is not None:
             live.close()
         ctx.try_shutdown()
+
+
+@pytest.mark.parametrize("relays", [True, False])
+def test_a_standalone_view_finds_the_relay_by_itself(relays):
+    """``obm live`` (source auto) beside a running rig asks its recorder whether it relays (the
+    ``live_relay`` parameter ``obm rig --live`` declares) and reads the relay if so, the topics if not."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from obm_control.live import channels, relay
+    from obm_control.live.server import LiveNode, LiveOptions
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=reserve(f"test_live_protocol-auto-{relays}"))
+    live, stop, spinner, executor = None, threading.Event(), None, None
+    try:
+        recorder = Node(relay.RECORDER_NODE, context=ctx)          # the run's recorder, as the graph makes it
+        if relays:
+            recorder.declare_parameter(relay.RELAY_PARAMETER, 1)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(recorder)
+
+        def serve():                                                 # the recorder answers parameter requests
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+        spinner = threading.Thread(target=serve, daemon=True)
+        spinner.start()
+        live = LiveNode(ctx, LiveOptions(port=0, http_port=None, scenario="", source="auto"))
+        assert live.source == ("relay" if relays else "topics")
+        assert [s.topic_name for s in live.subs] == ([relay.TOPIC] if relays else list(channels.RAW_TOPICS))
+    finally:
+        stop.set()
+        if spinner is not None:
+            spinner.join(timeout=10)
+        if live is not None:
+            live.close()
+        if executor is not None:
+            executor.shutdown()
+        ctx.try_shutdown()

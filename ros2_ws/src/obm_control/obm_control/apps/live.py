@@ -1,7 +1,7 @@
 """``obm live``: watch and drive the rig live, or replay a bag, in a browser or a Foxglove client.
 
     obm live [BAG] [--scenario S] [--host H] [--port P] [--http-port P] [--no-page] [--domain-id N]
-             [--network localhost|subnet] [--source topics|relay] [--rate X] [--paused]
+             [--network localhost|subnet] [--source auto|topics|relay] [--rate X] [--paused]
 
 Without BAG: a live node (its own process) subscribes to the running rig's topics and republishes
 them on a Foxglove WebSocket server (foxglove-sdk; subprotocol ``foxglove.sdk.v1``) with their
@@ -10,7 +10,9 @@ torques as fractions of their limits, realtime health), and serves the dashboard
 the same channels and page replay the bag (play, pause, scrub, rate). LOCALHOST by default (the
 WebSocket, the page and the DDS discovery); ``--host 0.0.0.0`` opts out. Ctrl-C stops.
 ``--source relay`` reads the run's recorder relay instead of the rig's topics (what ``obm rig --live``
-starts: the view is then no reader of the loop's per-sample topics; ``obm_control.live.relay``).
+starts: the view is then no reader of the loop's per-sample topics; ``obm_control.live.relay``);
+``auto`` (the default) takes the relay when the running rig's recorder offers one (an ``obm rig
+--live`` run), else the topics.
 """
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ def ready_lines(view) -> list[str]:
 
 def run(*, bag=None, scenario=None, host: str = "127.0.0.1", port: int = 8765, http_port: int | None = 8766,
         domain_id=None, network=None, rate: float = 1.0, paused: bool = False, stop: threading.Event | None = None,
-        on_ready=None, nice: int = 0, source: str = "topics") -> dict:
+        on_ready=None, nice: int = 0, source: str = "auto") -> dict:
     """Serve until ``stop`` is set (or SIGINT/SIGTERM when run from the command line); returns the
     message counts per topic. ``on_ready(view)`` is called once the server listens; ``nice``: raise
     this process's niceness by that much first (the command's default 10: under CPU contention the
@@ -48,8 +50,8 @@ def run(*, bag=None, scenario=None, host: str = "127.0.0.1", port: int = 8765, h
     from obm_control.live.server import LiveNode, LiveOptions
     if not rate > 0:
         raise UsageError(f"--rate {rate:g}: must be > 0")
-    if source not in ("topics", "relay"):
-        raise UsageError(f"--source {source!r}: allowed: topics, relay")
+    if source not in ("auto", "topics", "relay"):
+        raise UsageError(f"--source {source!r}: allowed: auto, topics, relay")
     opts = LiveOptions(host=host, port=port, http_port=http_port, scenario=scenario, source=source)
     stop = stop or threading.Event()
     if bag is not None:
@@ -96,9 +98,10 @@ def parser():
     flags.add_domain_id(ap)
     ap.add_argument("--network", choices=("localhost", "subnet"),
                     help="DDS discovery range (default: LOCALHOST unless ROS_AUTOMATIC_DISCOVERY_RANGE is set)")
-    ap.add_argument("--source", choices=("topics", "relay"), default="topics",
-                    help="topics: subscribe to the rig's topics (default); relay: to the batches an "
-                         "'obm rig --live' run's recorder relays (no reader on the loop's topics)")
+    ap.add_argument("--source", choices=("auto", "topics", "relay"), default="auto",
+                    help="relay: read the batches an 'obm rig --live' run's recorder relays (no reader on the "
+                         "loop's topics); topics: subscribe to the rig's topics; auto (default): the relay if the "
+                         "running rig's recorder offers one, else the topics")
     ap.add_argument("--rate", type=float, default=1.0, help="replay rate (x recorded time, default 1)")
     ap.add_argument("--paused", action="store_true", help="replay: start paused")
     ap.add_argument("--nice", type=int, default=10, metavar="N",

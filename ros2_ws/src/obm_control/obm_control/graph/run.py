@@ -21,6 +21,7 @@ from obm_msgs_py.nodeutil import flush_publishers, make_executor, overrides, spi
 from obm_plant.scenario import load_scenario
 
 from ..baglog import RUN_RECORD, read_run, run_metrics
+from ..live.relay import RECORDER_NODE
 from .compose import start_in_process
 from .domain import domain_lock
 from .handshake import StartHandshake
@@ -109,10 +110,14 @@ class RigGraph(ProcessControl):
             writer = open_bag(self.bag_path, self.scenario)
             if self.opts.bag_free_bytes is not None:
                 writer.limit_space(self.opts.bag_free_bytes)
-            rec_node = Node("recorder", context=ctx, parameter_overrides=overrides({"use_sim_time": False}))
+            rec_node = Node(RECORDER_NODE, context=ctx, parameter_overrides=overrides({"use_sim_time": False}))
             if self.opts.live_relay:            # the live view reads the recorder's batches, not the loop's topics
-                from ..live.relay import LiveRelay
+                from rcl_interfaces.msg import ParameterDescriptor
+
+                from ..live.relay import RELAY_PARAMETER, LiveRelay
                 self.relay = LiveRelay(rec_node)
+                rec_node.declare_parameter(RELAY_PARAMETER, int(self.opts.live_relay),   # obm live --source auto
+                                           ParameterDescriptor(read_only=True))
             recorder = make_recorder(rec_node, writer, tap=self.relay.add if self.relay else None)
             self.recorder = recorder                 # during_run hooks may watch the counts
             self._diag_sub = rec_node.create_subscription(

@@ -12,6 +12,7 @@ make the count before this node's own reader has paired.
 """
 from __future__ import annotations
 
+import collections
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,28 +53,47 @@ def start_conditions(n_live: int = 1, mode: str = "lockstep") -> tuple[dict, dic
     return subs, {"controller_node": {"require_subscribers": outputs, "require_matched": outputs}}
 
 
-def plant_scenario(node, context, timeout: float = 5.0) -> str | None:
-    """The scenario file the running plant_node loaded (its ``scenario`` parameter), or None when no
-    plant answers within ``timeout`` s (the rig is not running yet). 5 s: discovering a running
-    plant's service can take over 1 s on a loaded machine (the default scenario was taken then)."""
+def _parameter(node, context, node_name: str, name: str, timeout: float):
+    """The ParameterValue of ``name`` on the running node ``node_name``, or None when its parameter
+    service does not answer within ``timeout`` s."""
     from rcl_interfaces.srv import GetParameters
     from rclpy.executors import SingleThreadedExecutor
-    client = node.create_client(GetParameters, "/plant_node/get_parameters")
+    client = node.create_client(GetParameters, f"/{node_name}/get_parameters")
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
             return None
-        future = client.call_async(GetParameters.Request(names=["scenario"]))
+        future = client.call_async(GetParameters.Request(names=[name]))
         executor.spin_until_future_complete(future, timeout_sec=timeout)
         if not future.done() or future.result() is None or not future.result().values:
             return None
-        value = future.result().values[0].string_value
-        return value if value and Path(value).is_file() else None
+        return future.result().values[0]
     finally:
         executor.remove_node(node)
         executor.shutdown()
         node.destroy_client(client)
+
+
+def plant_scenario(node, context, timeout: float = 5.0) -> str | None:
+    """The scenario file the running plant_node loaded (its ``scenario`` parameter), or None when no
+    plant answers within ``timeout`` s (the rig is not running yet). 5 s: discovering a running
+    plant's service can take over 1 s on a loaded machine (the default scenario was taken then)."""
+    value = _parameter(node, context, "plant_node", "scenario", timeout)
+    value = value.string_value if value is not None else None
+    return value if value and Path(value).is_file() else None
+
+
+def rig_relays(node, context, timeout: float = 5.0) -> bool:
+    """True when the running rig's recorder relays to live views (its ``live_relay`` parameter, set by
+    ``obm rig --live``: :mod:`.relay`); False when it does not, or no recorder answers within
+    ``timeout`` s (a rig started another way)."""
+    from rcl_interfaces.msg import ParameterType
+
+    from .relay import RECORDER_NODE, RELAY_PARAMETER
+    value = _parameter(node, context, RECORDER_NODE, RELAY_PARAMETER, timeout)
+    return value is not None and value.type == ParameterType.PARAMETER_INTEGER and value.integer_value > 0
+
 
 
 @dataclass
@@ -86,7 +106,8 @@ class LiveOptions:
     mode: str = "live"
     extra_services: list = field(default_factory=list)
     source: str = "topics"              # "topics": subscribe to the rig's topics; "relay": to the batches of
-    #                                     the run's recorder (obm rig --live; obm_control.live.relay)
+    #                                     the run's recorder (obm rig --live; obm_control.live.relay); "auto":
+    #                                     the relay if the running rig's recorder offers one (rig_relays)
 
 
 class LiveView:
@@ -143,6 +164,8 @@ class LiveView:
 
 
 STOP_DRAIN_S = 10.0     # at most this long a recording's stop waits for its recorder to catch up with the view
+PREROLL_NS = 2 * 10**9  # relay: a recording from the page begins with the last 2 s (log time) the view has had,
+#                         so it holds the moment of the click whatever the page lagged behind the view
 
 
 def _page_recorder():
@@ -209,19 +232,30 @@ class LiveNode:
         from rclpy.node import Node
 
         from obm_plant.scenario import load_scenario
+        if opts.source not in ("topics", "relay", "auto"):
+            raise ValueError(f"live source {opts.source!r} is unknown; allowed: topics, relay, auto")
         self.context = context
         self.opts = opts
         self.node = Node(NODE_NAME, context=context)
         spec = opts.scenario
+        plant_up = None
         if spec is None:                     # not given: the running plant's, else the default
             spec = plant_scenario(self.node, context)
+            plant_up = spec is not None
             if spec is None:
                 self.node.get_logger().warning("no running plant_node answered within 5 s: derived channels use "
                                                "the default scenario (give --scenario for another)")
         self.scenario = load_scenario(spec or None)
+        self.source = opts.source
+        if self.source == "auto":            # a rig already found answers at once; none found: ask briefly
+            self.source = "relay" if plant_up is not False and \
+                rig_relays(self.node, context, timeout=2.0 if plant_up else 5.0) else "topics"
+            self.node.get_logger().info(f"reading the rig's {'recorder relay' if self.source == 'relay' else 'topics'}")
         self.recording: dict | None = None
         self.bad_batches = 0
         self._lock = threading.Lock()
+        self._frames_lock = threading.Lock()       # a batch is fed whole before a recording starts or after
+        self._recent: collections.deque = collections.deque()   # relay: the pre-roll of a page recording
         svc = [services.json_service(services.CONTROLLER_SET, self._controller_set,
                                      {"name": {"type": "string"}, "design": {"type": "string"},
                                       "base_source": {"type": "string"}},
@@ -231,15 +265,13 @@ class LiveNode:
                                      {"recording": {"type": ["string", "null"]}, "message": {"type": "string"}})]
         self.view = LiveView(opts, self.scenario, services_list=svc)
         self.subs = []
-        if opts.source == "relay":
+        if self.source == "relay":
             from std_msgs.msg import UInt8MultiArray
 
             from . import relay
             self.subs.append(self.node.create_subscription(UInt8MultiArray, relay.TOPIC, self._on_batch,
                                                            relay.relay_qos(), raw=True))
             return
-        if opts.source != "topics":
-            raise ValueError(f"live source {opts.source!r} is unknown; allowed: topics, relay")
         for name in ch.RAW_TOPICS:
             spec = topics.TOPICS[name]
             profile = qos.publisher_qos(name)       # the writer's history too (see the module docstring)
@@ -250,14 +282,19 @@ class LiveNode:
         """A relay batch: every frame to the view (the raw channels it serves, the derived ones), and
         to the page's recording if one runs (the bytes the run's own bag got)."""
         from . import relay
-        feed, raw = self.view.feed, ch.RAW_TOPICS
+        feed, raw, recent = self.view.feed, ch.RAW_TOPICS, self._recent
         try:
-            for topic, cdr, log_ns in relay.frames(data):
+            with self._frames_lock:
                 rec = self.recording
-                if rec is not None:
-                    rec["recorder"].write(topic, cdr, log_ns)
-                if topic in raw:
-                    feed(topic, cdr, log_ns)
+                for frame in relay.frames(data):
+                    topic, cdr, log_ns = frame
+                    if rec is not None:
+                        rec["recorder"].write(topic, cdr, log_ns)
+                    recent.append(frame)
+                    if topic in raw:
+                        feed(topic, cdr, log_ns)
+                while recent and recent[0][2] < recent[-1][2] - PREROLL_NS:
+                    recent.popleft()
         except ValueError as exc:
             self.bad_batches += 1
             if self.bad_batches == 1:
@@ -287,9 +324,15 @@ class LiveNode:
                 from ..graph.options import default_bag_path
                 path = Path(body.get("path") or default_bag_path(self.scenario.name, "live"))
                 writer = open_bag(path, self.scenario)
-                rec = _RelayRecording(writer) if self.opts.source == "relay" else \
-                    _page_recorder()(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
-                self.recording = {"path": str(path), "writer": writer, "recorder": rec}
+                if self.source == "relay":
+                    rec = _RelayRecording(writer)
+                    with self._frames_lock:            # the pre-roll, then every batch after it
+                        for frame in self._recent:
+                            rec.write(*frame)
+                        self.recording = {"path": str(path), "writer": writer, "recorder": rec}
+                else:
+                    rec = _page_recorder()(self.node, topics.RECORDED_TOPICS, writer, canonicalize=True)
+                    self.recording = {"path": str(path), "writer": writer, "recorder": rec}
                 self.view.status(recording=str(path))
                 return {"recording": str(path), "message": f"recording {path}"}
             if action == "stop":
