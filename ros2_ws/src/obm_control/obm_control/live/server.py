@@ -95,7 +95,6 @@ def rig_relays(node, context, timeout: float = 5.0) -> bool:
     return value is not None and value.type == ParameterType.PARAMETER_INTEGER and value.integer_value > 0
 
 
-
 @dataclass
 class LiveOptions:
     host: str = "127.0.0.1"
