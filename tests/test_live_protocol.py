@@ -240,3 +240,33 @@ def test_a_standalone_view_finds_the_relay_by_itself(relays):
         if executor is not None:
             executor.shutdown()
         ctx.try_shutdown()
+
+
+def test_a_bad_message_in_a_relay_batch_costs_only_itself():
+    """A relayed message the derived channels cannot read (a foreign /obm/reference with the wrong
+    names) is counted; the frames after it in the same batch still reach the view."""
+    import rclpy
+
+    from obm_control.live import relay
+    from obm_control.live.server import LiveNode, LiveOptions
+    from obm_msgs_py import convert, topics, wire
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=reserve("test_live_protocol-bad-frame"))
+    live = None
+    try:
+        live = LiveNode(ctx, LiveOptions(port=0, http_port=None, scenario="", source="relay"))
+        bad = convert.serialize(convert.make_command(10_000_000, [0.0, 0.0]))       # a command's names
+        frames = [(topics.JOINT_STATES, wire.joint_states_bytes(10_000_000, 0.0, 0.1, 0.2), 10_000_000),
+                  (topics.REFERENCE, bad, 10_000_000),
+                  (topics.JOINT_STATES, wire.joint_states_bytes(20_000_000, 0.0, 0.1, 0.2), 20_000_000),
+                  (topics.REFERENCE, wire.reference_bytes(20_000_000, [0.5, 1.0]), 20_000_000)]
+        live._on_batch(relay.batch_bytes(b"".join(relay.frame(*f) for f in frames)))
+        counts = live.view.feed.counts
+        assert (counts[topics.JOINT_STATES], counts[topics.REFERENCE]) == (2, 2)
+        assert (live.bad_messages, live.bad_batches) == (1, 0)
+        live._on_batch(relay.batch_bytes(b"".join(relay.frame(*f) for f in frames))[:-3])   # cut short
+        assert live.bad_batches == 1
+    finally:
+        if live is not None:
+            live.close()
+        ctx.try_shutdown()

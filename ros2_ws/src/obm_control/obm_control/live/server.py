@@ -251,7 +251,8 @@ class LiveNode:
                 rig_relays(self.node, context, timeout=2.0 if plant_up else 5.0) else "topics"
             self.node.get_logger().info(f"reading the rig's {'recorder relay' if self.source == 'relay' else 'topics'}")
         self.recording: dict | None = None
-        self.bad_batches = 0
+        self.bad_batches = 0                      # relay batches that could not be read
+        self.bad_messages = 0                     # relayed messages the view could not read (the rest go on)
         self._lock = threading.Lock()
         self._frames_lock = threading.Lock()       # a batch is fed whole before a recording starts or after
         self._recent: collections.deque = collections.deque()   # relay: the pre-roll of a page recording
@@ -291,7 +292,12 @@ class LiveNode:
                         rec["recorder"].write(topic, cdr, log_ns)
                     recent.append(frame)
                     if topic in raw:
-                        feed(topic, cdr, log_ns)
+                        try:
+                            feed(topic, cdr, log_ns)
+                        except ValueError as exc:       # one message the derived channels cannot read
+                            self.bad_messages += 1
+                            if self.bad_messages == 1:
+                                self.node.get_logger().warning(f"live relay: a {topic} message not read ({exc})")
                 while recent and recent[0][2] < recent[-1][2] - PREROLL_NS:
                     recent.popleft()
         except ValueError as exc:
