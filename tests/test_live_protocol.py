@@ -140,11 +140,11 @@ def test_a_run_through_the_live_server(tmp_path, domain_id, mode):
 
 def _assert_reads_the_relay_only(domain_id):
     """The view beside ``obm rig --live`` (and its page's recording) reads the recorder's relay: no
-    reader of its own on the loop's topics (obm_control.live.relay)."""
+    reader of its own on the loop's topics (obm_control.graph.relay)."""
     import rclpy
     from rclpy.node import Node
 
-    from obm_control.live import relay
+    from obm_control.graph import relay
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     try:
@@ -211,7 +211,8 @@ def test_a_standalone_view_finds_the_relay_by_itself(relays):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    from obm_control.live import channels, relay
+    from obm_control.graph import relay
+    from obm_control.live import channels
     from obm_control.live.server import LiveNode, LiveOptions
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=reserve(f"test_live_protocol-auto-{relays}"))
@@ -247,7 +248,7 @@ def test_a_bad_message_in_a_relay_batch_costs_only_itself():
     names) is counted; the frames after it in the same batch still reach the view."""
     import rclpy
 
-    from obm_control.live import relay
+    from obm_control.graph import relay
     from obm_control.live.server import LiveNode, LiveOptions
     from obm_msgs_py import convert, topics, wire
     ctx = rclpy.Context()

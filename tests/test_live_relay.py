@@ -1,11 +1,11 @@
-"""The live relay's batches (obm_control.live.relay): their CDR bytes against rclpy's own serializer of
+"""The live relay's batches (obm_control.graph.relay): their CDR bytes against rclpy's own serializer of
 std_msgs/UInt8MultiArray, frames read back exactly and in order, malformed batches refused, and the
 relay's batching (size and period) on a stub publisher."""
 from __future__ import annotations
 
 import pytest
 
-from obm_control.live import relay
+from obm_control.graph import relay
 from obm_msgs_py import topics, wire
 
 MESSAGES = [(topics.JOINT_STATES, wire.joint_states_bytes(10_000_000, 0.1, 0.2, 0.3), 10_000_000),

@@ -10,7 +10,7 @@ torques as fractions of their limits, realtime health), and serves the dashboard
 the same channels and page replay the bag (play, pause, scrub, rate). LOCALHOST by default (the
 WebSocket, the page and the DDS discovery); ``--host 0.0.0.0`` opts out. Ctrl-C stops.
 ``--source relay`` reads the run's recorder relay instead of the rig's topics (what ``obm rig --live``
-starts: the view is then no reader of the loop's per-sample topics; ``obm_control.live.relay``);
+starts: the view is then no reader of the loop's per-sample topics; ``obm_control.graph.relay``);
 ``auto`` (the default) takes the relay when the running rig's recorder offers one (an ``obm rig
 --live`` run), else the topics.
 """

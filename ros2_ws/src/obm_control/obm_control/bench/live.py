@@ -14,7 +14,7 @@ before the run). quick: one 3 s pair, one client. ``realtime_priority`` > 0: the
 (``obm rig --realtime-priority``, :class:`obm_control.graph.GraphOptions`), as a rig that must keep time
 would; the live server and its clients stay SCHED_OTHER at niceness +10. ``source``: what the live
 server reads, the run's recorder relay (``relay``, what ``obm rig --live`` does) or the rig's topics
-(``topics``, what a standalone ``obm live`` does; :mod:`obm_control.live.relay`).
+(``topics``, what a standalone ``obm live`` does; :mod:`obm_control.graph.relay`).
 
 The control ``subscriber="bare"``: instead of the live server, a process (niced +10 like it) that
 subscribes to the live server's topics with its QoS and drops the bytes (no WebSocket, no derived

@@ -8,7 +8,8 @@ are those any later analysis of the bag gives.
 
 Modules: :mod:`.options` (GraphOptions, allowed values, effective scenario and node parameters),
 :mod:`.compose` (in-process nodes), :mod:`.processes` (child processes: start, kill, restart),
-:mod:`.handshake` (start handshake), :mod:`.recording` (bag, attachments, recorder),
+:mod:`.handshake` (start handshake), :mod:`.recording` (bag, attachments, recorder), :mod:`.relay`
+(what the recorder writes, in batches to live views: ``obm rig --live``),
 :mod:`.run` (RigGraph.run, the watch loop), :mod:`.domain` (one graph per ROS domain on this machine).
 """
 from .handshake import StartHandshake

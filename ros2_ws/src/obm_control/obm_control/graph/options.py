@@ -45,7 +45,7 @@ class GraphOptions:
     realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
     bag_free_bytes: int | None = None       # fault injection: the bag's disk is full after this many more bytes
     live_relay: int = 0                     # > 0: the recorder relays what it writes to this many live views
-    #                                         (obm_control.live.relay), the run waiting at start for their readers
+    #                                         (obm_control.graph.relay), the run waiting at start for their readers
 
 
 def check_options(opts: GraphOptions) -> None:

@@ -21,12 +21,12 @@ from obm_msgs_py.nodeutil import flush_publishers, make_executor, overrides, spi
 from obm_plant.scenario import load_scenario
 
 from ..baglog import RUN_RECORD, read_run, run_metrics
-from ..live.relay import RECORDER_NODE
 from .compose import start_in_process
 from .domain import domain_lock
 from .handshake import StartHandshake
 from .options import GraphOptions, RunFiles, check_options, default_bag_path, node_parameters
 from .processes import ProcessControl
+from .relay import RECORDER_NODE
 from .recording import make_recorder, open_bag
 
 COMMAND_PAIRING_WAIT = 15.0     # s: the longest the end of a run waits for the recorder's commands
@@ -114,7 +114,7 @@ class RigGraph(ProcessControl):
             if self.opts.live_relay:            # the live view reads the recorder's batches, not the loop's topics
                 from rcl_interfaces.msg import ParameterDescriptor
 
-                from ..live.relay import RELAY_PARAMETER, LiveRelay
+                from .relay import RELAY_PARAMETER, LiveRelay
                 self.relay = LiveRelay(rec_node)
                 rec_node.declare_parameter(RELAY_PARAMETER, int(self.opts.live_relay),   # obm live --source auto
                                            ParameterDescriptor(read_only=True))

@@ -1,5 +1,5 @@
 """``obm rig --live``: the live server (``obm live``) in its own process beside the rig graph, and the
-start conditions that make the rig wait until it listens: to the recorder's relay (:mod:`.relay`, the
+start conditions that make the rig wait until it listens: to the recorder's relay (:mod:`obm_control.graph.relay`, the
 default) or to every topic (``source="topics"``, :func:`.server.start_conditions`)."""
 from __future__ import annotations
 

@@ -86,11 +86,11 @@ def plant_scenario(node, context, timeout: float = 5.0) -> str | None:
 
 def rig_relays(node, context, timeout: float = 5.0) -> bool:
     """True when the running rig's recorder relays to live views (its ``live_relay`` parameter, set by
-    ``obm rig --live``: :mod:`.relay`); False when it does not, or no recorder answers within
+    ``obm rig --live``: :mod:`obm_control.graph.relay`); False when it does not, or no recorder answers within
     ``timeout`` s (a rig started another way)."""
     from rcl_interfaces.msg import ParameterType
 
-    from .relay import RECORDER_NODE, RELAY_PARAMETER
+    from ..graph.relay import RECORDER_NODE, RELAY_PARAMETER
     value = _parameter(node, context, RECORDER_NODE, RELAY_PARAMETER, timeout)
     return value is not None and value.type == ParameterType.PARAMETER_INTEGER and value.integer_value > 0
 
@@ -105,7 +105,7 @@ class LiveOptions:
     mode: str = "live"
     extra_services: list = field(default_factory=list)
     source: str = "topics"              # "topics": subscribe to the rig's topics; "relay": to the batches of
-    #                                     the run's recorder (obm rig --live; obm_control.live.relay); "auto":
+    #                                     the run's recorder (obm rig --live; obm_control.graph.relay); "auto":
     #                                     the relay if the running rig's recorder offers one (rig_relays)
 
 
@@ -268,7 +268,7 @@ class LiveNode:
         if self.source == "relay":
             from std_msgs.msg import UInt8MultiArray
 
-            from . import relay
+            from ..graph import relay
             self.subs.append(self.node.create_subscription(UInt8MultiArray, relay.TOPIC, self._on_batch,
                                                            relay.relay_qos(), raw=True))
             return
@@ -281,7 +281,7 @@ class LiveNode:
     def _on_batch(self, data: bytes) -> None:
         """A relay batch: every frame to the view (the raw channels it serves, the derived ones), and
         to the page's recording if one runs (the bytes the run's own bag got)."""
-        from . import relay
+        from ..graph import relay
         feed, raw, recent = self.view.feed, ch.RAW_TOPICS, self._recent
         try:
             with self._frames_lock:

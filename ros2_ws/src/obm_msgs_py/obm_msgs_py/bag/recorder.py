@@ -40,7 +40,7 @@ class BagRecorder:
         With ``log_time='clock'`` the log time is still taken on arrival.
     :param tap: called as ``tap(topic, data, log_time_ns)`` with every message handed to the writer
         (the bytes as written, also when the bag has stopped on a write error), after the write; a
-        live view's relay (``obm_control.live.relay``). An exception in it is counted in
+        live view's relay (``obm_control.graph.relay``). An exception in it is counted in
         :attr:`tap_errors` and logged, never taken for a recording error.
     """
 
