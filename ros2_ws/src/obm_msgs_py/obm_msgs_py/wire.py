@@ -173,6 +173,20 @@ def _as_bytes(data, what: str):
         raise MessageLayoutError(f"not a {what}: {exc}") from None
 
 
+_FRAME_AT = 16                             # header.frame_id's bytes: after the encapsulation, the stamp, its length
+
+
+def _header(data) -> tuple[str, int, int]:
+    """(struct byte order, header.stamp [ns], header.frame_id's length with its NUL) of CDR bytes that
+    begin with a std_msgs/Header. Raises MessageLayoutError on an unknown encapsulation (struct.error
+    or IndexError on bytes too short: the callers turn them into MessageLayoutError)."""
+    if data[0] != 0 or data[1] not in (0, 1):
+        raise MessageLayoutError(f"unknown CDR encapsulation {bytes(data[:4]).hex()}")
+    o = "<" if data[1] == 1 else ">"
+    sec, nanosec, n = struct.unpack_from(o + "iII", data, 4)
+    return o, sec * NS_PER_S + nanosec, n
+
+
 _IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9       # orientation, its covariance, angular velocity, ..., the last covariance
 _IMU_RATE_Z = 4 + 9 + 2                    # index of angular_velocity.z among them
 
@@ -183,18 +197,15 @@ def parse_gyro(data: bytes) -> GyroSample:
     do not hold an Imu."""
     data = _as_bytes(data, "Imu")
     try:
-        if data[0] != 0 or data[1] not in (0, 1):
-            raise MessageLayoutError(f"unknown CDR encapsulation {bytes(data[:4]).hex()}")
-        o = "<" if data[1] == 1 else ">"
-        sec, nanosec, n = struct.unpack_from(o + "iII", data, 4)
-        pos = 16 + n                                  # after header.frame_id (its length counts the NUL)
+        o, t_ns, n = _header(data)
+        pos = _FRAME_AT + n                           # after header.frame_id (its length counts the NUL)
         pos += (-(pos - 4)) % 8                       # the doubles are 8-aligned
         if len(data) < pos + 8 * _IMU_DOUBLES:
             raise MessageLayoutError(f"not an Imu: {len(data)} bytes, its layout needs {pos + 8 * _IMU_DOUBLES}")
         (rate,) = struct.unpack_from(o + "d", data, pos + 8 * _IMU_RATE_Z)
     except (struct.error, IndexError) as exc:
         raise MessageLayoutError(f"not an Imu: {exc}") from None
-    return GyroSample(sec * NS_PER_S + nanosec, rate)
+    return GyroSample(t_ns, rate)
 
 
 def decode_joint_state(data: bytes) -> tuple[int, str, tuple[str, ...], tuple, tuple, tuple]:
@@ -203,11 +214,8 @@ def decode_joint_state(data: bytes) -> tuple[int, str, tuple[str, ...], tuple, t
     A JointState message object (a direct call, e.g. in a test) is serialised first."""
     data = _as_bytes(data, "JointState")
     try:
-        if data[0] != 0 or data[1] not in (0, 1):
-            raise MessageLayoutError(f"unknown CDR encapsulation {bytes(data[:4]).hex()}")
-        o = "<" if data[1] == 1 else ">"
-        sec, nanosec, n = struct.unpack_from(o + "iII", data, 4)
-        pos = 16
+        o, t_ns, n = _header(data)
+        pos = _FRAME_AT
         frame = bytes(data[pos:pos + n - 1]).decode()
         pos += n
         pos += (-(pos - 4)) % 4
@@ -233,7 +241,7 @@ def decode_joint_state(data: bytes) -> tuple[int, str, tuple[str, ...], tuple, t
                 seqs.append(())
     except (struct.error, IndexError, UnicodeDecodeError) as exc:
         raise MessageLayoutError(f"not a JointState: {exc}") from None
-    return sec * NS_PER_S + nanosec, frame, tuple(names), seqs[0], seqs[1], seqs[2]
+    return t_ns, frame, tuple(names), seqs[0], seqs[1], seqs[2]
 
 
 def _check(names, expected, what):

@@ -23,7 +23,6 @@ from obm_msgs_py import topics
 TOPIC = "/obm/live/batch"
 RECORDER_NODE = "recorder"    # the run's recorder node (obm_control.graph.run), where the relay lives
 RELAY_PARAMETER = "live_relay"  # its read-only parameter, declared with a relay: the views it relays to
-TYPE = "std_msgs/msg/UInt8MultiArray"
 PERIOD_S = 0.05               # a batch at least every 50 ms of wall time (a dashboard's 20 frames per second)
 MAX_BATCH_BYTES = 60_000      # a batch is sent once it holds this much (lockstep runs at 30x produce ~170 kB per 50 ms)
 DEPTH = 400                   # batches the writer keeps for a reader that pairs late (>= 20 s of a realtime run)

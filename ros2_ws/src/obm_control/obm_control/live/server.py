@@ -188,7 +188,6 @@ class _RelayRecording:
 
     def __init__(self, writer) -> None:
         self.writer = writer
-        self.last_ns = None
         self._counts: dict[str, int] = {}
         for name in topics.RECORDED_TOPICS:
             writer.add_topic(name, topics.TOPICS[name].type)
@@ -196,8 +195,6 @@ class _RelayRecording:
     def write(self, topic: str, data: bytes, log_ns: int) -> None:
         if self.writer.write(topic, data, log_ns):
             self._counts[topic] = self._counts.get(topic, 0) + 1
-            if topic == topics.JOINT_STATES:
-                self.last_ns = log_ns
 
     @property
     def counts(self) -> dict[str, int]:
