@@ -168,7 +168,7 @@ def test_live_bench_bare_subscriber_control():
     assert p.returncode == 0, p.stderr[-4000:]
     out = json.loads(p.stdout)
     assert out["live_clients"] == 0 and out["live_repeats"] == 1
-    nulls = {"live_server_cpu_pct", "live_server_cpu_over_rig_pct", "live_client_rate_hz",
+    nulls = {"live_server_cpu_pct", "live_server_cpu_over_rig_pct", "live_client_rate_hz", "live_client_cpu_pct",
              "live_client_samples_fraction"}
     assert {k for k, v in out.items() if v is None} == nulls
     assert all("bare-subscriber control" in out["null_reasons"][k] for k in nulls)

@@ -602,3 +602,83 @@ def test_the_recorders_tap_gets_what_the_bag_gets(tmp_path):
     with bag.BagReader(tmp_path / "tap.mcap") as r:
         got = [(g.topic, g.data, g.log_time_ns) for g in r.messages(log_time_order=False)]
     assert seen == got and [d for _, d, _ in got] == [cv.serialize(m) for _, m in msgs]
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_the_chunked_writers_message_path_writes_the_mcap_packages_bytes(compression):
+    """:class:`bag.mcap_writer.ChunkedWriter` packs each Message record at once; the file must be
+    byte for byte what ``mcap.writer.Writer`` (the package's own field-by-field path) writes for the
+    same calls: three channels, times out of order (statistics and chunk ranges take min / max),
+    empty and 3 kB payloads, a 4 kB chunk size so that chunks roll over, and an attachment between."""
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    from obm_msgs_py.bag.mcap_writer import ChunkedWriter
+    rng = np.random.default_rng(7)
+    calls = [(int(rng.integers(1, 4)), int(rng.integers(0, 10**12)), rng.bytes(int(rng.choice([0, 3, 40, 3000]))),
+              int(rng.integers(0, 10**12)), int(rng.integers(0, 2**32))) for _ in range(400)]
+    comp = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}[compression]
+    files = []
+    for cls in (Writer, ChunkedWriter):
+        out = io.BytesIO()
+        w = cls(out, chunk_size=4096, compression=comp)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(name="std_msgs/msg/String", encoding="ros2msg", data=b"string data")
+        for c in range(3):
+            assert w.register_channel(topic=f"/t{c}", message_encoding="cdr", schema_id=sid) == c + 1
+        for i, (ch, log_ns, data, pub_ns, seq) in enumerate(calls):
+            w.add_message(channel_id=ch, log_time=log_ns, data=data, publish_time=pub_ns, sequence=seq)
+            if i == 200:
+                w.add_attachment(create_time=1, log_time=2, name="a", media_type="text/plain", data=b"x")
+        w.finish()
+        files.append(out.getvalue())
+    assert len(files[0]) > 100_000 and files[1] == files[0]
+    summary = make_reader(io.BytesIO(files[1])).get_summary()
+    assert summary.statistics.message_count == 400 and len(summary.chunk_indexes) > 50
+    assert summary.statistics.message_start_time == min(c[1] for c in calls)
+    assert summary.statistics.message_end_time == max(c[1] for c in calls)
+
+
+def test_a_polled_recorder_takes_every_message_in_the_order_received(tmp_path, ros_context):
+    """``polled``: the recorder's node is never spun; :meth:`drain` takes what its subscriptions hold
+    and writes it in the order the middleware received it, across topics: three topics published in
+    turn with stamps that are not in publishing order, so neither the topic nor the log time could
+    give the file's order; then a second batch, drained again. Without ``deferred`` it is refused."""
+    base = f"/obm_polled_{os.getpid()}_{uuid.uuid4().hex[:8]}"
+    names = [f"{base}/t{i}" for i in range(3)]
+    pub_node = rclpy.create_node(f"obm_polled_pub_{uuid.uuid4().hex[:8]}", context=ros_context)
+    reader = rclpy.create_node(f"obm_polled_reader_{uuid.uuid4().hex[:8]}", context=ros_context)
+    w = bag.BagWriter(tmp_path / "polled.mcap")
+    rec = None
+    profile = qos.publisher_qos(topics.JOINT_STATES)
+    stamps = [(7 * k) % 30 for k in range(30)]             # a permutation of 0..29 (7 is prime to 30)
+    try:
+        pubs = [pub_node.create_publisher(JointState, n, profile) for n in names]
+        rec = bag.BagRecorder(reader, [(n, "sensor_msgs/msg/JointState") for n in names], w, canonicalize=True,
+                              deferred=True, polled=True)
+        deadline = time.monotonic() + 20
+        while any(p.get_subscription_count() < 1 for p in pubs) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        sent, drained = [], 0
+        for batch in (stamps[:20], stamps[20:]):
+            for k, s in enumerate(batch):
+                i = (len(sent) + k) % 3
+                pubs[i].publish(cv.make_joint_states(s * PERIOD, 0.0, 0.001 * s, 0.0))
+            sent += [(names[(len(sent) + k) % 3], s * PERIOD) for k, s in enumerate(batch)]
+            while drained < len(sent) and time.monotonic() < deadline:
+                drained += rec.drain()
+                time.sleep(0.005)
+        assert drained == 30 and rec.drain() == 0, rec.counts
+        assert rec.counts == {n: 10 for n in names} and rec.errors == {n: 0 for n in names}
+    finally:
+        if rec is not None:
+            rec.stop()
+        pub_node.destroy_node()
+        reader.destroy_node()
+        w.close()
+    with bag.BagReader(tmp_path / "polled.mcap") as r:
+        got = [(m.topic, m.log_time_ns) for m in r.messages(log_time_order=False)]
+    assert got == sent
+    with bag.BagWriter(tmp_path / "x.mcap") as w2, pytest.raises(ValueError, match="deferred"):
+        bag.BagRecorder(_FakeNode(), [topics.CLOCK], w2, polled=True)

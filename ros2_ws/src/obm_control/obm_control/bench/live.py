@@ -46,6 +46,8 @@ channels, no clients): what one more DDS reader on the rig's topics costs by its
   null with the bare subscriber (as the three below);
 * ``live_server_cpu_over_rig_pct``: that over the rig process's own CPU time in the same run (dict) [%];
   null likewise;
+* ``live_client_cpu_pct``: each client's CPU time over the run's wall time (dict over every client of
+  every run) [% of one core]; null likewise;
 * ``live_client_rate_hz``: /obm/joint_states messages per second each client received, between its
   first and last (dict over every client of every run: min, median, max) [Hz]; null likewise;
 * ``live_client_samples_fraction``: per client, messages received over the samples the bag recorded
@@ -194,6 +196,7 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
             cl = [_start_client(url) for _ in range(clients)]
             extra = proc.graph_options(mode="realtime")
             cpu0 = _cpu_s(proc.proc.pid)
+            client_cpu0 = [_cpu_s(c.pid) for c in cl]
         r0 = resource.getrusage(resource.RUSAGE_SELF)
         w0 = time.monotonic()
         trace = tmp / f"{name}-latency.npy"
@@ -214,6 +217,7 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
                 raise RuntimeError("the bare subscriber received no message")   # it would have measured nothing
         if live and bare is None:
             out["live_cpu_s"] = _cpu_s(proc.proc.pid) - cpu0
+            out["client_cpu_s"] = [_cpu_s(c.pid) - c0 for c, c0 in zip(cl, client_cpu0)]
             out["clients"] = [_stop_client(c) for c in cl]
             cl = []
         return out
@@ -273,6 +277,7 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
             "live_server_cpu_pct": _spread(100.0 * r["live_cpu_s"] / r["wall_s"] for r in with_ if "live_cpu_s" in r),
             "live_server_cpu_over_rig_pct": _spread(100.0 * r["live_cpu_s"] / r["rig_cpu_s"] for r in with_
                                                     if "live_cpu_s" in r),
+            "live_client_cpu_pct": _spread(100.0 * c / r["wall_s"] for r in with_ for c in r.get("client_cpu_s", ())),
             "live_client_rate_hz": _spread(rates), "live_client_samples_fraction": _spread(fractions)}
     reasons = {k: ("the bare-subscriber control has no live server or client" if bare is not None and
                    (k.startswith("live_server") or k.startswith("live_client")) else

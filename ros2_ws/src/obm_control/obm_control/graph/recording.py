@@ -10,6 +10,7 @@ from obm_plant.paths import config_dir
 
 from ..baglog import RIG_ATTACHMENT, SCENARIO_RECORD, scenario_metadata
 
+READER_NODE = "recorder_reader"     # the node that holds the recorder's subscriptions (never spun)
 MEDIA_TYPES = {".json": "application/json", ".yaml": "application/yaml", ".yml": "application/yaml"}
 
 
@@ -39,7 +40,9 @@ def attach_designs(writer, scenario) -> None:
         writer.add_attachment(f"design/{Path(design).name}", Path(design).read_bytes(), _media_type(Path(design)))
 
 
-def make_recorder(rec_node, writer, tap=None) -> BagRecorder:
-    """Deferred recorder: callbacks only queue bytes; the watch timer writes them between samples
-    (and hands each to ``tap``, the live relay, if given)."""
-    return BagRecorder(rec_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True, tap=tap)
+def make_recorder(reader_node, writer, tap=None) -> BagRecorder:
+    """Polled recorder on ``reader_node`` (a node no executor spins, :data:`READER_NODE`): the run's watch
+    timer takes what its subscriptions hold and writes it between samples, in the order received (and
+    hands each message to ``tap``, the live relay, if given); no executor dispatch per message."""
+    return BagRecorder(reader_node, topics.RECORDED_TOPICS, writer, canonicalize=True, deferred=True, polled=True,
+                       tap=tap)

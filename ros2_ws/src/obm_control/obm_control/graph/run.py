@@ -27,7 +27,7 @@ from .handshake import StartHandshake
 from .options import GraphOptions, RunFiles, check_options, default_bag_path, node_parameters
 from .processes import ProcessControl
 from .relay import RECORDER_NODE
-from .recording import make_recorder, open_bag
+from .recording import READER_NODE, make_recorder, open_bag
 
 COMMAND_PAIRING_WAIT = 15.0     # s: the longest the end of a run waits for the recorder's commands
 
@@ -118,7 +118,9 @@ class RigGraph(ProcessControl):
                 self.relay = LiveRelay(rec_node)
                 rec_node.declare_parameter(RELAY_PARAMETER, int(self.opts.live_relay),   # obm live --source auto
                                            ParameterDescriptor(read_only=True))
-            recorder = make_recorder(rec_node, writer, tap=self.relay.add if self.relay else None)
+            # the recorder's subscriptions on a node no executor holds: its watch timer takes their messages
+            reader_node = Node(READER_NODE, context=ctx, parameter_overrides=overrides({"use_sim_time": False}))
+            recorder = make_recorder(reader_node, writer, tap=self.relay.add if self.relay else None)
             self.recorder = recorder                 # during_run hooks may watch the counts
             self._diag_sub = rec_node.create_subscription(
                 topics.TOPICS[topics.DIAGNOSTICS].msg_class, topics.DIAGNOSTICS, self._on_diagnostics, 10)

@@ -38,6 +38,13 @@ class BagRecorder:
         :meth:`drain` (called by the owner, e.g. from an idle-time timer) writes them, in arrival
         order; this keeps canonicalisation and writing off a control loop's critical path.
         With ``log_time='clock'`` the log time is still taken on arrival.
+    :param polled: with ``deferred``, :meth:`drain` also takes the messages straight from the
+        subscriptions (``take``), so that an executor need not dispatch each one (~4 µs a message
+        in rclpy's EventsExecutor against ~1.2 µs a take, measured): give the recorder a ``node`` that
+        no executor spins. What it takes in one drain is written in the order the middleware received
+        it (its reception time stamps). A spun node still works: its callbacks queue as in deferred mode.
+        The subscriptions' depth (:data:`obm_msgs_py.qos.RECORDER_DEPTH`) bounds what may wait between
+        two drains, as it bounds what may wait for a busy executor.
     :param tap: called as ``tap(topic, data, log_time_ns)`` with every message handed to the writer
         (the bytes as written, also when the bag has stopped on a write error), after the write; a
         live view's relay (``obm_control.graph.relay``). An exception in it is counted in
@@ -49,10 +56,13 @@ class BagRecorder:
                  publish_time: str = "log", qos: Any = None,
                  offered_qos: Callable[[str], Any] | None = None,
                  canonicalize: bool = False, callback_group: Any = None, deferred: bool = False,
-                 tap: Callable[[str, bytes, int], None] | None = None) -> None:
+                 polled: bool = False, tap: Callable[[str, bytes, int], None] | None = None) -> None:
         if deferred and publish_time != "log":
             raise ValueError("deferred recording needs publish_time='log'")
+        if polled and not deferred:
+            raise ValueError("polled recording needs deferred=True")
         self._deferred = deferred
+        self._polled = polled
         self._tap = tap
         self._queue: collections.deque = collections.deque()
         if log_time not in ("header", "clock"):
@@ -119,13 +129,38 @@ class BagRecorder:
         self._on_message(topic, data, None)
 
     def drain(self) -> int:
-        """Write the queued messages (deferred mode); returns how many were taken."""
+        """Write the queued messages (deferred mode) and, polled, what the subscriptions hold;
+        returns how many were written."""
         n = 0
         while self._queue:
             topic, data, stamp = self._queue.popleft()
             self._on_message(topic, data, stamp)
             n += 1
+        if self._polled:
+            taken = self._take()
+            for _, _, topic, data in taken:
+                self._on_message(topic, data, None)
+            n += len(taken)
         return n
+
+    def _take(self) -> list:
+        """Every message the subscriptions hold, as (received ns, arrival index, topic, bytes),
+        sorted by the middleware's reception time."""
+        taken = []
+        for topic, sub in list(self._sub_by_topic.items()):
+            cls = self._classes[topic]
+            handle = sub.handle
+            try:
+                with handle:
+                    while True:
+                        m = handle.take_message(cls, True)
+                        if m is None:
+                            break
+                        taken.append((m[1]["received_timestamp"], len(taken), topic, m[0]))
+            except Exception as exc:  # noqa: BLE001 - e.g. destroyed meanwhile: counted, the rest goes on
+                self._report(self._errors, topic, f"not taken: {type(exc).__name__}: {exc}")
+        taken.sort()
+        return taken
 
     def _on_message(self, topic: str, data: bytes, info: Any) -> None:
         with self._lock:

@@ -20,12 +20,13 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
-from mcap.writer import CompressionType, IndexType, Writer
+from mcap.writer import CompressionType, IndexType
 
 from ..convert import CdrCanonicalizer, cdr_stamp_ns, has_leading_stamp, serialize
 from ..qos import publisher_qos, qos_profiles_to_yaml
 from ..schema import MessageDefinitionCache
 from ..topics import TOPICS, normalize_type
+from .mcap_writer import ChunkedWriter
 from .metadata import ROSBAG2_METADATA_NAME, bag_metadata, dump_metadata_yaml
 
 __all__ = ["BagWriter"]
@@ -157,7 +158,7 @@ class BagWriter:
         self._path.parent.mkdir(parents=True, exist_ok=True)
         self._sink = _FileSink(self._path, overwrite)
         try:
-            self._writer = Writer(self._sink, chunk_size=chunk_size, compression=comp,
+            self._writer = ChunkedWriter(self._sink, chunk_size=chunk_size, compression=comp,
                                   index_types=IndexType.ALL, repeat_channels=True,
                                   repeat_schemas=True, use_chunking=True, use_statistics=True,
                                   use_summary_offsets=True, enable_crcs=True)
