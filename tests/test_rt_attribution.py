@@ -28,3 +28,13 @@ def test_probe_counts_agree_with_its_list():
     assert r["wakeups"] == 30 and r["lateness_us"]["max"] >= r["lateness_us"]["p99"] >= r["lateness_us"]["p50"] >= 0
     assert r["stalls"] == sum(1 for _, x in r["late"] if x >= TS * 1e6)
     assert all(x > host_jitter.LATE * 1e6 for _, x in r["late"])
+
+
+def test_at_1khz_a_wake_up_late_by_more_than_a_period_skipped_samples():
+    """The attribution takes the run's own Ts: at 1 kHz a wake-up 1.7 ms late skipped one instant
+    and 2.5 ms late two (with Ts = 10 ms neither would count: what the rig's 1 kHz runs were once
+    attributed with)."""
+    trace = np.array([[1.0, 1_700.0], [2.0, 2_500.0], [3.0, 400.0]])
+    assert rt_attribution.attribute(trace, [], 0.001) == {"overruns_in_trace": 3, "overruns_host": 0, "overruns_rig": 3}
+    assert rt_attribution.attribute(trace, [], TS)["overruns_in_trace"] == 0
+

@@ -117,8 +117,8 @@ class PlantNode(Node):
             encoder_stuck=tuple(c["fault.encoder_stuck"]), seed=c["fault.seed"]))
         self._delayed: list = []                # (release wall time, stamp, effort): fault.command_delay
         self.watchdog = Watchdog(self.cfg["watchdog_periods"])
-        self.latency = TimingStats(self.n + 1)
-        self.lateness = TimingStats(self.n + 1)     # realtime: wake-up minus deadline [us]
+        self.latency = TimingStats(self.n + 1, bin_us=1.0)
+        self.lateness = TimingStats(self.n + 1, bin_us=1.0)     # realtime: wake-up minus deadline [us]
         self.wake_times = TimingStats(self.n + 1)   # realtime: time.monotonic() of each wake-up [s]
         self.trace = StageTrace(node_name, PLANT_STAGES, self.n)   # OBM_STAGE_TRACE: per-sample stage stamps
         self.clock = None
@@ -501,7 +501,10 @@ class PlantNode(Node):
                 "late_ticks": self.clock.late_ticks if self.clock else 0,
                 "torque_hold_expired": self.hold_expired,
                 "clock_offset_us": getattr(self, "clock_offset", 0.0) * 1e6,
-                "latency_us": self.latency.summary(), "tick_lateness_us": self.lateness.summary(),
+                # while running (the periodic /diagnostics) from the histograms, at a cost that does
+                # not grow with the run; once finished exact
+                "latency_us": self.latency.summary(exact=self.done),
+                "tick_lateness_us": self.lateness.summary(exact=self.done),
                 "finished": self.done, "error": self.error,
                 "run_wall_time_s": (time.monotonic() - self._t0_wall) if self.started else 0.0}
 

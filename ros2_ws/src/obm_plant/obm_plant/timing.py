@@ -5,23 +5,50 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+HISTOGRAM_BINS = 50_000     # bins of a running summary: with 1 µs bins, 0 .. 50 ms, the rest in the last bin
+
 
 @dataclass
 class TimingStats:
-    """Preallocated samples of a timing quantity [µs] with percentiles (no growing lists)."""
+    """Preallocated samples of a timing quantity [µs] with percentiles (no growing lists).
+
+    ``bin_us`` > 0 also keeps a histogram of ``bin_us``-wide bins (:data:`HISTOGRAM_BINS`), so that a
+    running summary (``summary(exact=False)``, the periodic /diagnostics) costs the same at every
+    point of a run: a percentile of every value so far costs O(n), ~1 ms at 60,000 values, which at
+    1 kHz is a skipped sample every second late in a run (measured). A percentile from the histogram
+    is the centre of the bin holding the lower of the two values np.percentile interpolates between
+    (``method="lower"``): within ``bin_us`` / 2 of it below the last bin (which reads as its lower edge).
+    """
 
     capacity: int
+    bin_us: float = 0.0
     values: np.ndarray = field(init=False)
     n: int = 0
 
     def __post_init__(self):
         self.values = np.zeros(max(1, self.capacity))
+        self._hist = np.zeros(HISTOGRAM_BINS, dtype=np.int64) if self.bin_us > 0 else None
+        self._max = -np.inf
 
     def add(self, v: float) -> None:
         self.values[self.n % len(self.values)] = v
         self.n += 1
+        if self._hist is not None:
+            self._hist[min(max(int(v / self.bin_us), 0), HISTOGRAM_BINS - 1)] += 1
+            if v > self._max:
+                self._max = v
 
-    def summary(self) -> dict:
+    def summary(self, exact: bool = True) -> dict:
+        """p50, p99, max and n of every value so far (of the last ``capacity`` if more were added);
+        ``exact=False`` with a histogram: from the histogram (constant cost; every value counted)."""
+        if not exact and self._hist is not None and self.n:
+            cdf = np.cumsum(self._hist)
+            out = {"n": int(self.n), "max": float(self._max)}
+            for name, q in (("p50", 0.5), ("p99", 0.99)):
+                rank = int(np.floor(q * (self.n - 1)))        # the lower of np.percentile's two ranks
+                i = int(np.searchsorted(cdf, rank + 1))
+                out[name] = (i + 0.5) * self.bin_us if i < HISTOGRAM_BINS - 1 else i * self.bin_us
+            return {"p50": out["p50"], "p99": out["p99"], "max": out["max"], "n": out["n"]}
         v = self.values[: min(self.n, len(self.values))]
         if v.size == 0:
             return {"p50": None, "p99": None, "max": None, "n": 0}

@@ -73,7 +73,10 @@ def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: P
         raise RunFailed(f"obm rig failed ({rig.returncode}): {(rig.stderr.strip().splitlines() or [''])[-1]}")
     m = json.loads(rig.stdout)
     p = json.loads(probe_out.read_text())
-    a = attribute(np.load(trace), p["late"], 0.01)
+    a = attribute(np.load(trace), p["late"], float(m["sampling_period"]))     # the run's own Ts (1 kHz too)
+    # the rig's own: every overrun its clock counted that no host stall explains (one the trace does
+    # not show is the rig's, not nobody's)
+    a["overruns_rig"] = max(0, int(m["overruns"]) - a["overruns_host"])
     comp = m["completeness"]["/obm/ground_truth"]
     (tmp / f"run{i}.mcap").unlink(missing_ok=True)
     return {"overruns": m["overruns"], **a, "samples_recorded": comp["recorded"], "samples_expected": comp["expected"],

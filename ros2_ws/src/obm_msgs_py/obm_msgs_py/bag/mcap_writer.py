@@ -6,8 +6,11 @@ bag recorder's own cost per message. :class:`ChunkedWriter` writes the same reco
 length, channel_id u16, sequence u32, log_time u64, publish_time u64, data; MCAP specification,
 "Message") with one ``struct`` pack, and keeps the same chunk message index, chunk time range and
 file statistics as the package does, so the file is byte for byte the package's
-(``tests/test_msgs_bag.py`` holds it against ``mcap.writer.Writer``). Everything else (schemas,
-channels, chunks, compression, summary) is the package's own code.
+(``tests/test_msgs_bag.py`` holds it against ``mcap.writer.Writer``). A chunk's message indexes are
+kept as flat ``array('Q')`` of (log time, offset) and written with one copy: the package writes
+two fields per message in Python when it closes a chunk, ~1–3 ms with the interpreter lock held for
+a chunk of 4,000 messages, enough for a 1 kHz sampling thread to miss an instant (measured).
+Everything else (schemas, channels, chunks, compression, summary) is the package's own code.
 
 It reads three of the package's private attributes (``_Writer__statistics``,
 ``_Writer__chunk_builder``, ``_Writer__chunk_size``) and calls its ``_Writer__finalize_chunk``;
@@ -16,6 +19,8 @@ a version of ``mcap`` without them is refused at construction, not written wrong
 from __future__ import annotations
 
 import struct
+import sys
+from array import array
 
 from mcap.opcode import Opcode
 from mcap.records import MessageIndex
@@ -25,6 +30,21 @@ __all__ = ["ChunkedWriter"]
 
 _HEAD = struct.Struct("<BQHIQQ")      # opcode, record length, channel_id, sequence, log_time, publish_time
 _FIELDS = _HEAD.size - 9              # the record's fixed fields after opcode and length: 22 bytes
+_LITTLE = sys.byteorder == "little"
+
+
+class _PackedIndex(MessageIndex):
+    """A chunk's MessageIndex whose ``records`` are a flat ``array('Q')``: time, offset, time, ..."""
+
+    def write(self, stream) -> None:
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 8)          # 16 bytes per (log time, offset)
+        flat = self.records if _LITTLE else array("Q", self.records)
+        if not _LITTLE:
+            flat.byteswap()
+        stream.write(flat.tobytes())
+        stream.finish_record()
 
 
 class ChunkedWriter(Writer):
@@ -58,8 +78,8 @@ class ChunkedWriter(Writer):
         buf = cb.record_writer._buffer            # replaced by a new BytesIO at each chunk's end
         index = cb.message_indices.get(channel_id)
         if index is None:
-            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
-        index.records.append((log_time, buf.tell()))
+            index = cb.message_indices[channel_id] = _PackedIndex(channel_id=channel_id, records=array("Q"))
+        index.records.extend((log_time, buf.tell()))
         cb.num_messages += 1
         buf.write(_HEAD.pack(Opcode.MESSAGE, _FIELDS + len(data), channel_id, sequence, log_time, publish_time))
         buf.write(data)
