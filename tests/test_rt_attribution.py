@@ -38,3 +38,16 @@ def test_at_1khz_a_wake_up_late_by_more_than_a_period_skipped_samples():
     assert rt_attribution.attribute(trace, [], 0.001) == {"overruns_in_trace": 3, "overruns_host": 0, "overruns_rig": 3}
     assert rt_attribution.attribute(trace, [], TS)["overruns_in_trace"] == 0
 
+
+
+def test_at_1khz_a_stall_of_two_periods_is_the_hosts_and_the_probe_ticks_at_the_rigs_period():
+    """With ``stall`` = Ts = 1 ms a probe wake-up 2 ms late during the rig's late interval is the host's
+    (below the 100 Hz threshold of 5 ms it would not be); the probe's period comes from the rig's
+    ``--sampling-period`` (default 10 ms)."""
+    trace = np.array([[5.0030, 2_500.0]])             # late 5.0005..5.0030: 2 instants skipped
+    probe = [[5.0025, 2_000.0]]                        # the bare loop stalled 5.0005..5.0025
+    assert rt_attribution.attribute(trace, probe, 0.001, stall=0.001)["overruns_host"] == 2
+    assert rt_attribution.attribute(trace, probe, 0.001)["overruns_host"] == 0
+    assert rt_attribution._sampling_period(["--controller", "PID", "--sampling-period", "0.001"]) == 0.001
+    assert rt_attribution._sampling_period(["--sampling-period=0.002"]) == 0.002
+    assert rt_attribution._sampling_period(["--layout", "multi-process"]) == 0.01

@@ -4,10 +4,12 @@
 
 Each run is a fresh ``obm rig --mode realtime`` process (default scenario, recording) with the
 plant's per-wake-up trace (``lateness_trace``), and beside it ``obm host jitter`` (a bare
-absolute-deadline loop, SCHED_FIFO ``--probe-priority`` where allowed). A rig overrun (a wake-up a
-period or more late) whose late interval overlaps a probe wake-up at least ``HOST_STALL`` late is
-the host's: the bare loop, with no work and top priority, was stalled at the same moment, so no
-code in the rig could have taken that sample. The rest are the rig's own. Prints one line (or JSON
+absolute-deadline loop at the rig's period, SCHED_FIFO ``--probe-priority`` where allowed). A rig
+overrun (a wake-up a period or more late) whose late interval overlaps a probe wake-up at least
+min(``HOST_STALL``, Ts) late is the host's: the bare loop, with no work and top priority, was stalled at the same moment, so no
+code in the rig could have taken that sample. The rest of the overruns the rig's clock counted are
+the rig's own. The trace is read with the run's own sampling period (at 1 kHz a wake-up 1.5 ms late
+skipped an instant). Prints one line (or JSON
 object) per run and the min / median / max over the runs. Arguments after ``--`` go to ``obm rig``.
 """
 from __future__ import annotations
@@ -32,12 +34,13 @@ SUMMARY_KEYS = ("overruns", "overruns_host", "overruns_rig", "latency_p99_us", "
                 "probe_stalls")
 
 
-def attribute(trace: np.ndarray, probe_late: list, Ts: float) -> dict:
+def attribute(trace: np.ndarray, probe_late: list, Ts: float, stall: float = HOST_STALL) -> dict:
     """Split the overruns of a plant trace (rows: wake time [s], lateness [us]) into host and rig.
 
-    Returns the overrun count (sample instants skipped), those overlapping a host stall and the rest.
+    Returns the overrun count (sample instants skipped), those overlapping a host stall (a probe
+    wake-up at least ``stall`` s late) and the rest.
     """
-    stalls = [(t - x * 1e-6, t) for t, x in probe_late if x * 1e-6 >= HOST_STALL]
+    stalls = [(t - x * 1e-6, t) for t, x in probe_late if x * 1e-6 >= stall]
     total = host = 0
     for t, late_us in trace:
         skipped = int(np.floor(late_us * 1e-6 / Ts + 1e-9))
@@ -48,6 +51,17 @@ def attribute(trace: np.ndarray, probe_late: list, Ts: float) -> dict:
         if any(a < s1 and s0 < b for s0, s1 in stalls):
             host += skipped
     return {"overruns_in_trace": total, "overruns_host": host, "overruns_rig": total - host}
+
+
+def _sampling_period(rig_args) -> float:
+    """The ``--sampling-period`` among the rig's arguments, else the default scenario's 0.01 s."""
+    args = list(rig_args)
+    for j, a in enumerate(args):
+        if a == "--sampling-period" and j + 1 < len(args):
+            return float(args[j + 1])
+        if a.startswith("--sampling-period="):
+            return float(a.split("=", 1)[1])
+    return 0.01
 
 
 def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: Path) -> dict:
@@ -61,8 +75,10 @@ def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: P
     pfile = tmp / f"params{i}.yaml"
     pfile.write_text(yaml.safe_dump(params))
     probe_out = tmp / f"probe{i}.json"
+    ts = _sampling_period(rig_args)      # the probe ticks at the rig's period: at 1 kHz a 2 ms stall is the host's
     probe = subprocess.Popen([sys.executable, "-m", "obm_control.apps.host_jitter", "--duration", str(duration + 12),
-                              "--priority", str(probe_priority), "--out", str(probe_out)], stdout=subprocess.DEVNULL)
+                              "--period", repr(ts), "--priority", str(probe_priority), "--out", str(probe_out)],
+                             stdout=subprocess.DEVNULL)
     try:
         rig = subprocess.run([sys.executable, "-m", "obm_control.apps.rig", "--mode", "realtime", "--duration",
                               str(duration), "--json", "--bag", str(tmp / f"run{i}.mcap"), "--params", str(pfile),
@@ -73,7 +89,8 @@ def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: P
         raise RunFailed(f"obm rig failed ({rig.returncode}): {(rig.stderr.strip().splitlines() or [''])[-1]}")
     m = json.loads(rig.stdout)
     p = json.loads(probe_out.read_text())
-    a = attribute(np.load(trace), p["late"], float(m["sampling_period"]))     # the run's own Ts (1 kHz too)
+    Ts = float(m["sampling_period"])                 # the run's own Ts (1 kHz too)
+    a = attribute(np.load(trace), p["late"], Ts, stall=min(HOST_STALL, Ts))
     # the rig's own: every overrun its clock counted that no host stall explains (one the trace does
     # not show is the rig's, not nobody's)
     a["overruns_rig"] = max(0, int(m["overruns"]) - a["overruns_host"])
