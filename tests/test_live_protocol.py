@@ -193,12 +193,7 @@ def test_a_view_whose_reader_pairs_late_still_gets_the_first_samples():
         wait_until(lambda: counts.get(topics.JOINT_STATES, 0) >= 6, "the sample after the pairing", timeout=20)
         assert counts[topics.JOINT_STATES] == 6
     finally:
-        stop.set()
-        if spinner is not None:
-            spinner.join(timeout=10)
-        if live is not None:
-            live.close()
-        ctx.try_shutdown()
+        _stop_view(ctx, stop, spinner, live)
 
 
 @pytest.mark.parametrize("relays", [True, False])
@@ -233,14 +228,7 @@ def test_a_standalone_view_finds_the_relay_by_itself(relays):
         assert live.source == ("relay" if relays else "topics")
         assert [s.topic_name for s in live.subs] == ([relay.TOPIC] if relays else list(channels.RAW_TOPICS))
     finally:
-        stop.set()
-        if spinner is not None:
-            spinner.join(timeout=10)
-        if live is not None:
-            live.close()
-        if executor is not None:
-            executor.shutdown()
-        ctx.try_shutdown()
+        _stop_view(ctx, stop, spinner, live, executor)
 
 
 def test_a_bad_message_in_a_relay_batch_costs_only_itself():
@@ -271,3 +259,15 @@ def test_a_bad_message_in_a_relay_batch_costs_only_itself():
         if live is not None:
             live.close()
         ctx.try_shutdown()
+
+
+def _stop_view(ctx, stop, spinner, live, executor=None) -> None:
+    """A test's teardown: stop its spinning thread, then the view, its executor and its context."""
+    stop.set()
+    if spinner is not None:
+        spinner.join(timeout=10)
+    if live is not None:
+        live.close()
+    if executor is not None:
+        executor.shutdown()
+    ctx.try_shutdown()

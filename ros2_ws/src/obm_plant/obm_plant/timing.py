@@ -43,12 +43,12 @@ class TimingStats:
         ``exact=False`` with a histogram: from the histogram (constant cost; every value counted)."""
         if not exact and self._hist is not None and self.n:
             cdf = np.cumsum(self._hist)
-            out = {"n": int(self.n), "max": float(self._max)}
+            out = {}
             for name, q in (("p50", 0.5), ("p99", 0.99)):
                 rank = int(np.floor(q * (self.n - 1)))        # the lower of np.percentile's two ranks
                 i = int(np.searchsorted(cdf, rank + 1))
                 out[name] = (i + 0.5) * self.bin_us if i < HISTOGRAM_BINS - 1 else i * self.bin_us
-            return {"p50": out["p50"], "p99": out["p99"], "max": out["max"], "n": out["n"]}
+            return {**out, "max": float(self._max), "n": int(self.n)}
         v = self.values[: min(self.n, len(self.values))]
         if v.size == 0:
             return {"p50": None, "p99": None, "max": None, "n": 0}
