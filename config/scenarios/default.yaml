@@ -20,6 +20,7 @@ oscillation:
   #~ grid_dt: 0.005       # ship_roll only: s, RK4/interpolation grid step, (0, 0.1]
 sensors:
   encoder_resolution_deg: 0.18        # 0..90
+  #~ base_encoder_resolution_deg: 0.09   # 0..90: the base encoder's own quantum (absent: encoder_resolution_deg)
   gyro:                               # rate gyro used by base_source: estimator
     sigma_deg_s: 8.0                  # white-noise standard deviation, deg/s, >= 0
     bias_deg_s: 0.0                   # constant bias, deg/s

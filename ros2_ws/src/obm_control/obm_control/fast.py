@@ -75,12 +75,12 @@ def _filtered(t, initial, ts, val, m, T):
 
 
 @nb.njit(cache=True)
-def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_init, ref_ts, ref_val, ref_m, T,
+def k_run(p, nsub, Ts, k0, n, res, res_b, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_init, ref_ts, ref_val, ref_m, T,
           ik, law, pn, gains, st, x2, Ad, Bd, Cd, Dd, F1, F2, phi, local, tau_max, x0, enc_off, enc_prev, rec,
           lab, S, lp, nd, noise, W, menc):
     """Samples k0 … n of a run into rows of ``rec`` (the runner's record, :func:`~obm_control.runner.new_record`).
 
-    ``p``: packed true parameters; ``QB``, ``DQB``, ``DDQB``: base stages (PlantSide); ``est``: the
+    ``p``: packed true parameters; ``res``, ``res_b``: the joint and base encoders' quanta; ``QB``, ``DQB``, ``DDQB``: base stages (PlantSide); ``est``: the
     controller's base is ``QBC``, ``DQBC`` (estimator output per sample), else the base encoder and its
     difference; ``ik`` = (L, β, l1², l2², 2 l1 l2, l1, l2, Lx, Ly) of the nominal inverse kinematics
     [5.4]–[5.5] (a target out of reach goes to :func:`reachable_joint_reference`); ``law`` a
@@ -105,11 +105,11 @@ def k_run(p, nsub, Ts, k0, n, res, QB, DQB, DDQB, est, QBC, DQBC, problem, ref_i
             a0, a1, a2 = qb + ob, x[0] + o1, (S[8] if menc else x[1]) + o2
             if noise:
                 a0, a1, a2 = a0 + W[k, 0], a1 + W[k, 1], a2 + W[k, 2]
-            e0, e1_, e2_ = _quantize(a0, res), _quantize(a1, res), _quantize(a2, res)
+            e0, e1_, e2_ = _quantize(a0, res_b), _quantize(a1, res), _quantize(a2, res)
         elif offset:
-            e0, e1_, e2_ = _quantize(qb + ob, res), _quantize(x[0] + o1, res), _quantize(x[1] + o2, res)
+            e0, e1_, e2_ = _quantize(qb + ob, res_b), _quantize(x[0] + o1, res), _quantize(x[1] + o2, res)
         else:
-            e0, e1_, e2_ = _quantize(qb, res), _quantize(x[0], res), _quantize(x[1], res)
+            e0, e1_, e2_ = _quantize(qb, res_b), _quantize(x[0], res), _quantize(x[1], res)
         if k == 0:
             dqb_enc, dq1, dq2 = 0.0, 0.0, 0.0
         else:
@@ -307,11 +307,14 @@ def run_compiled(run, rec: np.ndarray) -> bool:
         noise = plant.edge is not None
         W = np.zeros((n + 1, 3))
         if noise:
-            W[1:] = (plant.edge.sigma * plant.encoder_res) * plant.edge.take(n)
+            draws = plant.edge.take(n)
+            W[1:] = (plant.edge.sigma * plant.encoder_res) * draws
+            W[1:, 0] = (plant.edge.sigma * plant.base_encoder_res) * draws[:, 0]
     else:
         S, lp, nd, menc, noise, W = _EMPTY1, _EMPTY1, 0, False, False, _EMPTY2
-    status = k_run(plant.p, plant.nsub, Ts, 1, n, float(plant.encoder_res), QB, DQB, DDQB, run.estimator is not None,
-                   QBC, DQBC, PROBLEM_CODE[sc.problem], init, ts, val, m, T_FILTER, _ik_constants(ctrl.params),
+    status = k_run(plant.p, plant.nsub, Ts, 1, n, float(plant.encoder_res), float(plant.base_encoder_res), QB, DQB,
+                   DDQB, run.estimator is not None, QBC, DQBC, PROBLEM_CODE[sc.problem], init, ts, val, m, T_FILTER,
+                   _ik_constants(ctrl.params),
                    LAW_CODE[cl.kind], cl.p, cl.gains, cl.state, cl.state2, cl.Ad, cl.Bd, cl.Cd, cl.Dd,
                    float(cl.F1), float(cl.F2), float(cl.phi), bool(cl.local), np.asarray(run.tau_max, dtype=float),
                    plant.x, np.array(plant.encoder_offset, dtype=float), np.array(ctrl.enc_diff.prev, dtype=float),

@@ -58,15 +58,20 @@ def torque_hf_rms(t, tau, cutoff_hz: float = HF_CUTOFF_HZ) -> list[float]:
 
 
 def job(problem: str, oscillation: str, controller: str, Ts: float, resolution_deg: float,
-        torque_limit_scale: float = 1.0, *, check_Ts: bool = True, keep_log: bool = False, **tags) -> dict:
-    """One run description (a plain dict, picklable)."""
+        torque_limit_scale: float = 1.0, *, check_Ts: bool = True, keep_log: bool = False,
+        base_resolution_deg: float | None = None, **tags) -> dict:
+    """One run description (a plain dict, picklable); ``base_resolution_deg``: the base encoder's quantum
+    where it differs from the joints' ``resolution_deg`` (scenario key ``sensors.base_encoder_resolution_deg``)."""
     return dict(problem=problem, oscillation=oscillation, controller=controller, Ts=Ts, resolution_deg=resolution_deg,
-                torque_limit_scale=torque_limit_scale, check_Ts=check_Ts, keep_log=keep_log, tags=tags)
+                torque_limit_scale=torque_limit_scale, check_Ts=check_Ts, keep_log=keep_log,
+                base_resolution_deg=base_resolution_deg, tags=tags)
 
 
-def _scenario(j):
-    return load_scenario(f"{j['problem']}_{j['oscillation']}", controller=j["controller"], Ts=j["Ts"],
-                         resolution_deg=j["resolution_deg"], torque_limit_scale=j["torque_limit_scale"])
+def _scenario(j, controller: bool = True):
+    sc = load_scenario(f"{j['problem']}_{j['oscillation']}", controller=j["controller"] if controller else None,
+                       Ts=j["Ts"], resolution_deg=j["resolution_deg"], torque_limit_scale=j["torque_limit_scale"])
+    b = j.get("base_resolution_deg")
+    return sc if b is None else sc.replace(base_encoder_resolution_deg=float(b))
 
 
 def run_job(j: dict) -> dict:
@@ -74,8 +79,7 @@ def run_job(j: dict) -> dict:
     nominal = load_rig_params()
     law = None
     if not j["check_Ts"] and j["controller"] in SMC_NAMES and j["controller"] not in IMPLICIT_NAMES:
-        sc = load_scenario(f"{j['problem']}_{j['oscillation']}", Ts=j["Ts"], resolution_deg=j["resolution_deg"],
-                           torque_limit_scale=j["torque_limit_scale"])
+        sc = _scenario(j, controller=False)
         name = j["controller"]
         law = SmcLaw(load_parameter_set(SMC_NAMES[name]), nominal, constant=(name == "SMC-I"), name=name,
                      Ts=sc.Ts, check_Ts=False)
@@ -235,16 +239,18 @@ def _rmse(row) -> float:
 
 
 def implicit_table(processes: int | None = None, ensemble: int = 16, explicit: str = "SMC-RSSI",
-                   implicit: str = IMPLICIT) -> dict:
+                   implicit: str = IMPLICIT, base_ratio: float | None = None) -> dict:
     """The nine Table 6.3 cells × :data:`IMPLICIT_CONFIGS`: SMC-RSSI at 1 ms against SMC-RSSI-implicit at
     10 ms, each an ensemble of ``ensemble`` perturbed copies (``explicit``, ``implicit``: other law names,
-    e.g. SMC-RSSI-robust and SMC-RSSI-implicit-robust).
+    e.g. SMC-RSSI-robust and SMC-RSSI-implicit-robust). ``base_ratio``: the base encoder's quantum over the
+    cell's joint encoders' (0: an exact base reading; None: the same encoder).
 
     Returns ``{"cells": [{problem, oscillation, config, explicit: row, implicit: row, rmse_ratio,
     chatter_ratio}], "max_rmse_ratio", "max_chatter_ratio", ...}``; ``rmse_ratio`` is the implicit law's
     ensemble median over the explicit law's, ``chatter_ratio`` the larger over the joints of the medians of
     ``tau_hf_rms`` (implicit / explicit)."""
-    jobs = [job(p, o, law, Ts, res, tls, config=label)
+    jobs = [job(p, o, law, Ts, res, tls, config=label,
+                base_resolution_deg=None if base_ratio is None else base_ratio * res)
             for p in PROBLEMS for o in OSCILLATIONS for label, res, tls in IMPLICIT_CONFIGS
             for law, Ts in ((explicit, SMC_TS), (implicit, IMPLICIT_TS))]
     rows = _ensemble_rows(jobs, processes, ensemble)
@@ -255,6 +261,7 @@ def implicit_table(processes: int | None = None, ensemble: int = 16, explicit: s
                       "explicit": ex, "implicit": im, "rmse_ratio": _rmse(im) / _rmse(ex),
                       "chatter_ratio": max(a / b for a, b in zip(ci, ce)) if ce and ci else None})
     return {"cells": cells, "ensemble_n": ensemble, "explicit": explicit, "implicit": implicit,
+            "base_encoder_ratio": base_ratio,
             "explicit_Ts": SMC_TS, "implicit_Ts": IMPLICIT_TS,
             "hf_cutoff_hz": HF_CUTOFF_HZ,
             "max_rmse_ratio": max(c["rmse_ratio"] for c in cells),
@@ -300,6 +307,8 @@ def format_implicit_table(result: dict) -> str:
     lines.append(f"max RMSE ratio {result['max_rmse_ratio']:.3f}, max chatter ratio {result['max_chatter_ratio']:.3f} "
                  f"(ensemble medians of {result['ensemble_n']}; RMSE deg / mm for position; chatter N m above "
                  f"{result['hf_cutoff_hz']:g} Hz, joints 1, 2)")
+    if result.get("base_encoder_ratio") is not None:
+        lines.append(f"base encoder quantum {result['base_encoder_ratio']:g} x the joint encoders' in every cell")
     return "\n".join(lines)
 
 

@@ -27,10 +27,12 @@ def build_rig(scenario, nominal: RigParams | None = None, base_motion=None):
         from .lab import LabPlant, noise_seed, resolve_lab
         cfg = resolve_lab(scenario.rig)
         plant = LabPlant(true_params, base, cfg, noise_seed=noise_seed(scenario, cfg), substeps=scenario.substeps,
-                         encoder_res=scenario.encoder_res, q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
+                         encoder_res=scenario.encoder_res, q0=scenario.q0, encoder_offset=scenario.encoder_offsets,
+                         base_encoder_res=scenario.base_encoder_res)
     else:
         plant = Plant(true_params, base, substeps=scenario.substeps, encoder_res=scenario.encoder_res,
-                      q0=scenario.q0, encoder_offset=scenario.encoder_offsets)
+                      q0=scenario.q0, encoder_offset=scenario.encoder_offsets,
+                      base_encoder_res=scenario.base_encoder_res)
     g = scenario.gyro
     gyro = RateGyro(scenario.gyro_sigma, seed=int(g.get("seed", 1)), bias=math.radians(g.get("bias_deg_s", 0.0)),
                     drift=math.radians(g.get("drift_deg_s_sqrt_s", 0.0)))

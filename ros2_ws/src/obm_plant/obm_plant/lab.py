@@ -347,12 +347,12 @@ class LabPlant(Plant):
         q2 = float(self.S[STH]) if self.motor_encoder else float(self.x[1])
         ob, o1, o2 = self.encoder_offset
         qb, q1, q2 = float(qb) + ob, q1 + o1, q2 + o2
-        res = self.encoder_res
+        res, rb = self.encoder_res, self.base_encoder_res
         if self.edge is not None:
             wb, w1, w2 = self.edge.next()
             s = self.edge.sigma * res
-            qb, q1, q2 = qb + s * wb, q1 + s * w1, q2 + s * w2
-        return np.array((quantize(qb, res), quantize(q1, res), quantize(q2, res)))
+            qb, q1, q2 = qb + self.edge.sigma * rb * wb, q1 + s * w1, q2 + s * w2
+        return np.array((quantize(qb, rb), quantize(q1, res), quantize(q2, res)))
 
     def status(self) -> dict:
         """The amplifier's state (for /diagnostics): I²t fill [0..1] and foldback per joint, motor torques."""

@@ -32,13 +32,16 @@ class Plant:
         RK4 steps per control interval (see :mod:`obm_plant.integrator`).
     encoder_res : float, optional
         Encoder resolution [rad]; defaults to ``params.encoder_res``.
+    base_encoder_res : float, optional
+        The base encoder's resolution [rad] where it differs from the joints' (default ``encoder_res``).
     encoder_offset : tuple of float, optional
         Zero offsets [rad] of the encoders (qb, q1, q2), added to the angle before quantisation: a
         real encoder's zero is known only to within its quantum (ensembles draw it, ``obm_control.ensemble``).
     """
 
     def __init__(self, params: RigParams, base_motion, *, substeps: int = 2, encoder_res: float | None = None,
-                 q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0, encoder_offset=(0.0, 0.0, 0.0)):
+                 q0=(0.0, 0.0), dq0=(0.0, 0.0), t0: float = 0.0, encoder_offset=(0.0, 0.0, 0.0),
+                 base_encoder_res: float | None = None):
         if substeps < 1:
             raise ValueError(f"integrator substeps = {substeps!r} must be a positive integer")
         self.params = params
@@ -46,6 +49,7 @@ class Plant:
         self.base_motion = base_motion
         self.nsub = int(substeps)
         self.encoder_res = params.encoder_res if encoder_res is None else float(encoder_res)
+        self.base_encoder_res = self.encoder_res if base_encoder_res is None else float(base_encoder_res)
         self.tau_max = np.asarray(params.tau_max, dtype=float)
         self.encoder_offset = tuple(float(o) for o in encoder_offset)
         self.x = np.array([q0[0], q0[1], dq0[0], dq0[1]], dtype=float)
@@ -91,7 +95,7 @@ class Plant:
         if self.encoder_offset != (0.0, 0.0, 0.0):     # (skipped when zero: -0.0 + 0.0 would change a sign)
             ob, o1, o2 = self.encoder_offset
             qb, q1, q2 = float(qb) + ob, q1 + o1, q2 + o2
-        return np.array((quantize(float(qb), res), quantize(q1, res), quantize(q2, res)))
+        return np.array((quantize(float(qb), self.base_encoder_res), quantize(q1, res), quantize(q2, res)))
 
     def warmup(self) -> None:
         """Load the compiled kernels (first call) without changing the state."""

@@ -44,6 +44,7 @@ class Scenario:
     payload_width_mm: float = 5.0
     oscillation: dict = field(default_factory=lambda: {"model": "double", "seed": 0})
     encoder_resolution_deg: float = 0.18
+    base_encoder_resolution_deg: float | None = None   # None: the joints' encoder_resolution_deg
     gyro: dict = field(default_factory=dict)
     controller: dict = field(default_factory=lambda: {"name": "PID"})
     base_source: str = "encoder"
@@ -63,7 +64,14 @@ class Scenario:
 
     @property
     def encoder_res(self) -> float:
+        """The joint encoders' quantum [rad] (and the base encoder's unless it has its own)."""
         return math.radians(self.encoder_resolution_deg)
+
+    @property
+    def base_encoder_res(self) -> float:
+        """The base encoder's quantum [rad]."""
+        b = self.base_encoder_resolution_deg
+        return self.encoder_res if b is None else math.radians(b)
 
     @property
     def n_steps(self) -> int:
@@ -97,7 +105,9 @@ class Scenario:
     def to_dict(self) -> dict:
         return {"name": self.name, "problem": self.problem, "duration": self.duration, "Ts": self.Ts,
                 "payload_width_mm": self.payload_width_mm, "oscillation": dict(self.oscillation),
-                "sensors": {"encoder_resolution_deg": self.encoder_resolution_deg, "gyro": dict(self.gyro)},
+                "sensors": {"encoder_resolution_deg": self.encoder_resolution_deg, "gyro": dict(self.gyro),
+                            **({"base_encoder_resolution_deg": self.base_encoder_resolution_deg}
+                               if self.base_encoder_resolution_deg is not None else {})},
                 "controller": dict(self.controller), "base_source": self.base_source,
                 "estimator": dict(self.estimator), "integrator": {"substeps": self.substeps},
                 "torque_limit_scale": self.torque_limit_scale,
@@ -119,6 +129,7 @@ def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
         payload_width_mm=f.payload_width_mm,
         oscillation=osc,
         encoder_resolution_deg=f.sensors.encoder_resolution_deg,
+        base_encoder_resolution_deg=f.sensors.base_encoder_resolution_deg,
         gyro=f.sensors.gyro.model_dump(exclude_unset=True),
         controller=f.controller.model_dump(exclude_unset=True),
         base_source=f.base_source,

@@ -3,7 +3,7 @@
     obm smc study --table 6.3 [--json] [--plot DIR] [--workers N] [--ensemble N]
     obm smc study --compare-smci [--json] [--plot DIR] [--workers N]
     obm smc study --resolution [--json] [--plot DIR] [--workers N]
-    obm smc study --implicit [--json] [--workers N] [--ensemble N]
+    obm smc study --implicit [--json] [--workers N] [--ensemble N] [--base-encoder-ratio R]
     obm smc study --implicit-sweep [--json] [--plot DIR] [--workers N] [--ensemble N]
 
 --table 6.3: 3 problems x 3 base motions x {SMC-RSSI 0.18 deg with 5x torque limits, SMC-RSSI 0.0018 deg,
@@ -14,7 +14,9 @@ torque rms above 20 Hz (chattering), time responses (--plot).
 --resolution: K12, K22, SMC-RSSI at 0.18 and 0.0018 deg encoders on the three problems (double base
 motion), and SMC-RSSI at Ts = 1, 2, 5, 10 ms.
 --implicit: the nine Table 6.3 cells x {0.18 deg 5x, 0.18 deg 1x, 0.0018 deg}: SMC-RSSI at 1 ms against
-SMC-RSSI-implicit at 10 ms (ensemble medians, default N = 16; rmse_ratio, chatter_ratio per cell).
+SMC-RSSI-implicit at 10 ms (ensemble medians, default N = 16; rmse_ratio, chatter_ratio per cell);
+--base-encoder-ratio R: the base encoder's quantum R times the joints' (scenario key
+sensors.base_encoder_resolution_deg).
 --implicit-sweep: both laws at Ts = 1, 2, 5, 10, 20 ms (attitude_global double), RMSE and chatter, log-log
 slopes. The study functions live in :mod:`obm_control.smc_study`.
 """
@@ -32,12 +34,20 @@ PROG = "obm smc study"
 TABLES = ("6.3",)
 
 
-def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None) -> dict:
-    """One study, ``study`` = "table_6_3", "compare_smci" or "resolution": its result dict, with
-    ``text`` (the printed table), ``plots`` (figure paths) and ``wall_s``."""
+def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None,
+        base_ratio: float | None = None) -> dict:
+    """One study, ``study`` = "table_6_3", "compare_smci", "resolution", "implicit" or "implicit_sweep": its
+    result dict, with ``text`` (the printed table), ``plots`` (figure paths) and ``wall_s``.
+    ``base_ratio`` (``implicit`` only): the base encoder's quantum over the joint encoders' in every cell
+    (0: an exact base reading; None: the same encoder)."""
     from obm_control import smc_study as s
     if ensemble < 0:
         raise UsageError(f"--ensemble {ensemble}: must be >= 0")
+    if base_ratio is not None:
+        if study != "implicit":
+            raise UsageError("--base-encoder-ratio applies to --implicit only")
+        if not 0.0 <= base_ratio <= 100.0:
+            raise UsageError(f"--base-encoder-ratio {base_ratio!r}: must be in [0, 100]")
     t0 = time.perf_counter()
     if study == "table_6_3":
         res = s.table_6_3(workers, ensemble=ensemble)
@@ -59,7 +69,7 @@ def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None)
                   f"{1e3 * res['sampling_period_limit']:.3f} ms):\n" + s.format_rows(res["sampling"], ("admissible",)))
         plots = s.plot_resolution(res, plot) if plot else []
     elif study == "implicit":
-        res = s.implicit_table(workers, ensemble=ensemble)
+        res = s.implicit_table(workers, ensemble=ensemble, base_ratio=base_ratio)
         text = s.format_implicit_table(res)
         plots = []
     elif study == "implicit_sweep":
@@ -88,6 +98,9 @@ def parser():
     ap.add_argument("--ensemble", type=int, default=None, metavar="N",
                     help="--table 6.3: also N perturbed copies per cell (rmse_median, rmse_p05, rmse_p95, ...); "
                          "--implicit, --implicit-sweep: N copies (default 16)")
+    ap.add_argument("--base-encoder-ratio", type=float, default=None, metavar="R",
+                    help="--implicit: the base encoder's quantum = R x the joint encoders' in every cell "
+                         "(0: an exact base reading; default: the same encoder)")
     return ap
 
 
@@ -100,7 +113,8 @@ def _main(argv) -> int:
     study = ("table_6_3" if args.table else "compare_smci" if args.compare_smci else "implicit" if args.implicit
              else "implicit_sweep" if args.implicit_sweep else "resolution")
     ensemble = args.ensemble if args.ensemble is not None else (16 if study.startswith("implicit") else 0)
-    out = run(study=study, workers=args.workers, ensemble=ensemble, plot=args.plot)
+    out = run(study=study, workers=args.workers, ensemble=ensemble, plot=args.plot,
+              base_ratio=args.base_encoder_ratio)
     res = out["result"]
     if args.json:
         print(dumps(res))
