@@ -4,8 +4,8 @@ and 2 workers and on a Dask LocalCluster, each in a fresh process (``obm campaig
     obm bench campaign [--repeat N] [--quick] [--json]
 
 ``bench(repeat=1, quick=False) -> dict``; with ``--repeat N`` each figure is the median of N fresh
-runs per configuration (interleaved), and the key ``campaign_spread`` (not in ``obm bench``) adds
-min/median/max of each summary field. Quick: the robust campaign cut to its first problem and payload
+runs per configuration (interleaved), and the keys ``campaign_spread`` and ``lab_campaign_spread`` (not
+in ``obm bench``) add min/median/max of each summary field. Quick: the robust campaign cut to its first problem and payload
 widths 0 and 1 mm (30 runs). Keys:
 
 * ``campaign_robust_wall_s``: the 2-worker pool, whole campaign: tasks, warm-up, runs, consolidation [s];
@@ -129,7 +129,12 @@ def lab_robust(repeat: int, quick: bool, tmp: Path) -> dict:
     path = tmp / "robust-lab.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     runs = [run_once(str(path), "--workers", "2") for _ in range(repeat)]
-    return {"lab_campaign_runs_per_s": statistics.median(r["runs_per_s"] for r in runs)}
+    res = {"lab_campaign_runs_per_s": statistics.median(r["runs_per_s"] for r in runs)}
+    if repeat > 1:
+        res["lab_campaign_spread"] = {f: [min(x[f] for x in runs), statistics.median(x[f] for x in runs),
+                                          max(x[f] for x in runs)]
+                                      for f in ("wall_s", "runs_per_s", "run_wall_s", "startup_s", "cpu_s")}
+    return res
 
 
 TIMED = [robust_pool_and_dask, robust_ensemble16, lab_robust]
