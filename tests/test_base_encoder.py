@@ -97,3 +97,19 @@ def test_a_finer_base_encoder_takes_the_10ms_implicit_law_under_the_bar():
     assert exact < 0.8 * coarse and exact < 1.3 * explicit
     local = [median("attitude_local_single", "SMC-RSSI-implicit", 0.01, b) for b in (None, 0.0)]
     assert local[1] == pytest.approx(local[0], rel=0.05)     # (only G_n(q, qb) reads it there)
+
+
+def test_the_run_verbs_take_base_resolution_checked_against_the_schema():
+    import argparse
+
+    from obm_control.apps import flags
+    from obm_control.apps.simulate import format_text, run
+    from obm_msgs_py.errors import UsageError
+    ap = argparse.ArgumentParser()
+    ap.add_argument("scenario", nargs="?")
+    flags.add_scenario_overrides(ap, rig_profile=True)
+    sc = flags.load_scenario_from_args(ap.parse_args(["attitude_global_single", "--base-resolution", "0.09"]))
+    assert sc.base_encoder_resolution_deg == 0.09 and sc.encoder_resolution_deg == 0.18
+    assert "encoder 0.18 deg (base 0.09 deg)" in format_text(sc, run(scenario=sc.replace(duration=0.5)))
+    with pytest.raises(UsageError, match=r"^--base-resolution -1: must be between 0 and 90 deg$"):
+        flags.load_scenario_from_args(ap.parse_args(["--base-resolution", "-1"]))

@@ -495,6 +495,28 @@ def test_lockstep_lab_profile_equals_headless(tmp_path, domain_id):
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
 
 
+def test_lockstep_with_a_base_encoder_of_its_own_equals_headless(tmp_path, domain_id):
+    """``sensors.base_encoder_resolution_deg`` reaches the plant node (build_rig) as it reaches headless."""
+    from obm_control.apps.rig import scenario_with_overrides
+    from obm_control.graph import run_graph
+    from obm_control.runner import simulate
+    from obm_plant.scenario import load_scenario
+    spec, tmp = scenario_with_overrides(None, base_resolution_deg=0.05)
+    try:
+        sc = load_scenario(spec).replace(duration=6.0)
+        assert sc.base_encoder_resolution_deg == 0.05
+        path = tmp_path / "base.yaml"
+        path.write_text(__import__("yaml").safe_dump(sc.to_dict()))
+    finally:
+        tmp.unlink()
+    ref = simulate(scenario=load_scenario(str(path)))
+    enc_b = ref.log["enc"][:, 0] / np.radians(0.05)
+    assert np.allclose(enc_b, np.round(enc_b), rtol=0, atol=1e-6)
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "base.mcap"), domain_id=domain_id, command_timeout=HANG)
+    assert_same_log(ref.log, bag_log(tmp_path / "base.mcap")["log"])
+    assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
+
+
 def _dds_participants() -> int:
     """This process's Fast DDS participants, after a collection: its ``dds.ev.<n>`` threads, one per
     participant (beside dds.udp, dds.shm and dds.asyn ones; dds.shm.wdog is one per process)."""

@@ -174,7 +174,8 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
                   controller: str | None = None, payload_width_mm: float | None = None,
                   resolution_deg: float | None = None, duration: float | None = None,
                   base_source: str | None = None, Ts: float | None = None,
-                  torque_limit_scale: float | None = None, rig_profile: str | None = None) -> Scenario:
+                  torque_limit_scale: float | None = None, rig_profile: str | None = None,
+                  base_resolution_deg: float | None = None) -> Scenario:
     """Read a scenario, apply the overrides and validate every block.
 
     Parameters
@@ -190,6 +191,8 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
         ``duration``, ``base_source``, ``Ts`` and ``torque_limit_scale``; None keeps the file's.
     rig_profile : {"ideal", "lab"}, optional
         Override of ``rig.profile`` (``ideal`` drops the file's ``rig.effects``; ``lab`` keeps them).
+    base_resolution_deg : float, optional
+        Override of ``sensors.base_encoder_resolution_deg`` (the base encoder's own quantum).
 
     Raises
     ------
@@ -208,10 +211,11 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
             block = _controller_block(data.get("controller"))
             same = isinstance(block, dict) and block.get("name") == controller
             data["controller"] = dict(block) if same else {"name": controller}
-        if resolution_deg is not None:
+        for key, value in (("encoder_resolution_deg", resolution_deg), ("base_encoder_resolution_deg",
+                                                                        base_resolution_deg)):
             sensors = data.get("sensors")
-            if sensors is None or isinstance(sensors, dict):
-                data["sensors"] = {**(sensors or {}), "encoder_resolution_deg": resolution_deg}
+            if value is not None and (sensors is None or isinstance(sensors, dict)):
+                data["sensors"] = {**(sensors or {}), key: value}
         for key, value in (("payload_width_mm", payload_width_mm), ("duration", duration),
                            ("base_source", base_source), ("Ts", Ts), ("torque_limit_scale", torque_limit_scale)):
             if value is not None:

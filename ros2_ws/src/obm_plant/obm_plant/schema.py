@@ -99,7 +99,7 @@ class GyroBlock(StrictModel):
 class SensorsBlock(StrictModel):
     encoder_resolution_deg: Annotated[float, Field(ge=0.0, le=90.0)] = 0.18
     #: the base encoder's quantum [deg] where it differs from the joints' (None: encoder_resolution_deg)
-    base_encoder_resolution_deg: Annotated[float, Field(ge=0.0, le=90.0)] | None = None
+    base_encoder_resolution_deg: float | None = Field(None, ge=0.0, le=90.0)
     gyro: GyroBlock = GyroBlock()
 
 

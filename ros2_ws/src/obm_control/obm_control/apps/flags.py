@@ -2,9 +2,10 @@
 same spelling, meaning, units and help text wherever it applies.
 
 =====================  ===================================================================
-``--controller``       control law (PID, K11..K23, K1b1red.., SMC-RSSI[-robust|-example], SMC-I)
+``--controller``       control law (PID, K11..K23, K1b1red.., SMC-RSSI[-robust|-example], SMC-I, SMC-RSSI-implicit..)
 ``--payload-width``    payload width [mm], 0..10
 ``--resolution``       encoder resolution [deg]
+``--base-resolution``  the base encoder's own resolution [deg] (default: ``--resolution``'s)
 ``--duration``         run length [s]
 ``--base-source``      base angle from the encoder or the gyro estimator
 ``--sampling-period``  control/measurement period Ts [s]
@@ -31,13 +32,15 @@ import numpy as np
 
 from obm_msgs_py.errors import UsageError
 
-CONTROLLER_HELP = "control law: PID, K11..K23, K1b1red..K2b3red, SMC-RSSI[-robust|-example], SMC-I"
+CONTROLLER_HELP = ("control law: PID, K11..K23, K1b1red..K2b3red, SMC-RSSI[-robust|-example], SMC-I, "
+                   "SMC-RSSI-implicit[-robust|-example]")
 DOMAIN_ID_MAX = 232            # the largest ROS 2 domain id on Linux (UDP port range)
 
 #: scenario override flags: (flag, dest, scenario schema field, unit); the bounds come from the schema
 _SCENARIO_FLAGS = (
     ("--payload-width", "payload_width", ("ScenarioFile", "payload_width_mm"), "mm"),
     ("--resolution", "resolution", ("SensorsBlock", "encoder_resolution_deg"), "deg"),
+    ("--base-resolution", "base_resolution", ("SensorsBlock", "base_encoder_resolution_deg"), "deg"),
     ("--duration", "duration", ("ScenarioFile", "duration"), "s"),
     ("--sampling-period", "sampling_period", ("ScenarioFile", "Ts"), "s"),
     ("--torque-limit-scale", "torque_limit_scale", ("ScenarioFile", "torque_limit_scale"), ""),
@@ -138,6 +141,8 @@ def add_scenario_overrides(p: argparse.ArgumentParser, *, duration: bool = True,
     add_controller(p)
     p.add_argument("--payload-width", type=float, metavar="MM", help="payload width [mm], 0..10")
     p.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg] (the rig's: 0.18)")
+    p.add_argument("--base-resolution", type=float, metavar="DEG",
+                   help="the base encoder's own resolution [deg] (default: the joints'; 0: an exact reading)")
     if duration:
         p.add_argument("--duration", type=float, metavar="S", help="run length [s]")
     add_base_source(p)
@@ -194,6 +199,7 @@ def scenario_overrides(args) -> dict:
             checked[dest] = check_bounds(flag, v, _bounds(model, field), unit)
     return {"controller": getattr(args, "controller", None), "payload_width_mm": checked.get("payload_width"),
             "resolution_deg": checked.get("resolution"), "duration": checked.get("duration"),
+            "base_resolution_deg": checked.get("base_resolution"),
             "base_source": getattr(args, "base_source", None), "Ts": checked.get("sampling_period"),
             "torque_limit_scale": checked.get("torque_limit_scale"),
             **({"rig_profile": args.rig_profile} if getattr(args, "rig_profile", None) is not None else {})}

@@ -1,7 +1,7 @@
 """``obm rig``: start the ROS 2 rig graph on a scenario, record an MCAP bag and print the run's metrics.
 
     obm rig [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
-            [--base-source encoder|estimator] [--payload-width MM] [--resolution DEG]
+            [--base-source encoder|estimator] [--payload-width MM] [--resolution DEG] [--base-resolution DEG]
             [--sampling-period S] [--torque-limit-scale X] [--estimator-method M] [--rig-profile ideal|lab]
             [--bag PATH] [--layout single-process|multi-process] [--executor events|single|multi] [--params FILE]
             [--domain-id N] [--network localhost|subnet] [--realtime-priority P] [--ensemble N]
@@ -26,11 +26,11 @@ PROG = "obm rig"
 
 
 def scenario_with_overrides(spec, *, Ts=None, torque_limit_scale=None, payload_width_mm=None, resolution_deg=None,
-                            estimator_method=None, rig_profile=None):
+                            estimator_method=None, rig_profile=None, base_resolution_deg=None):
     """(scenario spec, temporary file): a scenario file with the given keys replaced, or ``(spec, None)``
     when none is given (the nodes read the scenario from a file)."""
     over = {"Ts": Ts, "torque_limit_scale": torque_limit_scale, "payload_width_mm": payload_width_mm,
-            "resolution_deg": resolution_deg, "rig_profile": rig_profile}
+            "resolution_deg": resolution_deg, "rig_profile": rig_profile, "base_resolution_deg": base_resolution_deg}
     if all(v is None for v in over.values()) and estimator_method is None:
         return spec, None
     import tempfile
@@ -50,7 +50,7 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
         payload_width_mm=None, resolution_deg=None, Ts=None, torque_limit_scale=None, estimator_method=None,
         bag=None, layout: str = "single-process", executor: str = "events", params=None, domain_id=None,
         network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None, rig_profile=None,
-        live: dict | None = None) -> dict:
+        live: dict | None = None, base_resolution_deg=None) -> dict:
     """One recorded run of the rig graph; the metrics dict recomputed from its bag (and the
     ensemble's spread, the figure paths). ``live``: also start the live server (``obm live``, its own
     process; keywords of :class:`obm_control.live.launch.LiveProcess`), the run waiting for it at start."""
@@ -65,7 +65,8 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
         check_parameter_file(params_file)
     spec, tmp = scenario_with_overrides(scenario, Ts=Ts, torque_limit_scale=torque_limit_scale,
                                         payload_width_mm=payload_width_mm, resolution_deg=resolution_deg,
-                                        estimator_method=estimator_method, rig_profile=rig_profile)
+                                        estimator_method=estimator_method, rig_profile=rig_profile,
+                                        base_resolution_deg=base_resolution_deg)
     live_proc = None
     if live is not None:
         from obm_control.live.launch import LiveProcess
@@ -168,7 +169,7 @@ def _main(argv) -> int:
             estimator_method=args.estimator_method, bag=args.bag, layout=args.layout, executor=args.executor,
             params=args.params, domain_id=args.domain_id, network=args.network,
             realtime_priority=args.realtime_priority, ensemble=args.ensemble, plot=args.plot,
-            rig_profile=over.get("rig_profile"),
+            rig_profile=over.get("rig_profile"), base_resolution_deg=over["base_resolution_deg"],
             live={"port": args.live_port, "http_port": args.live_port and args.live_port + 1} if args.live else None)
     if args.json:
         print(dumps(m))

@@ -1,6 +1,7 @@
 """``obm simulate``: run a scenario headless (no ROS) and print its metrics.
 
-    obm simulate [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG] [--duration S]
+    obm simulate [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG] [--base-resolution DEG]
+                 [--duration S]
                  [--base-source encoder|estimator] [--sampling-period S] [--torque-limit-scale X]
                  [--estimator-method proposed|resonant] [--rig-profile ideal|lab] [--seed S] [--ensemble N]
                  [--json] [--plot DIR]
@@ -92,8 +93,10 @@ def _rig_status(sc) -> dict:
 
 def format_text(sc, m: dict) -> str:
     rig = "" if sc.rig_profile == "ideal" else f", rig {sc.rig_profile}"
+    b = sc.base_encoder_resolution_deg
+    base_enc = "" if b is None else f" (base {b:g} deg)"
     lines = [f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']} from {sc.base_source}, payload "
-             f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg, Ts {sc.Ts:g} s{rig})",
+             f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg{base_enc}, Ts {sc.Ts:g} s{rig})",
              f"controller  {m['controller']}"]
     if sc.torque_limit_scale != 1.0:
         lines.append(f"torque      limits scaled x{sc.torque_limit_scale:g} (study setting, not the motors)")
