@@ -57,6 +57,13 @@ def test_members_are_fixed_draws_within_their_bounds():
         assert all(0.0 < abs(o) <= 0.25 * res for o in offs)
         assert all(0.0 < abs(q) <= 1e-6 for q in block["q0_rad"])
         assert 0 <= gseed < 2**32
+    rb = np.deg2rad(0.05)                                 # a base encoder of its own: offset in its quanta
+    for i, (block, gseed) in enumerate(a):
+        own, g2 = member_perturbation(spec, i, res, rb)
+        assert own["encoder_offset_rad"] == block["encoder_offset_rad"] and g2 == gseed
+        assert own["base_encoder_offset_rad"] == pytest.approx(block["base_encoder_offset_rad"] * rb / res,
+                                                               rel=1e-12)
+    assert member_perturbation(spec, 0, res, res) == a[0]
     sc = load_scenario("attitude_global_double")
     ms = member_scenarios(sc, spec)
     assert [m.perturbation for m in ms] == [blk for blk, _ in a]

@@ -73,13 +73,17 @@ class EnsembleSpec:
                 "q0_rad": self.q0_rad}
 
 
-def member_perturbation(spec: EnsembleSpec, i: int, encoder_res: float) -> tuple[dict, int]:
-    """(perturbation block, gyro seed) of member ``i`` for encoders of resolution ``encoder_res`` [rad]."""
+def member_perturbation(spec: EnsembleSpec, i: int, encoder_res: float,
+                        base_encoder_res: float | None = None) -> tuple[dict, int]:
+    """(perturbation block, gyro seed) of member ``i`` for joint encoders of resolution ``encoder_res`` [rad]
+    and a base encoder of ``base_encoder_res`` (default: the same); each offset is in its encoder's quanta."""
     rng = np.random.default_rng([spec.seed, i])
     u = rng.uniform(-1.0, 1.0, 5)
     quantum = encoder_res if encoder_res > 0.0 else 1e-6
     a = spec.encoder_offset_quanta * quantum
-    block = {"encoder_offset_rad": [float(a * u[1]), float(a * u[2])], "base_encoder_offset_rad": float(a * u[0]),
+    rb = encoder_res if base_encoder_res is None else base_encoder_res
+    ab = a if rb == encoder_res else spec.encoder_offset_quanta * (rb if rb > 0.0 else 1e-6)
+    block = {"encoder_offset_rad": [float(a * u[1]), float(a * u[2])], "base_encoder_offset_rad": float(ab * u[0]),
              "q0_rad": [float(spec.q0_rad * u[3]), float(spec.q0_rad * u[4])]}
     return block, int(rng.integers(0, 2**32 - 1))
 
@@ -106,7 +110,7 @@ def member_scenarios(scenario, spec: EnsembleSpec) -> list:
     """The N perturbed copies of ``scenario`` (its own perturbation block is replaced)."""
     out = []
     for i in range(spec.n):
-        block, gseed = member_perturbation(spec, i, scenario.encoder_res)
+        block, gseed = member_perturbation(spec, i, scenario.encoder_res, scenario.base_encoder_res)
         out.append(scenario.replace(perturbation=block, gyro={**scenario.gyro, "seed": gseed},
                                     name=scenario.name))
     return out

@@ -80,9 +80,9 @@ def k_run(p, nsub, Ts, k0, n, res, res_b, QB, DQB, DDQB, est, QBC, DQBC, problem
           lab, S, lp, nd, noise, W, menc):
     """Samples k0 … n of a run into rows of ``rec`` (the runner's record, :func:`~obm_control.runner.new_record`).
 
-    ``p``: packed true parameters; ``res``, ``res_b``: the joint and base encoders' quanta; ``QB``, ``DQB``, ``DDQB``: base stages (PlantSide); ``est``: the
-    controller's base is ``QBC``, ``DQBC`` (estimator output per sample), else the base encoder and its
-    difference; ``ik`` = (L, β, l1², l2², 2 l1 l2, l1, l2, Lx, Ly) of the nominal inverse kinematics
+    ``p``: packed true parameters; ``res``, ``res_b``: the joint and base encoders' quanta; ``QB``, ``DQB``,
+    ``DDQB``: base stages (PlantSide); ``est``: the controller's base is ``QBC``, ``DQBC`` (estimator output
+    per sample), else the base encoder and its difference; ``ik`` = (L, β, l1², l2², 2 l1 l2, l1, l2, Lx, Ly) of the nominal inverse kinematics
     [5.4]–[5.5] (a target out of reach goes to :func:`reachable_joint_reference`); ``law`` a
     :data:`LAW_CODE` with the :class:`~obm_control.laws.base.CompiledLaw` fields ``pn`` … ``local``
     (``st``, ``x2`` are advanced in place); ``x0`` the plant state at t_k0,
