@@ -60,7 +60,7 @@ BAD = [
     ({"base_source": "magic"}, "scenario key 'base_source' = 'magic' is unknown; allowed: encoder, estimator"),
     ({"colour": "red"}, f"scenario key 'colour' is unknown; allowed: {TOP}"),
     ({"sensors": {"encoder_resolution_deg": 0.18, "lidar": 1}},
-     "scenario key 'sensors.lidar' is unknown; allowed: encoder_resolution_deg, gyro"),
+     "scenario key 'sensors.lidar' is unknown; allowed: encoder_resolution_deg, base_encoder_resolution_deg, gyro"),
     ({"sensors": {"gyro": {"sigma": 1}}},
      "scenario key 'sensors.gyro.sigma' is unknown; allowed: sigma_deg_s, bias_deg_s, drift_deg_s_sqrt_s, seed"),
     ({"estimator": {"nmodes": 3}}, "scenario key 'estimator.nmodes' is unknown; "
