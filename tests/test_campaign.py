@@ -299,3 +299,26 @@ def test_rig_profile_flag_runs_every_cell_on_that_rig(tmp_path, monkeypatch):
         assert r["rmse"] == pytest.approx(lab, rel=1e-12) and abs(lab - ideal) > 1e-3 * ideal
     with pytest.raises(CampaignError, match="already varies rig_profile"):
         app.run(config="lab_robust", workers=1, progress=False, rig_profile="ideal")
+
+
+def test_the_rig_hash_follows_the_file_and_config_dir_the_environment(tmp_path, monkeypatch):
+    """rig_sha256 is cached on (path, mtime, size) and config_dir's search per working directory: a changed
+    rig.yaml is hashed again, and OBM_CONFIG_DIR still overrides a cached search."""
+    import hashlib
+    import os
+
+    from obm_control.campaign.cells import rig_sha256
+    from obm_plant.paths import config_dir
+    found = config_dir()
+    assert config_dir() == found and (found / "rig.yaml").is_file()
+    cfg = tmp_path / "config"
+    cfg.mkdir()
+    (cfg / "rig.yaml").write_text("a: 1\n")
+    monkeypatch.setenv("OBM_CONFIG_DIR", str(cfg))
+    assert config_dir() == cfg
+    assert rig_sha256() == hashlib.sha256(b"a: 1\n").hexdigest()
+    (cfg / "rig.yaml").write_text("a: 22\n")
+    os.utime(cfg / "rig.yaml", ns=(1, 10**18))          # a new modification time, whatever the clock's grain
+    assert rig_sha256() == hashlib.sha256(b"a: 22\n").hexdigest()
+    monkeypatch.delenv("OBM_CONFIG_DIR")
+    assert config_dir() == found

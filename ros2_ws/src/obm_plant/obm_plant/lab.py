@@ -103,7 +103,7 @@ def read_rig_file(path: str | Path | None = None) -> dict:
                     break
     try:
         st = p.stat()
-        key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+        key = (str(p if p.is_absolute() else p.resolve()), st.st_mtime_ns, st.st_size)
     except OSError:
         key = None
     if key is not None and key in _RIG_FILES:          # campaigns and ensembles read it once per process

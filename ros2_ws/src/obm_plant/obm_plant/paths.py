@@ -10,15 +10,25 @@ import os
 from pathlib import Path
 
 
+#: the search's result per working directory (the walk resolves every parent: ~0.3 ms, and a campaign
+#: run asks several times); a hit is re-checked with one stat
+_FOUND: dict[str, Path] = {}
+
+
 def config_dir() -> Path:
     """Return the directory holding ``rig.yaml``, ``scenarios/`` and ``controllers/``."""
     env = os.environ.get("OBM_CONFIG_DIR")
     if env:
         return Path(env)
-    for start in (Path(__file__).resolve(), Path.cwd().resolve()):
+    cwd = os.getcwd()
+    hit = _FOUND.get(cwd)
+    if hit is not None and (hit / "rig.yaml").is_file():
+        return hit
+    for start in (Path(__file__).resolve(), Path(cwd).resolve()):
         for parent in [start, *start.parents]:
             cand = parent / "config" / "rig.yaml"
             if cand.is_file():
+                _FOUND[cwd] = cand.parent
                 return cand.parent
     raise FileNotFoundError("cannot find config/rig.yaml; set OBM_CONFIG_DIR to the project's config directory")
 

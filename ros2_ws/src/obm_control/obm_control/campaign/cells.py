@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import os
 import subprocess
 import time
 from dataclasses import dataclass
@@ -139,8 +140,18 @@ def _nominal():
     return load_rig_params()
 
 
+_RIG_SHA: dict = {}
+
+
 def rig_sha256() -> str:
-    return file_sha256(str(config_dir() / "rig.yaml"))
+    """SHA-256 of config/rig.yaml, hashed again only when its path, size or modification time changes."""
+    path = config_dir() / "rig.yaml"
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _RIG_SHA:
+        _RIG_SHA.clear()
+        _RIG_SHA[key] = hashlib.sha256(path.read_bytes()).hexdigest()    # (file_sha256 caches by path only)
+    return _RIG_SHA[key]
 
 
 _LAWS: dict = {}
@@ -219,10 +230,14 @@ def ensemble_metrics(sc, n: int, law) -> dict:
 
 
 def _rel(path: str) -> str:
-    if not path:
-        return ""
+    """``path`` relative to the project root (the parent of config/), else as given."""
+    return _rel_to(path, str(config_dir()), os.getcwd()) if path else ""
+
+
+@functools.lru_cache(maxsize=512)
+def _rel_to(path: str, config: str, cwd: str) -> str:        # (cwd: a relative path resolves against it)
     try:
-        return str(Path(path).resolve().relative_to(config_dir().resolve().parent))
+        return str(Path(path).resolve().relative_to(Path(config).resolve().parent))
     except ValueError:
         return path
 
