@@ -51,3 +51,16 @@ def test_at_1khz_a_stall_of_two_periods_is_the_hosts_and_the_probe_ticks_at_the_
     assert rt_attribution._sampling_period(["--controller", "PID", "--sampling-period", "0.001"]) == 0.001
     assert rt_attribution._sampling_period(["--sampling-period=0.002"]) == 0.002
     assert rt_attribution._sampling_period(["--layout", "multi-process"]) == 0.01
+
+
+def test_the_probe_period_is_the_scenario_the_rig_runs(tmp_path):
+    """The probe ticks at the Ts the rig's arguments give it: the flag, else the scenario file's."""
+    import yaml
+
+    from obm_control.apps.rt_attribution import _sampling_period
+    from obm_plant.scenario import load_scenario
+    assert _sampling_period([]) == load_scenario(None).Ts == 0.01
+    assert _sampling_period(["--sampling-period", "0.001", "--controller", "SMC-RSSI"]) == 0.001
+    path = tmp_path / "fast.yaml"
+    path.write_text(yaml.safe_dump({**load_scenario(None).to_dict(), "Ts": 0.002}))
+    assert _sampling_period([str(path), "--layout", "multi-process"]) == 0.002

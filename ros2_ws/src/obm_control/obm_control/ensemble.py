@@ -79,10 +79,9 @@ def member_perturbation(spec: EnsembleSpec, i: int, encoder_res: float,
     and a base encoder of ``base_encoder_res`` (default: the same); each offset is in its encoder's quanta."""
     rng = np.random.default_rng([spec.seed, i])
     u = rng.uniform(-1.0, 1.0, 5)
-    quantum = encoder_res if encoder_res > 0.0 else 1e-6
-    a = spec.encoder_offset_quanta * quantum
     rb = encoder_res if base_encoder_res is None else base_encoder_res
-    ab = a if rb == encoder_res else spec.encoder_offset_quanta * (rb if rb > 0.0 else 1e-6)
+    a = spec.encoder_offset_quanta * (encoder_res if encoder_res > 0.0 else 1e-6)
+    ab = spec.encoder_offset_quanta * (rb if rb > 0.0 else 1e-6)
     block = {"encoder_offset_rad": [float(a * u[1]), float(a * u[2])], "base_encoder_offset_rad": float(ab * u[0]),
              "q0_rad": [float(spec.q0_rad * u[3]), float(spec.q0_rad * u[4])]}
     return block, int(rng.integers(0, 2**32 - 1))

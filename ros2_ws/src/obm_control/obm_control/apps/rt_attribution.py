@@ -54,14 +54,11 @@ def attribute(trace: np.ndarray, probe_late: list, Ts: float, stall: float = HOS
 
 
 def _sampling_period(rig_args) -> float:
-    """The ``--sampling-period`` among the rig's arguments, else the default scenario's 0.01 s."""
-    args = list(rig_args)
-    for j, a in enumerate(args):
-        if a == "--sampling-period" and j + 1 < len(args):
-            return float(args[j + 1])
-        if a.startswith("--sampling-period="):
-            return float(a.split("=", 1)[1])
-    return 0.01
+    """Ts [s] of the scenario the rig's arguments run (its file and ``--sampling-period``), parsed as
+    ``obm rig`` parses them."""
+    from . import flags
+    from .rig import parser
+    return float(flags.load_scenario_from_args(parser().parse_args(list(rig_args))).Ts)
 
 
 def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: Path) -> dict:

@@ -47,8 +47,14 @@ def _base_scenario(spec: str):
     return load_scenario(spec)
 
 
-@functools.lru_cache(maxsize=256)
 def file_sha256(path: str) -> str:
+    """SHA-256 of a file, hashed again only when its size or modification time changes."""
+    st = os.stat(path)
+    return _sha256_of(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _sha256_of(path: str, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -140,18 +146,8 @@ def _nominal():
     return load_rig_params()
 
 
-_RIG_SHA: dict = {}
-
-
 def rig_sha256() -> str:
-    """SHA-256 of config/rig.yaml, hashed again only when its path, size or modification time changes."""
-    path = config_dir() / "rig.yaml"
-    st = path.stat()
-    key = (str(path), st.st_mtime_ns, st.st_size)
-    if key not in _RIG_SHA:
-        _RIG_SHA.clear()
-        _RIG_SHA[key] = hashlib.sha256(path.read_bytes()).hexdigest()    # (file_sha256 caches by path only)
-    return _RIG_SHA[key]
+    return file_sha256(str(config_dir() / "rig.yaml"))
 
 
 _LAWS: dict = {}
