@@ -195,3 +195,22 @@ def test_pooled_p99_overhead_against_closed_forms():
     lo, hi = r["ci90_pct"]["lo"], r["ci90_pct"]["hi"]
     assert -1e-9 <= lo <= r["overhead_pct"] <= hi <= 20.0 + 1e-9 and lo < hi
     assert pooled_p99_overhead([a], []) is None and pooled_p99_overhead([np.zeros(0)], [a]) is None
+
+
+def test_paired_interval_keeps_the_hosts_drift_out_of_the_ratio():
+    """Alternations on a host whose speed drifts: run i of both arms scaled by the same s_i (0.5x..3x), the
+    runs with exactly 1.07x those without. Resampling the alternations gives +7 % in every draw (the
+    pooled p99 of runs all scaled by 1.07 is 1.07x); resampling each arm on its own mixes slow and fast
+    runs across the arms and gives an interval far wider than the 10 % target can be read against."""
+    import numpy as np
+
+    from obm_control.bench.live import pooled_p99_overhead
+    base = np.arange(1.0, 1001.0)
+    scales = [0.5, 3.0, 1.0, 2.0, 0.7, 1.5, 2.5, 0.9]
+    without = [s * base for s in scales]
+    r = pooled_p99_overhead(without, [1.07 * w for w in without])
+    assert r["overhead_pct"] == pytest.approx(7.0, rel=1e-9)
+    assert r["ci90_paired_pct"]["lo"] == pytest.approx(7.0, rel=1e-9)
+    assert r["ci90_paired_pct"]["hi"] == pytest.approx(7.0, rel=1e-9)
+    assert r["ci90_pct"]["hi"] - r["ci90_pct"]["lo"] > 50.0
+    assert "ci90_paired_pct" not in pooled_p99_overhead(without, without[:3])    # unequal arms: no pairs

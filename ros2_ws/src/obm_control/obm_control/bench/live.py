@@ -38,6 +38,9 @@ channels, no clients): what one more DDS reader on the rig's topics costs by its
 * ``live_latency_p99_pooled_overhead_ci90_pct``: a 90 % interval of that (dict: lo, hi) [%]: the runs of
   each arm resampled with replacement (a cluster bootstrap, 2000 draws, seed 0: between-run spread is
   most of the uncertainty, so runs, not samples, are the unit; one run per arm gives lo = hi); null likewise;
+* ``live_latency_p99_pooled_overhead_ci90_paired_pct``: the same interval with the alternations resampled
+  (run i without and run i with together: the host's speed, which drifts by up to 3× within minutes,
+  moves both runs of a pair and leaves their ratio); null likewise;
 * ``live_latency_p99_pooled_us_without``: the pooled p99 of the runs without [µs]; null likewise;
 * ``live_latency_p99_pooled_us_with``: the pooled p99 of the runs with [µs]; null likewise;
 * ``live_overruns_without``: overruns of the runs without (dict: min, median, max);
@@ -158,7 +161,9 @@ def _start_bare(domain: int, topics: list[str]) -> subprocess.Popen:
 def pooled_p99_overhead(without, with_, *, draws: int = 2000, seed: int = 0) -> dict | None:
     """The p99 of each arm's pooled per-sample latencies (``without``, ``with_``: one array per run [µs]),
     the overhead 100 (p99 with / p99 without − 1) [%] and its 90 % cluster-bootstrap interval ``ci90_pct``
-    {lo, hi} (runs resampled with replacement within each arm). None when an arm has no sample."""
+    {lo, hi} (runs resampled with replacement within each arm); with as many runs in each arm (run i of
+    each arm one alternation), also ``ci90_paired_pct``: the interval with the alternations resampled (pair
+    i's two runs together). None when an arm has no sample."""
     import numpy as np
     without = [np.asarray(v, float) for v in without if len(v)]
     with_ = [np.asarray(v, float) for v in with_ if len(v)]
@@ -171,7 +176,16 @@ def pooled_p99_overhead(without, with_, *, draws: int = 2000, seed: int = 0) -> 
                      / p99([without[i] for i in rng.integers(len(without), size=len(without))]) - 1.0)
             for _ in range(draws)]
     lo, hi = np.percentile(boot, [5, 95])
-    return {"without": p0, "with": p1, "overhead_pct": 100.0 * (p1 / p0 - 1.0), "ci90_pct": {"lo": float(lo), "hi": float(hi)}}
+    out = {"without": p0, "with": p1, "overhead_pct": 100.0 * (p1 / p0 - 1.0), "ci90_pct": {"lo": float(lo), "hi": float(hi)}}
+    if len(without) == len(with_):
+        # the runs alternate (without, with): resample *pairs*, so that a drift of the host's speed, which
+        # moves both runs of a pair, stays out of the ratio (between-pair spread is most of the other one)
+        n = len(without)
+        idx = [rng.integers(n, size=n) for _ in range(draws)]
+        paired = [100.0 * (p99([with_[i] for i in ix]) / p99([without[i] for i in ix]) - 1.0) for ix in idx]
+        lo, hi = np.percentile(paired, [5, 95])
+        out["ci90_paired_pct"] = {"lo": float(lo), "hi": float(hi)}
+    return out
 
 
 def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None,
@@ -270,6 +284,7 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
             "live_latency_p99_us_without": p_without, "live_latency_p99_us_with": p_with,
             "live_latency_p99_pooled_overhead_pct": pooled and pooled["overhead_pct"],
             "live_latency_p99_pooled_overhead_ci90_pct": pooled and pooled["ci90_pct"],
+            "live_latency_p99_pooled_overhead_ci90_paired_pct": pooled and pooled.get("ci90_paired_pct"),
             "live_latency_p99_pooled_us_without": pooled and pooled["without"],
             "live_latency_p99_pooled_us_with": pooled and pooled["with"],
             "live_overruns_without": _spread(r["overruns"] for r in without),
