@@ -22,7 +22,7 @@ LAWS = ("PID, K11, K12, K13, K21, K22, K23, K1b1, K1b2, K1b3, K2b1, K2b2, K2b3, 
         "K2b1red, K2b2red, K2b3red, SMC-RSSI, SMC-RSSI-robust, SMC-RSSI-example, SMC-I, SMC-RSSI-implicit, "
         "SMC-RSSI-implicit-robust, SMC-RSSI-implicit-example")
 TOP = ("name, description, problem, duration, Ts, payload_width_mm, oscillation, sensors, controller, "
-       "base_source, estimator, integrator, perturbation, torque_limit_scale, rmse_window, rig, reference")
+       "base_source, estimator, integrator, perturbation, torque_limit_scale, rmse_window, rig, reference, base_filter")
 
 # (change to the default scenario, the whole one-line message)
 BAD = [

@@ -517,6 +517,24 @@ def test_lockstep_with_a_base_encoder_of_its_own_equals_headless(tmp_path, domai
     assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
 
 
+def test_lockstep_with_the_base_filter_equals_headless(tmp_path, domain_id):
+    """``base_filter: {model: resonator}`` runs in the controller node's ControllerStep as headless (the
+    per-sample engine) runs it: the same torques sample for sample, and not those of the raw reading."""
+    from obm_control.graph import run_graph
+    from obm_control.runner import simulate
+    from obm_plant.scenario import load_scenario
+    sc = load_scenario("attitude_global_single", controller="SMC-RSSI-implicit", torque_limit_scale=5.0)
+    sc = sc.replace(duration=6.0, base_filter={"model": "resonator"})
+    path = tmp_path / "filtered.yaml"
+    path.write_text(__import__("yaml").safe_dump(sc.to_dict()))
+    ref = simulate(scenario=load_scenario(str(path)))
+    raw = simulate(scenario=sc.replace(base_filter={}))
+    assert np.max(np.abs(ref.log["tau"] - raw.log["tau"])) > 1e-3     # the filter is on in the reference
+    m = run_graph(scenario=str(path), bag=str(tmp_path / "filtered.mcap"), domain_id=domain_id, command_timeout=HANG)
+    assert_same_log(ref.log, bag_log(tmp_path / "filtered.mcap")["log"])
+    assert m["rmse"] == pytest.approx(ref.metrics["rmse"], rel=1e-12)
+
+
 def _dds_participants() -> int:
     """This process's Fast DDS participants, after a collection: its ``dds.ev.<n>`` threads, one per
     participant (beside dds.udp, dds.shm and dds.asyn ones; dds.shm.wdog is one per process)."""

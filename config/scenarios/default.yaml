@@ -35,6 +35,8 @@ controller:               # the law and its own options (a key of another law is
   #~ boundary_layer: 0.0  # sliding-mode laws only: boundary-layer width, >= 0 (0 = sign function)
   #~ parameters: nominal  # sliding-mode laws only: parameter set (nominal | robust | example) or a YAML file
 base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
+#~ base_filter: {model: resonator}   # the controller's filter of the base encoder reading: one tracked
+#~                                   # sinusoid, a consistency guard (docs/smc.md); absent: the reading
 #~ estimator:             # obm_estimation (docs/estimation.md, Table 7.3); used with base_source: estimator
 #~   method: proposed     # proposed (§10, the keys below) | resonant (adaptive multi-resonator Kalman bank;
 #~                        #   its keys: omega_lo, omega_hi, n_res, zeta, t_psd, t_avg, t_update, t_lik,

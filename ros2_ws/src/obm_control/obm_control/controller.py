@@ -24,6 +24,7 @@ from obm_plant.actuators import saturate
 from obm_plant.params import RigParams
 from obm_plant.sensors import BackwardDifference
 
+from .base_filter import BaseFilter
 from .laws import Observation, make_law
 from .references import Reference
 
@@ -68,6 +69,9 @@ class ControllerStep:
         self.reference = Reference(scenario.problem, params, getattr(scenario, "reference", None) or None)
         self.law = law if law is not None else make_law(scenario.controller["name"], scenario, params)
         self.enc_diff = BackwardDifference(3, self.Ts)      # velocities [q̇b, q̇1, q̇2] of the encoder readings
+        bf = getattr(scenario, "base_filter", None) or {}
+        #: the base encoder reading's filter (scenario ``base_filter``; None: the reading as it is)
+        self.base_filter = BaseFilter(self.Ts, scenario.base_encoder_res) if bf.get("model") == "resonator" else None
         self.tau_prev = np.zeros(2)
         self._reset_pending = True
         self._tau0 = None
@@ -90,6 +94,8 @@ class ControllerStep:
         The arithmetic runs on Python floats; the Observation's vectors are slices of one fresh array.
         """
         enc = np.asarray(enc, dtype=float).tolist()
+        if self.base_filter is not None:         # every sample, whichever source is used (a switch finds it warm)
+            enc[0] = self.base_filter(enc[0])
         dqb_enc, dq1, dq2 = self.enc_diff(enc)
         qb_enc, q1, q2 = enc
         qb, dqb = (qb_enc, dqb_enc) if base is None else (float(base[0]), float(base[1]))

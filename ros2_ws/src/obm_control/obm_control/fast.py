@@ -342,6 +342,11 @@ def simulate_fast(*, scenario, nominal: RigParams | None = None, law=None, requi
             raise EngineError("engine 'compiled' does not cover a scenario 'reference:' block (multisine); "
                               "allowed: engine 'auto' or 'python'")
         return None
+    if run.ctrl.base_filter is not None:             # the kernel reads the base encoder as it is
+        if require:
+            raise EngineError("engine 'compiled' does not cover a scenario 'base_filter:' block; "
+                              "allowed: engine 'auto' or 'python'")
+        return None
     if compiled_law(run.ctrl.law) is None:
         if require:
             raise EngineError(f"engine 'compiled' does not cover the law {run.ctrl.law.name!r} "

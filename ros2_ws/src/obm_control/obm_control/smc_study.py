@@ -59,19 +59,22 @@ def torque_hf_rms(t, tau, cutoff_hz: float = HF_CUTOFF_HZ) -> list[float]:
 
 def job(problem: str, oscillation: str, controller: str, Ts: float, resolution_deg: float,
         torque_limit_scale: float = 1.0, *, check_Ts: bool = True, keep_log: bool = False,
-        base_resolution_deg: float | None = None, **tags) -> dict:
+        base_resolution_deg: float | None = None, base_filter: bool = False, **tags) -> dict:
     """One run description (a plain dict, picklable); ``base_resolution_deg``: the base encoder's quantum
-    where it differs from the joints' ``resolution_deg`` (scenario key ``sensors.base_encoder_resolution_deg``)."""
+    where it differs from the joints' ``resolution_deg`` (scenario key ``sensors.base_encoder_resolution_deg``);
+    ``base_filter``: the base reading through :mod:`obm_control.base_filter` (scenario key ``base_filter``)."""
     return dict(problem=problem, oscillation=oscillation, controller=controller, Ts=Ts, resolution_deg=resolution_deg,
                 torque_limit_scale=torque_limit_scale, check_Ts=check_Ts, keep_log=keep_log,
-                base_resolution_deg=base_resolution_deg, tags=tags)
+                base_resolution_deg=base_resolution_deg, base_filter=base_filter, tags=tags)
 
 
 def _scenario(j, controller: bool = True):
     sc = load_scenario(f"{j['problem']}_{j['oscillation']}", controller=j["controller"] if controller else None,
                        Ts=j["Ts"], resolution_deg=j["resolution_deg"], torque_limit_scale=j["torque_limit_scale"])
     b = j.get("base_resolution_deg")
-    return sc if b is None else sc.replace(base_encoder_resolution_deg=float(b))
+    if b is not None:
+        sc = sc.replace(base_encoder_resolution_deg=float(b))
+    return sc.replace(base_filter={"model": "resonator"}) if j.get("base_filter") else sc
 
 
 def run_job(j: dict) -> dict:
@@ -238,19 +241,28 @@ def _rmse(row) -> float:
     return row["rmse"] if v is None else v
 
 
+#: which law's runs of :func:`implicit_table` read the base through the filter
+BASE_FILTER_CHOICES = ("none", "implicit", "both")
+
+
 def implicit_table(processes: int | None = None, ensemble: int = 16, explicit: str = "SMC-RSSI",
-                   implicit: str = IMPLICIT, base_ratio: float | None = None) -> dict:
+                   implicit: str = IMPLICIT, base_ratio: float | None = None, base_filter: str = "none") -> dict:
     """The nine Table 6.3 cells × :data:`IMPLICIT_CONFIGS`: SMC-RSSI at 1 ms against SMC-RSSI-implicit at
     10 ms, each an ensemble of ``ensemble`` perturbed copies (``explicit``, ``implicit``: other law names,
     e.g. SMC-RSSI-robust and SMC-RSSI-implicit-robust). ``base_ratio``: the base encoder's quantum over the
-    cell's joint encoders' (0: an exact base reading; None: the same encoder).
+    cell's joint encoders' (0: an exact base reading; None: the same encoder). ``base_filter``: which law's
+    runs read the base through :mod:`obm_control.base_filter`: ``none``, ``implicit`` (the 10 ms law's) or
+    ``both``.
 
     Returns ``{"cells": [{problem, oscillation, config, explicit: row, implicit: row, rmse_ratio,
     chatter_ratio}], "max_rmse_ratio", "max_chatter_ratio", ...}``; ``rmse_ratio`` is the implicit law's
     ensemble median over the explicit law's, ``chatter_ratio`` the larger over the joints of the medians of
     ``tau_hf_rms`` (implicit / explicit)."""
+    if base_filter not in BASE_FILTER_CHOICES:
+        raise ValueError(f"base_filter {base_filter!r}: allowed: {', '.join(BASE_FILTER_CHOICES)}")
     jobs = [job(p, o, law, Ts, res, tls, config=label,
-                base_resolution_deg=None if base_ratio is None else base_ratio * res)
+                base_resolution_deg=None if base_ratio is None else base_ratio * res,
+                base_filter=base_filter == "both" or (base_filter == "implicit" and law == implicit))
             for p in PROBLEMS for o in OSCILLATIONS for label, res, tls in IMPLICIT_CONFIGS
             for law, Ts in ((explicit, SMC_TS), (implicit, IMPLICIT_TS))]
     rows = _ensemble_rows(jobs, processes, ensemble)
@@ -261,7 +273,7 @@ def implicit_table(processes: int | None = None, ensemble: int = 16, explicit: s
                       "explicit": ex, "implicit": im, "rmse_ratio": _rmse(im) / _rmse(ex),
                       "chatter_ratio": max(a / b for a, b in zip(ci, ce)) if ce and ci else None})
     return {"cells": cells, "ensemble_n": ensemble, "explicit": explicit, "implicit": implicit,
-            "base_encoder_ratio": base_ratio,
+            "base_encoder_ratio": base_ratio, "base_filter": base_filter,
             "explicit_Ts": SMC_TS, "implicit_Ts": IMPLICIT_TS,
             "hf_cutoff_hz": HF_CUTOFF_HZ,
             "max_rmse_ratio": max(c["rmse_ratio"] for c in cells),

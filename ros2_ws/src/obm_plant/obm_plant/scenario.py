@@ -55,6 +55,7 @@ class Scenario:
     rmse_window: tuple | None = None   # [t0, t1] s of the steady-state RMSE (None: the metric's default)
     rig: dict = field(default_factory=dict)   # the rig block as given ({} : profile ideal), obm_plant.lab
     reference: dict = field(default_factory=dict)   # {} : the problem's steps; else a multisine (schema)
+    base_filter: dict = field(default_factory=dict)   # {} : none; {model: resonator} (obm_control.base_filter)
     description: str = ""
     source: str = ""            # YAML text the scenario was read from (recorded into bags)
 
@@ -114,7 +115,8 @@ class Scenario:
                 **({"perturbation": dict(self.perturbation)} if self.perturbation else {}),
                 **({"rmse_window": list(self.rmse_window)} if self.rmse_window is not None else {}),
                 **({"rig": dict(self.rig)} if self.rig else {}),
-                **({"reference": dict(self.reference)} if self.reference else {})}
+                **({"reference": dict(self.reference)} if self.reference else {}),
+                **({"base_filter": dict(self.base_filter)} if self.base_filter else {})}
 
 
 def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
@@ -140,6 +142,7 @@ def _scenario(f: ScenarioFile, name: str, source: str) -> Scenario:
         rmse_window=tuple(f.rmse_window) if f.rmse_window is not None else None,
         rig=f.rig.model_dump(exclude_none=True) if "rig" in f.model_fields_set else {},
         reference=f.reference.model_dump() if f.reference is not None else {},
+        base_filter=f.base_filter.model_dump() if f.base_filter is not None else {},
         description=f.description,
         source=source,
     )
@@ -175,7 +178,7 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
                   resolution_deg: float | None = None, duration: float | None = None,
                   base_source: str | None = None, Ts: float | None = None,
                   torque_limit_scale: float | None = None, rig_profile: str | None = None,
-                  base_resolution_deg: float | None = None) -> Scenario:
+                  base_resolution_deg: float | None = None, base_filter: str | None = None) -> Scenario:
     """Read a scenario, apply the overrides and validate every block.
 
     Parameters
@@ -193,6 +196,8 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
         Override of ``rig.profile`` (``ideal`` drops the file's ``rig.effects``; ``lab`` keeps them).
     base_resolution_deg : float, optional
         Override of ``sensors.base_encoder_resolution_deg`` (the base encoder's own quantum).
+    base_filter : {"none", "resonator"}, optional
+        Override of the ``base_filter`` block (``none`` drops it; ``resonator``: ``{model: resonator}``).
 
     Raises
     ------
@@ -220,6 +225,10 @@ def load_scenario(spec: str | Path | Mapping | None = None, *, source: str | Non
                            ("base_source", base_source), ("Ts", Ts), ("torque_limit_scale", torque_limit_scale)):
             if value is not None:
                 data[key] = value
+        if base_filter == "none":
+            data.pop("base_filter", None)
+        elif base_filter is not None:
+            data["base_filter"] = {"model": base_filter}
         if rig_profile is not None:
             rig = data.get("rig")
             rig = dict(rig) if isinstance(rig, Mapping) and rig_profile != "ideal" else {}

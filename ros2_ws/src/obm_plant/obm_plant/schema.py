@@ -377,6 +377,12 @@ class MultisineReference(StrictModel):
         return self
 
 
+class BaseFilterBlock(StrictModel):
+    """The controller's filter of the base encoder reading (:mod:`obm_control.base_filter`)."""
+
+    model: Literal["resonator"]
+
+
 # ----------------------------------------------------------------------------- the file
 class ScenarioFile(StrictModel):
     """A scenario file. Add top-level keys here (see the module docstring)."""
@@ -398,6 +404,7 @@ class ScenarioFile(StrictModel):
     rmse_window: Pair | None = None            # [t0, t1] s of the steady-state RMSE, 0 ≤ t0 < t1
     rig: RigBlock = RigBlock()                 # rig profile: ideal (default) | lab (issue 20)
     reference: MultisineReference | None = None   # default: the problem's filtered steps (§6)
+    base_filter: BaseFilterBlock | None = None    # default: the base encoder reading as it is
 
     @model_validator(mode="before")
     @classmethod

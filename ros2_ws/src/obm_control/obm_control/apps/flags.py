@@ -6,6 +6,7 @@ same spelling, meaning, units and help text wherever it applies.
 ``--payload-width``    payload width [mm], 0..10
 ``--resolution``       encoder resolution [deg]
 ``--base-resolution``  the base encoder's own resolution [deg] (default: ``--resolution``'s)
+``--base-filter``      the controller's filter of the base encoder reading: none or resonator
 ``--duration``         run length [s]
 ``--base-source``      base angle from the encoder or the gyro estimator
 ``--sampling-period``  control/measurement period Ts [s]
@@ -143,6 +144,9 @@ def add_scenario_overrides(p: argparse.ArgumentParser, *, duration: bool = True,
     p.add_argument("--resolution", type=float, metavar="DEG", help="encoder resolution [deg] (the rig's: 0.18)")
     p.add_argument("--base-resolution", type=float, metavar="DEG",
                    help="the base encoder's own resolution [deg] (default: the joints'; 0: an exact reading)")
+    p.add_argument("--base-filter", choices=("none", "resonator"),
+                   help="the controller's filter of the base encoder reading (scenario key base_filter; "
+                        "resonator: one tracked sinusoid with a consistency guard, docs/smc.md); default: the scenario's")
     if duration:
         p.add_argument("--duration", type=float, metavar="S", help="run length [s]")
     add_base_source(p)
@@ -200,6 +204,7 @@ def scenario_overrides(args) -> dict:
     return {"controller": getattr(args, "controller", None), "payload_width_mm": checked.get("payload_width"),
             "resolution_deg": checked.get("resolution"), "duration": checked.get("duration"),
             "base_resolution_deg": checked.get("base_resolution"),
+            **({"base_filter": args.base_filter} if getattr(args, "base_filter", None) is not None else {}),
             "base_source": getattr(args, "base_source", None), "Ts": checked.get("sampling_period"),
             "torque_limit_scale": checked.get("torque_limit_scale"),
             **({"rig_profile": args.rig_profile} if getattr(args, "rig_profile", None) is not None else {})}

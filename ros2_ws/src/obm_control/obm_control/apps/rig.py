@@ -2,6 +2,7 @@
 
     obm rig [SCENARIO] [--mode lockstep|realtime] [--duration S] [--controller NAME]
             [--base-source encoder|estimator] [--payload-width MM] [--resolution DEG] [--base-resolution DEG]
+            [--base-filter none|resonator]
             [--sampling-period S] [--torque-limit-scale X] [--estimator-method M] [--rig-profile ideal|lab]
             [--bag PATH] [--layout single-process|multi-process] [--executor events|single|multi] [--params FILE]
             [--domain-id N] [--network localhost|subnet] [--realtime-priority P] [--ensemble N]
@@ -26,11 +27,12 @@ PROG = "obm rig"
 
 
 def scenario_with_overrides(spec, *, Ts=None, torque_limit_scale=None, payload_width_mm=None, resolution_deg=None,
-                            estimator_method=None, rig_profile=None, base_resolution_deg=None):
+                            estimator_method=None, rig_profile=None, base_resolution_deg=None, base_filter=None):
     """(scenario spec, temporary file): a scenario file with the given keys replaced, or ``(spec, None)``
     when none is given (the nodes read the scenario from a file)."""
     over = {"Ts": Ts, "torque_limit_scale": torque_limit_scale, "payload_width_mm": payload_width_mm,
-            "resolution_deg": resolution_deg, "rig_profile": rig_profile, "base_resolution_deg": base_resolution_deg}
+            "resolution_deg": resolution_deg, "rig_profile": rig_profile, "base_resolution_deg": base_resolution_deg,
+            "base_filter": base_filter}
     if all(v is None for v in over.values()) and estimator_method is None:
         return spec, None
     import tempfile
@@ -50,7 +52,7 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
         payload_width_mm=None, resolution_deg=None, Ts=None, torque_limit_scale=None, estimator_method=None,
         bag=None, layout: str = "single-process", executor: str = "events", params=None, domain_id=None,
         network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None, rig_profile=None,
-        live: dict | None = None, base_resolution_deg=None) -> dict:
+        live: dict | None = None, base_resolution_deg=None, base_filter=None) -> dict:
     """One recorded run of the rig graph; the metrics dict recomputed from its bag (and the
     ensemble's spread, the figure paths). ``live``: also start the live server (``obm live``, its own
     process; keywords of :class:`obm_control.live.launch.LiveProcess`), the run waiting for it at start."""
@@ -66,7 +68,7 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
     spec, tmp = scenario_with_overrides(scenario, Ts=Ts, torque_limit_scale=torque_limit_scale,
                                         payload_width_mm=payload_width_mm, resolution_deg=resolution_deg,
                                         estimator_method=estimator_method, rig_profile=rig_profile,
-                                        base_resolution_deg=base_resolution_deg)
+                                        base_resolution_deg=base_resolution_deg, base_filter=base_filter)
     live_proc = None
     if live is not None:
         from obm_control.live.launch import LiveProcess
@@ -170,6 +172,7 @@ def _main(argv) -> int:
             params=args.params, domain_id=args.domain_id, network=args.network,
             realtime_priority=args.realtime_priority, ensemble=args.ensemble, plot=args.plot,
             rig_profile=over.get("rig_profile"), base_resolution_deg=over["base_resolution_deg"],
+            base_filter=over.get("base_filter"),
             live={"port": args.live_port, "http_port": args.live_port and args.live_port + 1} if args.live else None)
     if args.json:
         print(dumps(m))

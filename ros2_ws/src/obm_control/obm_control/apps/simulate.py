@@ -1,6 +1,7 @@
 """``obm simulate``: run a scenario headless (no ROS) and print its metrics.
 
     obm simulate [SCENARIO] [--controller NAME] [--payload-width MM] [--resolution DEG] [--base-resolution DEG]
+                 [--base-filter none|resonator]
                  [--duration S]
                  [--base-source encoder|estimator] [--sampling-period S] [--torque-limit-scale X]
                  [--estimator-method proposed|resonant] [--rig-profile ideal|lab] [--seed S] [--ensemble N]
@@ -95,6 +96,8 @@ def format_text(sc, m: dict) -> str:
     rig = "" if sc.rig_profile == "ideal" else f", rig {sc.rig_profile}"
     b = sc.base_encoder_resolution_deg
     base_enc = "" if b is None else f" (base {b:g} deg)"
+    if sc.base_filter:
+        base_enc += f", base reading filtered ({sc.base_filter['model']})"
     lines = [f"scenario    {sc.name}  ({sc.problem}, base {sc.oscillation['model']} from {sc.base_source}, payload "
              f"{sc.payload_width_mm:g} mm, encoder {sc.encoder_resolution_deg:g} deg{base_enc}, Ts {sc.Ts:g} s{rig})",
              f"controller  {m['controller']}"]

@@ -4,6 +4,7 @@
     obm smc study --compare-smci [--json] [--plot DIR] [--workers N]
     obm smc study --resolution [--json] [--plot DIR] [--workers N]
     obm smc study --implicit [--json] [--workers N] [--ensemble N] [--base-encoder-ratio R]
+                  [--base-filter none|implicit|both]
     obm smc study --implicit-sweep [--json] [--plot DIR] [--workers N] [--ensemble N]
 
 --table 6.3: 3 problems x 3 base motions x {SMC-RSSI 0.18 deg with 5x torque limits, SMC-RSSI 0.0018 deg,
@@ -16,7 +17,8 @@ motion), and SMC-RSSI at Ts = 1, 2, 5, 10 ms.
 --implicit: the nine Table 6.3 cells x {0.18 deg 5x, 0.18 deg 1x, 0.0018 deg}: SMC-RSSI at 1 ms against
 SMC-RSSI-implicit at 10 ms (ensemble medians, default N = 16; rmse_ratio, chatter_ratio per cell);
 --base-encoder-ratio R: the base encoder's quantum R times the joints' (scenario key
-sensors.base_encoder_resolution_deg).
+sensors.base_encoder_resolution_deg); --base-filter: which law's runs read the base through the resonator
+filter (scenario key base_filter, obm_control.base_filter; default none).
 --implicit-sweep: both laws at Ts = 1, 2, 5, 10, 20 ms (attitude_global double), RMSE and chatter, log-log
 slopes. The study functions live in :mod:`obm_control.smc_study`.
 """
@@ -35,11 +37,12 @@ TABLES = ("6.3",)
 
 
 def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None,
-        base_ratio: float | None = None) -> dict:
+        base_ratio: float | None = None, base_filter: str = "none") -> dict:
     """One study, ``study`` = "table_6_3", "compare_smci", "resolution", "implicit" or "implicit_sweep": its
     result dict, with ``text`` (the printed table), ``plots`` (figure paths) and ``wall_s``.
     ``base_ratio`` (``implicit`` only): the base encoder's quantum over the joint encoders' in every cell
-    (0: an exact base reading; None: the same encoder)."""
+    (0: an exact base reading; None: the same encoder); ``base_filter`` (``implicit`` only): which law's runs
+    read the base through :mod:`obm_control.base_filter` (none, implicit, both)."""
     from obm_control import smc_study as s
     if ensemble < 0:
         raise UsageError(f"--ensemble {ensemble}: must be >= 0")
@@ -48,6 +51,10 @@ def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None,
             raise UsageError("--base-encoder-ratio applies to --implicit only")
         if not 0.0 <= base_ratio <= 100.0:
             raise UsageError(f"--base-encoder-ratio {base_ratio!r}: must be in [0, 100]")
+    if base_filter not in s.BASE_FILTER_CHOICES:
+        raise UsageError(f"--base-filter {base_filter!r}: allowed: {', '.join(s.BASE_FILTER_CHOICES)}")
+    if base_filter != "none" and study != "implicit":
+        raise UsageError("--base-filter applies to --implicit only")
     t0 = time.perf_counter()
     if study == "table_6_3":
         res = s.table_6_3(workers, ensemble=ensemble)
@@ -69,7 +76,7 @@ def run(*, study: str, workers: int | None = None, ensemble: int = 0, plot=None,
                   f"{1e3 * res['sampling_period_limit']:.3f} ms):\n" + s.format_rows(res["sampling"], ("admissible",)))
         plots = s.plot_resolution(res, plot) if plot else []
     elif study == "implicit":
-        res = s.implicit_table(workers, ensemble=ensemble, base_ratio=base_ratio)
+        res = s.implicit_table(workers, ensemble=ensemble, base_ratio=base_ratio, base_filter=base_filter)
         text = s.format_implicit_table(res)
         plots = []
     elif study == "implicit_sweep":
@@ -101,6 +108,9 @@ def parser():
     ap.add_argument("--base-encoder-ratio", type=float, default=None, metavar="R",
                     help="--implicit: the base encoder's quantum = R x the joint encoders' in every cell "
                          "(0: an exact base reading; default: the same encoder)")
+    ap.add_argument("--base-filter", default="none", metavar="WHICH",
+                    help="--implicit: the runs of which law read the base encoder through the resonator filter "
+                         "(scenario key base_filter): none (default), implicit, both")
     return ap
 
 
@@ -114,7 +124,7 @@ def _main(argv) -> int:
              else "implicit_sweep" if args.implicit_sweep else "resolution")
     ensemble = args.ensemble if args.ensemble is not None else (16 if study.startswith("implicit") else 0)
     out = run(study=study, workers=args.workers, ensemble=ensemble, plot=args.plot,
-              base_ratio=args.base_encoder_ratio)
+              base_ratio=args.base_encoder_ratio, base_filter=args.base_filter)
     res = out["result"]
     if args.json:
         print(dumps(res))
