@@ -13,7 +13,7 @@ on x = (c, y, z, ω) with the reading's noise variance res²/12 [BF2]. Its norma
 ν²/S is averaged exponentially over ``tau_nis_s`` [BF3]; the estimate c + y is used while that mean is
 consistent (it engages below ``nis_on`` and lets go above ``nis_off`` [BF4]) and the raw reading
 otherwise, so a base motion the model does not fit (two frequencies, a broadband sea) gets the reading
-as it is, not a wrong estimate. The filter never feeds back on itself through the guard.
+as it is, not a wrong estimate. The guard never feeds back into the EKF, which runs on every sample.
 
 ``BaseFilter(Ts, res)(reading) -> reading used``; ``res`` = 0 (an exact reading) passes the reading on.
 Scenario key ``base_filter: {model: resonator}`` (:class:`obm_control.controller.ControllerStep`).
@@ -24,10 +24,7 @@ import math
 
 import numpy as np
 
-__all__ = ["BaseFilter", "MODELS"]
-
-#: the ``base_filter: {model: ...}`` values
-MODELS = ("resonator",)
+__all__ = ["BaseFilter"]
 
 # defaults (docs/smc.md "A filter of the base reading"): process noise densities per second
 Q_BIAS = 1e-10          # c [rad²/s]
