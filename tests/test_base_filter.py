@@ -54,8 +54,10 @@ def test_on_a_quantised_sinusoid_it_finds_the_frequency_and_removes_the_white_qu
 
 @pytest.mark.parametrize("model", ["double", "bretschneider"])
 def test_a_motion_the_model_does_not_fit_gets_the_reading_as_it_is(model):
-    """Two frequencies, or a broadband sea: the normalised innovation's mean leaves the consistent level and
-    the guard hands back the raw reading; after the onset's first seconds every sample is the reading."""
+    """The scenarios' double and Bretschneider bases over their 20 s: the normalised innovation's mean
+    leaves the consistent level at the onset and the guard hands back the raw reading; from 8 s on every
+    sample is the reading. (Over 60 s some Bretschneider seeds pass for one sinusoid for a while and the
+    guard engages; docs/smc.md.)"""
     bm = make_base_motion(model, onset=4.0, seed=0)
     t = np.arange(0.0, 20.0, TS)
     qb = np.array([bm.profile(tt)[0] for tt in t])

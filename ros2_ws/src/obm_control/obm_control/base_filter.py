@@ -12,8 +12,10 @@ removes white noise without lag; a model of the base motion can. This one models
 on x = (c, y, z, ω) with the reading's noise variance res²/12 [BF2]. Its normalised innovation
 ν²/S is averaged exponentially over ``tau_nis_s`` [BF3]; the estimate c + y is used while that mean is
 consistent (it engages below ``nis_on`` and lets go above ``nis_off`` [BF4]) and the raw reading
-otherwise, so a base motion the model does not fit (two frequencies, a broadband sea) gets the reading
-as it is, not a wrong estimate. The guard never feeds back into the EKF, which runs on every sample.
+otherwise, so a base motion the model does not fit (two frequencies) gets the reading as it is, not a
+wrong estimate. A broadband sea can pass for one sinusoid for seconds at a time, and the guard then
+engages (docs/smc.md: on a 60 s Bretschneider base it costs position_global 8 %). The guard never
+feeds back into the EKF, which runs on every sample.
 
 ``BaseFilter(Ts, res)(reading) -> reading used``; ``res`` = 0 (an exact reading) passes the reading on.
 Scenario key ``base_filter: {model: resonator}`` (:class:`obm_control.controller.ControllerStep`).
