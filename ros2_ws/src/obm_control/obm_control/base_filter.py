@@ -10,12 +10,13 @@ removes white noise without lag; a model of the base motion can. This one models
 
 (R the rotation by ω Ts: a sinusoid of any amplitude and phase at ω) and runs an extended Kalman filter
 on x = (c, y, z, ω) with the reading's noise variance res²/12 [BF2]. Its normalised innovation
-ν²/S is averaged exponentially over ``tau_nis_s`` [BF3]; the estimate c + y is used while that mean is
-consistent (it engages below ``nis_on`` and lets go above ``nis_off`` [BF4]) and the raw reading
-otherwise, so a base motion the model does not fit (two frequencies) gets the reading as it is, not a
-wrong estimate. A broadband sea can pass for one sinusoid for seconds at a time, and the guard then
-engages (docs/smc.md: on a 60 s Bretschneider base it costs position_global 8 %). The guard never
-feeds back into the EKF, which runs on every sample.
+ν²/S is averaged exponentially over ``tau_nis_s`` [BF3], and so are the mean and the variance of the
+tracked |ω| over ``TAU_OMEGA_S`` [BF3b]. The estimate c + y is used while both say "one line": it
+engages when the innovation's mean is below ``nis_on`` and |ω|'s relative spread below ``OMEGA_SPREAD_ON``,
+and lets go above ``nis_off`` or ``OMEGA_SPREAD_OFF`` [BF4]; otherwise the raw reading is used. So a base
+motion the model does not fit gets the reading as it is, not a wrong estimate: two frequencies fail the
+innovation test, and a broadband sea, which can pass it for seconds at a time, fails the frequency's
+(docs/smc.md). The guard never feeds back into the EKF, which runs on every sample.
 
 ``BaseFilter(Ts, res)(reading) -> reading used``; ``res`` = 0 (an exact reading) passes the reading on.
 Scenario key ``base_filter: {model: resonator}`` (:class:`obm_control.controller.ControllerStep`).
@@ -37,6 +38,9 @@ SIGMA_OMEGA0 = 3.0      # its σ [rad/s]
 TAU_NIS_S = 1.0
 NIS_ON = 5.0
 NIS_OFF = 15.0
+TAU_OMEGA_S = 1.0       # window of |ω|'s mean and variance [BF3b]
+OMEGA_SPREAD_ON = 0.05  # relative std of |ω| below which the guard may engage
+OMEGA_SPREAD_OFF = 0.10  # ... above which it lets go
 
 
 class BaseFilter:
@@ -51,6 +55,9 @@ class BaseFilter:
         self.R = self.res * self.res / 12.0                                   # [BF2]
         self.Q = np.diag((Q_BIAS, Q_OSC, Q_OSC, Q_OMEGA)) * self.Ts
         self.a = self.Ts / tau_nis_s
+        self.a_w = self.Ts / TAU_OMEGA_S
+        self.w_mean: float | None = None        # [BF3b]
+        self.w_var = 0.0
         self.nis_on, self.nis_off = float(nis_on), float(nis_off)
         self.x: np.ndarray | None = None
         self.P: np.ndarray | None = None
@@ -88,7 +95,16 @@ class BaseFilter:
         self.P = Pp - np.outer(K, Hp)
         self.P = 0.5 * (self.P + self.P.T)
         self.nis_mean += self.a * (nu * nu / S - self.nis_mean)              # [BF3]
-        self.engaged = self.nis_mean < (self.nis_off if self.engaged else self.nis_on)   # [BF4]
+        w = abs(float(self.x[3]))
+        if self.w_mean is None:
+            self.w_mean = w
+        self.w_mean += self.a_w * (w - self.w_mean)                          # [BF3b]
+        self.w_var += self.a_w * ((w - self.w_mean) ** 2 - self.w_var)
+        spread = math.sqrt(self.w_var) / self.w_mean if self.w_mean > 0.0 else math.inf
+        if self.engaged:                                                     # [BF4]
+            self.engaged = self.nis_mean < self.nis_off and spread < OMEGA_SPREAD_OFF
+        else:
+            self.engaged = self.nis_mean < self.nis_on and spread < OMEGA_SPREAD_ON
         if not self.engaged:
             return reading
         self.engaged_samples += 1
