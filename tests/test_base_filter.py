@@ -67,6 +67,29 @@ def test_a_motion_the_model_does_not_fit_gets_the_reading_as_it_is(model):
     assert not f.engaged and f.nis_mean > f.nis_on
 
 
+def test_a_broadband_sea_that_passes_the_innovation_test_for_a_while_is_caught_by_the_frequencys_spread():
+    """Bretschneider bases of ten seeds over 60 s: in five of them the innovation's mean falls under the
+    engage level for seconds (a narrow band looks like a line), and with that test alone the filter would
+    engage; the tracked frequency wanders there, so the guard stays off and every sample after 8 s is the
+    reading."""
+    import obm_control.base_filter as bf
+    t = np.arange(0.0, 60.0, TS)
+    fooled = 0
+    for seed in range(10):
+        bm = make_base_motion("bretschneider", onset=4.0, seed=seed)
+        qb = np.array([bm.profile(tt)[0] for tt in t])
+        f = BaseFilter(TS, RES)
+        y = RES * np.round(qb / RES)
+        out, nis = [], []
+        for v in y:
+            out.append(f(v))
+            nis.append(f.nis_mean)
+        late = t >= 8.0
+        np.testing.assert_array_equal(np.array(out)[late], y[late])
+        fooled += bool(np.any(np.array(nis)[late] < bf.NIS_ON))
+    assert fooled >= 4
+
+
 def test_an_exact_reading_and_the_base_at_rest_pass_through():
     t = np.arange(0.0, 5.0, TS)
     qb = math.radians(10.0) * np.sin(2.0 * math.pi * t)
