@@ -70,10 +70,17 @@ def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
 
 
 def test_without_binding_the_same_attack_takes_the_rig_over(tmp_path, domain_id):
+    """Without the binding the plant applies the first command with the sample's stamp, from anyone.
+    Which of two comes first is a race. With the controller in the plant's process and the intruder in
+    its own, a fast graph can win it on nearly every sample (seen once: the controller first on 487 of
+    500 samples, the arm untouched). So the attacked run puts every node in its own process
+    (lockstep: the same samples as one process), and the intruder, which only copies a stamp, races a
+    controller that also computes a law across the same kind of hop. The test above rejects the same
+    commands whatever their order (the tag is checked before the stamp)."""
     clean = _run(tmp_path, "clean", domain_id, intruder=False)
     intruder = Intruder(domain_id)
     try:
-        m = _run(tmp_path, "open", domain_id, command_binding=False)
+        m = _run(tmp_path, "open", domain_id, command_binding=False, layout="multi-process")
     finally:
         sent = intruder.stop()
     assert sent["sent"] > 500
