@@ -56,6 +56,7 @@ class BaseFilter:
         self.Q = np.diag((Q_BIAS, Q_OSC, Q_OSC, Q_OMEGA)) * self.Ts
         self.a = self.Ts / tau_nis_s
         self.a_w = self.Ts / TAU_OMEGA_S
+        self.spread_on, self.spread_off = OMEGA_SPREAD_ON, OMEGA_SPREAD_OFF
         self.w_mean: float | None = None        # [BF3b]
         self.w_var = 0.0
         self.nis_on, self.nis_off = float(nis_on), float(nis_off)
@@ -102,9 +103,9 @@ class BaseFilter:
         self.w_var += self.a_w * ((w - self.w_mean) ** 2 - self.w_var)
         spread = math.sqrt(self.w_var) / self.w_mean if self.w_mean > 0.0 else math.inf
         if self.engaged:                                                     # [BF4]
-            self.engaged = self.nis_mean < self.nis_off and spread < OMEGA_SPREAD_OFF
+            self.engaged = self.nis_mean < self.nis_off and spread < self.spread_off
         else:
-            self.engaged = self.nis_mean < self.nis_on and spread < OMEGA_SPREAD_ON
+            self.engaged = self.nis_mean < self.nis_on and spread < self.spread_on
         if not self.engaged:
             return reading
         self.engaged_samples += 1
