@@ -214,3 +214,26 @@ def test_paired_interval_keeps_the_hosts_drift_out_of_the_ratio():
     assert r["ci90_paired_pct"]["hi"] == pytest.approx(7.0, rel=1e-9)
     assert r["ci90_pct"]["hi"] - r["ci90_pct"]["lo"] > 50.0
     assert "ci90_paired_pct" not in pooled_p99_overhead(without, without[:3])    # unequal arms: no pairs
+
+
+def test_latency_files_pool_the_alternations_of_several_bench_processes(tmp_path):
+    """``--latencies`` files of two bench processes pool to the statistic of all their runs together: the
+    first process's pairs 1.07x, the second's on a host 3x slower 1.02x, 4 pairs each. Pooled, the p99
+    of the runs with is exactly the interpolated p99 of the eight runs' samples together; the paired
+    interval lies between the two processes' own overheads (every draw is a mix of their pairs); files
+    whose arms differ in run count are refused."""
+    import numpy as np
+
+    from obm_control.bench.live import pool_files, save_latencies
+    base = np.arange(1.0, 1001.0)
+    fast, slow = [s * base for s in (1.0, 1.1, 0.9, 1.2)], [3.0 * s * base for s in (1.0, 1.1, 0.9, 1.2)]
+    save_latencies(tmp_path / "a.npz", fast, [1.07 * w for w in fast])
+    save_latencies(tmp_path / "b.npz", slow, [1.02 * w for w in slow])
+    r = pool_files([tmp_path / "a.npz", tmp_path / "b.npz"])
+    assert r["runs"] == 8
+    together = np.concatenate([1.07 * w for w in fast] + [1.02 * w for w in slow])
+    assert r["with"] == pytest.approx(np.percentile(together, 99), rel=1e-12)
+    assert 2.0 - 1e-9 <= r["ci90_paired_pct"]["lo"] <= r["ci90_paired_pct"]["hi"] <= 7.0 + 1e-9
+    save_latencies(tmp_path / "c.npz", fast, fast[:2])
+    with pytest.raises(ValueError, match="different run counts"):
+        pool_files([tmp_path / "c.npz"])

@@ -588,3 +588,32 @@ def test_latency_breakdown_adds_up_to_the_plants_measured_latency(tmp_path, doma
     assert np.median(total) == pytest.approx(m["latency_us"]["p50"], rel=0.1)
     assert np.max(total) <= m["latency_us"]["max"] * 1.1
     assert np.all(d["cycle"] >= d["end_to_end"])
+
+
+def test_realtime_writing_falls_just_after_each_sample(tmp_path, domain_id):
+    """In realtime the graph's writing (the recorder's takes and writes, the live relay, the bag's chunk
+    flush) runs when a sample's controller_state arrives, so it falls in the first half of a period,
+    after the command. On the free-running 5 ms watch timer it did at a phase fixed per run: half of
+    its calls in each half of the 10 ms period (this assertion failed at 0.50)."""
+    from obm_control.graph import run_graph
+    seen: list[float] = []
+    grid: dict = {}
+
+    def watch_writes(graph):
+        plant = graph.nodes["plant_node"]
+        grid.update(t0=plant._t0_wall, Ts=plant.Ts)
+        drain = graph.recorder.drain
+
+        def timed_drain():
+            seen.append(time.monotonic())
+            return drain()
+        graph.recorder.drain = timed_drain
+
+    m = run_graph(mode="realtime", duration=3.0, bag=str(tmp_path / "w.mcap"), domain_id=domain_id,
+                  during_run=watch_writes)
+    assert m["message_counts"]["/obm/joint_states"] == 301
+    t = np.array(seen)
+    t = t[t > grid["t0"] + 0.5]                 # the samples have started
+    assert t.size >= 200                        # about one per sample (250 in the last 2.5 s)
+    phase = np.mod(t - grid["t0"], grid["Ts"]) / grid["Ts"]
+    assert np.mean(phase < 0.5) >= 0.9, np.histogram(phase, bins=10, range=(0, 1))[0]

@@ -3,10 +3,11 @@ and its WebSocket clients (issue: the live server adds <= 10 % to either and sus
 
     python -m obm_control.bench.live [--duration S] [--repeats N] [--clients K] [--realtime-priority P]
                                      [--subscriber live|bare] [--topics T,...] [--source relay|topics]
-                                     [--quick] [--json]
+                                     [--latencies FILE.npz] [--quick] [--json]
+    python -m obm_control.bench.live --pool FILE.npz [FILE.npz ...]
 
 ``bench(duration=10.0, repeats=3, clients=2, quick=False, subscriber="live", topics=None,
-realtime_priority=0, source="relay") -> dict``:
+realtime_priority=0, source="relay", latencies=None) -> dict``:
 alternating realtime 100 Hz runs of the default scenario (single process, this process), ``repeats``
 without and ``repeats`` with the live server (its own process, the run waiting for its subscriptions
 at start) and ``clients`` Foxglove-protocol clients (their own processes, subscribed to every channel
@@ -15,6 +16,11 @@ before the run). quick: one 3 s pair, one client. ``realtime_priority`` > 0: the
 would; the live server and its clients stay SCHED_OTHER at niceness +10. ``source``: what the live
 server reads, the run's recorder relay (``relay``, what ``obm rig --live`` does) or the rig's topics
 (``topics``, what a standalone ``obm live`` does; :mod:`obm_control.graph.relay`).
+
+``latencies``: a path; every run's per-sample command latencies [µs] are written there (NumPy
+``.npz``, arrays ``without_<i>`` and ``with_<i>``, run i of each arm one alternation), so that
+several bench processes can be pooled: ``--pool`` prints the pooled statistic below over the runs of
+every file given (the alternations of all of them), :func:`pool_files`.
 
 The control ``subscriber="bare"``: instead of the live server, a process (niced +10 like it) that
 subscribes to the live server's topics with its QoS and drops the bytes (no WebSocket, no derived
@@ -188,6 +194,32 @@ def pooled_p99_overhead(without, with_, *, draws: int = 2000, seed: int = 0) -> 
     return out
 
 
+def save_latencies(path, without, with_) -> None:
+    """Every run's latencies (one array per run [µs]) as ``without_<i>`` / ``with_<i>`` in an .npz."""
+    import numpy as np
+    arrays = {f"without_{i}": np.asarray(v, float) for i, v in enumerate(without)}
+    arrays.update({f"with_{i}": np.asarray(v, float) for i, v in enumerate(with_)})
+    np.savez_compressed(path, **arrays)
+
+
+def pool_files(paths) -> dict | None:
+    """:func:`pooled_p99_overhead` over the runs of several ``--latencies`` files together (each
+    file's alternations kept as pairs), with ``runs`` the runs per arm."""
+    import numpy as np
+    without, with_ = [], []
+    for path in paths:
+        with np.load(path) as z:
+            n = sum(1 for k in z.files if k.startswith("without_"))
+            if n != sum(1 for k in z.files if k.startswith("with_")):
+                raise ValueError(f"{path}: the arms have different run counts, not a --latencies file")
+            without += [z[f"without_{i}"] for i in range(n)]
+            with_ += [z[f"with_{i}"] for i in range(n)]
+    out = pooled_p99_overhead(without, with_)
+    if out is not None:
+        out["runs"] = len(without)
+    return out
+
+
 def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bare: list[str] | None = None,
             realtime_priority: int = 0, source: str = "relay") -> dict:
     """One realtime run (this process), with or without the live server and ``clients`` clients (or,
@@ -246,7 +278,8 @@ def one_run(tmp: Path, name: str, duration: float, live: bool, clients: int, bar
 
 
 def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: bool = False,
-          subscriber: str = "live", topics=None, realtime_priority: int = 0, source: str = "relay") -> dict:
+          subscriber: str = "live", topics=None, realtime_priority: int = 0, source: str = "relay",
+          latencies=None) -> dict:
     reason = missing_module("rclpy", "foxglove", "websockets")
     if reason:
         return all_null(__doc__, reason)
@@ -273,6 +306,8 @@ def bench(duration: float = 10.0, repeats: int = 3, clients: int = 2, quick: boo
     p_with = _spread(r["p99"] for r in with_)
     overhead = None if not (p_without and p_with) else 100.0 * (p_with["median"] / p_without["median"] - 1.0)
     pooled = pooled_p99_overhead([r["latencies"] for r in without], [r["latencies"] for r in with_])
+    if latencies:
+        save_latencies(latencies, [r["latencies"] for r in without], [r["latencies"] for r in with_])
     rates, fractions = [], []
     for r in with_:
         for c in r.get("clients", ()):
@@ -362,6 +397,7 @@ def _arguments(ap) -> None:
                     help="the rig's SCHED_FIFO priority 1..98 (default 0: the default policy)")
     ap.add_argument("--source", choices=("relay", "topics"), default="relay",
                     help="what the live server reads: the recorder's relay (default, as obm rig --live) or the rig's topics")
+    ap.add_argument("--latencies", metavar="FILE.npz", help="write every run's command latencies there (for --pool)")
     ap.add_argument("--client", metavar="URL", help=argparse_suppress())
 
 
@@ -376,6 +412,12 @@ def main(argv=None) -> int:
         return client(argv[1])
     if argv[:1] == ["--bare-subscriber"]:
         return bare_subscriber(int(argv[1]), argv[2].split(","))
+    if argv[:1] == ["--pool"]:
+        if len(argv) < 2:
+            print(f"{PROG} --pool: give one or more --latencies files", file=sys.stderr)
+            return 2
+        print(json.dumps(pool_files(argv[1:]), indent=1))
+        return 0
     from ..cli.args import run_main
     return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
 
@@ -383,7 +425,7 @@ def main(argv=None) -> int:
 def _kwargs(a) -> dict:
     return {"duration": a.duration, "repeats": a.repeats, "clients": a.clients, "subscriber": a.subscriber,
             "topics": a.topics.split(",") if a.topics else None, "realtime_priority": a.realtime_priority,
-            "source": a.source}
+            "source": a.source, "latencies": a.latencies}
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from obm_msgs_py import convert, topics
 from obm_msgs_py.command_auth import new_key
 from obm_msgs_py.network import closed_by_default
 from obm_msgs_py.nodeutil import flush_publishers, make_executor, overrides, spin_until
+from obm_msgs_py.qos import subscription_qos
 from obm_plant.scenario import load_scenario
 
 from ..baglog import RUN_RECORD, read_run, run_metrics
@@ -30,6 +31,10 @@ from .relay import RECORDER_NODE
 from .recording import READER_NODE, make_recorder, open_bag
 
 COMMAND_PAIRING_WAIT = 15.0     # s: the longest the end of a run waits for the recorder's commands
+WATCH_PERIOD_S = 0.005          # s: the watch timer's period
+STALE_PERIODS = 3               # realtime: the watch timer writes if no sample has ended for this many periods
+FLUSH_S = 0.5                   # s: the bag's chunk is closed at least this often (a killed run leaves a readable bag)
+FLUSH_SAMPLES = 100             # ... and after this many sample periods if that is sooner (1 kHz: every 0.1 s)
 
 
 @dataclass
@@ -38,6 +43,7 @@ class WatchState:
     start_sent: bool = False            # the start request went to the plant
     during_run_called: bool = False     # the during_run hook was started
     next_flush: float = field(default_factory=lambda: time.monotonic() + 0.5)   # monotonic [s]
+    sample_ended: float = float("-inf")  # realtime: the last controller_state heard [monotonic s]
     error: str | None = None            # a node process exited early
 
 
@@ -196,6 +202,18 @@ class RigGraph(ProcessControl):
     def _make_watch(self, rec_node, writer, recorder):
         """Future done when the plant finishes or stop is set; a wall-clock timer checks and flushes.
 
+        The writing (the recorder's takes and writes, the live relay's batch, the bag's chunk flush)
+        is the graph's bulk work between samples. In lockstep the timer does it. In realtime it runs
+        when the controller's last message of a sample (/obm/controller_state) arrives, so it and the
+        live view's work it starts fall just after a sample's command, with the rest of the period to
+        finish before the next sample; the timer writes only if no sample has ended for
+        :data:`STALE_PERIODS` periods (before the start, a killed controller, the end of the run). On
+        the free-running timer the writing fell at a phase to the samples fixed for the run and random
+        between runs, in some runs just before a sample, and in one process it holds the plant's
+        interpreter. Except in the multi-process layout at periods below the timer's (1 kHz): there
+        the timer writes, so that the graph's process, which shares no interpreter with the plant,
+        is not woken every period (measured: docs/rig.md).
+
         (Created before the node joins the executor: rclpy's EventsExecutor does not see timers
         created on a node it already holds.)
         """
@@ -204,6 +222,28 @@ class RigGraph(ProcessControl):
         from obm_msgs_py.nodeutil import steady_clock
         done = Future()
         state = WatchState()
+        stale_s = STALE_PERIODS * self.scenario.Ts
+        # closing a chunk holds the interpreter for its message index and compression, 0.15-0.35 µs a message:
+        # at 1 kHz a 0.5 s chunk (4,000 messages) took 0.6-1.4 ms, more than a period
+        flush_s = min(FLUSH_S, FLUSH_SAMPLES * self.scenario.Ts)
+
+        def write(now):
+            recorder.drain()
+            if self.relay is not None:
+                self.relay.due(now)
+            if now > state.next_flush:
+                writer.flush()
+                state.next_flush = now + flush_s
+
+        def sample_ended(_data):
+            state.sample_ended = now = time.monotonic()
+            write(now)
+
+        if self.opts.mode == "realtime" and (self.opts.layout == "single-process"
+                                             or self.scenario.Ts >= WATCH_PERIOD_S):
+            self._sample_end_sub = rec_node.create_subscription(
+                topics.TOPICS[topics.CONTROLLER_STATE].msg_class, topics.CONTROLLER_STATE, sample_ended,
+                subscription_qos(topics.CONTROLLER_STATE), raw=True)
 
         def watch():
             plant = self.nodes.get("plant_node")
@@ -216,12 +256,9 @@ class RigGraph(ProcessControl):
             if self.plant_started and not state.during_run_called and self.opts.during_run is not None:
                 state.during_run_called = True
                 threading.Thread(target=self.opts.during_run, args=(self,), daemon=True).start()
-            recorder.drain()
-            if self.relay is not None:
-                self.relay.due(time.monotonic())
-            if time.monotonic() > state.next_flush:      # a killed run still leaves a readable bag
-                writer.flush()
-                state.next_flush = time.monotonic() + 0.5
+            now = time.monotonic()
+            if now - state.sample_ended > stale_s:
+                write(now)
             for name, p in list(self.procs.items()):
                 if name == "plant_node" and p.poll() == 0:
                     self.plant_finished = True       # its last diagnostics may still be in flight
@@ -233,7 +270,7 @@ class RigGraph(ProcessControl):
             if (self.plant_finished or self.stop.is_set()) and not done.done():
                 done.set_result(True)
 
-        self._watch_timer = rec_node.create_timer(0.005, watch, clock=steady_clock())   # short bursts of writing
+        self._watch_timer = rec_node.create_timer(WATCH_PERIOD_S, watch, clock=steady_clock())   # short bursts of writing
         self._watch_state = state
         return done, watch
 
