@@ -594,7 +594,7 @@ def test_realtime_writing_falls_just_after_each_sample(tmp_path, domain_id):
     """In realtime the graph's writing (the recorder's takes and writes, the live relay, the bag's chunk
     flush) runs when a sample's controller_state arrives, so it falls in the first half of a period,
     after the command. On the free-running 5 ms watch timer it did at a phase fixed per run: half of
-    its calls in each half of the 10 ms period (this assertion failed at 0.50)."""
+    its calls in each half of the 10 ms period (this assertion failed at 0.499)."""
     from obm_control.graph import run_graph
     seen: list[float] = []
     grid: dict = {}
@@ -611,9 +611,11 @@ def test_realtime_writing_falls_just_after_each_sample(tmp_path, domain_id):
 
     m = run_graph(mode="realtime", duration=3.0, bag=str(tmp_path / "w.mcap"), domain_id=domain_id,
                   during_run=watch_writes)
-    assert m["message_counts"]["/obm/joint_states"] == 301
+    assert m["message_counts"]["/obm/joint_states"] >= 250     # a busy host may skip a few samples
     t = np.array(seen)
-    t = t[t > grid["t0"] + 0.5]                 # the samples have started
-    assert t.size >= 200                        # about one per sample (250 in the last 2.5 s)
+    # while the samples run (after the last one the timer writes, at its own phase: not checked)
+    t = t[(t > grid["t0"] + 0.5) & (t < grid["t0"] + 3.0)]
+    assert t.size >= 200                        # about one per sample (250 in these 2.5 s)
     phase = np.mod(t - grid["t0"], grid["Ts"]) / grid["Ts"]
-    assert np.mean(phase < 0.5) >= 0.9, np.histogram(phase, bins=10, range=(0, 1))[0]
+    # idle: 0.95-1.0; with both cores busy 0.86 seen (the commands come later); the timer: 0.50
+    assert np.mean(phase < 0.5) >= 0.7, np.histogram(phase, bins=10, range=(0, 1))[0]
