@@ -416,7 +416,11 @@ def main(argv=None) -> int:
         if len(argv) < 2:
             print(f"{PROG} --pool: give one or more --latencies files", file=sys.stderr)
             return 2
-        print(json.dumps(pool_files(argv[1:]), indent=1))
+        try:
+            print(json.dumps(pool_files(argv[1:]), indent=1))
+        except (OSError, ValueError, KeyError) as exc:      # a missing or foreign file: one line, no traceback
+            print(f"{PROG} --pool: {exc}", file=sys.stderr)
+            return 2
         return 0
     from ..cli.args import run_main
     return run_main(lambda a: section_main(PROG, __doc__, bench, a, _arguments, _kwargs), argv, prog=PROG)
