@@ -42,7 +42,7 @@ class WatchState:
     """What the watch timer has done so far."""
     start_sent: bool = False            # the start request went to the plant
     during_run_called: bool = False     # the during_run hook was started
-    next_flush: float = field(default_factory=lambda: time.monotonic() + 0.5)   # monotonic [s]
+    next_flush: float = field(default_factory=lambda: time.monotonic() + FLUSH_S)   # monotonic [s]
     sample_ended: float = float("-inf")  # realtime: the last controller_state heard [monotonic s]
     error: str | None = None            # a node process exited early
 
