@@ -25,7 +25,7 @@ from rclpy.node import Node
 
 from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.nodeutil import Param, add_inputs_matched_service, declare, log_final, read_only, run_node
-from obm_msgs_py.qos import publisher_qos, subscription_qos
+from obm_msgs_py.qos import command_reader_qos, publisher_qos, subscription_qos
 from obm_plant.scenario import load_scenario
 
 from . import make_estimator, scenario_rig, warm_up_estimator
@@ -74,7 +74,7 @@ class EstimatorNode(Node):
                                                    self._on_joints, subscription_qos(topics.JOINT_STATES), raw=True))
             inputs.append(self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class,
                                                    topics.JOINT_COMMAND, self._on_command,
-                                                   subscription_qos(topics.JOINT_COMMAND), raw=True))
+                                                   command_reader_qos(topics.JOINT_COMMAND), raw=True))
         add_inputs_matched_service(self, inputs)        # the graph's start handshake asks it
         method = est_cfg.get("method", "proposed")
         detail = (f"FFT window {est.Nw} samples, model rebuilt every {est.M} samples, {est.n_filters} filters"

@@ -25,7 +25,10 @@ Classes (see :data:`obm_msgs_py.topics.TopicSpec.qos`):
                  message arriving.
 
 Subscriptions use :func:`subscription_qos` (same reliability as the publisher, VOLATILE: they
-always match); the recorder uses :func:`recorder_qos` (the publisher's durability, deeper queue).
+always match); the recorder uses :func:`recorder_qos` (the publisher's durability, deeper queue);
+the readers of the commands (the plant, the arm-aided estimator) use :func:`command_reader_qos`
+(TRANSIENT_LOCAL: a restarted controller's first command reaches them even when their reader pairs
+with its writer after the send, which the controller's own matched count cannot show).
 
 YAML: :func:`qos_profiles_to_yaml` writes the string rosbag2 Jazzy stores in an MCAP channel's
 ``offered_qos_profiles`` metadata (``rosbag2_storage::serialize_rclcpp_qos_vector``, metadata
@@ -50,7 +53,7 @@ from .topics import TOPICS, topic as _topic
 
 __all__ = [
     "SAMPLE_DEPTH", "DIAGNOSTICS_DEPTH", "RECORDER_DEPTH",
-    "qos_for_class", "publisher_qos", "subscription_qos", "recorder_qos",
+    "qos_for_class", "publisher_qos", "subscription_qos", "command_reader_qos", "recorder_qos",
     "qos_profile_to_dict", "qos_profile_from_dict", "qos_profiles_to_list",
     "qos_profiles_to_yaml", "qos_profiles_from_yaml", "dump_rosbag2_yaml",
 ]
@@ -88,6 +91,20 @@ def subscription_qos(topic_name: str) -> QoSProfile:
     p = qos_for_class(_topic(topic_name).qos)
     p.durability = DurabilityPolicy.VOLATILE
     return p
+
+
+def command_reader_qos(topic_name: str) -> QoSProfile:
+    """Profile a reader of the commands subscribes with: the publisher's, TRANSIENT_LOCAL included.
+
+    A controller answers once its writer has paired with the plant's reader (its matched count), but
+    the plant's reader may pair with that writer a moment later and, VOLATILE, drop what came in
+    between: a restarted controller's first command reached the recorder (TRANSIENT_LOCAL) and not the
+    plant once, which then missed that period. A TRANSIENT_LOCAL reader asks a late-paired writer for
+    the history it holds. That history is only ever the writer's own commands, for samples the reader
+    has reached or passed (a controller answers the samples it is sent); the plant counts one it has
+    passed as stale. The one cost: a VOLATILE writer (a tool's default QoS) does not pair with it, as
+    with the recorder."""
+    return publisher_qos(topic_name)
 
 
 def recorder_qos(topic_name: str) -> QoSProfile:

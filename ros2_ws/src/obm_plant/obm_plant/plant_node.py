@@ -18,7 +18,8 @@ latest min(Ts/2, 1 ms) after the sample), so the estimator's work does not delay
 (docs/rig.md, latency breakdown).
 
 The per-sample messages are canonical CDR bytes (:mod:`obm_msgs_py.wire`); the command subscription
-is raw. With ``OBM_STAGE_TRACE=DIR`` the node stamps each sample's stages (:mod:`.stage_trace`).
+is raw and TRANSIENT_LOCAL (``obm_msgs_py.qos.command_reader_qos``). With ``OBM_STAGE_TRACE=DIR``
+the node stamps each sample's stages (:mod:`.stage_trace`).
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from rclpy.task import Future
 from obm_msgs_py import convert, topics, wire
 from obm_msgs_py.command_auth import CommandSigner, key_from_env
 from obm_msgs_py.nodeutil import Param, declare, log_final, read_only, run_node, steady_clock
-from obm_msgs_py.qos import publisher_qos, subscription_qos
+from obm_msgs_py.qos import command_reader_qos, publisher_qos
 
 from .faults import FaultConfig, FaultInjector
 from .plant_side import PlantSide
@@ -151,7 +152,7 @@ class PlantNode(Node):
         self.t_ns = -1                      # no sample published yet: a command now is stale
         # raw: the command's CDR bytes are read by obm_msgs_py.wire (no rclpy message object per sample)
         self.sub_cmd = self.create_subscription(topics.TOPICS[topics.JOINT_COMMAND].msg_class, topics.JOINT_COMMAND,
-                                                self._on_command, subscription_qos(topics.JOINT_COMMAND), raw=True)
+                                                self._on_command, command_reader_qos(topics.JOINT_COMMAND), raw=True)
         self._arrivals: list = []          # realtime: (arrival time [s], torque) within the current tick
         # realtime with the encoder as the controller's base source: the gyro sample goes out once the
         # command has come (or GYRO_WAIT later), so in one process the estimator's callback does not queue

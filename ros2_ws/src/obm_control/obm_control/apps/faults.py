@@ -276,7 +276,8 @@ def _kill_rows(tmp, domain_id, duration, c, n1):
     # accepted + rejected + stale (late), counted by the plant, but for the dying controller's last
     # command (recorded_last - last: +1 if only the recorder got it, -1 if only the plant did); the
     # restarted controller answers only once its writers have paired with the plant's and the
-    # recorder's subscriptions (require_matched)
+    # recorder's subscriptions (require_matched), and both readers are TRANSIENT_LOCAL: one that pairs
+    # after the send still gets the command (obm_msgs_py.qos.command_reader_qos)
     recorded = m["completeness"]["/obm/joint_command"]["recorded"]
     taken = int(st["commands_accepted"]) + int(st["commands_rejected_nonfinite"]) + int(st["commands_rejected_length"])
     received = m["messages_received"].get("/obm/joint_command")
