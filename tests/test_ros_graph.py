@@ -592,30 +592,40 @@ def test_latency_breakdown_adds_up_to_the_plants_measured_latency(tmp_path, doma
 
 def test_realtime_writing_falls_just_after_each_sample(tmp_path, domain_id):
     """In realtime the graph's writing (the recorder's takes and writes, the live relay, the bag's chunk
-    flush) runs when a sample's controller_state arrives, so it falls in the first half of a period,
-    after the command. On the free-running 5 ms watch timer it did at a phase fixed per run: half of
-    its calls in each half of the 10 ms period (this assertion failed at 0.499)."""
+    flush) runs when a sample's controller_state arrives, so it follows the plant's receipt of the
+    command closely. On the free-running 5 ms watch timer it fell at a phase fixed per run, twice per
+    10 ms period: its lag after the last command was spread over the period (median ~Ts/2; the
+    earlier form of this check, writes in the first half of the sample period, failed at 0.499 there,
+    and gave 0.68 with the change under two busy loops and two other test workers, where the commands
+    themselves come later in the period). The lag after the command does not move with the load."""
     from obm_control.graph import run_graph
     seen: list[float] = []
+    arrivals: list[float] = []
     grid: dict = {}
 
     def watch_writes(graph):
         plant = graph.nodes["plant_node"]
         grid.update(t0=plant._t0_wall, Ts=plant.Ts)
-        drain = graph.recorder.drain
+        drain, dispatch = graph.recorder.drain, plant._dispatch
 
         def timed_drain():
             seen.append(time.monotonic())
             return drain()
+
+        def timed_dispatch(now, stamp, effort):
+            arrivals.append(time.monotonic())          # the plant's receipt of a command
+            return dispatch(now, stamp, effort)
         graph.recorder.drain = timed_drain
+        plant._dispatch = timed_dispatch
 
     m = run_graph(mode="realtime", duration=3.0, bag=str(tmp_path / "w.mcap"), domain_id=domain_id,
                   during_run=watch_writes)
     assert m["message_counts"]["/obm/joint_states"] >= 250     # a busy host may skip a few samples
-    t = np.array(seen)
+    t, a = np.array(seen), np.array(arrivals)
     # while the samples run (after the last one the timer writes, at its own phase: not checked)
     t = t[(t > grid["t0"] + 0.5) & (t < grid["t0"] + 3.0)]
-    assert t.size >= 200                        # about one per sample (250 in these 2.5 s)
+    assert t.size >= 200 and a.size >= 250      # about one per sample (250 in these 2.5 s)
+    lag = (t - a[np.searchsorted(a, t) - 1]) / grid["Ts"]     # after the last command received, in periods
     phase = np.mod(t - grid["t0"], grid["Ts"]) / grid["Ts"]
-    # idle: 0.95-1.0; with both cores busy 0.86 seen (the commands come later); the timer: 0.50
-    assert np.mean(phase < 0.5) >= 0.7, np.histogram(phase, bins=10, range=(0, 1))[0]
+    # median lag: 0.005 idle, 0.004-0.006 beside two busy loops; the timer (the subscription removed): 0.39
+    assert np.median(lag) < 0.2, (np.percentile(lag, [10, 50, 90]), np.histogram(phase, bins=10, range=(0, 1))[0])
