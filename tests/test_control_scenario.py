@@ -68,7 +68,7 @@ BAD = [
      "t_psd, t_avg, t_update, t_lik, bias_bw_ratio, t_first, sigma_tau1, sigma_tau2, base_model, omega_c, zeta_c, "
      "omega_track_s, sigma_ddqb, sigma_jerk, omega_0, zeta_0, omega_f, zeta_f, sigma_f, bank_sigma_jerk, payload, sigma_m2, "
      "sigma_m2_rate, m2_bias, gyro_sigma, noise_inflation, sigma_qb0, friction, sigma_friction0, "
-     "sigma_friction_rate, friction_v, guard_nis, guard_window_s, guard_recover_s"),
+     "sigma_friction_rate, friction_v, guard_nis, guard_window_s, guard_recover_s, output_tau_s"),
     ({"estimator": {"n_modes": 0}}, "scenario key 'estimator.n_modes' = 0 is not allowed "
      "(input should be greater than or equal to 1); allowed: an integer ≥ 1 and ≤ 1000"),
     ({"estimator": {"detect_pfa": 1.0}}, "scenario key 'estimator.detect_pfa' = 1.0 is not allowed "

@@ -244,3 +244,33 @@ def test_band_centre_tracks_the_base_frequency(w):
     n = 700
     o = [est.push(y[k], enc[k], tau[k - 1] if k else None) for k in range(n)]
     assert np.array_equal([x.omega_c for x in o], _est(p, noise_inflation=1.0).run(y[:n], enc[:n], tau[:n])["omega_c"])
+
+
+def test_output_lowpass_is_the_first_order_filter_of_the_arms_estimate():
+    """[GA-LP]: with ``output_tau_s`` = τ the delivered q̂b is the EKF's q̂b through
+    y_k = a y_{k−1} + (1 − a) x_k, y_0 = x_0, a = exp(−Ts/τ), checked against scipy's lfilter on the
+    same record with the low pass off (guard off, so no sample is the fallback's); q̂̇b and σ_qb are
+    untouched; the stream (push) gives the offline run's values; on a tilting base the filter's lag
+    costs at most τ × the base rate (here 0.5° at 0.5 rad/s: ≤ 0.005°) beyond the EKF's own error."""
+    from scipy.signal import lfilter
+    p = load_rig_params()
+    tau_s = 0.02
+    t, qb, y, enc, tau = held_still(p, [30.0, 60.0], T=12.0, amp_deg=0.5, w=0.5)
+    r0 = _est(p, guard_nis=0, output_tau_s=0.0).run(y, enc, tau)
+    r = _est(p, guard_nis=0, output_tau_s=tau_s).run(y, enc, tau)
+    a = math.exp(-TS / tau_s)
+    x = r0["qb"]
+    expected = lfilter([1.0 - a], [1.0, -a], x, zi=[a * x[0]])[0]
+    np.testing.assert_allclose(r["qb"], expected, rtol=0.0, atol=1e-15)
+    assert np.max(np.abs(r["qb"] - x)) > 1e-5               # the filter did something
+    np.testing.assert_array_equal(r["dqb"], r0["dqb"])
+    np.testing.assert_array_equal(r["sigma_qb"], r0["sigma_qb"])
+    est = _est(p, guard_nis=0, output_tau_s=tau_s)
+    pushed = [est.push(y[k], enc[k], tau[k - 1] if k else None).qb for k in range(400)]
+    np.testing.assert_allclose(pushed, r["qb"][:400], rtol=0.0, atol=1e-12)
+    late = t >= 6.0
+    err0, err = np.degrees(x - qb)[late], np.degrees(r["qb"] - qb)[late]
+    lag_bound = math.degrees(tau_s * math.radians(0.5) * 0.5)
+    assert np.sqrt(np.mean(err ** 2)) <= np.sqrt(np.mean(err0 ** 2)) + lag_bound
+    with pytest.raises(ValueError, match="output_tau_s"):
+        GravityAidedConfig.from_dict({"output_tau_s": -1.0})

@@ -89,6 +89,8 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   guard_nis: 10.0      # gravity_aided only: consistency guard, trip at this × the consistent mean NIS (0 = off)
 #~   guard_window_s: 0.2  # gravity_aided only: s, time constant of the guard's NIS mean, > 0
 #~   guard_recover_s: 1.0 # gravity_aided only: s, low NIS needed to return to the arm (doubles per trip), > 0
+#~   output_tau_s: 0.0    # gravity_aided only: s, first-order low pass of the delivered base angle, >= 0 (0 = off;
+#~                        #   0.02 helps position_global at sea, costs attitude_global: docs/estimation.md)
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md), 1..10000
 #~ perturbation:          # one run's physical perturbations (ensembles draw them: --ensemble N, obm_control.ensemble)

@@ -166,7 +166,7 @@ ESTIMATOR_KEYS = {
     "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "omega_track_s", "sigma_ddqb",
                       "sigma_jerk", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
                       "sigma_qb0", "friction", "sigma_friction0", "sigma_friction_rate", "friction_v",
-                      "guard_nis", "guard_window_s", "guard_recover_s"),
+                      "guard_nis", "guard_window_s", "guard_recover_s", "output_tau_s"),
 }
 Window = Annotated[float, Field(gt=0.0, le=1e5)]
 
@@ -231,6 +231,7 @@ class EstimatorBlock(StrictModel):
     guard_nis: Annotated[float, Field(ge=0.0, le=1e6)] = 10.0
     guard_window_s: Annotated[float, Field(gt=0.0, le=1e5)] = 0.2
     guard_recover_s: Annotated[float, Field(gt=0.0, le=1e5)] = 1.0
+    output_tau_s: Annotated[float, Field(ge=0.0, le=1e5)] = 0.0
 
     @model_validator(mode="after")
     def _method_keys(self):

@@ -69,6 +69,11 @@ class GravityAidedConfig:
     guard_window_s    0.2       time constant of the guard's exponential NIS mean [s]
     guard_recover_s   1.0       how long the NIS mean must stay low to return to the arm after
                                 the first trip [s]
+    output_tau_s      0.0       the delivered q̂b through a first-order low pass of this time
+                                constant [s] ([GA-LP]; q̂̇b, q̂̈b, σ_qb are the filter's own);
+                                0 = the EKF's q̂b as it is. 0.02 helps position_global at sea
+                                (ē −8…−13 %) and costs attitude_global +5…+42 % (the lag;
+                                docs/estimation.md, "Output low pass")
     ================= ========= ===============================================================
     """
 
@@ -101,6 +106,7 @@ class GravityAidedConfig:
     guard_nis: float = 10.0
     guard_window_s: float = 0.2
     guard_recover_s: float = 1.0
+    output_tau_s: float = 0.0
 
     def __post_init__(self):
         if self.method != "gravity_aided":
@@ -123,6 +129,10 @@ class GravityAidedConfig:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.bank_sigma_jerk must be a finite number >= 0 (got {v!r})")
         object.__setattr__(self, "bank_sigma_jerk", float(v))
+        v = self.output_tau_s
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
+            raise ValueError(f"estimator.output_tau_s must be a finite number >= 0 (got {v!r})")
+        object.__setattr__(self, "output_tau_s", float(v))
         v = self.guard_nis
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.guard_nis must be a finite number >= 0 (got {v!r})")

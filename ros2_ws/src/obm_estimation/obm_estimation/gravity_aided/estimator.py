@@ -26,6 +26,16 @@ GYRO_ONLY_SIGMA = math.radians(1.0)
 STARTUP_S = 1.0
 
 
+def lowpass_step(y, x: float, a: float):
+    """[GA-LP] one step of the output's first-order low pass: y_k = a y_{k−1} + (1 − a) x_k with
+    y_0 = x_0 and a = exp(−Ts/τ); returns (output, state). A non-finite x passes as it is and
+    restarts the filter (state None)."""
+    if not math.isfinite(x):
+        return x, None
+    y = x if y is None else a * y + (1.0 - a) * x
+    return y, y
+
+
 @dataclass(frozen=True, slots=True)
 class GravityAidedOutput:
     """Result of one :meth:`GravityAidedEstimator.push` (names shared with ``EstimatorOutput``).
@@ -35,7 +45,8 @@ class GravityAidedOutput:
     t : float
         Sample time since the first pushed sample [s].
     qb, dqb, ddqb : float
-        q̂b [rad], q̂̇b [rad/s], q̂̈b [rad/s²] (a posteriori).
+        q̂b [rad] (the arm's through the output low pass [GA-LP], ``output_tau_s``; the fallback's as
+        it is), q̂̇b [rad/s], q̂̈b [rad/s²] (a posteriori).
     status : str
         One of ``GRAVITY_STATUSES``: ``startup`` (first second), ``ok``, ``gyro-only`` (σ_qb > 1°: the arm
         carries no angle information, e.g. g = 0), ``skipped-sample`` (non-finite gyro: encoders only),
@@ -219,6 +230,8 @@ class GravityAidedEstimator:
             self.guard = ConsistencyGuard(c.guard_nis * nis0, RELEASE_RATIO * nis0, c.guard_window_s,
                                           c.guard_recover_s, self.dt, members=len(self.members))
             self.fallback = ResonantEstimator(ResonantConfig(), self.dt)     # the gyro-only method
+        # [GA-LP] the delivered q̂b through a first-order low pass (not for a given base model: the oracle)
+        self._lp_a = math.exp(-self.dt / c.output_tau_s) if c.output_tau_s > 0.0 and base_model is None else 0.0
         self.reset()
 
     @property
@@ -263,6 +276,7 @@ class GravityAidedEstimator:
         self._res[:] = 0.0
         self._res[8:] = 1.0 / self.n_members
         self.n_skipped = self.n_dropped = self.n_saturated = 0
+        self._qb_lp = None
         if self.guard is not None:
             self.guard.reset()
             self.fallback.reset()
@@ -346,6 +360,8 @@ class GravityAidedEstimator:
         fail_any = bool(fails.any())
         k_combine(self._outs, fails, self.L, self.a_lik, self._res)
         qb, dqb, ddqb, dm, var, best, nis, pm = self._res[:8].tolist()
+        if self._lp_a:                      # [GA-LP] on the arm's estimate (the fallback's passes as it is)
+            qb, self._qb_lp = lowpass_step(self._qb_lp, qb, self._lp_a)
         sq = math.sqrt(max(var, 0.0))
         held = gated = False
         trips, nis_mean = 0, math.nan
@@ -430,6 +446,11 @@ class GravityAidedEstimator:
         best = np.argmax(W, axis=0)
         nis = R[best, np.arange(K), 5]
         dqb, ddqb = np.sum(W * R[:, :, 1], axis=0), np.sum(W * R[:, :, 2], axis=0)
+        if self._lp_a:                      # [GA-LP], the same steps as push
+            out, y, a = qb.tolist(), None, self._lp_a
+            for k, x in enumerate(out):
+                out[k], y = lowpass_step(y, x, a)
+            qb, self._qb_lp = np.array(out), y
         gated = np.zeros(K, dtype=bool)
         sigma_qb = np.sqrt(var)
         if self.guard is not None:          # the same rules as push: guard, σ_qb > 1°, the first second
