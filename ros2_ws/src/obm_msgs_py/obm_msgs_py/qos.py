@@ -102,7 +102,7 @@ def command_reader_qos(topic_name: str) -> QoSProfile:
     plant once, which then missed that period. A TRANSIENT_LOCAL reader asks a late-paired writer for
     the history it holds. That history is only ever the writer's own commands, for samples the reader
     has reached or passed (a controller answers the samples it is sent); the plant counts one it has
-    passed as stale. The one cost: a VOLATILE writer (a tool's default QoS) does not pair with it, as
+    passed as stale. A cost: a VOLATILE writer (a tool's default QoS) does not pair with it, as
     with the recorder."""
     return publisher_qos(topic_name)
 
