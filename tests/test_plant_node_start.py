@@ -54,11 +54,12 @@ def test_sample_0_waits_for_a_diagnostics_reader_which_then_gets_the_first_diagn
 
 def test_a_command_sent_before_the_plants_reader_paired_still_reaches_the_plant(node_ctx, monkeypatch):
     """A controller's writer can send before the plant's reader has paired with it (a restarted
-    controller's writer sees its own side of the pairing only): once sample 0 is out, a new writer sends
-    the answer to it at once, before the pairing (as a rule: within one process it can be quick). The plant's command reader (TRANSIENT_LOCAL, the
-    writer's QoS) gets it on pairing and takes it: sample 1 follows with no miss. A VOLATILE reader, as
-    the plant had until a fresh clone showed the loss, never receives it and would time out (3 of 3 runs
-    with the VOLATILE reader: the plant stayed at sample 0 for the 50 s)."""
+    controller's writer sees its own side of the pairing only): once sample 0 is out, a new writer in
+    another participant sends the answer to it at once, as a rule before the pairing (within one
+    process the pairing can be quick). The plant's command reader (TRANSIENT_LOCAL, the writer's QoS)
+    gets it on pairing and takes it: sample 1 follows with no miss. A VOLATILE reader, as the plant
+    had until a fresh clone showed the loss, never received it (3 of 3 runs: the plant stayed at
+    sample 0 for the 50 s)."""
     monkeypatch.delenv("OBM_COMMAND_KEY", raising=False)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
