@@ -109,6 +109,36 @@ def test_model_kernel_equals_the_lab_plant():
     np.testing.assert_allclose(out[0], X[k0:k0 + L + 1, :2], atol=1e-4)
 
 
+def test_delay_and_lag_act_through_their_sum():
+    """[ID-DL] At Ts = 10 ms a 0.8 ms current-loop lag acts on the sampled record like 0.8 ms more
+    delay: moving both lags into the delay changes 1 s of the identification model's encoder output
+    by < 5 % of what removing them does (measured 0.014 against 0.84 counts rms), while 10 % more
+    delay alone changes it by > 20 % of that (0.26) — so identification reports d·Ts + T_j, not d."""
+    sc = _scenario(encoder_noise=False)
+    tp, _, _, _ = build_rig(sc)
+    rng = np.random.default_rng(0)
+    n = 400
+    U = np.column_stack([0.05 + 0.02 * rng.standard_normal(n + 1), 0.012 + 0.004 * rng.standard_normal(n + 1)])
+    th0 = np.array([_truth(sc)[name] for name in ident.NAMES])
+    lag = 1 / (2 * math.pi * 200.0)
+    assert math.isclose(th0[ident.LAGS[0]], lag) and math.isclose(th0[ident.DELAY], 0.2)
+
+    def out(delay, lag_s):
+        th = th0.copy()
+        th[ident.DELAY], th[list(ident.LAGS)] = delay, lag_s
+        o = np.zeros((1, 101, 2))
+        ident.k_simulate(tp.packed(), th, True, np.array([[0.5, 1.0, 0.0, 0.0, 0.0, 0.0]]), np.array([40]), 100, U,
+                         0.0, 10, sc.Ts, np.array(ident.BRISTLES[0]), np.array(ident.BRISTLES[1]), o)
+        return o[0]
+
+    ref = out(0.2, lag)
+    rms = lambda y: float(np.sqrt(np.mean((y - ref) ** 2)))       # noqa: E731
+    no_lag = rms(out(0.2, 0.0))
+    assert no_lag > 0.3 * sc.encoder_res                                # the lag is visible at all
+    assert rms(out(0.2 + lag / sc.Ts, 0.0)) < 0.05 * no_lag            # ... but only through d·Ts + T
+    assert rms(out(0.22, lag)) > 0.2 * no_lag                           # the sum itself is well seen
+
+
 @pytest.fixture(scope="module")
 def lab_result(tmp_path_factory):
     sc = _scenario()
@@ -125,8 +155,12 @@ def test_identification_recovers_every_identifiable_parameter(lab_result):
     assert {"torque_constant_ratio_1", "torque_constant_ratio_2"} <= set(ok)    # not vacuous
     for k in ok:
         assert abs(est[k]["value"] - truth[k]) <= 0.10 * abs(truth[k]), (k, est[k], truth[k])
-    # every parameter not identified says why
+    # every parameter not identified says why; the delay and the lags are reported as their sums
     assert all(est[k]["why_not"] for k in est if k not in ok)
+    assert not {"delay", "lag_1", "lag_2"} & set(ok)
+    eff = r["models"]["compliant"]["effective_delays"]
+    for j in (1, 2):       # d·Ts + T_j against the rig's 2.0 + 0.8 ms (a biased fit: the friction trades against it)
+        assert abs(eff[f"joint_{j}"]["value_s"] - (truth["delay"] * sc.Ts + truth[f"lag_{j}"])) < 0.25 * 2.8e-3
     assert set(r["not_identifiable"]) == set(est) - set(ok)
 
 

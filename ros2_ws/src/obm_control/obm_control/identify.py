@@ -37,7 +37,10 @@ full estimate): σ = max(σ_J, |θ_A − θ_B|/2) (two-half jackknife), 95 % int
 **Identifiability**: the singular values of the column-scaled Jacobian, the correlation matrix, and
 per parameter: at a bound of its box, a relative 95 % half-width above ``rel_ci_max`` (10 %: a
 parameter is called identifiable when the record pins it to ±10 %), or |ρ| > 0.95 with another
-parameter (the pair is then named: only a combination is determined).
+parameter (the pair is then named: only a combination is determined). The delay and a current-loop
+lag T_j ≤ Ts/4 act on the sampled record only through d·Ts + T_j ([ID-DL],
+:func:`_delay_lag_confounding`): neither is called identifiable on its own, and the sums are
+reported (``effective_delays``).
 
 **Model order**: the same data are fitted with and without compliance; BIC = n ln(RSS/n) + p ln n
 (nuisance counted) picks the order, and a pooled Ljung–Box test of the residuals of each fit
@@ -86,6 +89,8 @@ MODE_STARTS_HZ = (15.0, 25.0, 40.0)         # motor-side frequencies sqrt(k/J_m)
 J_M_START = 2e-5                            # kg m², the starts' motor inertia
 START_NFEV = 30
 RSS_TOL = 0.05                              # relative residual-sum margin of an equally good other minimum
+DELAY, LAGS = NAMES.index("delay"), (NAMES.index("lag_1"), NAMES.index("lag_2"))
+LAG_CONFOUNDED = 0.25                       # lags up to this fraction of Ts act only through d·Ts + T_j ([ID-DL])
 CONTINUE_TOL = 0.10                         # short-fit residual-sum margin within which a start is continued
 
 
@@ -300,7 +305,30 @@ def ljung_box(resid: np.ndarray, lags: int = 10) -> dict:
     return out
 
 
-def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict:
+def _delay_lag_confounding(th, free, cov, Ts):
+    """[ID-DL] The delay d [Ts] and the current-loop lags T_j [s]: over a control interval the lag
+    delays the torque's step by T_j (1 − e^{−(1−d)Ts/T_j}) ≈ T_j, so for T_j ≤ :data:`LAG_CONFOUNDED`·Ts
+    the sampled record sees only d·Ts + T_j (the residual is second order in T_j/Ts; test
+    ``test_delay_and_lag_act_through_their_sum``). Returns the names that are then not identifiable
+    on their own, and per joint the effective delay d·Ts + T_j [s] with its σ from ``cov``."""
+    if Ts is None or DELAY not in free:
+        return set(), {}
+    a = free.index(DELAY)
+    names, effective = set(), {}
+    for j, lag in enumerate(LAGS, start=1):
+        if lag not in free or th[lag] > LAG_CONFOUNDED * Ts:
+            continue
+        b = free.index(lag)
+        g = np.zeros(len(free))
+        g[a], g[b] = Ts, 1.0
+        v = float(th[DELAY] * Ts + th[lag])
+        sd = math.sqrt(max(float(g @ cov @ g), 0.0))
+        effective[f"joint_{j}"] = {"value_s": v, "sd_jacobian_s": sd, "ci95_s": [v - 1.96 * sd, v + 1.96 * sd]}
+        names.update((NAMES[DELAY], NAMES[lag]))
+    return names, effective
+
+
+def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None, Ts: float | None = None) -> dict:
     th, free, cov = fit["theta"], fit["free"], fit["cov"]
     sd_j = np.sqrt(np.maximum(np.diag(cov), 0.0))
     d = np.where(sd_j > 0, sd_j, 1.0)
@@ -310,6 +338,7 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict
     else:
         split = np.zeros(len(free))
     sd = np.maximum(sd_j, split)
+    confounded, effective = _delay_lag_confounding(th, free, cov, Ts)
     est = {}
     for a, i in enumerate(free):
         name = NAMES[i]
@@ -323,6 +352,9 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict
         if partners:
             reasons.append("|correlation| > %.2f with %s (only a combination is determined)"
                            % (corr_max, ", ".join(partners)))
+        if name in confounded:
+            reasons.append("the delay and a current-loop lag T_j well below Ts act on the sampled record "
+                           "only through d·Ts + T_j (to first order in T_j/Ts): see effective_delays")
         if split[a] > sd_j[a]:
             reasons_note = "interval from the split-half spread (the Jacobian's is %.2g)" % (1.96 * sd_j[a])
         else:
@@ -335,7 +367,7 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None) -> dict
         if name.startswith("lag_"):
             est[name]["bandwidth_hz"] = 1.0 / (2 * math.pi * v) if v > 0 else math.inf
     n, rss, k = fit["n"], fit["rss"], fit["n_params"]
-    return {"estimates": est, "correlation": {"names": [NAMES[i] for i in free],
+    return {"estimates": est, "effective_delays": effective, "correlation": {"names": [NAMES[i] for i in free],
                                               "matrix": np.round(corr, 4).tolist()},
             "rss": rss, "n_residuals": n, "n_params": k, "n_physical": fit["n_physical"],
             "windows": fit["windows"], "nfev": fit["nfev"], "rms_residual_counts": math.sqrt(rss / n),
@@ -411,7 +443,7 @@ def identify_record(rec: dict, *, window: int = 20, skip_s: float = 2.0, nsub: i
         if split_half:
             halves = [_fit(rec, compliance=order == "compliant", window=window, skip_s=skip_s, nsub=nsub,
                            theta0=fit["theta"], max_nfev=max_nfev, part=part) for part in (0, 1)]
-        fits[order] = _summary(fit, rel_ci_max, corr_max, halves)
+        fits[order] = _summary(fit, rel_ci_max, corr_max, halves, Ts=rec["Ts"])
         if order == "compliant":
             fits[order]["mode_starts_rms_counts"] = starts_tried
             fits[order]["mode_starts_continued"] = [f"{f:g} Hz" for f, _ in cont]
