@@ -159,8 +159,11 @@ def test_identification_recovers_every_identifiable_parameter(lab_result):
     assert all(est[k]["why_not"] for k in est if k not in ok)
     assert not {"delay", "lag_1", "lag_2"} & set(ok)
     eff = r["models"]["compliant"]["effective_delays"]
-    for j in (1, 2):       # d·Ts + T_j against the rig's 2.0 + 0.8 ms (a biased fit: the friction trades against it)
-        assert abs(eff[f"joint_{j}"]["value_s"] - (truth["delay"] * sc.Ts + truth[f"lag_{j}"])) < 0.25 * 2.8e-3
+    for j in (1, 2):       # d·Ts + T_j against the rig's 2.0 + 0.8 ms (a biased fit: the friction trades against it;
+        e = eff[f"joint_{j}"]  # 2.80–3.50 ms over four BLAS kernels and two CPUs, docs/lab.md [ID-DL])
+        assert abs(e["value_s"] - (truth["delay"] * sc.Ts + truth[f"lag_{j}"])) < 0.35 * 2.8e-3, e
+        a, b = e["halves_s"]
+        assert e["ci95_s"][1] - e["value_s"] >= 1.96 * abs(a - b) / 2 - 1e-12, e     # never tighter than the halves
     assert set(r["not_identifiable"]) == set(est) - set(ok)
 
 

@@ -305,12 +305,15 @@ def ljung_box(resid: np.ndarray, lags: int = 10) -> dict:
     return out
 
 
-def _delay_lag_confounding(th, free, cov, Ts):
+def _delay_lag_confounding(th, free, cov, Ts, halves=None):
     """[ID-DL] The delay d [Ts] and the current-loop lags T_j [s]: over a control interval the lag
     delays the torque's step by T_j (1 − e^{−(1−d)Ts/T_j}) ≈ T_j, so for T_j ≤ :data:`LAG_CONFOUNDED`·Ts
     the sampled record sees only d·Ts + T_j (the residual is second order in T_j/Ts; test
     ``test_delay_and_lag_act_through_their_sum``). Returns the names that are then not identifiable
-    on their own, and per joint the effective delay d·Ts + T_j [s] with its σ from ``cov``."""
+    on their own, and per joint the effective delay d·Ts + T_j [s]: its σ is the larger of the
+    Jacobian's (from ``cov``) and the two-half spread |s_A − s_B|/2 of the sums of ``halves`` (the
+    parameters' rule; the Jacobian's alone is optimistic here: one record fitted with different BLAS
+    kernels gave sums 0.7 ms apart with Jacobian intervals of ±0.03–0.3 ms)."""
     if Ts is None or DELAY not in free:
         return set(), {}
     a = free.index(DELAY)
@@ -322,8 +325,15 @@ def _delay_lag_confounding(th, free, cov, Ts):
         g = np.zeros(len(free))
         g[a], g[b] = Ts, 1.0
         v = float(th[DELAY] * Ts + th[lag])
-        sd = math.sqrt(max(float(g @ cov @ g), 0.0))
-        effective[f"joint_{j}"] = {"value_s": v, "sd_jacobian_s": sd, "ci95_s": [v - 1.96 * sd, v + 1.96 * sd]}
+        sd_j = math.sqrt(max(float(g @ cov @ g), 0.0))
+        e = {"value_s": v, "sd_jacobian_s": sd_j}
+        sd = sd_j
+        if halves is not None:
+            hs = [float(h["theta"][DELAY] * Ts + h["theta"][lag]) for h in halves]
+            e["halves_s"] = hs
+            sd = max(sd_j, abs(hs[0] - hs[1]) / 2.0)
+        e.update(sd_s=sd, ci95_s=[v - 1.96 * sd, v + 1.96 * sd])
+        effective[f"joint_{j}"] = e
         names.update((NAMES[DELAY], NAMES[lag]))
     return names, effective
 
@@ -338,7 +348,7 @@ def _summary(fit: dict, rel_ci_max: float, corr_max: float, halves=None, Ts: flo
     else:
         split = np.zeros(len(free))
     sd = np.maximum(sd_j, split)
-    confounded, effective = _delay_lag_confounding(th, free, cov, Ts)
+    confounded, effective = _delay_lag_confounding(th, free, cov, Ts, halves)
     est = {}
     for a, i in enumerate(free):
         name = NAMES[i]
