@@ -1,0 +1,97 @@
+"""``obm estimate oracle-loop``: the gravity-aided bound's oracle in the closed loop at sea.
+
+    obm estimate oracle-loop [--case A1|…|C2] [--problem P] [--controller PID|K22] [--members N]
+                             [--seed S] [--duration T] [--decompose] [--json]
+
+Runs ``ship_<case>_<problem>`` with the controller reading the oracle's base angle
+(:mod:`obm_control.gravity_oracle`: the gravity-aided EKF with the true payload, the true linear ship
+and the TRUE encounter frequency) and, for the ratio, with the base encoder; an ensemble of the
+unperturbed run and ``--members`` perturbed copies. Prints ē over 40–160 s (median, min–max; mm for
+position_global, deg otherwise), the base-angle error of each, and oracle / encoder. The answer to
+"can any estimator of the gravity-aided structure meet ē ≤ 2× the encoder case on this cell?"; on
+ships B and C (nonlinear hulls) the linear oracle is no bound.
+
+``--decompose`` answers instead what the oracle knows that matters, offline on the bound section's
+record (the base encoder in the loop, PID): the base-angle RMSE over 40–160 s of the online
+``gravity_aided``, the oracle, and the oracle with one ingredient replaced by what the online method
+has or by a wrong value (:func:`obm_control.gravity_oracle.decompose`).
+"""
+from __future__ import annotations
+
+import sys
+
+from obm_msgs_py.errors import UsageError
+from obm_plant.ship_roll import CASES
+
+from ..cli.args import run_main
+from . import flags
+
+PROG = "obm estimate oracle-loop"
+PROBLEMS = ("attitude_local", "attitude_global", "position_global")
+
+
+def run(*, case: str = "A1", problem: str = "position_global", controller: str = "PID", members: int = 4,
+        seed: int = 0, duration: float | None = None, decompose: bool = False) -> dict:
+    """:func:`obm_control.gravity_oracle.closed_loop` of one cell (``decompose``: its
+    :func:`~obm_control.gravity_oracle.decompose`)."""
+    if members < 0:
+        raise UsageError(f"--members {members}: must be >= 0")
+    if duration is not None and not duration > 40.0:
+        raise UsageError(f"--duration {duration}: must be > 40 s (the window is 40–160 s)")
+    if decompose:
+        if duration is not None or members != 4:
+            raise UsageError("--duration and --members are the closed loop's; --decompose runs the bound's 160 s record")
+        from ..gravity_oracle import decompose as _decompose
+        return _decompose(case=case, problem=problem, seed=seed)
+    from ..gravity_oracle import closed_loop
+    return closed_loop(case=case, problem=problem, law=controller, members=members, seed=seed, duration=duration)
+
+
+def format_text(r: dict) -> str:
+    if "oracle" in r and not isinstance(r["oracle"], dict):       # --decompose
+        lines = [f"ship_{r['case']}_{r['problem']} (base encoder in the loop, PID): base-angle RMSE over 40–160 s [deg]"]
+        lines += [f"  {k:28} {v}" for k, v in r.items() if k not in ("case", "problem", "seed")]
+        return "\n".join(lines)
+    unit = "mm" if r["problem"] == "position_global" else "deg"
+    lines = [f"ship_{r['case']}_{r['problem']}, {r['law']}, {r['n']} runs: ē over the window [{unit}], "
+             "median (min–max); base-angle error median [deg]"]
+    for name in ("oracle", "encoder"):
+        o = r[name]
+        lines.append(f"  {name:8} {o['rmse_window_median']:.4f} ({o['rmse_window_min']:.4f}–{o['rmse_window_max']:.4f})"
+                     f"   base error {o['base_rmse_deg_median']:.4f}")
+    lines.append(f"  oracle / encoder {r['ratio']:.2f}   ({r['wall_s']:.1f} s)")
+    return "\n".join(lines)
+
+
+def parser():
+    ap = flags.parser_for(PROG, __doc__)
+    ap.add_argument("--case", default="A1", choices=list(CASES), help="ship and wave case (default A1)")
+    ap.add_argument("--problem", default="position_global", choices=PROBLEMS,
+                    help="the arm's task (default position_global)")
+    flags.add_controller(ap, default="PID", help="control law (default PID)")
+    ap.add_argument("--members", type=int, default=4, metavar="N",
+                    help="perturbed ensemble members besides the unperturbed run (default 4)")
+    flags.add_seed(ap, help="seed of the ship phases, >= 0 (default 0)")
+    ap.add_argument("--duration", type=float, metavar="T", help="run length [s] (default the scenario's 160 s)")
+    ap.add_argument("--decompose", action="store_true",
+                    help="offline: which of the oracle's ingredients matters (see above)")
+    flags.add_json(ap)
+    return ap
+
+
+def _main(argv) -> int:
+    args = parser().parse_args(argv)
+    flags.check_common(args)
+    flags.check_controller(args.controller)
+    out = run(case=args.case, problem=args.problem, controller=args.controller, members=args.members,
+              seed=args.seed, duration=args.duration, decompose=args.decompose)
+    flags.emit(out, args, format_text)
+    return 0
+
+
+def main(argv=None) -> int:
+    return run_main(_main, argv, prog=PROG)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

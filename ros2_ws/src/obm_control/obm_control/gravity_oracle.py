@@ -1,0 +1,245 @@
+"""The gravity-aided bound's oracle: its base models, the estimator, and the oracle in the closed loop.
+
+The **oracle** is the ``gravity_aided`` EKF (:class:`obm_estimation.gravity_aided.GravityAidedEstimator`)
+with every parameter from the truth: the true payload (``payload: fixed``, white measurement noise,
+``noise_inflation: 1``) and as base model the true linear ship [7.29] (d = 0.5, k = 5) driven by a
+narrowband force (damping ratio :data:`ZF`) at the power-weighted wave-line frequency × the TRUE
+encounter multiplier m(t), its intensity from the true force variance
+(:func:`obm_estimation.bounds.ship_force_model`); for the ``double`` base, two undamped oscillators at
+the true π and 2π rad/s. The base is known to be at rest before the onset (its states pinned at 0, its
+prior P0_b from the onset on). It is not a strict Cramér–Rao bound (the true force is ten lines; ships
+B and C are nonlinear, so on them the linear oracle is no bound at all), but the best a filter of the
+``gravity_aided`` structure does when it knows the ship.
+
+:class:`OracleEstimator` has the estimator interface of the loop (``needs_arm``, ``push(y, enc,
+tau_prev)``), so the same object runs offline on a record (:func:`obm_control.gravity_study.estimate_case`)
+and **in the closed loop** (:func:`closed_loop`): the controller then reads the oracle's base angle,
+which answers whether any estimator of this structure can bring a cell's ē within 2× the base-encoder
+case (docs/estimation.md, "Ship at sea, closed loop with gravity_aided").
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from obm_estimation import make_estimator, scenario_rig
+from obm_estimation.bounds import ship_force_model
+from obm_estimation.gravity_aided import GravityAidedConfig, GravityAidedEstimator
+from obm_plant.params import load_rig_params, with_payload
+from obm_plant.ship_roll import DAMPING, STIFFNESS, WAVE_MODELS, make_ship_roll
+
+ZF = 0.1          # the oracle force resonator's damping ratio (as obm_estimation.bounds)
+
+__all__ = ["ZF", "oracle_base_model", "double_base_model", "base_schedule", "OracleEstimator", "closed_loop",
+           "decompose"]
+
+
+def oracle_base_model(scenario, Ts: float, R: float, *, stiffness: float = STIFFNESS, damping: float = DAMPING,
+                      zf: float = ZF):
+    """(A_b, c_b, h_b, P0_b, per-sample force frequency w_f [rad/s], force intensity s_f, onset [s]) of
+    the true ship + force model: x_b = [qb, q̇b, f, ḟ, b] (:func:`obm_estimation.bounds.ship_force_model`);
+    ``stiffness``, ``damping``, ``zf``: the hull's k, d and the force's damping ratio (the truth by
+    default; :func:`decompose` changes them)."""
+    osc = scenario.oscillation
+    case = osc["case"]
+    onset = float(osc.get("onset", 0.0))
+    motion = make_ship_roll(case, duration=scenario.duration - onset, seed=osc.get("seed", 0))
+    G_w, G_A = WAVE_MODELS[case[1]]
+    a2 = (G_A * motion.A) ** 2
+    w0 = float(np.sum(a2 * G_w * motion.w) / a2.sum())
+    sf = 0.5 * a2.sum() * 4.0 * zf * w0 ** 3
+    t = np.arange(scenario.n_steps + 1) * Ts
+    tau = np.clip(t - onset - 0.5 * Ts, 0.0, None)
+    wf = w0 * motion.freq(tau)
+    A = np.zeros((5, 5))
+    A[0, 1], A[1, 0], A[1, 1], A[1, 2] = 1.0, -stiffness, -damping, 1.0
+    A[2, 3] = 1.0
+    cb = np.array([-stiffness, -damping, 1.0, 0.0, 0.0])
+    hb = np.array([0.0, 1.0, 0.0, 0.0, 1.0])
+    P0 = np.array([1e-8, 1e-8, sf / (4 * zf * w0 ** 3), sf / (4 * zf * w0), 1e-8])
+    return A, cb, hb, P0, wf, sf, onset
+
+
+def double_base_model(scenario):
+    """(A_b, c_b, h_b, P0_b) of the ``double`` base (5° at π and 5° at 2π rad/s, frequencies known,
+    amplitudes and phases not): x_b = [qb, q̇b, s, ṡ] with s the 2π component."""
+    w1, w2 = np.pi, 2.0 * np.pi
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[1, 0], A[1, 2] = -w1 ** 2, w1 ** 2 - w2 ** 2
+    A[3, 2] = -w2 ** 2
+    a = np.deg2rad(5.0)
+    P0 = np.array([2 * a * a, a * a * (w1 ** 2 + w2 ** 2), a * a, (a * w2) ** 2])
+    return A, A[1].copy(), np.array([0.0, 1.0, 0.0, 0.0]), P0
+
+
+def base_schedule(sc, Ts: float, R: float, *, freq=None, stiffness: float = STIFFNESS, damping: float = DAMPING,
+                  zf: float = ZF):
+    """The oracle's base model per sample: a function k -> (A_b, Q_b) (None: unchanged), c_b, h_b, P0_b,
+    onset [s]. ``freq``: the force frequency per sample [rad/s] instead of the true one (ship roll);
+    ``stiffness``, ``damping``, ``zf`` as :func:`oracle_base_model`."""
+    osc = sc.oscillation
+    if osc["model"] == "ship_roll":
+        A, cb, hb, P0, wf, sf, onset = oracle_base_model(sc, Ts, R, stiffness=stiffness, damping=damping, zf=zf)
+        wf = wf if freq is None else np.asarray(freq, dtype=float)
+        state = {"last": None}
+
+        def at(k):
+            if wf[k] == state["last"]:
+                return None
+            state["last"] = wf[k]
+            Ab = A.copy()
+            Ab[3, 2], Ab[3, 3] = -wf[k] ** 2, -2.0 * zf * wf[k]
+            _, Q = ship_force_model(damping, stiffness, wf[k], zf, sf, R, Ts, 0.05)
+            return Ab, np.ascontiguousarray(Q)
+        return at, cb, hb, P0, onset
+    if osc["model"] == "double":
+        A, cb, hb, P0 = double_base_model(sc)
+        Q = 1e-12 * np.eye(4)
+        return (lambda k: (A, Q) if k == 0 else None), cb, hb, P0, float(osc.get("onset", 0.0))
+    raise ValueError(f"no oracle base model for oscillation {osc['model']!r}")
+
+
+class OracleEstimator:
+    """The oracle (module docstring) with the loop's estimator interface.
+
+    ``arm=False``: the same base model's Kalman filter on the gyro alone (the encoder rows missing, no
+    torque): the gyro-only bound. ``push`` must be called once per sample from sample 0 on (the base
+    schedule and the onset are indexed by the call count). ``model``: keywords of :func:`base_schedule`
+    (a force frequency, hull or force band other than the truth); ``payload``, ``noise_inflation``: the
+    :class:`~obm_estimation.gravity_aided.GravityAidedConfig` keys (the oracle's: ``fixed``, 1). With
+    anything but the defaults it is no longer the oracle (:func:`decompose`).
+    """
+
+    needs_arm = True
+
+    def __init__(self, scenario, true_params, rig: dict, *, arm: bool = True, model=None, payload: str = "fixed",
+                 noise_inflation: float = 1.0):
+        R = rig["gyro_sigma"] ** 2
+        self.at, cb, hb, self.P0, self.onset = base_schedule(scenario, scenario.Ts, R, **(model or {}))
+        A0, Q0 = self.at(0)
+        p = true_params if arm else true_params.replace(g=0.0)
+        cfg = GravityAidedConfig(payload=payload, noise_inflation=noise_inflation)
+        self.est = GravityAidedEstimator(cfg, scenario.Ts,
+                                         params=p, tau_max=rig["tau_max"], encoder_res=rig["encoder_res"],
+                                         gyro_sigma=rig["gyro_sigma"], base_model=(A0, cb, Q0, hb, self.P0))
+        self.arm, self.Ts = arm, scenario.Ts
+        self.k, self.started = 0, False
+        self._sl = slice(4, 4 + cb.size)
+
+    def push(self, y, enc, tau_prev):
+        """One sample: gyro ``y``, encoders (q1, q2), the torque commanded at t_{k−1} (None at k = 0)."""
+        est, sl, k = self.est, self._sl, self.k
+        m = self.at(k) if k else None
+        if m is not None:
+            est.Ab, est.Qb = m
+        if k * self.Ts < self.onset - 1e-9:      # at rest: the base states pinned at 0
+            est.x[sl] = 0.0
+            est.P[sl, :] = 0.0
+            est.P[:, sl] = 0.0
+        elif not self.started:
+            est.P[sl, sl] = np.diag(self.P0)
+            self.started = True
+        self.k += 1
+        if not self.arm:
+            return est.push(y, (np.nan, np.nan), (0.0, 0.0) if k else None)
+        return est.push(y, enc, tau_prev)
+
+
+def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, seed: int = 0,
+                duration: float | None = None, nominal=None) -> dict:
+    """ē over the scenario's window with the oracle feeding the controller, against the base encoder.
+
+    The scenario ``ship_<case>_<problem>`` (:func:`obm_control.gravity_study.ship_scenario`, ship
+    phases ``seed``; ``duration`` [s] overrides its 160 s, the window is then clipped) with ``law``; an ensemble of the unperturbed run and ``members`` perturbed copies
+    (:func:`obm_control.ensemble.member_scenarios`, seed 0: encoder zero offsets, initial angles, gyro
+    noise seed), each run once with the oracle in the loop (per-sample engine) and once with the base
+    encoder. Returns per configuration the members' ē (``rmse_window``; mm or deg) and base-angle error
+    (``base_rmse_deg``) with their median, min and max, ``ratio`` = median ē oracle / encoder, and
+    ``wall_s``.
+    """
+    from .ensemble import EnsembleSpec, member_scenarios
+    from .gravity_study import ship_scenario
+    from .loop import log_from_record, new_record, prepare_run, run_result, run_samples
+    from .runner import simulate
+
+    nominal = nominal or load_rig_params()
+    w0 = time.perf_counter()
+    kw = {} if duration is None else {"duration": duration}
+    base = ship_scenario(case, problem, seed=seed, controller=law, **kw)
+    scs = [base] + (member_scenarios(base, EnsembleSpec(n=members, seed=0)) if members else [])
+    out = {"case": case, "problem": problem, "law": law, "seed": seed, "n": len(scs)}
+    for name in ("oracle", "encoder"):
+        e, b = [], []
+        for s in scs:
+            if name == "encoder":
+                res = simulate(scenario=s, nominal=nominal)
+            else:
+                s = s.replace(base_source="estimator", estimator={"method": "gravity_aided"})
+                run = prepare_run(s, nominal)
+                rig = scenario_rig(s, nominal)
+                run = dataclasses.replace(run, estimator=OracleEstimator(
+                    s, with_payload(nominal, s.payload_width_mm), rig))
+                rec = new_record(s.n_steps)
+                run.plant.warmup()
+                run_samples(run, rec, 0, s.n_steps + 1)
+                res = run_result(run, log_from_record(rec), 0.0, "python")
+            wm = res.metrics["rmse_window"]
+            e.append(wm["rmse"])
+            b.append(wm["base_rmse_deg"])
+        out[name] = {"rmse_window": e, "base_rmse_deg": b, "rmse_window_median": float(np.median(e)),
+                     "rmse_window_min": min(e), "rmse_window_max": max(e),
+                     "base_rmse_deg_median": float(np.median(b))}
+    out["ratio"] = out["oracle"]["rmse_window_median"] / out["encoder"]["rmse_window_median"]
+    out["wall_s"] = round(time.perf_counter() - w0, 2)
+    return out
+
+
+def decompose(*, case: str, problem: str, seed: int = 0, nominal=None) -> dict:
+    """What the oracle knows that the online method does not, one ingredient at a time (offline).
+
+    On the bound section's record (:func:`obm_control.gravity_study.arm_record`: ``ship_<case>_<problem>``,
+    PID, the base encoder in the loop), the base-angle RMSE [deg] over 40–160 s of: ``gravity_aided``
+    (the online method, defaults), ``oracle``, and the oracle with one thing replaced —
+    ``online_noise_and_payload`` (``noise_inflation: 2``, the payload estimated, as online),
+    ``frequency_constant`` (the force frequency fixed at its mean after the onset),
+    ``frequency_tracked`` (the online method's own tracked band centre ω̂_c per sample),
+    ``frequency_tracked_x1.2`` (that, 20 % higher), ``no_hull`` (k = d = 0: q̈b = f),
+    ``hull_stiffness_x0.5`` / ``x2`` / ``x4``, ``force_band_zeta_0.3`` (ζ_f 0.3 instead of 0.1).
+    """
+    from .gravity_study import arm_record, ship_scenario
+
+    nominal = nominal or load_rig_params()
+    sc = ship_scenario(case, problem, seed=seed)
+    rec = arm_record(sc, nominal)
+    rig = scenario_rig(sc, nominal)
+    p = with_payload(nominal, sc.payload_width_mm)
+    t = rec["t"]
+    win = (t >= 40.0) & (t <= 160.0)
+    y, z, tau = rec["gyro"], rec["enc"], rec["tau"]
+
+    def score(q):
+        return round(float(np.rad2deg(np.sqrt(np.mean((np.asarray(q) - rec["qb"])[win] ** 2)))), 4)
+
+    def oracle(**kw):
+        est = OracleEstimator(sc, p, rig, **kw)
+        return score([est.push(y[k], z[k], tau[k - 1] if k else None).qb for k in range(t.size)])
+
+    ga = make_estimator({"method": "gravity_aided"}, sc.Ts, rig=rig).run(y, z, tau)
+    _, _, _, _, wf, _, onset = oracle_base_model(sc, sc.Ts, rig["gyro_sigma"] ** 2)
+    tracked = np.where(np.isfinite(ga["omega_c"]), ga["omega_c"], wf[:t.size])
+    const = np.full(t.size, float(np.mean(wf[int(round(onset / sc.Ts)):t.size])))
+    out = {"case": case, "problem": problem, "seed": seed, "gravity_aided": score(ga["qb"]), "oracle": oracle(),
+           "online_noise_and_payload": oracle(noise_inflation=2.0, payload="estimate"),
+           "frequency_constant": oracle(model={"freq": const}),
+           "frequency_tracked": oracle(model={"freq": tracked}),
+           "frequency_tracked_x1.2": oracle(model={"freq": 1.2 * tracked}),
+           "no_hull": oracle(model={"stiffness": 0.0, "damping": 0.0})}
+    for f in (0.5, 2.0, 4.0):
+        out[f"hull_stiffness_x{f:g}"] = oracle(model={"stiffness": f * STIFFNESS})
+    out["force_band_zeta_0.3"] = oracle(model={"zf": 0.3})
+    out["tracked_frequency_error_rms"] = round(float(np.sqrt(np.mean((tracked - wf[:t.size])[win] ** 2))), 3)
+    out["tracked_frequency_bias"] = round(float(np.mean((tracked - wf[:t.size])[win])), 3)
+    return out
