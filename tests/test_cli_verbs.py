@@ -21,7 +21,7 @@ BAD = {
     "robustness": (["--only", "K99"], "--only K99: unknown controller(s); allowed: "),
     "estimate": (["--seeds", "0"], "--seeds 0: must be >= 1"),
     "estimate bounds": (["--case", "Z9"], "argument --case: invalid choice: 'Z9'"),
-    "estimate oracle-loop": (["--members", "-1"], "--members -1: must be >= 0"),
+    "estimate oracle": (["--members", "-1"], "--members -1: must be >= 0"),
     "tune": (["F", "--F1", "90:20"], "--F1 90:20: need LO <= HI and STEP > 0"),
     "sensitivity": (["--controller", "K99"], "--controller K99: unknown; allowed: "),
     "calibrate": (["--n", "4"], "--n 4: must be >= 8"),

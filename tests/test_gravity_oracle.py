@@ -51,3 +51,25 @@ def test_oracle_in_the_loop_and_the_encoder_reference():
     assert all(0.06 < b < 0.2 for b in r["oracle"]["base_rmse_deg"])
     # the task's error grows with the base error, through the lever of the pose (3.4–3.6 mm per degree)
     assert 1.1 < r["ratio"] < 2.0, r["ratio"]
+
+
+def test_lab_bound_with_every_effect_off_is_the_ideal_bound(record):
+    """With the lab effects all off the torque on the links is the clipped command, exactly, and the
+    lab bound is the ideal profile's oracle (another plant kernel, the same physics)."""
+    from obm_plant.lab import EFFECTS
+    r = go.lab_bound(case="A1", effects={e: {"enabled": False} for e in EFFECTS}, grid=((2e-6,), (2e-7,)),
+                     duration=60.0)
+    assert r["torque_difference_rms_Nm"] == [0.0, 0.0]
+    assert r["oracle_link_torque"]["window"] == r["oracle_commanded_torque"]["window"]
+    sc, rec = record
+    ideal = gs.estimate_case(rec, methods=("oracle",))["oracle"]["window"]      # 40–60 s: 0.072°
+    assert r["oracle_link_torque"]["window"] == pytest.approx(ideal, rel=0.15)
+
+
+def test_lab_bound_knowing_the_link_torques_beats_the_command():
+    """On the lab rig the commanded torque is not what acts on the links (friction, current loops,
+    delay, the compliant link 2: 5–6 mN m rms apart); told the link torques the oracle is better."""
+    r = go.lab_bound(case="A1", grid=((2e-6, 3e-5), (3e-5, 1e-4)), duration=60.0)
+    assert all(3e-3 < d < 1e-2 for d in r["torque_difference_rms_Nm"]), r["torque_difference_rms_Nm"]
+    link, cmd = r["oracle_link_torque"]["window"], r["oracle_commanded_torque"]["window"]
+    assert link < 0.2 and cmd > 1.3 * link, (link, cmd)                     # measured 0.152°, 0.277°

@@ -31,9 +31,12 @@ from obm_plant.params import load_rig_params, with_payload
 from obm_plant.ship_roll import DAMPING, STIFFNESS, WAVE_MODELS, make_ship_roll
 
 ZF = 0.1          # the oracle force resonator's damping ratio (as obm_estimation.bounds)
+#: :func:`lab_bound`: the unknown-torque intensities (√S_τ1, √S_τ2) [N m √s] tried, every pair of
+#: these (the first of each is the ideal profile's); the best is kept
+SIGMA_TAU_GRID = ((2e-6, 1e-5, 3e-5, 1e-4, 3e-4), (2e-7, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4))
 
 __all__ = ["ZF", "oracle_base_model", "double_base_model", "base_schedule", "OracleEstimator", "closed_loop",
-           "decompose"]
+           "decompose", "lab_bound"]
 
 
 def oracle_base_model(scenario, Ts: float, R: float, *, stiffness: float = STIFFNESS, damping: float = DAMPING,
@@ -116,12 +119,12 @@ class OracleEstimator:
     needs_arm = True
 
     def __init__(self, scenario, true_params, rig: dict, *, arm: bool = True, model=None, payload: str = "fixed",
-                 noise_inflation: float = 1.0):
+                 noise_inflation: float = 1.0, **config):
         R = rig["gyro_sigma"] ** 2
         self.at, cb, hb, self.P0, self.onset = base_schedule(scenario, scenario.Ts, R, **(model or {}))
         A0, Q0 = self.at(0)
         p = true_params if arm else true_params.replace(g=0.0)
-        cfg = GravityAidedConfig(payload=payload, noise_inflation=noise_inflation)
+        cfg = GravityAidedConfig(payload=payload, noise_inflation=noise_inflation, **config)
         self.est = GravityAidedEstimator(cfg, scenario.Ts,
                                          params=p, tau_max=rig["tau_max"], encoder_res=rig["encoder_res"],
                                          gyro_sigma=rig["gyro_sigma"], base_model=(A0, cb, Q0, hb, self.P0))
@@ -242,4 +245,68 @@ def decompose(*, case: str, problem: str, seed: int = 0, nominal=None) -> dict:
     out["force_band_zeta_0.3"] = oracle(model={"zf": 0.3})
     out["tracked_frequency_error_rms"] = round(float(np.sqrt(np.mean((tracked - wf[:t.size])[win] ** 2))), 3)
     out["tracked_frequency_bias"] = round(float(np.mean((tracked - wf[:t.size])[win])), 3)
+    return out
+
+
+def lab_bound(*, case: str = "A1", problem: str = "attitude_global", seed: int = 0, effects=None,
+              grid=SIGMA_TAU_GRID, duration: float | None = None, nominal=None) -> dict:
+    """The bound in the ``lab`` rig profile: the oracle told the torques that really act on the links.
+
+    ``ship_<case>_<problem>`` with ``rig.profile: lab`` (``config/rigs/lab.yaml``: LuGre friction, current
+    loops, delay, encoder edge noise, the compliant link 2), PID, the base encoder in the loop. Every
+    effect known means the rigid-arm model [2.1] holds for the links once its torque input is the
+    torque on the links — τ_1 − F_1 and the shaft torque τ_s into link 2 (:func:`obm_plant.lab.k_lab_interval`
+    reports their means over each interval) — so the oracle fed those is the lab profile's bound (the
+    edge noise, 0.08 quanta rms, is not in its measurement model: 0.4 % of the quantisation's variance).
+    The link torque is known as its mean over each interval only, while the shaft torque rings at the
+    compliance's ~29 Hz within it: with the ideal profile's σ_τ (2e-6, 2e-7 N m √s) the oracle diverges,
+    so each oracle runs with every pair (√S_τ1, √S_τ2) of ``grid`` (default :data:`SIGMA_TAU_GRID`) and
+    the best over 40–160 s is kept (a bound may take the best tuning). Returned (base-angle RMSE [deg], ``window`` 40–160 s and ``all``,
+    ``sigma_tau`` the one kept, ``by_sigma_tau`` every one): ``oracle_link_torque`` (the
+    bound), ``oracle_commanded_torque`` (the same oracle told the commanded torque, what the rig knows:
+    what the unmodelled effects cost any rigid-arm estimator), ``gravity_aided`` and ``resonant`` (the
+    online methods on the same record), and the rms difference between the commanded (clipped) and
+    the link torques per joint [N m]. ``effects``: the scenario's ``rig.effects`` block instead of the
+    rig file's (e.g. ``{"compliance": {"enabled": False}}``; with every effect off the link torque is the
+    clipped command and the bound is the ideal profile's); ``duration`` [s] overrides the 160 s.
+    """
+    from .gravity_study import _scores, ship_scenario
+    from .loop import log_from_record, new_record, prepare_run, run_samples
+    from obm_plant.lab import SLINK
+
+    nominal = nominal or load_rig_params()
+    sc = ship_scenario(case, problem, seed=seed, rig_profile="lab", **({} if duration is None else {"duration": duration}))
+    if effects is not None:
+        from obm_plant.scenario import load_scenario
+        sc = load_scenario({**sc.to_dict(), "rig": {"profile": "lab", "effects": effects}})
+    run = prepare_run(sc, nominal)
+    rec = new_record(sc.n_steps)
+    run.plant.warmup()
+    link = np.zeros((sc.n_steps + 1, 2))
+    for k in range(sc.n_steps + 1):
+        run_samples(run, rec, k, k + 1)
+        link[k] = run.plant.S[SLINK:SLINK + 2]       # the interval after sample k (command τ_k)
+    L = log_from_record(rec)
+    r = {"t": L["t"], "qb": L["qb"], "gyro": L["gyro"], "enc": L["enc"][:, 1:3], "scenario": sc}
+    rig = scenario_rig(sc, nominal)
+    p = with_payload(nominal, sc.payload_width_mm)
+    y, z = r["gyro"], r["enc"]
+    tau_cmd = np.clip(L["tau"], -np.asarray(rig["tau_max"]), np.asarray(rig["tau_max"]))
+
+    def oracle(tau, **kw):
+        est = OracleEstimator(sc, p, rig, **kw)
+        return np.array([est.push(y[k], z[k], tau[k - 1] if k else None).qb for k in range(y.size)])
+
+    out = {"case": case, "problem": problem, "seed": seed, "rig_profile": "lab"}
+    for name, tau in (("oracle_link_torque", link), ("oracle_commanded_torque", tau_cmd)):
+        runs = {(s1, s2): _scores(oracle(tau, sigma_tau1=s1, sigma_tau2=s2), r)
+                for s1 in grid[0] for s2 in grid[1]}
+        best = min(runs, key=lambda s: runs[s]["window"] if np.isfinite(runs[s]["window"]) else np.inf)
+        out[name] = {**runs[best], "sigma_tau": list(best),
+                     "by_sigma_tau": {f"{s1:g},{s2:g}": v for (s1, s2), v in runs.items()}}
+    ga = make_estimator({"method": "gravity_aided"}, sc.Ts, rig=rig).run(y, z, L["tau"])
+    out["gravity_aided"] = _scores(np.asarray(ga["qb"]), r)
+    out["resonant"] = _scores(np.asarray(make_estimator({"method": "resonant"}, sc.Ts).run(y)["qb"]), r)
+    d = tau_cmd[:-1] - link[:-1]
+    out["torque_difference_rms_Nm"] = [round(float(v), 6) for v in np.sqrt(np.mean(d ** 2, axis=0))]
     return out

@@ -55,8 +55,8 @@ PROVENANCES = ("Table 3.1", "Table 3.2", "datasheet", "calibration")
 (C_ON, CK, CC, CJ, ENC_MOTOR) = (24, 25, 26, 27, 28)
 N_LP = 29
 # the lab state vector S
-(SZ, STM, SACC, SFOLD, STH, SOM, SPREV) = (0, 2, 4, 6, 8, 9, 10)
-N_S = 12
+(SZ, STM, SACC, SFOLD, STH, SOM, SPREV, SLINK) = (0, 2, 4, 6, 8, 9, 10, 12)
+N_S = 14
 
 
 class RigProfileError(UserError, ValueError):
@@ -209,12 +209,16 @@ def k_lab_interval(p, x, S, lp, nd, u1, u2, qb, dqb, ddqb, h, nsub):
     ``x`` = [q1, q2, q̇1, q̇2] (returned new), ``S`` the lab state (bristles z, motor torques, I²t
     accumulators and foldback flags, θ_m, θ̇_m, the previous command), updated in place; ``lp`` the
     packed parameters (:func:`pack`); ``nd`` the delay in sub-steps; (u1, u2) the command τ_k [N m];
-    ``qb``, ``dqb``, ``ddqb`` the base at the RK4 stage times (2 n_sub + 1).
+    ``qb``, ``dqb``, ``ddqb`` the base at the RK4 stage times (2 n_sub + 1). After the call
+    S[SLINK], S[SLINK + 1] hold the torques that acted on the links over the interval (mean over the
+    sub-steps, RK4-weighted for the shaft torque): τ_1 − F_1 and, with compliance, the shaft torque τ_s
+    (else τ_2 − F_2) — what the rigid-arm model [2.1] needs to hold exactly (the estimation bound).
     """
     q1, q2, v1, v2 = x[0], x[1], x[2], x[3]
     th, om = S[STH], S[STH + 1]
     comp = lp[C_ON] != 0.0
     ck, cc, cj = lp[CK], lp[CC], lp[CJ]
+    l1 = l2 = 0.0                       # the torques on the links, summed over the sub-steps (S[SLINK])
     for i in range(nsub):
         if i < nd:
             c1, c2 = S[SPREV], S[SPREV + 1]
@@ -243,26 +247,31 @@ def k_lab_interval(p, x, S, lp, nd, u1, u2, qb, dqb, ddqb, h, nsub):
         else:
             F1, F2 = 0.0, 0.0
         T1, T2 = a1 - F1, a2 - F2
+        l1 += T1
         j = 2 * i
         hh = 0.5 * h
         if comp:
             # RK4 on (q1, q2, v1, v2, th, om): tau2 = shaft torque, motor J_m om' = T2 - tau_s
             ts = ck * (th - q2) + cc * (om - v2)
+            l2 += ts / 6.0
             k1a1, k1a2 = k_forward(p, q1, q2, v1, v2, qb[j], dqb[j], ddqb[j], T1, ts)
             k1w = (T2 - ts) / cj
             q1b, q2b, v1b, v2b, thb, omb = q1 + hh * v1, q2 + hh * v2, v1 + hh * k1a1, v2 + hh * k1a2, th + hh * om, \
                 om + hh * k1w
             ts = ck * (thb - q2b) + cc * (omb - v2b)
+            l2 += ts / 3.0
             k2a1, k2a2 = k_forward(p, q1b, q2b, v1b, v2b, qb[j + 1], dqb[j + 1], ddqb[j + 1], T1, ts)
             k2w = (T2 - ts) / cj
             q1c, q2c, v1c, v2c, thc, omc = q1 + hh * v1b, q2 + hh * v2b, v1 + hh * k2a1, v2 + hh * k2a2, \
                 th + hh * omb, om + hh * k2w
             ts = ck * (thc - q2c) + cc * (omc - v2c)
+            l2 += ts / 3.0
             k3a1, k3a2 = k_forward(p, q1c, q2c, v1c, v2c, qb[j + 1], dqb[j + 1], ddqb[j + 1], T1, ts)
             k3w = (T2 - ts) / cj
             q1d, q2d, v1d, v2d, thd, omd = q1 + h * v1c, q2 + h * v2c, v1 + h * k3a1, v2 + h * k3a2, \
                 th + h * omc, om + h * k3w
             ts = ck * (thd - q2d) + cc * (omd - v2d)
+            l2 += ts / 6.0
             k4a1, k4a2 = k_forward(p, q1d, q2d, v1d, v2d, qb[j + 2], dqb[j + 2], ddqb[j + 2], T1, ts)
             k4w = (T2 - ts) / cj
             s = h / 6.0
@@ -273,6 +282,7 @@ def k_lab_interval(p, x, S, lp, nd, u1, u2, qb, dqb, ddqb, h, nsub):
             v2 += s * (k1a2 + 2.0 * k2a2 + 2.0 * k3a2 + k4a2)
             om += s * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
         else:
+            l2 += T2
             k1a1, k1a2 = k_forward(p, q1, q2, v1, v2, qb[j], dqb[j], ddqb[j], T1, T2)
             q1b, q2b, v1b, v2b = q1 + hh * v1, q2 + hh * v2, v1 + hh * k1a1, v2 + hh * k1a2
             k2a1, k2a2 = k_forward(p, q1b, q2b, v1b, v2b, qb[j + 1], dqb[j + 1], ddqb[j + 1], T1, T2)
@@ -287,6 +297,7 @@ def k_lab_interval(p, x, S, lp, nd, u1, u2, qb, dqb, ddqb, h, nsub):
             v2 += s * (k1a2 + 2.0 * k2a2 + 2.0 * k3a2 + k4a2)
     S[SPREV], S[SPREV + 1] = u1, u2
     S[STH], S[STH + 1] = th, om
+    S[SLINK], S[SLINK + 1] = l1 / nsub, l2 / nsub
     out = np.empty(4)
     out[0], out[1], out[2], out[3] = q1, q2, v1, v2
     return out

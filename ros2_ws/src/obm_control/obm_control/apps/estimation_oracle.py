@@ -1,7 +1,7 @@
-"""``obm estimate oracle-loop``: the gravity-aided bound's oracle in the closed loop at sea.
+"""``obm estimate oracle``: the gravity-aided bound's oracle in the closed loop at sea, decomposed, in the lab.
 
-    obm estimate oracle-loop [--case A1|…|C2] [--problem P] [--controller PID|K22] [--members N]
-                             [--seed S] [--duration T] [--decompose] [--json]
+    obm estimate oracle [--case A1|…|C2] [--problem P] [--controller PID|K22] [--members N]
+                        [--seed S] [--duration T] [--decompose | --lab] [--json]
 
 Runs ``ship_<case>_<problem>`` with the controller reading the oracle's base angle
 (:mod:`obm_control.gravity_oracle`: the gravity-aided EKF with the true payload, the true linear ship
@@ -15,6 +15,11 @@ ships B and C (nonlinear hulls) the linear oracle is no bound.
 record (the base encoder in the loop, PID): the base-angle RMSE over 40–160 s of the online
 ``gravity_aided``, the oracle, and the oracle with one ingredient replaced by what the online method
 has or by a wrong value (:func:`obm_control.gravity_oracle.decompose`).
+
+``--lab`` gives the bound in the ``lab`` rig profile (:func:`obm_control.gravity_oracle.lab_bound`,
+PID, base encoder in the loop): the oracle told the torques that act on the links (every effect
+known), the same oracle told the commanded torque (what the rig knows), and the online methods on the
+same record; base-angle RMSE over 40–160 s and the whole run [deg].
 """
 from __future__ import annotations
 
@@ -26,28 +31,47 @@ from obm_plant.ship_roll import CASES
 from ..cli.args import run_main
 from . import flags
 
-PROG = "obm estimate oracle-loop"
+PROG = "obm estimate oracle"
 PROBLEMS = ("attitude_local", "attitude_global", "position_global")
 
 
 def run(*, case: str = "A1", problem: str = "position_global", controller: str = "PID", members: int = 4,
-        seed: int = 0, duration: float | None = None, decompose: bool = False) -> dict:
+        seed: int = 0, duration: float | None = None, decompose: bool = False, lab: bool = False) -> dict:
     """:func:`obm_control.gravity_oracle.closed_loop` of one cell (``decompose``: its
-    :func:`~obm_control.gravity_oracle.decompose`)."""
+    :func:`~obm_control.gravity_oracle.decompose`; ``lab``: its :func:`~obm_control.gravity_oracle.lab_bound`)."""
     if members < 0:
         raise UsageError(f"--members {members}: must be >= 0")
     if duration is not None and not duration > 40.0:
         raise UsageError(f"--duration {duration}: must be > 40 s (the window is 40–160 s)")
+    if decompose and lab:
+        raise UsageError("--decompose and --lab: one at a time")
     if decompose:
         if duration is not None or members != 4:
             raise UsageError("--duration and --members are the closed loop's; --decompose runs the bound's 160 s record")
         from ..gravity_oracle import decompose as _decompose
         return _decompose(case=case, problem=problem, seed=seed)
+    if lab:
+        if controller != "PID" or members != 4:
+            raise UsageError("--controller and --members are the closed loop's; --lab runs the bound's record (PID)")
+        from ..gravity_oracle import lab_bound
+        out = lab_bound(case=case, problem=problem, seed=seed, duration=duration)
+        for k in ("oracle_link_torque", "oracle_commanded_torque"):
+            out[k].pop("by_sigma_tau")
+        return out
     from ..gravity_oracle import closed_loop
     return closed_loop(case=case, problem=problem, law=controller, members=members, seed=seed, duration=duration)
 
 
 def format_text(r: dict) -> str:
+    if r.get("rig_profile") == "lab":                               # --lab
+        lines = [f"ship_{r['case']}_{r['problem']}, lab rig (base encoder in the loop, PID): base-angle RMSE [deg], "
+                 "40–160 s / whole run"]
+        for k in ("oracle_link_torque", "oracle_commanded_torque", "gravity_aided", "resonant"):
+            v = r[k]
+            extra = f"   (√S_τ = {v['sigma_tau'][0]:g}, {v['sigma_tau'][1]:g} N m √s)" if "sigma_tau" in v else ""
+            lines.append(f"  {k:24} {v['window']:.4f} / {v['all']:.4f}{extra}")
+        lines.append(f"  commanded − link torque rms [N m]: {r['torque_difference_rms_Nm']}")
+        return "\n".join(lines)
     if "oracle" in r and not isinstance(r["oracle"], dict):       # --decompose
         lines = [f"ship_{r['case']}_{r['problem']} (base encoder in the loop, PID): base-angle RMSE over 40–160 s [deg]"]
         lines += [f"  {k:28} {v}" for k, v in r.items() if k not in ("case", "problem", "seed")]
@@ -75,6 +99,7 @@ def parser():
     ap.add_argument("--duration", type=float, metavar="T", help="run length [s] (default the scenario's 160 s)")
     ap.add_argument("--decompose", action="store_true",
                     help="offline: which of the oracle's ingredients matters (see above)")
+    ap.add_argument("--lab", action="store_true", help="the bound in the lab rig profile (see above)")
     flags.add_json(ap)
     return ap
 
@@ -84,7 +109,7 @@ def _main(argv) -> int:
     flags.check_common(args)
     flags.check_controller(args.controller)
     out = run(case=args.case, problem=args.problem, controller=args.controller, members=args.members,
-              seed=args.seed, duration=args.duration, decompose=args.decompose)
+              seed=args.seed, duration=args.duration, decompose=args.decompose, lab=args.lab)
     flags.emit(out, args, format_text)
     return 0
 
