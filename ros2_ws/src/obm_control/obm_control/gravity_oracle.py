@@ -155,7 +155,7 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
                 duration: float | None = None, nominal=None) -> dict:
     """ē over the scenario's window with the oracle feeding the controller, against the base encoder.
 
-    The scenario ``ship_<case>_<problem>`` (:func:`obm_control.gravity_study.ship_scenario`, ship
+    The scenario ``ship_<case>_<problem>`` (:func:`obm_control.ship_records.ship_scenario`, ship
     phases ``seed``; ``duration`` [s] overrides its 160 s, the window is then clipped) with ``law``; an ensemble of the unperturbed run and ``members`` perturbed copies
     (:func:`obm_control.ensemble.member_scenarios`, seed 0: encoder zero offsets, initial angles, gyro
     noise seed), each run once with the oracle in the loop (per-sample engine) and once with the base
@@ -164,7 +164,7 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
     ``wall_s``.
     """
     from .ensemble import EnsembleSpec, member_scenarios
-    from .gravity_study import ship_scenario
+    from .ship_records import ship_scenario
     from .loop import log_from_record, new_record, prepare_run, run_result, run_samples
     from .runner import simulate
 
@@ -203,7 +203,7 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
 def decompose(*, case: str, problem: str, seed: int = 0, nominal=None) -> dict:
     """What the oracle knows that the online method does not, one ingredient at a time (offline).
 
-    On the bound section's record (:func:`obm_control.gravity_study.arm_record`: ``ship_<case>_<problem>``,
+    On the bound section's record (:func:`obm_control.ship_records.arm_record`: ``ship_<case>_<problem>``,
     PID, the base encoder in the loop), the base-angle RMSE [deg] over 40–160 s of: ``gravity_aided``
     (the online method, defaults), ``oracle``, and the oracle with one thing replaced —
     ``online_noise_and_payload`` (``noise_inflation: 2``, the payload estimated, as online),
@@ -212,7 +212,7 @@ def decompose(*, case: str, problem: str, seed: int = 0, nominal=None) -> dict:
     ``frequency_tracked_x1.2`` (that, 20 % higher), ``no_hull`` (k = d = 0: q̈b = f),
     ``hull_stiffness_x0.5`` / ``x2`` / ``x4``, ``force_band_zeta_0.3`` (ζ_f 0.3 instead of 0.1).
     """
-    from .gravity_study import arm_record, ship_scenario
+    from .ship_records import arm_record, ship_scenario
 
     nominal = nominal or load_rig_params()
     sc = ship_scenario(case, problem, seed=seed)
@@ -270,7 +270,7 @@ def lab_bound(*, case: str = "A1", problem: str = "attitude_global", seed: int =
     rig file's (e.g. ``{"compliance": {"enabled": False}}``; with every effect off the link torque is the
     clipped command and the bound is the ideal profile's); ``duration`` [s] overrides the 160 s.
     """
-    from .gravity_study import _scores, ship_scenario
+    from .ship_records import scores as _scores, ship_scenario
     from .loop import log_from_record, new_record, prepare_run, run_samples
     from obm_plant.lab import SLINK
 

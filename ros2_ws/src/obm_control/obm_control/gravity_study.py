@@ -1,11 +1,9 @@
 """Gravity-aided base estimation on the closed loop: study, bounds and sensitivities.
 
-The arm is the sensor, so the data come from a closed-loop run: the scenario ``ship_<case>_<problem>``
-(the six ship cases A1…C2; the three files A1, B2, C2 with their oscillation case replaced for the
-others) is run with the **base encoder** feeding the controller (the task does not depend on the
-estimate), and the estimators run causally on the logged encoder readings q1, q2, gyro readings and
-commanded torques (:func:`arm_record`). Scored like the closed loop: base-angle RMSE over the window
-40–160 s and over the whole run.
+The arm is the sensor, so the data come from a closed-loop run with the base encoder in the loop
+(:mod:`obm_control.ship_records`: ``ship_scenario``, ``arm_record``), and the estimators run causally on
+its logged encoder readings q1, q2, gyro readings and commanded torques. Scored like the closed loop:
+base-angle RMSE over the window 40–160 s and over the whole run.
 
 :func:`estimate_case` runs, on one record: ``gravity_aided`` (the estimator as configured), the
 ``oracle`` (the same EKF with every parameter from the truth: the true payload, and as base model the
@@ -25,44 +23,13 @@ import numpy as np
 
 from obm_estimation import make_estimator, scenario_rig
 from obm_plant.params import load_rig_params, with_payload
-from obm_plant.scenario import load_scenario
 from obm_plant.ship_roll import CASES
 
 from .gravity_oracle import OracleEstimator
-from .runner import simulate
-
-PROBLEMS = ("attitude_local", "attitude_global", "position_global")
-WINDOW = (40.0, 160.0)
+from .ship_records import PROBLEMS, WINDOW, arm_record, ship_scenario  # noqa: F401 (this module's API)
+from .ship_records import scores as _scores
 
 __all__ = ["CASES", "PROBLEMS", "ship_scenario", "arm_record", "estimate_case", "run"]
-
-
-def ship_scenario(case: str, problem: str = "attitude_global", *, seed: int = 0, **overrides):
-    """The ship-at-sea scenario of ``case`` and ``problem`` (base encoder unless overridden)."""
-    base = case if case in ("A1", "B2", "C2") else "A1"
-    kw = {"base_source": "encoder", **overrides}
-    sc = load_scenario(f"ship_{base}_{problem}", **kw)
-    osc = dict(sc.oscillation)
-    osc["case"], osc["seed"] = case, seed
-    return sc.replace(oscillation=osc)
-
-
-def arm_record(scenario, nominal=None) -> dict:
-    """The closed-loop log of ``scenario`` (t, true q, q̇, qb, encoder q1 q2, gyro, commanded τ)."""
-    res = simulate(scenario=scenario, nominal=nominal)
-    L = res.log
-    return {"t": L["t"], "q": L["q"], "dq": L["dq"], "qb": L["qb"], "enc": L["enc"][:, 1:3], "gyro": L["gyro"],
-            "tau": L["tau"], "scenario": scenario, "metrics": res.metrics}
-
-
-def _rmse(e, m) -> float:
-    return float(np.rad2deg(np.sqrt(np.mean(e[m] ** 2))))
-
-
-def _scores(qhat, rec) -> dict:
-    t, e = rec["t"], qhat - rec["qb"]
-    win = (t >= WINDOW[0]) & (t <= WINDOW[1])
-    return {"window": round(_rmse(e, win), 4), "all": round(_rmse(e, np.ones_like(t, dtype=bool)), 4)}
 
 
 def _oracle(rec, true_params, rig, *, arm: bool = True) -> np.ndarray:
