@@ -1,4 +1,4 @@
-"""The gravity-aided bound's oracle: its base models, the estimator, and the oracle in the closed loop.
+"""The gravity-aided bound's oracle: its base models, the estimator, in the closed loop, decomposed, in the lab.
 
 The **oracle** is the ``gravity_aided`` EKF (:class:`obm_estimation.gravity_aided.GravityAidedEstimator`)
 with every parameter from the truth: the true payload (``payload: fixed``, white measurement noise,
@@ -15,7 +15,8 @@ B and C are nonlinear, so on them the linear oracle is no bound at all), but the
 tau_prev)``), so the same object runs offline on a record (:func:`obm_control.gravity_study.estimate_case`)
 and **in the closed loop** (:func:`closed_loop`): the controller then reads the oracle's base angle,
 which answers whether any estimator of this structure can bring a cell's ē within 2× the base-encoder
-case (docs/estimation.md, "Ship at sea, closed loop with gravity_aided").
+case (docs/estimation.md, "The oracle in the loop"). :func:`decompose` replaces its ingredients one at a
+time; :func:`lab_bound` is the bound in the ``lab`` rig profile (the oracle told the torques on the links).
 """
 from __future__ import annotations
 
@@ -27,8 +28,15 @@ import numpy as np
 from obm_estimation import make_estimator, scenario_rig
 from obm_estimation.bounds import ship_force_model
 from obm_estimation.gravity_aided import GravityAidedConfig, GravityAidedEstimator
+from obm_plant.lab import SLINK
 from obm_plant.params import load_rig_params, with_payload
+from obm_plant.scenario import load_scenario
 from obm_plant.ship_roll import DAMPING, STIFFNESS, WAVE_MODELS, make_ship_roll
+
+from .ensemble import EnsembleSpec, member_scenarios
+from .loop import log_from_record, new_record, prepare_run, run_result, run_samples
+from .runner import simulate
+from .ship_records import WINDOW, arm_record, scores, ship_scenario
 
 ZF = 0.1          # the oracle force resonator's damping ratio (as obm_estimation.bounds)
 #: :func:`lab_bound`: the unknown-torque intensities (√S_τ1, √S_τ2) [N m √s] tried, every pair of
@@ -156,18 +164,14 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
     """ē over the scenario's window with the oracle feeding the controller, against the base encoder.
 
     The scenario ``ship_<case>_<problem>`` (:func:`obm_control.ship_records.ship_scenario`, ship
-    phases ``seed``; ``duration`` [s] overrides its 160 s, the window is then clipped) with ``law``; an ensemble of the unperturbed run and ``members`` perturbed copies
+    phases ``seed``; ``duration`` [s] overrides its 160 s, the window is then clipped) with ``law``;
+    an ensemble of the unperturbed run and ``members`` perturbed copies
     (:func:`obm_control.ensemble.member_scenarios`, seed 0: encoder zero offsets, initial angles, gyro
     noise seed), each run once with the oracle in the loop (per-sample engine) and once with the base
     encoder. Returns per configuration the members' ē (``rmse_window``; mm or deg) and base-angle error
     (``base_rmse_deg``) with their median, min and max, ``ratio`` = median ē oracle / encoder, and
     ``wall_s``.
     """
-    from .ensemble import EnsembleSpec, member_scenarios
-    from .ship_records import ship_scenario
-    from .loop import log_from_record, new_record, prepare_run, run_result, run_samples
-    from .runner import simulate
-
     nominal = nominal or load_rig_params()
     w0 = time.perf_counter()
     kw = {} if duration is None else {"duration": duration}
@@ -212,19 +216,17 @@ def decompose(*, case: str, problem: str, seed: int = 0, nominal=None) -> dict:
     ``frequency_tracked_x1.2`` (that, 20 % higher), ``no_hull`` (k = d = 0: q̈b = f),
     ``hull_stiffness_x0.5`` / ``x2`` / ``x4``, ``force_band_zeta_0.3`` (ζ_f 0.3 instead of 0.1).
     """
-    from .ship_records import arm_record, ship_scenario
-
     nominal = nominal or load_rig_params()
     sc = ship_scenario(case, problem, seed=seed)
     rec = arm_record(sc, nominal)
     rig = scenario_rig(sc, nominal)
     p = with_payload(nominal, sc.payload_width_mm)
     t = rec["t"]
-    win = (t >= 40.0) & (t <= 160.0)
+    win = (t >= WINDOW[0]) & (t <= WINDOW[1])
     y, z, tau = rec["gyro"], rec["enc"], rec["tau"]
 
     def score(q):
-        return round(float(np.rad2deg(np.sqrt(np.mean((np.asarray(q) - rec["qb"])[win] ** 2)))), 4)
+        return scores(q, rec)["window"]
 
     def oracle(**kw):
         est = OracleEstimator(sc, p, rig, **kw)
@@ -257,27 +259,25 @@ def lab_bound(*, case: str = "A1", problem: str = "attitude_global", seed: int =
     effect known means the rigid-arm model [2.1] holds for the links once its torque input is the
     torque on the links — τ_1 − F_1 and the shaft torque τ_s into link 2 (:func:`obm_plant.lab.k_lab_interval`
     reports their means over each interval) — so the oracle fed those is the lab profile's bound (the
-    edge noise, 0.08 quanta rms, is not in its measurement model: 0.4 % of the quantisation's variance).
+    edge noise, 0.08 quanta rms, is not in its measurement model: 8 % of the quantisation's variance,
+    0.08² against 1/12).
     The link torque is known as its mean over each interval only, while the shaft torque rings at the
     compliance's ~29 Hz within it: with the ideal profile's σ_τ (2e-6, 2e-7 N m √s) the oracle diverges,
     so each oracle runs with every pair (√S_τ1, √S_τ2) of ``grid`` (default :data:`SIGMA_TAU_GRID`) and
-    the best over 40–160 s is kept (a bound may take the best tuning). Returned (base-angle RMSE [deg], ``window`` 40–160 s and ``all``,
-    ``sigma_tau`` the one kept, ``by_sigma_tau`` every one): ``oracle_link_torque`` (the
-    bound), ``oracle_commanded_torque`` (the same oracle told the commanded torque, what the rig knows:
-    what the unmodelled effects cost any rigid-arm estimator), ``gravity_aided`` and ``resonant`` (the
-    online methods on the same record), and the rms difference between the commanded (clipped) and
-    the link torques per joint [N m]. ``effects``: the scenario's ``rig.effects`` block instead of the
-    rig file's (e.g. ``{"compliance": {"enabled": False}}``; with every effect off the link torque is the
-    clipped command and the bound is the ideal profile's); ``duration`` [s] overrides the 160 s.
+    the best over 40–160 s is kept (a bound may take the best tuning). Returned (base-angle RMSE [deg],
+    ``window`` 40–160 s and ``all``, ``sigma_tau`` the one kept, ``by_sigma_tau`` every one):
+    ``oracle_link_torque`` (the bound), ``oracle_commanded_torque`` (the same oracle told the commanded
+    torque, what the rig knows: what the unmodelled effects cost any rigid-arm estimator),
+    ``gravity_aided`` and ``resonant`` (the online methods on the same record), and the rms difference
+    between the commanded (clipped) and the link torques per joint [N m]. ``effects``: the scenario's
+    ``rig.effects`` block instead of the rig file's (e.g. ``{"compliance": {"enabled": False}}``; with
+    every effect off the link torque is the clipped command and the bound is the ideal profile's);
+    ``duration`` [s] overrides the 160 s.
     """
-    from .ship_records import scores as _scores, ship_scenario
-    from .loop import log_from_record, new_record, prepare_run, run_samples
-    from obm_plant.lab import SLINK
-
     nominal = nominal or load_rig_params()
-    sc = ship_scenario(case, problem, seed=seed, rig_profile="lab", **({} if duration is None else {"duration": duration}))
+    kw = {} if duration is None else {"duration": duration}
+    sc = ship_scenario(case, problem, seed=seed, rig_profile="lab", **kw)
     if effects is not None:
-        from obm_plant.scenario import load_scenario
         sc = load_scenario({**sc.to_dict(), "rig": {"profile": "lab", "effects": effects}})
     run = prepare_run(sc, nominal)
     rec = new_record(sc.n_steps)
@@ -299,14 +299,14 @@ def lab_bound(*, case: str = "A1", problem: str = "attitude_global", seed: int =
 
     out = {"case": case, "problem": problem, "seed": seed, "rig_profile": "lab"}
     for name, tau in (("oracle_link_torque", link), ("oracle_commanded_torque", tau_cmd)):
-        runs = {(s1, s2): _scores(oracle(tau, sigma_tau1=s1, sigma_tau2=s2), r)
+        runs = {(s1, s2): scores(oracle(tau, sigma_tau1=s1, sigma_tau2=s2), r)
                 for s1 in grid[0] for s2 in grid[1]}
         best = min(runs, key=lambda s: runs[s]["window"] if np.isfinite(runs[s]["window"]) else np.inf)
         out[name] = {**runs[best], "sigma_tau": list(best),
                      "by_sigma_tau": {f"{s1:g},{s2:g}": v for (s1, s2), v in runs.items()}}
     ga = make_estimator({"method": "gravity_aided"}, sc.Ts, rig=rig).run(y, z, L["tau"])
-    out["gravity_aided"] = _scores(np.asarray(ga["qb"]), r)
-    out["resonant"] = _scores(np.asarray(make_estimator({"method": "resonant"}, sc.Ts).run(y)["qb"]), r)
+    out["gravity_aided"] = scores(np.asarray(ga["qb"]), r)
+    out["resonant"] = scores(np.asarray(make_estimator({"method": "resonant"}, sc.Ts).run(y)["qb"]), r)
     d = tau_cmd[:-1] - link[:-1]
     out["torque_difference_rms_Nm"] = [round(float(v), 6) for v in np.sqrt(np.mean(d ** 2, axis=0))]
     return out
