@@ -29,29 +29,32 @@ from obm_msgs_py.errors import UsageError
 from obm_plant.ship_roll import CASES
 
 from ..cli.args import run_main
+from ..ship_records import PROBLEMS
 from . import flags
 
 PROG = "obm estimate oracle"
-PROBLEMS = ("attitude_local", "attitude_global", "position_global")
+MEMBERS = 4          # the closed loop's perturbed members by default
 
 
-def run(*, case: str = "A1", problem: str = "position_global", controller: str = "PID", members: int = 4,
-        seed: int = 0, duration: float | None = None, decompose: bool = False, lab: bool = False) -> dict:
+def run(*, case: str = "A1", problem: str = "position_global", controller: str | None = None,
+        members: int | None = None, seed: int = 0, duration: float | None = None, decompose: bool = False,
+        lab: bool = False) -> dict:
     """:func:`obm_control.gravity_oracle.closed_loop` of one cell (``decompose``: its
-    :func:`~obm_control.gravity_oracle.decompose`; ``lab``: its :func:`~obm_control.gravity_oracle.lab_bound`)."""
-    if members < 0:
+    :func:`~obm_control.gravity_oracle.decompose`; ``lab``: its :func:`~obm_control.gravity_oracle.lab_bound`).
+    ``controller`` (default PID) and ``members`` (default :data:`MEMBERS`) are the closed loop's."""
+    if members is not None and members < 0:
         raise UsageError(f"--members {members}: must be >= 0")
     if duration is not None and not duration > 40.0:
         raise UsageError(f"--duration {duration}: must be > 40 s (the window is 40–160 s)")
     if decompose and lab:
         raise UsageError("--decompose and --lab: one at a time")
     if decompose:
-        if duration is not None or members != 4:
+        if duration is not None or members is not None:
             raise UsageError("--duration and --members are the closed loop's; --decompose runs the bound's 160 s record")
         from ..gravity_oracle import decompose as _decompose
         return _decompose(case=case, problem=problem, seed=seed)
     if lab:
-        if controller != "PID" or members != 4:
+        if controller is not None or members is not None:
             raise UsageError("--controller and --members are the closed loop's; --lab runs the bound's record (PID)")
         from ..gravity_oracle import lab_bound
         out = lab_bound(case=case, problem=problem, seed=seed, duration=duration)
@@ -59,7 +62,8 @@ def run(*, case: str = "A1", problem: str = "position_global", controller: str =
             out[k].pop("by_sigma_tau")
         return out
     from ..gravity_oracle import closed_loop
-    return closed_loop(case=case, problem=problem, law=controller, members=members, seed=seed, duration=duration)
+    return closed_loop(case=case, problem=problem, law=controller or "PID",
+                       members=MEMBERS if members is None else members, seed=seed, duration=duration)
 
 
 def format_text(r: dict) -> str:
@@ -92,9 +96,9 @@ def parser():
     ap.add_argument("--case", default="A1", choices=list(CASES), help="ship and wave case (default A1)")
     ap.add_argument("--problem", default="position_global", choices=PROBLEMS,
                     help="the arm's task (default position_global)")
-    flags.add_controller(ap, default="PID", help="control law (default PID)")
-    ap.add_argument("--members", type=int, default=4, metavar="N",
-                    help="perturbed ensemble members besides the unperturbed run (default 4)")
+    flags.add_controller(ap, help="control law (default PID)")
+    ap.add_argument("--members", type=int, metavar="N",
+                    help=f"perturbed ensemble members besides the unperturbed run (default {MEMBERS})")
     flags.add_seed(ap, help="seed of the ship phases, >= 0 (default 0)")
     ap.add_argument("--duration", type=float, metavar="T", help="run length [s] (default the scenario's 160 s)")
     ap.add_argument("--decompose", action="store_true",
