@@ -70,9 +70,10 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   sigma_jerk: 1.0      # gravity_aided jerk model: rad/s^3 sqrt(s), white jerk, > 0
 #~   omega_0: 2.236       # gravity_aided roll model: rad/s, the hull's roll frequency, > 0
 #~   zeta_0: 0.11         # gravity_aided roll model: the hull's roll damping ratio, > 0
-#~   omega_f: 3.0         # gravity_aided roll model: rad/s, the roll moment's band, > 0
+#~   omega_f: 3.0         # gravity_aided roll model: rad/s, the roll moment's band (tracked: its start), > 0
 #~   zeta_f: 0.7          # gravity_aided roll model: the roll moment's damping ratio, > 0
 #~   sigma_f: 1.0         # gravity_aided roll model: rad/s^2, stationary sigma of the roll moment, > 0
+#~   cubic: 0.0           # gravity_aided roll model: 1/(rad^2 s^2), the hull's cubic stiffness (ship B 200, C -30)
 #~   bank_sigma_jerk: 100.0  # gravity_aided only: rad/s^3 sqrt(s), a second EKF with a white-jerk base model,
 #~                        #   combined by likelihood (0 = one EKF)
 #~   payload: estimate    # gravity_aided only: estimate (payload mass a state) | consider (carried as uncertainty) | fixed

@@ -31,7 +31,7 @@ from obm_estimation.gravity_aided import GravityAidedConfig, GravityAidedEstimat
 from obm_plant.lab import SLINK
 from obm_plant.params import load_rig_params, with_payload
 from obm_plant.scenario import load_scenario
-from obm_plant.ship_roll import DAMPING, STIFFNESS, WAVE_MODELS, make_ship_roll
+from obm_plant.ship_roll import DAMPING, SHIP_MODELS, STIFFNESS, WAVE_MODELS, make_ship_roll
 
 from .ensemble import EnsembleSpec, member_scenarios
 from .loop import log_from_record, new_record, prepare_run, run_result, run_samples
@@ -122,12 +122,21 @@ class OracleEstimator:
     (a force frequency, hull or force band other than the truth); ``payload``, ``noise_inflation``: the
     :class:`~obm_estimation.gravity_aided.GravityAidedConfig` keys (the oracle's: ``fixed``, 1). With
     anything but the defaults it is no longer the oracle (:func:`decompose`).
+
+    ``hull="true"``: the hull's cubic stiffness c of [7.29] too (ships B, c = 200, and C, c = −30;
+    A has none), q̈b = −k qb − c qb³ − d q̇b + f (the EKF's ``cubic``, [GA-SHIP]; Q_b stays the linear
+    hull's); the linear oracle (``"linear"``, the default) is no bound on B and C.
     """
 
     needs_arm = True
 
     def __init__(self, scenario, true_params, rig: dict, *, arm: bool = True, model=None, payload: str = "fixed",
-                 noise_inflation: float = 1.0, **config):
+                 noise_inflation: float = 1.0, hull: str = "linear", **config):
+        if hull not in ("linear", "true"):
+            raise ValueError(f"hull must be 'linear' or 'true' (got {hull!r})")
+        osc = scenario.oscillation
+        if hull == "true" and osc["model"] == "ship_roll" and SHIP_MODELS[osc["case"][0]]:
+            config = {**config, "base_model": "roll", "cubic": float(SHIP_MODELS[osc["case"][0]])}
         R = rig["gyro_sigma"] ** 2
         self.at, cb, hb, self.P0, self.onset = base_schedule(scenario, scenario.Ts, R, **(model or {}))
         A0, Q0 = self.at(0)
@@ -160,7 +169,7 @@ class OracleEstimator:
 
 
 def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, seed: int = 0,
-                duration: float | None = None, nominal=None) -> dict:
+                duration: float | None = None, hull: str = "linear", nominal=None) -> dict:
     """ē over the scenario's window with the oracle feeding the controller, against the base encoder.
 
     The scenario ``ship_<case>_<problem>`` (:func:`obm_control.ship_records.ship_scenario`, ship
@@ -168,7 +177,8 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
     an ensemble of the unperturbed run and ``members`` perturbed copies
     (:func:`obm_control.ensemble.member_scenarios`, seed 0: encoder zero offsets, initial angles, gyro
     noise seed), each run once with the oracle in the loop (per-sample engine) and once with the base
-    encoder. Returns per configuration the members' ē (``rmse_window``; mm or deg) and base-angle error
+    encoder; ``hull``: :class:`OracleEstimator`'s (``"true"``: the oracle knows the cubic stiffness of
+    ships B and C as well). Returns per configuration the members' ē (``rmse_window``; mm or deg) and base-angle error
     (``base_rmse_deg``) with their median, min and max, ``ratio`` = median ē oracle / encoder, and
     ``wall_s``.
     """
@@ -177,7 +187,7 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
     kw = {} if duration is None else {"duration": duration}
     base = ship_scenario(case, problem, seed=seed, controller=law, **kw)
     scs = [base] + (member_scenarios(base, EnsembleSpec(n=members, seed=0)) if members else [])
-    out = {"case": case, "problem": problem, "law": law, "seed": seed, "n": len(scs)}
+    out = {"case": case, "problem": problem, "law": law, "seed": seed, "hull": hull, "n": len(scs)}
     for name in ("oracle", "encoder"):
         e, b = [], []
         for s in scs:
@@ -188,7 +198,7 @@ def closed_loop(*, case: str, problem: str, law: str = "PID", members: int = 4, 
                 run = prepare_run(s, nominal)
                 rig = scenario_rig(s, nominal)
                 run = dataclasses.replace(run, estimator=OracleEstimator(
-                    s, with_payload(nominal, s.payload_width_mm), rig))
+                    s, with_payload(nominal, s.payload_width_mm), rig, hull=hull))
                 rec = new_record(s.n_steps)
                 run.plant.warmup()
                 run_samples(run, rec, 0, s.n_steps + 1)

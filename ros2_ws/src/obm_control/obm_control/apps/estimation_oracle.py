@@ -1,7 +1,7 @@
 """``obm estimate oracle``: the gravity-aided bound's oracle in the closed loop at sea, decomposed, in the lab.
 
     obm estimate oracle [--case A1|…|C2] [--problem P] [--controller PID|K22] [--members N]
-                        [--seed S] [--duration T] [--decompose | --lab] [--json]
+                        [--seed S] [--duration T] [--hull linear|true] [--decompose | --lab] [--json]
 
 Runs ``ship_<case>_<problem>`` with the controller reading the oracle's base angle
 (:mod:`obm_control.gravity_oracle`: the gravity-aided EKF with the true payload, the true linear ship
@@ -9,7 +9,8 @@ and the TRUE encounter frequency) and, for the ratio, with the base encoder; an 
 unperturbed run and ``--members`` perturbed copies. Prints ē over 40–160 s (median, min–max; mm for
 position_global, deg otherwise), the base-angle error of each, and oracle / encoder. The answer to
 "can any estimator of the gravity-aided structure meet ē ≤ 2× the encoder case on this cell?"; on
-ships B and C (nonlinear hulls) the linear oracle is no bound.
+ships B and C (nonlinear hulls) the linear oracle is no bound: ``--hull true`` tells it the hull's
+cubic stiffness too.
 
 ``--decompose`` answers instead what the oracle knows that matters, offline on the bound section's
 record (the base encoder in the loop, PID): the base-angle RMSE over 40–160 s of the online
@@ -37,17 +38,20 @@ MEMBERS = 4          # the closed loop's perturbed members by default
 
 
 def run(*, case: str = "A1", problem: str = "position_global", controller: str | None = None,
-        members: int | None = None, seed: int = 0, duration: float | None = None, decompose: bool = False,
-        lab: bool = False) -> dict:
+        members: int | None = None, seed: int = 0, duration: float | None = None, hull: str | None = None,
+        decompose: bool = False, lab: bool = False) -> dict:
     """:func:`obm_control.gravity_oracle.closed_loop` of one cell (``decompose``: its
     :func:`~obm_control.gravity_oracle.decompose`; ``lab``: its :func:`~obm_control.gravity_oracle.lab_bound`).
-    ``controller`` (default PID) and ``members`` (default :data:`MEMBERS`) are the closed loop's."""
+    ``controller`` (default PID), ``members`` (default :data:`MEMBERS`) and ``hull`` (default linear)
+    are the closed loop's."""
     if members is not None and members < 0:
         raise UsageError(f"--members {members}: must be >= 0")
     if duration is not None and not duration > 40.0:
         raise UsageError(f"--duration {duration}: must be > 40 s (the window is 40–160 s)")
     if decompose and lab:
         raise UsageError("--decompose and --lab: one at a time")
+    if hull is not None and (decompose or lab):
+        raise UsageError("--hull is the closed loop's; --decompose and --lab run the linear oracle")
     if decompose:
         if duration is not None or members is not None:
             raise UsageError("--duration and --members are the closed loop's; --decompose runs the bound's 160 s record")
@@ -63,7 +67,8 @@ def run(*, case: str = "A1", problem: str = "position_global", controller: str |
         return out
     from ..gravity_oracle import closed_loop
     return closed_loop(case=case, problem=problem, law=controller or "PID",
-                       members=MEMBERS if members is None else members, seed=seed, duration=duration)
+                       members=MEMBERS if members is None else members, seed=seed, duration=duration,
+                       hull=hull or "linear")
 
 
 def format_text(r: dict) -> str:
@@ -81,7 +86,7 @@ def format_text(r: dict) -> str:
         lines += [f"  {k:28} {v}" for k, v in r.items() if k not in ("case", "problem", "seed")]
         return "\n".join(lines)
     unit = "mm" if r["problem"] == "position_global" else "deg"
-    lines = [f"ship_{r['case']}_{r['problem']}, {r['law']}, {r['n']} runs: ē over the window [{unit}], "
+    lines = [f"ship_{r['case']}_{r['problem']}, {r['law']}, {r['hull']} hull, {r['n']} runs: ē over the window [{unit}], "
              "median (min–max); base-angle error median [deg]"]
     for name in ("oracle", "encoder"):
         o = r[name]
@@ -101,6 +106,8 @@ def parser():
                     help=f"perturbed ensemble members besides the unperturbed run (default {MEMBERS})")
     flags.add_seed(ap, help="seed of the ship phases, >= 0 (default 0)")
     ap.add_argument("--duration", type=float, metavar="T", help="run length [s] (default the scenario's 160 s)")
+    ap.add_argument("--hull", choices=("linear", "true"),
+                    help="the oracle's hull: linear (default) or true (with the cubic stiffness of ships B, C)")
     ap.add_argument("--decompose", action="store_true",
                     help="offline: which of the oracle's ingredients matters (see above)")
     ap.add_argument("--lab", action="store_true", help="the bound in the lab rig profile (see above)")
@@ -113,7 +120,7 @@ def _main(argv) -> int:
     flags.check_common(args)
     flags.check_controller(args.controller)
     out = run(case=args.case, problem=args.problem, controller=args.controller, members=args.members,
-              seed=args.seed, duration=args.duration, decompose=args.decompose, lab=args.lab)
+              seed=args.seed, duration=args.duration, hull=args.hull, decompose=args.decompose, lab=args.lab)
     flags.emit(out, args, format_text)
     return 0
 

@@ -16,6 +16,9 @@
 * ``gravity_aided_us_per_sample``: mean wall time of ``push(y, enc, tau_prev)`` of ``method:
   gravity_aided`` at Ts = 0.01 s (the EKF on the arm, 9 states, and the consistency guard's gyro-only
   fallback beside it) over 3000 samples (quick: 1000) [µs];
+* ``gravity_aided_ship_us_per_sample``: the same with the ship model of
+  ``config/scenarios/ship_B2_position_global_hull.yaml`` (the hull, five roll-moment bands: five
+  EKFs, [GA-SHIP]) [µs];
 * ``gravity_study_wall_s``: the gravity-aided study (:mod:`obm_control.gravity_study`: six closed-loop
   160 s runs with attitude_global, gravity_aided and resonant on each; quick: A1 only) [s].
 Targets: ≤ 100 µs per sample (aim 30 µs), ≤ 2 s per case; resonant ≤ 50 µs per sample, study ≤ 10 s;
@@ -31,6 +34,7 @@ import numpy as np
 from obm_estimation import make_estimator
 from obm_plant.dynamics import gravity
 from obm_plant.params import load_rig_params
+from obm_plant.scenario import load_scenario
 
 from .common import section_entry
 
@@ -50,8 +54,10 @@ def _us_per_sample(cfg: dict, y, dt: float) -> float:
     return (time.perf_counter() - t0) / len(y) * 1e6
 
 
-def _gravity_us_per_sample(n: int) -> float:
-    """Mean wall time of one gravity_aided ``push`` [µs] (Ts = 0.01 s) after a warm-up of 300 samples."""
+def _gravity_us_per_sample(n: int, cfg: dict | None = None) -> float:
+    """Mean wall time of one gravity_aided ``push`` [µs] (Ts = 0.01 s) after a warm-up of 300 samples;
+    ``cfg``: the estimator block (default ``{"method": "gravity_aided"}``)."""
+    cfg = cfg or {"method": "gravity_aided"}
     Ts = 0.01
     rng = np.random.default_rng(1)
     t = np.arange(n) * Ts
@@ -61,10 +67,10 @@ def _gravity_us_per_sample(n: int) -> float:
     q = np.deg2rad([30.0, 60.0])
     enc = np.tile(p.encoder_res * np.round(q / p.encoder_res), (n, 1))
     tau = np.array([gravity(p, q, v) for v in qb])
-    warm = make_estimator({"method": "gravity_aided"}, Ts)
+    warm = make_estimator(cfg, Ts)
     for k in range(300):
         warm.push(y[k], enc[k], tau[k - 1] if k else None)
-    est = make_estimator({"method": "gravity_aided"}, Ts)
+    est = make_estimator(cfg, Ts)
     push = est.push
     enc_l, tau_l, y_l = enc.tolist(), tau.tolist(), y.tolist()
     t0 = time.perf_counter()
@@ -103,12 +109,15 @@ def bench(quick: bool = False) -> dict:
         estimation_study.run_case(c, seed=0, methods=estimation_study.METHODS)
     study = time.perf_counter() - s0
     ga_us = _gravity_us_per_sample(1000 if quick else 3000)
+    ship_us = _gravity_us_per_sample(1000 if quick else 3000,
+                                     dict(load_scenario("ship_B2_position_global_hull").estimator))
     from .. import gravity_study
     gravity_study.run(cases=("A1",), methods=("gravity_aided",))          # warm (kernels, imports)
     g0 = time.perf_counter()
     gravity_study.run(cases=gravity_study.CASES[:1] if quick else gravity_study.CASES)
     gstudy = time.perf_counter() - g0
-    return {"gravity_aided_us_per_sample": round(ga_us, 2), "gravity_study_wall_s": round(gstudy, 3),
+    return {"gravity_aided_us_per_sample": round(ga_us, 2), "gravity_aided_ship_us_per_sample": round(ship_us, 2),
+            "gravity_study_wall_s": round(gstudy, 3),
             "estimator_us_per_sample": round(total / y.size * 1e6, 2),
             "estimator_us_per_sample_max_rebuild": round(worst * 1e6, 1),
             "estimation_case_wall_s": round(case, 3),

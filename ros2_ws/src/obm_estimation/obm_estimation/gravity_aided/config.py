@@ -10,6 +10,8 @@ from ..config import check_keys, finite_positive
 PAYLOAD_MODES = ("estimate", "consider", "fixed")
 BASE_MODELS = ("band", "jerk", "roll")
 FRICTION_MODELS = ("none", "coulomb")
+#: the most roll-moment bands (``omega_f`` a list: one EKF each)
+MAX_ROLL_BANDS = 8
 #: bounds of the tracked band centre ω̂_c [rad/s] (``omega_track_s`` > 0)
 OMEGA_TRACK_MIN, OMEGA_TRACK_MAX = 1.0, 8.0
 #: the largest change of ω̂_c per update (a factor; updates once per second)
@@ -38,8 +40,13 @@ class GravityAidedConfig:
     sigma_ddqb        0.7       band model: stationary σ of q̈b [rad/s²]
     sigma_jerk        1.0       jerk model: white jerk √S_j [rad/s³ √s]
     omega_0, zeta_0   2.236, 0.11  roll model: the hull's roll frequency [rad/s], damping ratio
-    omega_f, zeta_f   3.0, 0.7  roll model: the roll moment's band [rad/s], damping ratio
+    omega_f, zeta_f   3.0, 0.7  roll model: the roll moment's band [rad/s], damping ratio;
+                                ``omega_f`` a list (at most 8): one EKF per band, combined by
+                                likelihood (the wave's encounter frequency unknown, [GA-SHIP])
     sigma_f           1.0       roll model: stationary σ of the roll moment [rad/s²]
+    cubic             0.0       roll model: the hull's cubic stiffness c [1/(rad² s²)],
+                                q̈b = −ω_0² qb − c qb³ − 2 ζ_0 ω_0 q̇b + f ([7.29]: ships A 0,
+                                B 200, C −30; the ship's righting curve, [GA-SHIP])
     bank_sigma_jerk   100.0     a second EKF with a white-jerk base model of this √S_j
                                 [rad/s³ √s], combined by likelihood; 0 = one EKF
     payload           estimate  ``estimate`` (Δm2 a state), ``consider`` (Δm2 carried as
@@ -88,9 +95,10 @@ class GravityAidedConfig:
     sigma_jerk: float = 1.0
     omega_0: float = 2.236
     zeta_0: float = 0.11
-    omega_f: float = 3.0
+    omega_f: float | tuple = 3.0
     zeta_f: float = 0.7
     sigma_f: float = 1.0
+    cubic: float = 0.0
     bank_sigma_jerk: float = 100.0
     payload: str = "estimate"
     sigma_m2: float = 6e-3
@@ -112,15 +120,20 @@ class GravityAidedConfig:
         if self.method != "gravity_aided":
             raise ValueError(f"estimator.method must be 'gravity_aided' for GravityAidedConfig (got {self.method!r})")
         for k in ("sigma_tau1", "sigma_tau2", "sigma_jerk", "sigma_m2", "sigma_m2_rate", "sigma_qb0", "omega_c",
-                  "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f",
+                  "zeta_c", "sigma_ddqb", "omega_0", "zeta_0", "zeta_f", "sigma_f",
                   "noise_inflation", "sigma_friction0", "sigma_friction_rate", "friction_v", "guard_window_s",
                   "guard_recover_s"):
             object.__setattr__(self, k, finite_positive(k, getattr(self, k)))
+        v = self.omega_f
+        ws = list(v) if isinstance(v, (list, tuple)) else [v]
+        if not 1 <= len(ws) <= MAX_ROLL_BANDS:
+            raise ValueError(f"estimator.omega_f must be a number or a list of 1 to {MAX_ROLL_BANDS} (got {v!r})")
+        object.__setattr__(self, "omega_f", tuple(finite_positive("omega_f", w) for w in ws))
         v = self.omega_track_s
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.omega_track_s must be a finite number >= 0 (got {v!r})")
         object.__setattr__(self, "omega_track_s", float(v))
-        for k in ("m2_bias", "gyro_sigma"):
+        for k in ("m2_bias", "gyro_sigma", "cubic"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or abs(v) == float("inf"):
                 raise ValueError(f"estimator.{k} must be a finite number (got {v!r})")
@@ -141,6 +154,8 @@ class GravityAidedConfig:
             raise ValueError(f"estimator.gyro_sigma must be >= 0 (got {self.gyro_sigma})")
         if self.base_model not in BASE_MODELS:
             raise ValueError(f"estimator.base_model must be one of {', '.join(BASE_MODELS)} (got {self.base_model!r})")
+        if self.cubic and self.base_model != "roll":
+            raise ValueError(f"estimator.cubic is the roll model's hull term (base_model: roll; got {self.base_model!r})")
         if self.friction not in FRICTION_MODELS:
             raise ValueError(f"estimator.friction must be one of {', '.join(FRICTION_MODELS)} (got {self.friction!r})")
         if self.payload not in PAYLOAD_MODES:

@@ -197,8 +197,8 @@ class GravityAidedEstimator:
             if c.base_model == "jerk":
                 Ab, cb, Qb, hb = jerk_model(c.sigma_jerk ** 2, self.dt)
                 models.append((Ab, cb, Qb, hb, np.array([0.0, 1e-2, 1e-1])))
-            elif c.base_model == "roll":
-                models.append(roll_model(c.omega_0, c.zeta_0, c.omega_f, c.zeta_f, c.sigma_f, self.dt))
+            elif c.base_model == "roll":           # one member per roll-moment band ω_f ([GA-SHIP])
+                models += [roll_model(c.omega_0, c.zeta_0, w, c.zeta_f, c.sigma_f, self.dt) for w in c.omega_f]
             else:
                 models.append(band_model(c.omega_c, c.zeta_c, c.sigma_ddqb, self.dt))
             if c.bank_sigma_jerk > 0.0:
@@ -217,6 +217,10 @@ class GravityAidedEstimator:
         self.n_members = len(self.members)
         # ω_c tracking (band model): ω̂_c² = E[q̂̇b²] / E[(q̂b − E q̂b)²] on member 0's own estimates
         self.track = base_model is None and c.base_model == "band" and c.omega_track_s > 0.0
+        # the hull's cubic stiffness [GA-SHIP] on the hull members (the roll bands, or a given base model)
+        n_hull = 1 if base_model is not None else (len(c.omega_f) if c.base_model == "roll" else 0)
+        for i, m in enumerate(self.members):
+            m.pn = np.concatenate((self.pn, [c.cubic])) if c.cubic and i < n_hull else self.pn
         self._a_w = min(1.0, self.dt / c.omega_track_s) if self.track else 0.0
         self._n_upd = max(1, int(round(1.0 / self.dt)))
         self._t_track = c.omega_track_s
@@ -349,7 +353,7 @@ class GravityAidedEstimator:
         s1, s2, sm = self.s
         fails = self._fails
         for i, m in enumerate(self.members):
-            f = k_ekf_step(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, t1, t2, e1, e2,
+            f = k_ekf_step(m.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, t1, t2, e1, e2,
                            y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider,
                            m.work, m.F, m.Pn, m.out)
             fails[i] = f
@@ -421,7 +425,7 @@ class GravityAidedEstimator:
             step = self._n_upd if (self.track and i == 0) else K
             for k0 in range(0, K, step):          # member 0 tracking ω_c: one compiled chunk per update
                 k1 = min(K, k0 + step)
-                k_ekf_run(self.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, tau, z, ys, self.dt, s1,
+                k_ekf_run(m.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, tau, z, ys, self.dt, s1,
                           s2, sm, self.r_enc, self.r_gyro, self.consider, float(self.tau_max[0]),
                           float(self.tau_max[1]), rec, k0, k1)
                 if step < K:

@@ -57,13 +57,17 @@ def k_payload(pn, l2, rho, dm2, p):
 @nb.njit(**_JIT)
 def k_deriv(pn, l2, rho, p, Ab, cb, x, tau1, tau2, d):
     """ẋ of the model at x (τ held). With friction states (``pn[13]`` = 2, after the base states):
-    τ_i − F_i tanh(q̇_i / v_s), v_s = ``pn[14]`` (Coulomb friction of unknown level F_i)."""
+    τ_i − F_i tanh(q̇_i / v_s), v_s = ``pn[14]`` (Coulomb friction of unknown level F_i). With
+    ``pn[16]`` = c ≠ 0 (a hull model, x_b = [qb, q̇b, …]): the hull's cubic stiffness [7.29], −c qb³
+    added to q̈b, in the base row and in the acceleration the arm sees ([GA-SHIP])."""
     n = x.shape[0]
     nb_ = Ab.shape[0]
     k_payload(pn, l2, rho, x[n - 1], p)
     ddqb = 0.0
     for i in range(nb_):
         ddqb += cb[i] * x[4 + i]
+    cub = pn[16] * x[4] * x[4] * x[4] if pn.shape[0] > 16 else 0.0
+    ddqb -= cub
     nf = int(pn[13]) if pn.shape[0] > 13 else 0
     if nf:
         jf = 4 + nb_
@@ -79,6 +83,7 @@ def k_deriv(pn, l2, rho, p, Ab, cb, x, tau1, tau2, d):
         for j in range(nb_):
             s += Ab[i, j] * x[4 + j]
         d[4 + i] = s
+    d[5] -= cub
     for i in range(4 + nb_, n):
         d[i] = 0.0
 
