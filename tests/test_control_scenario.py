@@ -66,7 +66,7 @@ BAD = [
     ({"estimator": {"nmodes": 3}}, "scenario key 'estimator.nmodes' is unknown; "
      "allowed: method, t_fft, dt_fft, n_modes, n_hinf, detect_pfa, comp_fade_s, omega_lo, omega_hi, n_res, zeta, "
      "t_psd, t_avg, t_update, t_lik, bias_bw_ratio, t_first, sigma_tau1, sigma_tau2, base_model, omega_c, zeta_c, "
-     "omega_track_s, sigma_ddqb, sigma_jerk, omega_0, zeta_0, omega_f, zeta_f, sigma_f, bank_sigma_jerk, payload, sigma_m2, "
+     "omega_track_s, sigma_ddqb, sigma_jerk, omega_0, zeta_0, omega_f, zeta_f, sigma_f, sigma_f_track_s, cubic, bank_sigma_jerk, payload, sigma_m2, "
      "sigma_m2_rate, m2_bias, gyro_sigma, noise_inflation, sigma_qb0, friction, sigma_friction0, "
      "sigma_friction_rate, friction_v, guard_nis, guard_window_s, guard_recover_s, output_tau_s"),
     ({"estimator": {"n_modes": 0}}, "scenario key 'estimator.n_modes' = 0 is not allowed "

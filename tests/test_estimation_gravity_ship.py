@@ -118,3 +118,66 @@ def test_the_true_hull_oracle_is_the_bound_on_ship_b(ship_b2):
     assert out["true"] < 0.6 * out["linear"], out
     with pytest.raises(ValueError, match="hull"):
         go.OracleEstimator(sc, p, rig, hull="cubic")
+
+
+def _roll_spectrum_rate_variance(w0, z0, wf, zf):
+    """E[q̇b²] of the linear roll model per unit σ_f², by quadrature of its spectrum:
+    (1/π) ∫_0^∞ ω² 4 ζ_f ω_f³ / (|ω_0² − ω² + 2jζ_0ω_0ω|² |ω_f² − ω² + 2jζ_fω_fω|²) dω."""
+    from scipy.integrate import quad
+
+    def s(w):
+        h0 = (w0 ** 2 - w ** 2) ** 2 + (2 * z0 * w0 * w) ** 2
+        hf = (wf ** 2 - w ** 2) ** 2 + (2 * zf * wf * w) ** 2
+        return w * w * 4 * zf * wf ** 3 / (h0 * hf)
+    pts = sorted((w0, wf))
+    return sum(quad(s, a, b, limit=400)[0] for a, b in ((0, pts[0]), (pts[0], pts[1]), (pts[1], np.inf))) / math.pi
+
+
+def test_sea_intensity_from_the_gyro_variance():
+    """[GA-SEA]: each band's stationary E[q̇b²] per unit σ_f² (a Lyapunov solution) equals the quadrature
+    of the model's spectrum; on a synthetic sea drawn from the 3 rad/s band's own model with σ_f = 0.3
+    rad/s² (exact discretisation, the arm held still by the torque [2.1]–[2.6] needs, gyro σ 8°/s),
+    a filter started at σ_f = 0.05 reads the gyro's variance and settles within 15 % of 0.3 (median over
+    40–120 s; measured 0.297), and its base-angle error is then that of a filter told σ_f = 0.3 within
+    10 % (measured 0.207° and 0.205°, the base 6.8° rms)."""
+    from scipy.linalg import cholesky
+    from obm_estimation.gravity_aided.kernel import roll_model
+    from obm_plant.dynamics import base_coupling, gravity
+    from obm_plant.sensors import RateGyro
+    p = load_rig_params()
+    sg, Ts = math.radians(8.0), 0.01
+    rig = {"params": p, "tau_max": (10.0, 10.0), "encoder_res": p.encoder_res, "gyro_sigma": sg}
+    cfg = {"method": "gravity_aided", "base_model": "roll", "omega_0": 2.236, "zeta_0": 0.11, "zeta_f": 0.1,
+           "omega_f": [1.5, 3.0, 6.0], "bank_sigma_jerk": 0, "sigma_f_track_s": 20.0, "guard_nis": 0}
+    est = make_estimator({**cfg, "sigma_f": 0.05}, Ts, rig=rig)
+    for w, g in zip(cfg["omega_f"], est._rate_gain):
+        assert g == pytest.approx(_roll_spectrum_rate_variance(2.236, 0.11, w, 0.1), rel=1e-6)
+    Ab, cb, Qb, _, _ = roll_model(2.236, 0.11, 3.0, 0.1, 0.3, Ts)
+    from scipy.linalg import expm
+    Phi, L = expm(Ab * Ts), cholesky(Qb + 1e-18 * np.eye(4), lower=True)
+    rng = np.random.default_rng(7)
+    K = 12001
+    xb, X = np.zeros(4), np.empty((K, 4))
+    for k in range(K):
+        X[k] = xb
+        xb = Phi @ xb + L @ rng.standard_normal(4)
+    q = np.deg2rad([30.0, 60.0])
+    tau = np.array([gravity(p, q, x[0]) + base_coupling(p, q, [0.0, 0.0], x[1], cb @ x) for x in X])
+    gyro = RateGyro(sg, seed=3)
+    y = np.array([gyro.sample(x[1], Ts) for x in X])
+    enc = np.tile(p.encoder_res * np.round(q / p.encoder_res), (K, 1))
+    t = np.arange(K) * Ts
+    sf = []
+    qb_lo = []
+    for k in range(K):
+        qb_lo.append(est.push(y[k], enc[k], tau[k - 1] if k else None).qb)
+        sf.append(est.sigma_f_hat)
+    late = t >= 40.0
+    assert np.median(np.array(sf)[late]) == pytest.approx(0.3, rel=0.15), np.median(np.array(sf)[late])
+    ref = make_estimator({**cfg, "sigma_f": 0.3, "sigma_f_track_s": 0.0}, Ts, rig=rig)
+    qb_ref = [ref.push(y[k], enc[k], tau[k - 1] if k else None).qb for k in range(K)]
+    e_lo = math.sqrt(np.mean((np.array(qb_lo) - X[:, 0])[late] ** 2))
+    e_ref = math.sqrt(np.mean((np.array(qb_ref) - X[:, 0])[late] ** 2))
+    assert e_lo == pytest.approx(e_ref, rel=0.10), (math.degrees(e_lo), math.degrees(e_ref))
+    r = make_estimator({**cfg, "sigma_f": 0.05}, Ts, rig=rig).run(y[:600], enc[:600], tau[:600])
+    np.testing.assert_array_equal(r["qb"], qb_lo[:600])                  # run = push, sample by sample

@@ -73,6 +73,7 @@ base_source: encoder      # encoder | estimator (rate gyro + obm_estimation)
 #~   omega_f: 3.0         # gravity_aided roll model: rad/s, the roll moment's band (tracked: its start), > 0
 #~   zeta_f: 0.7          # gravity_aided roll model: the roll moment's damping ratio, > 0
 #~   sigma_f: 1.0         # gravity_aided roll model: rad/s^2, stationary sigma of the roll moment, > 0
+#~   sigma_f_track_s: 0.0  # gravity_aided roll model: s, sigma_f from the gyro's variance (this window; 0 = fixed)
 #~   cubic: 0.0           # gravity_aided roll model: 1/(rad^2 s^2), the hull's cubic stiffness (ship B 200, C -30)
 #~   bank_sigma_jerk: 100.0  # gravity_aided only: rad/s^3 sqrt(s), a second EKF with a white-jerk base model,
 #~                        #   combined by likelihood (0 = one EKF)

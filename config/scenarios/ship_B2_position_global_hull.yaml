@@ -27,7 +27,8 @@ estimator:                # docs/estimation.md, "A ship model"
   cubic: 200              # 1/(rad^2 s^2), the hull's cubic stiffness (ship B)
   omega_f: [1.3, 1.95, 2.9, 4.4, 6.6]   # rad/s, the roll moment's bands, one EKF each
   zeta_f: 0.1             # each band's damping ratio
-  sigma_f: 0.2            # rad/s^2, the roll moment's stationary sigma (the sea's intensity, within x2)
+  sigma_f: 0.2            # rad/s^2, the roll moment's stationary sigma at the start
+  sigma_f_track_s: 20     # s: then from the gyro's variance (the sea's intensity unknown)
   bank_sigma_jerk: 0      # no white-jerk member (its weight stays ~0 at sea; it costs a member)
 integrator:
   substeps: 2             # RK4 steps per control period (docs/integrator.md)

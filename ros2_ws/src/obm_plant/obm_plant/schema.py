@@ -164,7 +164,7 @@ ESTIMATOR_KEYS = {
     "resonant": ("omega_lo", "omega_hi", "n_res", "zeta", "t_psd", "t_avg", "t_update", "t_lik", "bias_bw_ratio",
                  "t_first"),
     "gravity_aided": ("sigma_tau1", "sigma_tau2", "base_model", "omega_c", "zeta_c", "omega_track_s", "sigma_ddqb",
-                      "sigma_jerk", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "cubic", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
+                      "sigma_jerk", "omega_0", "zeta_0", "omega_f", "zeta_f", "sigma_f", "sigma_f_track_s", "cubic", "bank_sigma_jerk", "payload", "sigma_m2", "sigma_m2_rate", "m2_bias", "gyro_sigma", "noise_inflation",
                       "sigma_qb0", "friction", "sigma_friction0", "sigma_friction_rate", "friction_v",
                       "guard_nis", "guard_window_s", "guard_recover_s", "output_tau_s"),
 }
@@ -216,6 +216,7 @@ class EstimatorBlock(StrictModel):
     omega_f: Annotated[float, Field(gt=0.0, le=1e4)] | Annotated[list[Annotated[float, Field(gt=0.0, le=1e4)]], Field(min_length=1, max_length=8)] = 3.0
     zeta_f: Annotated[float, Field(gt=0.0, le=10.0)] = 0.7
     sigma_f: Annotated[float, Field(gt=0.0, le=1e4)] = 1.0
+    sigma_f_track_s: Annotated[float, Field(ge=0.0, le=1e5)] = 0.0
     cubic: Annotated[float, Field(ge=-1e6, le=1e6)] = 0.0
     bank_sigma_jerk: Annotated[float, Field(ge=0.0, le=1e6)] = 100.0
     payload: Literal["estimate", "consider", "fixed"] = "estimate"

@@ -44,6 +44,11 @@ class GravityAidedConfig:
                                 ``omega_f`` a list (at most 8): one EKF per band, combined by
                                 likelihood (the wave's encounter frequency unknown, [GA-SHIP])
     sigma_f           1.0       roll model: stationary σ of the roll moment [rad/s²]
+    sigma_f_track_s   0.0       roll model: σ_f from the gyro's variance ([GA-SEA]): once per
+                                second from t = this, σ̂_f² = (E[y²] − σ_g²) / g, E over an
+                                exponential window of this time constant [s], g the stationary
+                                E[q̇b²] per unit σ_f² of the highest-weight band's linear model
+                                (the sea's intensity unknown; ``sigma_f`` is the start); 0 = fixed
     cubic             0.0       roll model: the hull's cubic stiffness c [1/(rad² s²)],
                                 q̈b = −ω_0² qb − c qb³ − 2 ζ_0 ω_0 q̇b + f ([7.29]: ships A 0,
                                 B 200, C −30; the ship's righting curve, [GA-SHIP])
@@ -98,6 +103,7 @@ class GravityAidedConfig:
     omega_f: float | tuple = 3.0
     zeta_f: float = 0.7
     sigma_f: float = 1.0
+    sigma_f_track_s: float = 0.0
     cubic: float = 0.0
     bank_sigma_jerk: float = 100.0
     payload: str = "estimate"
@@ -142,6 +148,10 @@ class GravityAidedConfig:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.bank_sigma_jerk must be a finite number >= 0 (got {v!r})")
         object.__setattr__(self, "bank_sigma_jerk", float(v))
+        v = self.sigma_f_track_s
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
+            raise ValueError(f"estimator.sigma_f_track_s must be a finite number >= 0 (got {v!r})")
+        object.__setattr__(self, "sigma_f_track_s", float(v))
         v = self.output_tau_s
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < float("inf")):
             raise ValueError(f"estimator.output_tau_s must be a finite number >= 0 (got {v!r})")

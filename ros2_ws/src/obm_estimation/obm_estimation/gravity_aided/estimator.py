@@ -102,6 +102,8 @@ class GravityAidedOutput:
         return ()
 
 
+#: [GA-SEA] the least roll-moment σ_f the gyro's variance may set [rad/s²]
+SIGMA_F_MIN = 0.02
 #: the tracked band centre's grid: ω̂_c = OMEGA_GRID^n
 OMEGA_GRID = 1.005
 
@@ -221,6 +223,19 @@ class GravityAidedEstimator:
         n_hull = 1 if base_model is not None else (len(c.omega_f) if c.base_model == "roll" else 0)
         for i, m in enumerate(self.members):
             m.pn = np.concatenate((self.pn, [c.cubic])) if c.cubic and i < n_hull else self.pn
+        # [GA-SEA] the roll moment's σ_f from the gyro's variance (roll model, sigma_f_track_s > 0)
+        self.sf_track = base_model is None and c.base_model == "roll" and c.sigma_f_track_s > 0.0
+        if self.sf_track:
+            from scipy.linalg import solve_continuous_lyapunov
+            roll = self.members[:len(c.omega_f)]
+            self._q_unit = [m.Qb / c.sigma_f ** 2 for m in roll]                 # Q_b ∝ σ_f²
+            self._rate_gain = []                   # each band's stationary E[q̇b²] per unit σ_f² (linear hull)
+            for m, w in zip(roll, c.omega_f):
+                G = np.zeros((4, 4))
+                G[3, 3] = 4.0 * c.zeta_f * w ** 3
+                self._rate_gain.append(float(solve_continuous_lyapunov(m.Ab, -G)[1, 1]))
+            self._a_sf = min(1.0, self.dt / c.sigma_f_track_s)
+            self._r_rate = sg * sg                 # the gyro's own noise variance (not inflated)
         self._a_w = min(1.0, self.dt / c.omega_track_s) if self.track else 0.0
         self._n_upd = max(1, int(round(1.0 / self.dt)))
         self._t_track = c.omega_track_s
@@ -281,6 +296,9 @@ class GravityAidedEstimator:
         self._res[8:] = 1.0 / self.n_members
         self.n_skipped = self.n_dropped = self.n_saturated = 0
         self._qb_lp = None
+        if self.sf_track:
+            self._v_rate = None
+            self._set_sea(c.sigma_f)
         if self.guard is not None:
             self.guard.reset()
             self.fallback.reset()
@@ -301,6 +319,27 @@ class GravityAidedEstimator:
         m = self.members[0]
         m.Ab, m.Qb = Ab, Qb
         self.omega_c = w
+
+    def _set_sea(self, sigma_f: float) -> None:
+        """Every roll member's Q_b for the roll moment's stationary σ_f [rad/s²]."""
+        for m, q in zip(self.members, self._q_unit):
+            m.Qb = np.ascontiguousarray(q * sigma_f * sigma_f)
+        self.sigma_f_hat = sigma_f
+
+    def _track_sea(self, y: float, ok: bool, j: int) -> None:
+        """[GA-SEA] after sample ``j``: the gyro's mean square over an exponential window of
+        ``sigma_f_track_s``; once per second from t = that, σ̂_f² = (E[y²] − σ_g²) / g_b, g_b the
+        stationary E[q̇b²] per unit σ_f² of the highest-weight band's linear model, for every band
+        (at least SIGMA_F_MIN)."""
+        if ok:
+            v = y * y
+            self._v_rate = v if self._v_rate is None else self._v_rate + self._a_sf * (v - self._v_rate)
+        if (j + 1) % self._n_upd == 0 and (j + 1) * self.dt >= self.config.sigma_f_track_s \
+                and self._v_rate is not None:
+            n = len(self._q_unit)
+            best = int(np.argmax(self._res[8:8 + n]))
+            s2 = (self._v_rate - self._r_rate) / self._rate_gain[best]
+            self._set_sea(math.sqrt(max(s2, SIGMA_F_MIN ** 2)))
 
     def _track(self, qb: float, dqb: float, j: int) -> None:
         """After sample ``j``: update the windows with member 0's a-posteriori q̂b, q̂̇b; once per second
@@ -394,11 +433,25 @@ class GravityAidedEstimator:
         if self.track:
             x0 = self.members[0].x
             self._track(float(x0[4]), float(x0[5]), self.j)
+        if self.sf_track:
+            self._track_sea(y, ok, self.j)
         self.j += 1
         return GravityAidedOutput(t, qb, dqb, ddqb, st, self.n_skipped, self.n_dropped,
                                   self.model_params.m2 + dm, sq, math.sqrt(max(pm, 0.0)), nis, self.n_saturated,
                                   selected_mask=1 << int(best), omega_c=w_now, fallback=gated,
                                   n_guard_trips=trips, nis_mean=nis_mean)
+
+    def _run_pushed(self, ys, z, tau) -> dict:
+        """:meth:`run`'s result from :meth:`push` on every sample."""
+        K = ys.shape[0]
+        cols = {k: np.empty(K) for k in ("qb", "dqb", "ddqb", "m2", "sigma_qb", "nis", "omega_c")}
+        W, fb = np.empty((K, self.n_members)), np.zeros(K, dtype=bool)
+        for k in range(K):
+            o = self.push(ys[k], z[k], tau[k - 1] if k else None)
+            for name, col in cols.items():
+                col[k] = getattr(o, name)
+            W[k], fb[k] = self.weights, o.fallback
+        return {"t": np.arange(K) * self.dt, **cols, "weights": W, "fallback": fb}
 
     def run(self, ys, enc, tau) -> dict:
         """Offline run of a whole record (the same EKF steps as :meth:`push`, one compiled loop per
@@ -416,6 +469,8 @@ class GravityAidedEstimator:
                              f"(got {z.shape}, {tau.shape})")
         if self.j != 0:
             raise ValueError("gravity_aided.run starts from a fresh estimator (call reset())")
+        if self.sf_track:                   # the bands' Q_b follow the combined weights: sample by sample
+            return self._run_pushed(ys, z, tau)
         s1, s2, sm = self.s
         recs = []
         omega = np.full(K, self.omega_c)
