@@ -128,13 +128,16 @@ def test_lockstep_with_estimator_and_hinf_equals_headless(tmp_path, domain_id):
     _estimator_loop_equals_headless(tmp_path, domain_id, sc)
 
 
-def test_lockstep_with_the_gravity_aided_estimator_equals_headless(tmp_path, domain_id):
+@pytest.mark.parametrize("block", ["defaults", "ship"])
+def test_lockstep_with_the_gravity_aided_estimator_equals_headless(tmp_path, domain_id, block):
     """The estimator that also reads the encoders and the commanded torque: in lockstep it waits for the
     command answering t_{k−1} (another path than the plant's samples), so the graph's estimates and
-    the whole loop equal the headless run's."""
+    the whole loop equal the headless run's; also with the ship model (the B2 hull scenario's block:
+    the cubic hull, five bands, the sea's σ_f read from the gyro, here from t = 1 s)."""
     from obm_plant.scenario import load_scenario
-    sc = load_scenario(None, controller="PID", duration=4.0).replace(base_source="estimator",
-                                                                     estimator={"method": "gravity_aided"})
+    est = {"method": "gravity_aided"} if block == "defaults" else \
+        {**load_scenario("ship_B2_position_global_hull").estimator, "sigma_f_track_s": 1.0}
+    sc = load_scenario(None, controller="PID", duration=4.0).replace(base_source="estimator", estimator=est)
     _estimator_loop_equals_headless(tmp_path, domain_id, sc)
 
 
