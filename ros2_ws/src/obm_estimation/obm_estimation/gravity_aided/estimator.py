@@ -17,7 +17,7 @@ import numpy as np
 from ..resonant import ResonantConfig, ResonantEstimator
 from .config import OMEGA_TRACK_MAX, OMEGA_TRACK_MIN, OMEGA_TRACK_STEP, GravityAidedConfig
 from .guard import RELEASE_RATIO, ConsistencyGuard
-from .kernel import band_model, jerk_model, k_combine, k_ekf_run, k_ekf_step, roll_model
+from .kernel import band_model, jerk_model, k_bank_step, k_combine, k_ekf_run, k_ekf_step, roll_model
 
 GRAVITY_STATUSES = ("startup", "ok", "gyro-only", "skipped-sample", "reset", "gyro-fallback")
 _GS = {s: i for i, s in enumerate(GRAVITY_STATUSES)}
@@ -130,6 +130,8 @@ class _Member:
         self.F = np.zeros((self.nx, self.nx))
         self.Pn = np.zeros((self.nx, self.nx))
         self.out = np.zeros(6)
+        self.x = np.zeros(self.nx)
+        self.P = np.zeros((self.nx, self.nx))
 
 
 class GravityAidedEstimator:
@@ -223,6 +225,16 @@ class GravityAidedEstimator:
         n_hull = 1 if base_model is not None else (len(c.omega_f) if c.base_model == "roll" else 0)
         for i, m in enumerate(self.members):
             m.pn = np.concatenate((self.pn, [c.cubic])) if c.cubic and i < n_hull else self.pn
+        # a bank of one size (the roll bands): every member's arrays are views of stacked ones, stepped
+        # in one compiled call (k_bank_step); the same arithmetic as one call per member
+        M = self.members
+        self._stack = None
+        if len(M) > 1 and len({(m.nx, m.nb, m.pn.shape[0]) for m in M}) == 1:
+            names = ("pn", "Ab", "cb", "Qb", "hb", "x", "P", "work", "F", "Pn")
+            self._stack = {a: np.ascontiguousarray(np.stack([getattr(m, a) for m in M])) for a in names}
+            for i, m in enumerate(M):
+                for a in names:
+                    setattr(m, a, self._stack[a][i])
         # [GA-SEA] the roll moment's σ_f from the gyro's variance (roll model, sigma_f_track_s > 0)
         self.sf_track = base_model is None and c.base_model == "roll" and c.sigma_f_track_s > 0.0
         if self.sf_track:
@@ -287,10 +299,10 @@ class GravityAidedEstimator:
         """Back to the state before the first sample (counters cleared)."""
         c = self.config
         self.j = 0
-        for m in self.members:
-            m.x = np.zeros(m.nx)
-            m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
-                                          [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
+        for m in self.members:                    # in place (the stacked bank's views)
+            m.x[:] = 0.0
+            m.P[:] = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
+                                             [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
         self.L = np.zeros(self.n_members)
         self._res[:] = 0.0
         self._res[8:] = 1.0 / self.n_members
@@ -323,7 +335,7 @@ class GravityAidedEstimator:
     def _set_sea(self, sigma_f: float) -> None:
         """Every roll member's Q_b for the roll moment's stationary σ_f [rad/s²]."""
         for m, q in zip(self.members, self._q_unit):
-            m.Qb = np.ascontiguousarray(q * sigma_f * sigma_f)
+            np.multiply(q, sigma_f * sigma_f, out=m.Qb)          # in place: it may be a view of the stack
         self.sigma_f_hat = sigma_f
 
     def _track_sea(self, y: float, ok: bool, j: int) -> None:
@@ -359,9 +371,9 @@ class GravityAidedEstimator:
         """A member back to the prior around the current encoder readings (non-finite or non-positive
         innovation covariance: it diverged); the sample clock and counters continue."""
         c = self.config
-        m.x = np.zeros(m.nx)
-        m.P = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
-                                      [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
+        m.x[:] = 0.0
+        m.P[:] = np.diag(np.concatenate(([1e-4, 1e-4, 1e-2, 1e-2], m.P0b, [c.sigma_friction0 ** 2] * m.nf,
+                                         [c.sigma_m2 ** 2 if c.payload != "fixed" else 0.0])))
         e = [float(v) for v in enc[:2]]
         if all(math.isfinite(v) for v in e):
             m.x[0], m.x[1] = e
@@ -391,16 +403,23 @@ class GravityAidedEstimator:
             self.n_skipped += 1
         s1, s2, sm = self.s
         fails = self._fails
-        for i, m in enumerate(self.members):
-            f = k_ekf_step(m.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, t1, t2, e1, e2,
-                           y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider,
-                           m.work, m.F, m.Pn, m.out)
-            fails[i] = f
-            if f:
-                self.n_dropped += 1
-                if f == 2:
-                    self._restart(m, enc)
+        st = self._stack
+        if st is not None:
+            k_bank_step(st["pn"], self.l2, self.rho, st["Ab"], st["cb"], st["Qb"], st["hb"], st["x"], st["P"], t1,
+                        t2, e1, e2, y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider,
+                        st["work"], st["F"], st["Pn"], self._outs, fails)
+        else:
+            for i, m in enumerate(self.members):
+                fails[i] = k_ekf_step(m.pn, self.l2, self.rho, m.Ab, m.cb, m.Qb, m.hb, m.x, m.P, t1, t2, e1, e2,
+                                      y if ok else 0.0, ok, dt, s1, s2, sm, self.r_enc, self.r_gyro, self.consider,
+                                      m.work, m.F, m.Pn, m.out)
         fail_any = bool(fails.any())
+        if fail_any:
+            for i, m in enumerate(self.members):
+                if fails[i]:
+                    self.n_dropped += 1
+                    if fails[i] == 2:
+                        self._restart(m, enc)
         k_combine(self._outs, fails, self.L, self.a_lik, self._res)
         qb, dqb, ddqb, dm, var, best, nis, pm = self._res[:8].tolist()
         if self._lp_a:                      # [GA-LP] on the arm's estimate (the fallback's passes as it is)

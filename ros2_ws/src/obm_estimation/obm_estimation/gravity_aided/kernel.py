@@ -284,6 +284,17 @@ def k_ekf_step(pn, l2, rho, Ab, cb, Qb, hb, x, P, tau1, tau2, z1, z2, y, use_gyr
 
 
 @nb.njit(**_JIT)
+def k_bank_step(pns, l2, rho, Abs, cbs, Qbs, hbs, X, P, tau1, tau2, z1, z2, y, use_gyro, Ts, s_tau1, s_tau2, s_m,
+                r_enc, r_gyro, consider, works, Fs, Pns, outs, fails):
+    """:func:`k_ekf_step` of every member of a bank whose members have one size, in one call (their
+    arrays stacked along the first axis); ``fails[i]`` its return value."""
+    for i in range(X.shape[0]):
+        fails[i] = k_ekf_step(pns[i], l2, rho, Abs[i], cbs[i], Qbs[i], hbs[i], X[i], P[i], tau1, tau2, z1, z2, y,
+                              use_gyro, Ts, s_tau1, s_tau2, s_m, r_enc, r_gyro, consider, works[i], Fs[i], Pns[i],
+                              outs[i])
+
+
+@nb.njit(**_JIT)
 def k_combine(outs, fails, L, a_lik, res):
     """The bank's likelihood combination after one step of every member (rows of ``outs`` as written
     by :func:`k_ekf_step`): L_m ← a L_m − ½(NIS + ln det S) (a failed member gets min L), weights
