@@ -285,7 +285,7 @@ class GravityAidedEstimator:
 
     @Ab.setter
     def Ab(self, v):
-        self.members[0].Ab = np.ascontiguousarray(v, dtype=float)
+        self._set_member_array(0, "Ab", v)
 
     @property
     def Qb(self):
@@ -293,7 +293,15 @@ class GravityAidedEstimator:
 
     @Qb.setter
     def Qb(self, v):
-        self.members[0].Qb = np.ascontiguousarray(v, dtype=float)
+        self._set_member_array(0, "Qb", v)
+
+    def _set_member_array(self, i: int, name: str, v) -> None:
+        """A member's model array: copied into the stack when the bank is stacked (its arrays are
+        views), else the member's own."""
+        if self._stack is not None:
+            getattr(self.members[i], name)[...] = v
+        else:
+            setattr(self.members[i], name, np.ascontiguousarray(v, dtype=float))
 
     def reset(self) -> None:
         """Back to the state before the first sample (counters cleared)."""
@@ -328,8 +336,12 @@ class GravityAidedEstimator:
         cached, so the Van Loan ``expm`` runs once per grid point and process, not once per second."""
         c = self.config
         Ab, Qb = _band_ab_qb(w, c.zeta_c, c.sigma_ddqb, self.dt)
-        m = self.members[0]
-        m.Ab, m.Qb = Ab, Qb
+        if self._stack is not None:
+            self._set_member_array(0, "Ab", Ab)
+            self._set_member_array(0, "Qb", Qb)
+        else:
+            m = self.members[0]
+            m.Ab, m.Qb = Ab, Qb
         self.omega_c = w
 
     def _set_sea(self, sigma_f: float) -> None:
