@@ -440,13 +440,13 @@ class GravityAidedEstimator:
         held = gated = False
         trips, nis_mean = 0, math.nan
         if self.guard is not None:
-            fb = self.fallback.push(y)
+            fb_qb, fb_dqb = self.fallback.step(y)
             held = self.guard.step(self._outs[:, 3].tolist())
             # while the arm pins nothing (σ_qb > 1°) or the EKF is starting, the gyro-only method's too
             gated = held or sq > GYRO_ONLY_SIGMA or self.j < self.startup_n
             trips, nis_mean = self.guard.trips, self.guard.mean
             if gated:
-                qb, dqb, ddqb = fb.qb, fb.dqb, math.nan
+                qb, dqb, ddqb = fb_qb, fb_dqb, math.nan
         if held:
             st = "gyro-fallback"
         elif not ok:

@@ -190,6 +190,11 @@ class ResonantEstimator:
                               self.n_resets, self.n_models, self.omega_hat, self.R, float(out[3]),
                               math.sqrt(max(float(out[4]), 0.0)), float(out[5]), selected_mask=1 << int(out[7]))
 
+    def step(self, y: float) -> tuple[float, float]:
+        """:meth:`push` without its output record: (q̂b [rad], q̂̇b [rad/s]) after sample ``y``."""
+        self._step(float(y))
+        return self._qb, self._dqb
+
     def run(self, ys) -> dict:
         """Push every sample (same code path as :meth:`push`) and record arrays ``t``, ``qb`` [rad],
         ``dqb`` [rad/s], ``status`` (indices into ``RESONANT_STATUSES``), ``omega`` [rad/s] (tracker),
