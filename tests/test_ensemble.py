@@ -177,3 +177,19 @@ def test_a_negative_seed_is_refused():
     bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--seed", "-1"],
                          capture_output=True, text=True)
     assert bad.returncode != 0 and bad.stderr.strip().count("\n") == 0 and "--seed -1" in bad.stderr
+
+
+def test_window_ensemble_is_the_median_of_the_run_and_its_members():
+    """A scenario with an RMSE window (at sea, 40–160 s): ``ensemble_window`` is the median / min / max of
+    the window ē of the unperturbed run and of each member, as the members run one by one give them;
+    without a window value (the window past the run's end) there is none."""
+    sc = load_scenario("ship_A1_attitude_global", base_source="encoder", duration=44.0)
+    r = run(scenario=sc, spec=EnsembleSpec(n=3))
+    w = r["ensemble_window"]
+    one_by_one = [simulate(scenario=s).metrics["rmse_window"]["rmse"] for s in [sc] + member_scenarios(sc, EnsembleSpec(n=3))]
+    assert w["runs"] == 4 and w["rmse"] == pytest.approx(one_by_one, rel=1e-12)
+    assert w["median"] == pytest.approx(float(np.median(one_by_one)), rel=1e-12)
+    assert (w["min"], w["max"]) == (min(w["rmse"]), max(w["rmse"])) and w["max"] > w["min"]   # quantised: spread
+    assert w["base_rmse_deg_median"] > 0.0
+    short = load_scenario("ship_A1_attitude_global", base_source="encoder", duration=30.0)
+    assert "ensemble_window" not in run(scenario=short, spec=EnsembleSpec(n=2))

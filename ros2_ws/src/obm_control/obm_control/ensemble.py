@@ -151,15 +151,37 @@ def run(*, scenario, spec: EnsembleSpec | None = None, nominal=None, law=None, s
     Returns
     -------
     dict
-        The unperturbed run's metrics, the summary keys, ``ensemble`` (the spec) and
-        ``ensemble_rmse`` (every member's RMSE, in member order).
+        The unperturbed run's metrics, the summary keys, ``ensemble`` (the spec),
+        ``ensemble_rmse`` (every member's RMSE, in member order) and, when the scenario has an RMSE
+        window, ``ensemble_window`` (:func:`window_summary` of the unperturbed run and the members).
     """
     spec = spec or EnsembleSpec()
     if simulate is None:
         from .runner import simulate
     base = simulate(scenario=scenario, nominal=nominal, law=law)
-    rmses = [_rmse(simulate(scenario=m, nominal=nominal, law=law).metrics) for m in member_scenarios(scenario, spec)]
-    return dict(base.metrics, **summarise(rmses), ensemble=spec.as_dict(), ensemble_rmse=rmses)
+    runs = [simulate(scenario=m, nominal=nominal, law=law).metrics for m in member_scenarios(scenario, spec)]
+    rmses = [_rmse(m) for m in runs]
+    out = dict(base.metrics, **summarise(rmses), ensemble=spec.as_dict(), ensemble_rmse=rmses)
+    w = window_summary([base.metrics] + runs)
+    if w is not None:
+        out["ensemble_window"] = w
+    return out
+
+
+def window_summary(metrics: list):
+    """The window RMSE (``rmse_window``: ē over the scenario's window, e.g. 40–160 s at sea) of several
+    runs: ``runs``, ``median``, ``min``, ``max``, every run's ``rmse`` and, where the runs report it,
+    ``base_rmse_deg_median`` (the base angle the controller used); None when a run has no window value."""
+    ws = [m.get("rmse_window") or {} for m in metrics]
+    v = [w.get("rmse") for w in ws]
+    if not v or any(x is None or not math.isfinite(x) for x in v):
+        return None
+    out = {"runs": len(v), "median": float(np.median(v)), "min": float(min(v)), "max": float(max(v)),
+           "rmse": [float(x) for x in v]}
+    b = [w.get("base_rmse_deg") for w in ws]
+    if all(x is not None for x in b):
+        out["base_rmse_deg_median"] = float(np.median(b))
+    return out
 
 
 def _rmse(metrics: dict):

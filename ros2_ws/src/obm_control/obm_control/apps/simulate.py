@@ -78,6 +78,8 @@ def run(*, scenario, ensemble: int | None = None, seed: int | None = None, plot:
         ens = run_ensemble(scenario=sc, spec=EnsembleSpec(n=ensemble, seed=0 if seed is None else seed),
                            simulate=lambda **kw: simulate_any(**kw)[0])
         m.update({k: ens[k] for k in ENSEMBLE_KEYS})
+        if "ensemble_window" in ens:
+            m["ensemble_window"] = ens["ensemble_window"]
     if plot:
         from obm_control.plots import plot_run
         from obm_plant.build import build_rig
@@ -117,6 +119,10 @@ def format_text(sc, m: dict) -> str:
         else:
             lines.append(f"RMSE window {w['rmse']:.4f} {m['rmse_unit']}  ({w['t0']:g}–{w['t1']:g} s; base-angle "
                          f"error {w.get('base_rmse_deg', float('nan')):.3f} deg)")
+            ew = m.get("ensemble_window")
+            if ew is not None:
+                lines.append(f"  ensemble  {ew['median']:.4f} ({ew['min']:.4f}–{ew['max']:.4f}) {m['rmse_unit']}  (median "
+                             f"(min–max) of the run and its {ew['runs'] - 1} copies)")
     lines += [f"peak torque {m['peak_torque'][0]:.4f}, {m['peak_torque'][1]:.4f} N m",
               f"chatter     {m['torque_rms_above_20hz'][0]:.3e}, {m['torque_rms_above_20hz'][1]:.3e} N m  "
               "(torque rms above 20 Hz, steady state)",

@@ -347,7 +347,7 @@ class GravityAidedEstimator:
     def _set_sea(self, sigma_f: float) -> None:
         """Every roll member's Q_b for the roll moment's stationary σ_f [rad/s²]."""
         for m, q in zip(self.members, self._q_unit):
-            np.multiply(q, sigma_f * sigma_f, out=m.Qb)          # in place: it may be a view of the stack
+            np.multiply(q * sigma_f, sigma_f, out=m.Qb)          # in place: it may be a view of the stack
         self.sigma_f_hat = sigma_f
 
     def _track_sea(self, y: float, ok: bool, j: int) -> None:
