@@ -26,7 +26,7 @@ from obm_plant.params import load_rig_params, with_payload
 from obm_plant.ship_roll import CASES
 
 from .gravity_oracle import OracleEstimator
-from .ship_records import PROBLEMS, WINDOW, arm_record, ship_scenario  # noqa: F401 (this module's API)
+from .ship_records import PROBLEMS, arm_record, ship_scenario  # noqa: F401 (this module's API)
 from .ship_records import scores as _scores
 
 __all__ = ["CASES", "PROBLEMS", "ship_scenario", "arm_record", "estimate_case", "run"]

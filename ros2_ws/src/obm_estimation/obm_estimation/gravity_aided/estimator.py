@@ -336,12 +336,8 @@ class GravityAidedEstimator:
         cached, so the Van Loan ``expm`` runs once per grid point and process, not once per second."""
         c = self.config
         Ab, Qb = _band_ab_qb(w, c.zeta_c, c.sigma_ddqb, self.dt)
-        if self._stack is not None:
-            self._set_member_array(0, "Ab", Ab)
-            self._set_member_array(0, "Qb", Qb)
-        else:
-            m = self.members[0]
-            m.Ab, m.Qb = Ab, Qb
+        self._set_member_array(0, "Ab", Ab)
+        self._set_member_array(0, "Qb", Qb)
         self.omega_c = w
 
     def _set_sea(self, sigma_f: float) -> None:
