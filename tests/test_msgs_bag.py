@@ -682,3 +682,83 @@ def test_a_polled_recorder_takes_every_message_in_the_order_received(tmp_path, r
     assert got == sent
     with bag.BagWriter(tmp_path / "x.mcap") as w2, pytest.raises(ValueError, match="deferred"):
         bag.BagRecorder(_FakeNode(), [topics.CLOCK], w2, polled=True)
+
+
+class _FakeHandle:
+    """A subscription handle whose ``take_message`` hands out queued (bytes, received time)."""
+
+    def __init__(self):
+        self.queue = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def take_message(self, cls, raw):
+        assert raw is True
+        if not self.queue:
+            return None
+        data, received = self.queue.pop(0)
+        return data, {"received_timestamp": received}
+
+
+class _PolledFakeNode(_FakeNode):
+    def create_subscription(self, cls, name, callback, profile, raw=False, callback_group=None):
+        super().create_subscription(cls, name, callback, profile, raw, callback_group)
+        sub = type("Sub", (), {"handle": _FakeHandle()})()
+        self.subs[name] = (cls, callback, profile, sub)
+        return sub
+
+
+@pytest.mark.parametrize("free", [None, 900])
+def test_a_polled_drain_records_what_the_callbacks_record(tmp_path, free):
+    """The polled drain writes a batch at once (``BagWriter.write_many``); it must give what the
+    deferred callbacks give message by message: the same file byte for byte, counts, receptions,
+    errors, canonicalisation reports and tap feed. The messages include one with garbage in its
+    padding (zeroed), one too short for a stamp (an error), a tap that raises once, and (``free``)
+    a disk that fills in the middle of the drain."""
+    msgs = []
+    for k in range(12):
+        raw = bytearray(serialize_message(cv.make_joint_states(k * PERIOD, 0.1 * k, 0.2, 0.3)))
+        if k == 3:
+            raw[17:20] = b"\xaa\xbb\xcc"
+        msgs.append((topics.JOINT_STATES, bytes(raw)))
+        msgs.append((topics.CLOCK, serialize_message(cv.make_clock(k * PERIOD + 5))))
+        if k == 7:
+            msgs.append((topics.CLOCK, b"\x00\x01\x00\x00\x01"))
+    results = []
+    for polled in (False, True):
+        d = tmp_path / ("polled" if polled else "callbacks")
+        d.mkdir()
+        node = _PolledFakeNode() if polled else _FakeNode()
+        w = bag.BagWriter(d / "b.mcap", chunk_size=500, compression="none")
+        seen = []
+
+        def tap(topic, data, log_ns, seen=seen):
+            seen.append((topic, data, log_ns))
+            if len(seen) == 5:
+                raise RuntimeError("a relay that failed once")
+        rec = bag.BagRecorder(node, [topics.JOINT_STATES, topics.CLOCK], w, canonicalize=True, deferred=True,
+                              polled=polled, tap=tap)
+        if free is not None:
+            w.flush()
+            w.limit_space(free)
+        for i, (name, data) in enumerate(msgs):
+            if polled:
+                node.subs[name][3].handle.queue.append((data, i))
+            else:
+                node.subs[name][1](data)
+        assert rec.drain() == len(msgs) and rec.drain() == 0
+        w.close()
+        results.append(((d / "b.mcap").read_bytes(), rec.counts, rec.received, rec.errors, rec.not_canonical,
+                        rec.tap_errors, seen, w.refused_after_error))
+    assert results[1] == results[0]
+    file, counts, received, errors, not_canonical, tap_errors, seen, refused = results[0]
+    assert received == {topics.JOINT_STATES: 12, topics.CLOCK: 13} and not_canonical == {topics.CLOCK: 1}
+    assert tap_errors == {seen[4][0]: 1} and len(seen) == 24
+    if free is None:
+        assert counts == {topics.JOINT_STATES: 12, topics.CLOCK: 12} and errors == {topics.JOINT_STATES: 0, topics.CLOCK: 1}
+    else:
+        assert refused > 0 and sum(counts.values()) == 24 - refused and sum(errors.values()) == 1 + refused

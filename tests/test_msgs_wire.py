@@ -101,3 +101,52 @@ def test_a_message_object_is_read_too():
     assert w.parse_command(c.make_command(7, [0.5, 0.25], frame_id="t")) == (7, "t", (0.5, 0.25), True)
     got = w.parse_gyro(c.make_gyro(9, 0.75))
     assert (got.t_ns, got.rate) == (9, 0.75)
+
+
+# ---- every layout, not only the rig's shapes: the one-struct layouts against rclpy -----------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_text = st.text(alphabet="abcxyz_019é", max_size=9)
+_values = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=4)
+
+
+@settings(max_examples=300, deadline=None)
+@given(t=st.integers(-2**31 * 10**9, 2**31 * 10**9 - 1), frame=_text, names=st.lists(_text, max_size=5),
+       position=_values, velocity=_values, effort=_values)
+def test_any_joint_state_layout_is_rclpys_bytes_and_reads_back(t, frame, names, position, velocity, effort):
+    """``joint_state_bytes`` for any frame id, names and sequence lengths (each moves the padding
+    before the 8-aligned doubles) equals rclpy's canonical serialisation of the same JointState;
+    ``decode_joint_state`` reads it back the same twice: once by the walk that learns its layout,
+    once by the layout's one unpack."""
+    from sensor_msgs.msg import JointState
+    canon = c.CdrCanonicalizer()
+    msg = JointState(name=names, position=position, velocity=velocity, effort=effort)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 10**9)
+    msg.header.frame_id = frame
+    data = w.joint_state_bytes(t, tuple(names), position, velocity, effort, frame)
+    assert data == rclpy_bytes(msg, canon)
+    first, second = w.decode_joint_state(data), w.decode_joint_state(data)
+    for got in (first, second):
+        assert got[:3] == (t, frame, tuple(names))
+        for a, b in zip(got[3:], (position, velocity, effort)):
+            assert np.array_equal(np.array(a, dtype=float), np.array(b, dtype=float), equal_nan=True)
+
+
+def test_a_learnt_layout_is_not_taken_for_another_of_the_same_length(canon):
+    """Two layouts with the same byte length and frame id length but other names, and a message
+    with garbage in the names' padding: each read as the walk reads it, whichever was learnt last."""
+    from sensor_msgs.msg import JointState
+    a = w.joint_state_bytes(5, ("ab", "c"), (1.0, 2.0))
+    b = w.joint_state_bytes(5, ("a", "bc"), (3.0, 4.0))
+    assert len(a) == len(b)
+    for data, names, pos in ((a, ("ab", "c"), (1.0, 2.0)), (b, ("a", "bc"), (3.0, 4.0))) * 3:
+        assert w.decode_joint_state(data) == (5, "", names, pos, (), ())
+    dirty = bytearray(a)
+    dirty[31] = 0x7f                                  # the padding after "ab\0" (the names block)
+    assert w.decode_joint_state(bytes(a))[2] == ("ab", "c")
+    assert w.decode_joint_state(bytes(dirty)) == w._decode_walk(bytes(dirty)) == (5, "", ("ab", "c"), (1.0, 2.0), (), ())
+    msg = JointState(name=["ab", "c"], position=[1.0, 2.0])
+    msg.header.stamp.nanosec = 5
+    assert rclpy_bytes(msg, canon) == a

@@ -20,7 +20,6 @@ same user can read the environment of the child processes (/proc), like it could
 """
 from __future__ import annotations
 
-import hashlib
 import hmac
 import os
 import secrets
@@ -42,8 +41,13 @@ def key_from_env() -> str | None:
     return os.environ.get(KEY_ENV) or None
 
 
+_PAYLOAD2 = struct.Struct("<qI2d")       # the rig's command: two torques
+
+
 def _payload(t_ns: int, effort: Sequence[float]) -> bytes:
     values = [float(v) for v in effort]
+    if len(values) == 2:
+        return _PAYLOAD2.pack(int(t_ns), 2, values[0], values[1])
     return struct.pack(f"<qI{len(values)}d", int(t_ns), len(values), *values)
 
 
@@ -66,7 +70,7 @@ class CommandSigner:
 
     def tag(self, t_ns: int, effort: Sequence[float]) -> str:
         """The ``header.frame_id`` of the command answering stamp ``t_ns`` with ``effort``."""
-        mac = hmac.new(self._key, _payload(t_ns, effort), hashlib.sha256).digest()[:TAG_BYTES]
+        mac = hmac.digest(self._key, _payload(t_ns, effort), "sha256")[:TAG_BYTES]   # one-shot: hmac.new's value
         return TAG_PREFIX + mac.hex()
 
     def verify(self, frame_id, t_ns, effort) -> bool:

@@ -36,6 +36,7 @@ __all__ = ["clock_bytes", "joint_state_bytes", "joint_states_bytes", "gyro_bytes
 _LE = b"\x00\x01\x00\x00"            # CDR_LE encapsulation, options 0
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 _u32 = struct.Struct("<I").pack
+_double = struct.Struct("<d").pack
 _stamp = struct.Struct("<iI").pack
 _names_cache: dict[tuple[str, ...], bytes] = {}
 
@@ -64,27 +65,75 @@ def _names(names: tuple[str, ...]) -> bytes:
     return out
 
 
-def _doubles(buf: bytearray, values: Sequence[float]) -> None:
-    """Append sequence<double> (after aligning to 4; the elements to 8)."""
-    buf += b"\x00" * ((-(len(buf) - 4)) % 4)
-    n = len(values)
-    buf += _u32(n)
-    if n:
-        buf += b"\x00" * ((-(len(buf) - 4)) % 8)
-        buf += struct.pack(f"<{n}d", *values)
+class _Layout:
+    """One JointState layout (the frame id's byte length, the names, the three sequences' lengths)
+    as one :class:`struct.Struct`: encapsulation, stamp, frame id (length, bytes, NUL and padding),
+    the names' block, and each sequence's count (4-aligned) and doubles (8-aligned), the padding as
+    ``x`` (zero) bytes. Packing it gives the bytes the field-by-field walk gives; reading it back
+    is checked against the layout's constant parts."""
+
+    def __init__(self, frame_len: int, names: tuple[str, ...], counts: tuple[int, int, int]):
+        self.names, self.counts, self.frame_len = names, counts, frame_len
+        self.names_block = _names(names)
+        frame_room = frame_len + 1 + (-(frame_len + 1)) % 4
+        fmt = f"<4siII{frame_room}s{len(self.names_block)}s"
+        pos = 4 + 8 + 4 + frame_room + len(self.names_block)      # the block ends 4-aligned
+        for n in counts:
+            fmt += "I"
+            pos += 4
+            if n:
+                pad = (-(pos - 4)) % 8
+                fmt += f"{pad}x{n}d"
+                pos += pad + 8 * n
+        self.struct = struct.Struct(fmt)
+        self.n_doubles = sum(counts)
+
+    def pack(self, sec: int, nanosec: int, frame: bytes, position, velocity, effort) -> bytes:
+        n1, n2, n3 = self.counts
+        return self.struct.pack(_LE, sec, nanosec, self.frame_len + 1, frame, self.names_block,
+                                n1, *position, n2, *velocity, n3, *effort)
+
+    def read(self, data):
+        """(stamp [ns], frame_id, names, position, velocity, effort) of little-endian bytes in this
+        layout, or None when the bytes' constant parts are not this layout's."""
+        v = self.struct.unpack_from(data)
+        n1, n2, n3 = self.counts
+        i1 = 6 + 1
+        i2 = i1 + n1 + 1
+        i3 = i2 + n2 + 1
+        if v[0] != _LE or v[3] != self.frame_len + 1 or v[5] != self.names_block \
+                or v[6] != n1 or v[i2 - 1] != n2 or v[i3 - 1] != n3:
+            return None
+        try:
+            frame = v[4][:self.frame_len].decode()
+        except UnicodeDecodeError:
+            return None                             # the walk says what is wrong
+        return (v[1] * NS_PER_S + v[2], frame, self.names, v[i1:i1 + n1], v[i2:i2 + n2], v[i3:i3 + n3])
+
+
+_layouts: dict[tuple, _Layout] = {}          # builders: (frame id length, names, counts) -> layout
+_read_layouts: dict[tuple, _Layout] = {}     # readers: (byte length, frame id length field) -> layout
+
+
+def _layout(frame_len: int, names: tuple[str, ...], counts: tuple[int, int, int]) -> _Layout:
+    key = (frame_len, names, counts)
+    lay = _layouts.get(key)
+    if lay is None:
+        lay = _Layout(frame_len, names, counts)
+        if len(_layouts) < 256:
+            _layouts[key] = lay
+    return lay
 
 
 def joint_state_bytes(t_ns: int, names: tuple[str, ...], position: Sequence[float] = (),
                       velocity: Sequence[float] = (), effort: Sequence[float] = (), frame_id: str = "") -> bytes:
     """sensor_msgs/JointState as canonical CDR bytes (values must already be floats)."""
-    buf = bytearray(_LE)
-    buf += _stamp_bytes(t_ns)
-    buf += _string(frame_id)            # the stamp ends 4-aligned; every string is padded to 4
-    buf += _names(names)
-    _doubles(buf, position)
-    _doubles(buf, velocity)
-    _doubles(buf, effort)
-    return bytes(buf)
+    sec, nanosec = divmod(int(t_ns), NS_PER_S)
+    if not _INT32_MIN <= sec <= _INT32_MAX:
+        raise ValueError(f"time {t_ns} ns does not fit a builtin_interfaces/Time")
+    frame = frame_id.encode()
+    lay = _layout(len(frame), tuple(names), (len(position), len(velocity), len(effort)))
+    return lay.pack(sec, nanosec, frame, position, velocity, effort)
 
 
 def clock_bytes(t_ns: int) -> bytes:
@@ -98,7 +147,7 @@ def joint_states_bytes(t_ns: int, qb: float, q1: float, q2: float) -> bytes:
 
 
 def _floats(values, n: int, what: str) -> list[float]:
-    out = [float(v) for v in (values.reshape(-1) if hasattr(values, "reshape") else values)]
+    out = values.reshape(-1).tolist() if hasattr(values, "reshape") else [float(v) for v in values]
     if len(out) != n:
         raise ValueError(f"{what}: expected {n} values, got {len(out)}")
     return out
@@ -107,18 +156,29 @@ def _floats(values, n: int, what: str) -> list[float]:
 _IMU_TAIL = struct.Struct("<4d9d3d9d3d9d")
 
 
+_gyro_parts: dict[tuple, tuple[bytes, bytes]] = {}     # (frame id, sigma) -> the bytes around the rate
+
+
 def gyro_bytes(t_ns: int, rate: float, *, sigma: float | None = None, frame_id: str = "base") -> bytes:
     """sensor_msgs/Imu with angular_velocity.z = rate (as ``convert.make_gyro``)."""
-    buf = bytearray(_LE)
-    buf += _stamp_bytes(t_ns)
-    buf += _string(frame_id)
-    buf += b"\x00" * ((-(len(buf) - 4)) % 8)
-    cov = [0.0] * 9
-    if sigma is not None:
-        cov[8] = float(sigma) ** 2
-    buf += _IMU_TAIL.pack(0.0, 0.0, 0.0, 1.0, -1.0, *([0.0] * 8), 0.0, 0.0, float(rate), *cov,
-                          0.0, 0.0, 0.0, -1.0, *([0.0] * 8))
-    return bytes(buf)
+    key = (frame_id, sigma)
+    parts = _gyro_parts.get(key)
+    if parts is None:                   # everything but the stamp and the rate is fixed per (frame, sigma)
+        buf = bytearray(_LE)
+        buf += _stamp_bytes(0)
+        buf += _string(frame_id)
+        buf += b"\x00" * ((-(len(buf) - 4)) % 8)
+        cov = [0.0] * 9
+        if sigma is not None:
+            cov[8] = float(sigma) ** 2
+        body = _IMU_TAIL.pack(0.0, 0.0, 0.0, 1.0, -1.0, *([0.0] * 8), 0.0, 0.0, 0.0, *cov,
+                              0.0, 0.0, 0.0, -1.0, *([0.0] * 8))
+        at = len(buf) - 12 + 8 * _IMU_RATE_Z          # the rate's offset after the stamp
+        rest = bytes(buf[12:]) + body
+        parts = (rest[:at], rest[at + 8:])
+        if len(_gyro_parts) < 64:
+            _gyro_parts[key] = parts
+    return b"".join((_LE, _stamp_bytes(t_ns), parts[0], _double(float(rate)), parts[1]))
 
 
 def ground_truth_bytes(t_ns: int, q, dq, qb: float, dqb: float, ddqb: float, tau=None) -> bytes:
@@ -213,6 +273,29 @@ def decode_joint_state(data: bytes) -> tuple[int, str, tuple[str, ...], tuple, t
     effort). Raises :class:`~obm_msgs_py.convert.MessageLayoutError` on bytes that do not hold one.
     A JointState message object (a direct call, e.g. in a test) is serialised first."""
     data = _as_bytes(data, "JointState")
+    if len(data) >= 16 and data[1] == 1:              # little endian (every message of this rig)
+        lay = _read_layouts.get((len(data), bytes(data[12:16])))
+        if lay is not None:
+            got = lay.read(data)
+            if got is not None:
+                return got
+    out = _decode_walk(data)
+    t_ns, frame, names, p, v, e = out
+    if data[1] == 1 and len(_read_layouts) < 256:      # the next message of this layout: one unpack
+        lay = _Layout(len(frame.encode()), names, (len(p), len(v), len(e)))
+        if lay.struct.size <= len(data) and _same(lay.read(data), out):
+            _read_layouts[(len(data), bytes(data[12:16]))] = lay
+    return out
+
+
+def _same(a, b) -> bool:
+    """Two decoded JointStates equal, NaN equal to NaN."""
+    return a is not None and a[:3] == b[:3] and all(
+        len(x) == len(y) and all(u == v or (u != u and v != v) for u, v in zip(x, y)) for x, y in zip(a[3:], b[3:]))
+
+
+def _decode_walk(data) -> tuple[int, str, tuple[str, ...], tuple, tuple, tuple]:
+    """:func:`decode_joint_state` field by field (any byte order, any layout)."""
     try:
         o, t_ns, n = _header(data)
         pos = _FRAME_AT

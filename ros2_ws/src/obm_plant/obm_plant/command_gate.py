@@ -30,14 +30,15 @@ class CommandGate:
         if tau.shape != (2,):
             self.rejected_length += 1
             return None
-        if not (math.isfinite(tau[0]) and math.isfinite(tau[1])):
+        u = tau.tolist()                        # Python floats: the checks below cost no array calls
+        if not (math.isfinite(u[0]) and math.isfinite(u[1])):
             self.rejected_nonfinite += 1
             return None
-        clipped = np.array(saturate(tau, self.tau_max.tolist()))
-        if not np.array_equal(clipped, tau):
+        clipped = saturate(u, self.tau_max.tolist())
+        if clipped[0] != u[0] or clipped[1] != u[1]:
             self.saturated += 1
         self.accepted += 1
-        return clipped
+        return np.array(clipped)
 
     def counters(self) -> dict:
         return {"commands_accepted": self.accepted, "commands_rejected_nonfinite": self.rejected_nonfinite,

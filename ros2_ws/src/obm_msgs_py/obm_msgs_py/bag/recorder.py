@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import collections
 import functools
+import struct
 import threading
 from typing import Any, Callable, Iterable, Mapping
 
@@ -12,6 +13,16 @@ from ..topics import TOPICS, TopicSpec, message_class
 from .writer import BagWriter
 
 __all__ = ["BagRecorder"]
+
+_LE_STAMP = struct.Struct("<iI")
+
+
+def _stamp_ns(data: bytes) -> int:
+    """:func:`cdr_stamp_ns` with the little-endian case (every message on this rig) inline."""
+    if len(data) >= 12 and data[0] == 0 and data[1] == 1:
+        sec, nanosec = _LE_STAMP.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nanosec
+    return cdr_stamp_ns(data)
 
 
 class BagRecorder:
@@ -138,10 +149,74 @@ class BagRecorder:
             n += 1
         if self._polled:
             taken = self._take()
-            for _, _, topic, data in taken:
-                self._on_message(topic, data, None)
+            if taken:
+                self._write_taken(taken)
             n += len(taken)
         return n
+
+    def _write_taken(self, taken: list) -> None:
+        """What one polled drain took, written as :meth:`_on_message` writes each message (the same
+        canonical bytes, log times, counts and reports, the tap after the write), but with one lock
+        for the counts and one :meth:`BagWriter.write_many` for the file."""
+        canon, classes, use_stamp = self._canon, self._classes, self._use_stamp
+        batch = []
+        for _, _, topic, data in taken:
+            try:
+                if canon is not None:
+                    try:
+                        data = canon.canonicalize(data, classes[topic], strict=True)
+                    except CdrLayoutError as exc:     # written as received, like rosbag2; reported
+                        self._report(self._not_canonical, topic, f"padding not zeroed ({exc})")
+                log_ns = _stamp_ns(data) if use_stamp[topic] else self._clock.now().nanoseconds
+            except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
+                self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
+                batch.append((topic, None, 0))
+                continue
+            batch.append((topic, data, max(log_ns, 0)))
+        good = [b for b in batch if b[1] is not None]
+        try:
+            n = self._writer.write_many(good)
+        except Exception:  # noqa: BLE001 - nothing was written: each message alone, each error its own
+            with self._lock:
+                for topic, _, _ in batch:
+                    self._received[topic] += 1
+            for topic, data, log_ns in good:
+                self._write_one(topic, data, log_ns)
+            return
+        with self._lock:
+            for topic, _, _ in batch:
+                self._received[topic] += 1
+            for topic, _, _ in good[:n]:
+                self._counts[topic] += 1
+        if n < len(good) and self._writer.write_error is not None:   # disk full etc.: counted
+            for topic, _, _ in good[n:]:
+                self._report(self._errors, topic, f"not recorded: the bag stopped at {self._writer.write_error}")
+        if self._tap is not None:
+            for topic, data, log_ns in good:
+                self._pass_on(topic, data, log_ns)
+
+    def _write_one(self, topic: str, data: bytes, log_ns: int) -> None:
+        """One message's write (canonical bytes and log time already made), counted and reported."""
+        try:
+            ok = self._writer.write(topic, data, log_ns, log_ns)
+        except Exception as exc:  # noqa: BLE001
+            self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
+            return
+        self._pass_on(topic, data, log_ns)
+        if ok:
+            with self._lock:
+                self._counts[topic] += 1
+        elif self._writer.write_error is not None:
+            self._report(self._errors, topic, f"not recorded: the bag stopped at {self._writer.write_error}")
+
+    def _pass_on(self, topic: str, data: bytes, log_ns: int) -> None:
+        """The tap (the live relay) gets the message; its exceptions are counted, never raised."""
+        if self._tap is None:
+            return
+        try:
+            self._tap(topic, data, log_ns)
+        except Exception as exc:  # noqa: BLE001 - the bag goes on whatever its tap does
+            self._report(self.tap_errors, topic, f"not passed on: {type(exc).__name__}: {exc}")
 
     def _take(self) -> list:
         """Every message the subscriptions hold, as (received ns, arrival index, topic, bytes),
@@ -185,11 +260,7 @@ class BagRecorder:
         except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
             self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
             return
-        if self._tap is not None:
-            try:
-                self._tap(topic, data, max(log_ns, 0))
-            except Exception as exc:  # noqa: BLE001 - the bag goes on whatever its tap does
-                self._report(self.tap_errors, topic, f"not passed on: {type(exc).__name__}: {exc}")
+        self._pass_on(topic, data, max(log_ns, 0))
         if ok:
             with self._lock:
                 self._counts[topic] += 1
