@@ -12,13 +12,12 @@ def _enc(t):
 
 def _node(node_ctx, subscribers):
     from obm_control.controller_node import ControllerNode
-    from obm_msgs_py import convert
+    from obm_msgs_py import wire
     from obm_msgs_py.nodeutil import overrides
     node = ControllerNode(context=node_ctx, parameter_overrides=overrides({"lockstep": False}), command_key="ab" * 32)
     node.count_subscribers = lambda name: subscribers[0]
     taus = {}
-    node.pub_cmd.publish = lambda m: taus.__setitem__(round(m.header.stamp.sec * 100 + m.header.stamp.nanosec / 1e7),
-                                                       tuple(convert.parse_command(m).tau))
+    node.pub_cmd.publish = lambda m: taus.__setitem__(round(wire.parse_command(m)[0] / 1e7), wire.parse_command(m)[2])
     return node, taus
 
 
@@ -61,7 +60,7 @@ def test_lockstep_sample_before_the_pairing_is_answered_once_paired(node_ctx):
     node's writer has paired is kept and answered once paired (not left to the command timeout);
     the command equals a paired node's for the same sample."""
     from obm_control.controller_node import ControllerNode
-    from obm_msgs_py import convert, topics
+    from obm_msgs_py import convert, topics, wire
     from obm_msgs_py.nodeutil import overrides
     made = []
 
@@ -72,7 +71,7 @@ def test_lockstep_sample_before_the_pairing_is_answered_once_paired(node_ctx):
         n.count_subscribers = lambda name: 1
         n.pub_cmd.get_subscription_count = lambda: paired[0]
         taus = []
-        n.pub_cmd.publish = lambda m: taus.append((m.header.stamp.nanosec, tuple(convert.parse_command(m).tau)))
+        n.pub_cmd.publish = lambda m: taus.append((wire.parse_command(m)[0] % 10**9, wire.parse_command(m)[2]))
         return n, taus
     try:
         late, got = node([0])

@@ -116,7 +116,6 @@ class ControllerNode(Node):
         self._joint = None          # encoder sample waiting for its base estimate
         self._estimates: dict[int, tuple] = {}
         self.pub_cmd = self._pub(topics.JOINT_COMMAND)
-        self._cmd_msg = convert.make_command(0, [0.0, 0.0])     # preallocated, refilled for every sample
         self.pub_ref = self._pub(topics.REFERENCE)
         self.pub_state = self._pub(topics.CONTROLLER_STATE)
         self.pub_diag = self._pub(topics.DIAGNOSTICS)
@@ -301,7 +300,7 @@ class ControllerNode(Node):
             self.get_logger().info(f"switched to {self.step.law.name} at t = {t:.3f} s, "
                                    f"torque step {self.last_switch_torque_step}")
         frame = self.signer.tag(js.t_ns, out.tau) if self.signer is not None else ""
-        cmd = self._command_message(js.t_ns, out.tau, frame)
+        cmd = wire.command_bytes(js.t_ns, out.tau, frame_id=frame)    # CDR bytes: a third of a message object's publish
         if trace.on:
             trace.mark(k, 3)                        # command_ready
         self.pub_cmd.publish(cmd)
@@ -316,18 +315,6 @@ class ControllerNode(Node):
         if t + 1e-9 >= self._next_diag:
             self._next_diag = t + self.cfg["diagnostics_period"]
             self._diagnostics(js.t_ns)
-
-    def _command_message(self, t_ns: int, tau, frame_id: str):
-        """The preallocated command message filled for this sample (as ``convert.make_command``; a
-        new message object per sample costs twice as much)."""
-        msg = self._cmd_msg
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(t_ns, convert.NS_PER_S)
-        msg.header.frame_id = frame_id
-        if len(tau) != 2:
-            raise ValueError(f"tau: expected 2 values, got {len(tau)}")
-        msg.effort = [float(tau[0]), float(tau[1])]
-        return msg
 
     def _bridge_gap(self, k: int, t: float, enc, base) -> None:
         """Realtime: step the law through the sample instants the plant skipped (overruns) before

@@ -45,7 +45,7 @@ _PAYLOAD2 = struct.Struct("<qI2d")       # the rig's command: two torques
 
 
 def _payload(t_ns: int, effort: Sequence[float]) -> bytes:
-    values = [float(v) for v in effort]
+    values = effort.tolist() if hasattr(effort, "tolist") else [float(v) for v in effort]
     if len(values) == 2:
         return _PAYLOAD2.pack(int(t_ns), 2, values[0], values[1])
     return struct.pack(f"<qI{len(values)}d", int(t_ns), len(values), *values)
