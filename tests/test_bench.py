@@ -18,7 +18,8 @@ from rosdomain import reserve
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_DIR = ROOT / "ros2_ws" / "src" / "obm_control" / "obm_control" / "bench"
-BENCHES = ("headless.py", "campaign.py", "estimation.py", "hinf.py", "mu.py", "ros.py", "smc.py", "live.py")
+BENCHES = ("headless.py", "campaign.py", "estimation.py", "hinf.py", "mu.py", "ros.py", "smc.py", "live.py",
+           "transport.py")
 META = {"null_reasons", "bench_quick", "bench_section_wall_s", "bench_errors"}   # obm bench's own, not figures
 BULLET = re.compile(r"^\* ``([A-Za-z][A-Za-z0-9_]*)``")
 MISSING = re.compile(r"^cannot run here: module '([\w.]+)' is missing")

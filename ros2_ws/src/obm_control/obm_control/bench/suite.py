@@ -2,8 +2,8 @@
 
     obm bench [--json] [--quick] [--skip SECTION ...] [--jobs N]
 
-Sections, each run in a fresh process of its own: headless, hinf, estimation, ros, smc, mu, campaign
-(:mod:`obm_control.bench`: each a ``bench(quick=False) -> dict`` whose docstring lists its keys, and
+Sections, each run in a fresh process of its own: headless, hinf, estimation, ros, smc, mu, campaign,
+live, transport (:mod:`obm_control.bench`: each a ``bench(quick=False) -> dict`` whose docstring lists its keys, and
 ``obm bench <section>`` alone). ``mu`` takes minutes (``--skip mu``). ``--json`` prints one JSON
 object.
 
@@ -43,8 +43,9 @@ from ..apps import flags
 
 PROG = "obm bench"
 #: section -> module; the order of the output
-SECTIONS = {s: f"obm_control.bench.{s}" for s in ("headless", "hinf", "estimation", "ros", "smc", "mu", "campaign", "live")}
-QUICK_ORDER = ("ros", "smc", "live", "campaign", "mu", "hinf", "estimation", "headless")   # the ROS graphs first
+SECTIONS = {s: f"obm_control.bench.{s}" for s in ("headless", "hinf", "estimation", "ros", "smc", "mu", "campaign", "live",
+                                                   "transport")}
+QUICK_ORDER = ("ros", "smc", "live", "transport", "campaign", "mu", "hinf", "estimation", "headless")   # the ROS graphs first
 
 
 def run_section(name: str, quick: bool) -> dict:

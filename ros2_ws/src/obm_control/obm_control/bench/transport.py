@@ -14,13 +14,15 @@ time per message including the local takes, min / median / max over the repeats 
 * ``transport_publish_local_us``: the readers in this process only;
 * ``transport_publish_remote_us``: with the reader in the child process too;
 * ``transport_remote_over_local``: the ratio of the medians;
-* ``transport_remote_received``: what the child processes took of what the remote arms published
-  (the writers' history of the earlier arms, which a transient-local reader also gets, is told apart
-  by its stamp). Less than all is possible although the QoS is reliable: the publisher here is
-  faster than the rig (8 topics at ~50 kHz), and a keep-last writer overwrites what a reader in
+* ``transport_remote_received``: {received, sent}: what the child processes took of what the remote
+  arms published (the writers' history of the earlier arms, which a transient-local reader also
+  gets, is told apart by its stamp). Less than all is possible although the QoS is reliable once
+  ``messages`` exceeds the writers' depth (``qos.SAMPLE_DEPTH``, 1000): the publisher here publishes
+  back to back, faster than any run of the rig, and a keep-last writer overwrites what a reader in
   another process has not yet acknowledged.
 
-The child runs in this machine's ROS domain ``OBM_BENCH_DOMAIN`` (default 91), LOCALHOST discovery.
+Both processes run on the benchmarks' ROS domain (``ROS_DOMAIN_ID``, else 90 + pid % 10; one of the
+benchmarks' graphs at a time, :func:`.common.ros_graph_lock`), LOCALHOST discovery.
 """
 from __future__ import annotations
 
@@ -30,11 +32,10 @@ import subprocess
 import sys
 import time
 
-from .common import section_entry
+from .common import ros_domain, ros_graph_lock, section_entry
 
 PROG = "python -m obm_control.bench.transport"
 N_TOPICS = 8
-DOMAIN_ENV = "OBM_BENCH_DOMAIN"
 
 _READER = r"""
 import sys, time
@@ -72,62 +73,73 @@ def _take_all(subs, cls) -> None:
                 pass
 
 
+def _remote_reader(domain: int, env: dict, names: list[str], want: int, data: bytes, pubs) -> subprocess.Popen:
+    """The child process's readers, started and paired with ``pubs``' writers."""
+    child = subprocess.Popen([sys.executable, "-c", _READER, str(domain), str(want), data[4:12].hex(), *names],
+                             env=env, stdout=subprocess.PIPE, text=True)
+    child.stdout.readline()                                  # its readers exist
+    deadline = time.monotonic() + 20
+    while any(p.get_subscription_count() < 2 for p in pubs):  # and have paired with the writers
+        if time.monotonic() > deadline:
+            child.kill()
+            raise RuntimeError("the remote reader did not pair with the publishers within 20 s")
+        time.sleep(0.01)
+    return child
+
+
+def _alternate(node, domain: int, env: dict, names: list[str], messages: int, repeats: int) -> tuple[dict, int, int]:
+    """({arm: [µs a message per repeat]}, received, sent) of the alternated arms on ``node``."""
+    from sensor_msgs.msg import JointState
+
+    from obm_msgs_py import qos, topics, wire
+    pubs = [node.create_publisher(JointState, t, qos.publisher_qos(topics.JOINT_STATES)) for t in names]
+    local = [node.create_subscription(JointState, t, lambda d: None, qos.recorder_qos(topics.JOINT_STATES), raw=True)
+             for t in names]
+    times, received, sent = {"local": [], "remote": []}, 0, 0
+    for rep in range(repeats):
+        for a, arm in enumerate(("local", "remote")):
+            data = wire.joint_states_bytes((2 * rep + a + 1) * 1_000_000_000, 0.1, 0.2, 0.3)   # each arm's own stamp
+            child = _remote_reader(domain, env, names, messages * N_TOPICS, data, pubs) if arm == "remote" else None
+            t0 = time.perf_counter_ns()
+            for k in range(messages):
+                _round(pubs, data)
+                if k % 10 == 9:                              # as the recorder takes them, in batches
+                    _take_all(local, JointState)
+            times[arm].append((time.perf_counter_ns() - t0) / (messages * N_TOPICS) / 1e3)
+            _take_all(local, JointState)
+            if child is not None:
+                out, _ = child.communicate(timeout=90)
+                received += int(out.split()[-1])
+                sent += messages * N_TOPICS
+    return times, received, sent
+
+
 def bench(*, messages: int = 2000, repeats: int = 5, quick: bool = False) -> dict:
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-
-    from obm_msgs_py import qos, topics, wire
     if quick:
         messages, repeats = 500, 2
-    domain = int(os.environ.get(DOMAIN_ENV, "91"))
+    domain = int(ros_domain())
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     names = [f"/obm_bench_transport_{os.getpid()}/t{i}" for i in range(N_TOPICS)]
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    times = {"local": [], "remote": []}
-    received = sent = 0
-    try:
-        node = Node("obm_bench_transport", context=ctx)
-        pubs = [node.create_publisher(JointState, t, qos.publisher_qos(topics.JOINT_STATES)) for t in names]
-        local = [node.create_subscription(JointState, t, lambda d: None, qos.recorder_qos(topics.JOINT_STATES),
-                                          raw=True) for t in names]
-        for rep in range(repeats):
-            for i, arm in enumerate(("local", "remote")):
-                data = wire.joint_states_bytes((2 * rep + i + 1) * 1_000_000_000, 0.1, 0.2, 0.3)   # each arm's stamp
-                child = None
-                if arm == "remote":
-                    child = subprocess.Popen([sys.executable, "-c", _READER, str(domain), str(messages * N_TOPICS),
-                                              data[4:12].hex(), *names], env=env, stdout=subprocess.PIPE, text=True)
-                    child.stdout.readline()                          # its readers exist
-                    deadline = time.monotonic() + 20
-                    while any(p.get_subscription_count() < 2 for p in pubs):   # and are paired with the writers
-                        if time.monotonic() > deadline:
-                            child.kill()
-                            raise RuntimeError("the remote reader did not pair with the publishers within 20 s")
-                        time.sleep(0.01)
-                t0 = time.perf_counter_ns()
-                for i in range(messages):
-                    _round(pubs, data)
-                    if i % 10 == 9:
-                        _take_all(local, JointState)
-                times[arm].append((time.perf_counter_ns() - t0) / (messages * N_TOPICS) / 1e3)
-                _take_all(local, JointState)
-                if child is not None:
-                    out, _ = child.communicate(timeout=90)
-                    received += int(out.split()[-1])
-                    sent += messages * N_TOPICS
-    finally:
-        rclpy.shutdown(context=ctx)
+    with ros_graph_lock():
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        try:
+            node = Node("obm_bench_transport", context=ctx)
+            times, received, sent = _alternate(node, domain, env, names, messages, repeats)
+            node.destroy_node()
+        finally:
+            rclpy.shutdown(context=ctx)
 
     def mmm(xs):
         return {"min": min(xs), "median": statistics.median(xs), "max": max(xs)}
     return {"transport_publish_local_us": mmm(times["local"]), "transport_publish_remote_us": mmm(times["remote"]),
             "transport_remote_over_local": statistics.median(times["remote"]) / statistics.median(times["local"]),
-            "transport_remote_received": f"{received} of {sent}"}
+            "transport_remote_received": {"received": received, "sent": sent}}
 
 
 def _add_arguments(p) -> None:
