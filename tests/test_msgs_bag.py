@@ -1,6 +1,7 @@
 """obm_msgs_py.bag: rosbag2-compatible MCAP writing, reading (also of killed-writer files), recording."""
 import os
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -762,3 +763,27 @@ def test_a_polled_drain_records_what_the_callbacks_record(tmp_path, free):
         assert counts == {topics.JOINT_STATES: 12, topics.CLOCK: 12} and errors == {topics.JOINT_STATES: 0, topics.CLOCK: 1}
     else:
         assert refused > 0 and sum(counts.values()) == 24 - refused and sum(errors.values()) == 1 + refused
+
+
+def test_a_message_the_writer_raises_on_costs_only_itself(tmp_path):
+    """A message whose write raises (not an I/O error: e.g. a field out of the MCAP record's range)
+    in the middle of a polled drain is counted as an error; those before it are written once, those
+    after it still written, nothing twice, in order."""
+    node = _PolledFakeNode()
+    w = bag.BagWriter(tmp_path / "b.mcap")
+    rec = bag.BagRecorder(node, [topics.CLOCK], w, canonicalize=True, deferred=True, polled=True)
+    add, calls = w._writer.add_message, []
+
+    def add_message(channel_id, log_time, data, publish_time, sequence=0):
+        calls.append(log_time)
+        if log_time == 3 * PERIOD:
+            raise struct.error("out of range")
+        return add(channel_id, log_time, data, publish_time, sequence)
+    w._writer.add_message = add_message
+    for k in range(6):
+        node.subs[topics.CLOCK][3].handle.queue.append((serialize_message(cv.make_clock(k * PERIOD)), k))
+    assert rec.drain() == 6
+    assert rec.counts == {topics.CLOCK: 5} and rec.errors == {topics.CLOCK: 1} and rec.received == {topics.CLOCK: 6}
+    w.close()
+    with bag.BagReader(tmp_path / "b.mcap") as r:
+        assert [m.log_time_ns for m in r.messages(log_time_order=False)] == [k * PERIOD for k in (0, 1, 2, 4, 5)]

@@ -174,13 +174,19 @@ class BagRecorder:
                 continue
             batch.append((topic, data, max(log_ns, 0)))
         good = [b for b in batch if b[1] is not None]
+        before = self._writer.message_count
         try:
             n = self._writer.write_many(good)
-        except Exception:  # noqa: BLE001 - nothing was written: each message alone, each error its own
+        except Exception:  # noqa: BLE001 - a message the writer refused: the rest alone, each error its own
+            k = self._writer.message_count - before         # written before the one that raised
             with self._lock:
                 for topic, _, _ in batch:
                     self._received[topic] += 1
-            for topic, data, log_ns in good:
+                for topic, _, _ in good[:k]:
+                    self._counts[topic] += 1
+            for topic, data, log_ns in good[:k]:
+                self._pass_on(topic, data, log_ns)
+            for topic, data, log_ns in good[k:]:
                 self._write_one(topic, data, log_ns)
             return
         with self._lock:

@@ -321,7 +321,9 @@ class BagWriter:
         :meth:`write` each, measured). The file, the counts and the sequences are those of the calls
         one by one. Every item is checked (topic added, time non-negative) before any is written, so
         a bad one raises with nothing written. Returns how many were written: the first ones; after
-        a write error the rest are refused, after a close dropped, as :meth:`write` counts them."""
+        a write error the rest are refused, after a close dropped, as :meth:`write` counts them. An
+        item that raises otherwise (as :meth:`write` would) ends the call; :attr:`message_count` has
+        grown by the items written before it."""
         topics = self._topics
         for topic, _data, log_ns in items:
             if topic not in topics:
@@ -336,9 +338,9 @@ class BagWriter:
                     self._dropped += len(items)
                 return 0
             written = 0
+            lo = hi = None
             try:
                 add = self._writer.add_message
-                lo = hi = None
                 for topic, data, log_ns in items:
                     t = topics[topic]
                     t.sequence += 1
@@ -355,12 +357,12 @@ class BagWriter:
                         lo = log_ns
                     if hi is None or log_ns > hi:
                         hi = log_ns
+                return written
+            finally:                # also when an item raises (as write would): message_count tells how far
                 if written:
                     self._message_count += written
                     self._start_ns = lo if self._start_ns is None else min(self._start_ns, lo)
                     self._end_ns = hi if self._end_ns is None else max(self._end_ns, hi)
-                return written
-            finally:
                 self._leave()
 
     def write_message(self, topic: str, msg: Any, log_time_ns: int | None = None,
