@@ -86,7 +86,6 @@ class _Layout:
                 fmt += f"{pad}x{n}d"
                 pos += pad + 8 * n
         self.struct = struct.Struct(fmt)
-        self.n_doubles = sum(counts)
 
     def pack(self, sec: int, nanosec: int, frame: bytes, position, velocity, effort) -> bytes:
         n1, n2, n3 = self.counts
