@@ -41,11 +41,16 @@ _stamp = struct.Struct("<iI").pack
 _names_cache: dict[tuple[str, ...], bytes] = {}
 
 
-def _stamp_bytes(t_ns: int) -> bytes:
+def _sec_nanosec(t_ns: int) -> tuple[int, int]:
+    """builtin_interfaces/Time of ``t_ns``; ValueError beyond int32 seconds."""
     sec, nanosec = divmod(int(t_ns), NS_PER_S)
     if not _INT32_MIN <= sec <= _INT32_MAX:
         raise ValueError(f"time {t_ns} ns does not fit a builtin_interfaces/Time")
-    return _stamp(sec, nanosec)
+    return sec, nanosec
+
+
+def _stamp_bytes(t_ns: int) -> bytes:
+    return _stamp(*_sec_nanosec(t_ns))
 
 
 def _string(s: str) -> bytes:
@@ -127,9 +132,7 @@ def _layout(frame_len: int, names: tuple[str, ...], counts: tuple[int, int, int]
 def joint_state_bytes(t_ns: int, names: tuple[str, ...], position: Sequence[float] = (),
                       velocity: Sequence[float] = (), effort: Sequence[float] = (), frame_id: str = "") -> bytes:
     """sensor_msgs/JointState as canonical CDR bytes (values must already be floats)."""
-    sec, nanosec = divmod(int(t_ns), NS_PER_S)
-    if not _INT32_MIN <= sec <= _INT32_MAX:
-        raise ValueError(f"time {t_ns} ns does not fit a builtin_interfaces/Time")
+    sec, nanosec = _sec_nanosec(t_ns)
     frame = frame_id.encode()
     lay = _layout(len(frame), tuple(names), (len(position), len(velocity), len(effort)))
     return lay.pack(sec, nanosec, frame, position, velocity, effort)

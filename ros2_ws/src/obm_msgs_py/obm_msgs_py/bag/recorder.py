@@ -158,61 +158,63 @@ class BagRecorder:
         """What one polled drain took, written as :meth:`_on_message` writes each message (the same
         canonical bytes, log times, counts and reports, the tap after the write), but with one lock
         for the counts and one :meth:`BagWriter.write_many` for the file."""
-        canon, classes, use_stamp = self._canon, self._classes, self._use_stamp
-        batch = []
+        good = []
         for _, _, topic, data in taken:
             try:
-                if canon is not None:
-                    try:
-                        data = canon.canonicalize(data, classes[topic], strict=True)
-                    except CdrLayoutError as exc:     # written as received, like rosbag2; reported
-                        self._report(self._not_canonical, topic, f"padding not zeroed ({exc})")
-                log_ns = _stamp_ns(data) if use_stamp[topic] else self._clock.now().nanoseconds
+                good.append((topic, *self._prepare(topic, data, None)))
             except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
                 self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
-                batch.append((topic, None, 0))
-                continue
-            batch.append((topic, data, max(log_ns, 0)))
-        good = [b for b in batch if b[1] is not None]
         before = self._writer.message_count
         try:
             n = self._writer.write_many(good)
         except Exception:  # noqa: BLE001 - a message the writer refused: the rest alone, each error its own
-            k = self._writer.message_count - before         # written before the one that raised
-            with self._lock:
-                for topic, _, _ in batch:
-                    self._received[topic] += 1
-                for topic, _, _ in good[:k]:
-                    self._counts[topic] += 1
-            for topic, data, log_ns in good[:k]:
-                self._pass_on(topic, data, log_ns)
-            for topic, data, log_ns in good[k:]:
-                self._write_one(topic, data, log_ns)
-            return
+            n = self._writer.message_count - before         # written before the one that raised
+            rest = good[n:]
+            good = good[:n]
+        else:
+            rest = []
         with self._lock:
-            for topic, _, _ in batch:
+            for _, _, topic, _ in taken:
                 self._received[topic] += 1
             for topic, _, _ in good[:n]:
                 self._counts[topic] += 1
         if n < len(good) and self._writer.write_error is not None:   # disk full etc.: counted
             for topic, _, _ in good[n:]:
                 self._report(self._errors, topic, f"not recorded: the bag stopped at {self._writer.write_error}")
-        if self._tap is not None:
-            for topic, data, log_ns in good:
-                self._pass_on(topic, data, log_ns)
+        for topic, data, log_ns in good:
+            self._pass_on(topic, data, log_ns)
+        for topic, data, log_ns in rest:
+            self._write_one(topic, data, log_ns, log_ns)
 
-    def _write_one(self, topic: str, data: bytes, log_ns: int) -> None:
-        """One message's write (canonical bytes and log time already made), counted and reported."""
+    def _prepare(self, topic: str, data: bytes, info: Any) -> tuple[bytes, int]:
+        """(the bytes to write, the log time ≥ 0) of a received message: canonical bytes if asked (a
+        layout that cannot be walked is written as received and reported), the log time from its
+        stamp or the clock (``info['clock_ns']`` when taken on arrival). Raises on a message that
+        cannot be recorded (e.g. too short for its stamp)."""
+        if self._canon is not None:
+            try:
+                data = self._canon.canonicalize(data, self._classes[topic], strict=True)
+            except CdrLayoutError as exc:     # written as received, like rosbag2; reported
+                self._report(self._not_canonical, topic, f"padding not zeroed ({exc})")
+        if self._use_stamp[topic]:
+            log_ns = _stamp_ns(data)
+        else:
+            log_ns = info["clock_ns"] if isinstance(info, Mapping) and "clock_ns" in info \
+                else self._clock.now().nanoseconds
+        return data, max(log_ns, 0)
+
+    def _write_one(self, topic: str, data: bytes, log_ns: int, pub_ns: int) -> None:
+        """One message's write, counted and reported, then the tap."""
         try:
-            ok = self._writer.write(topic, data, log_ns, log_ns)
-        except Exception as exc:  # noqa: BLE001
+            ok = self._writer.write(topic, data, log_ns, pub_ns)
+        except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
             self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
             return
         self._pass_on(topic, data, log_ns)
         if ok:
             with self._lock:
                 self._counts[topic] += 1
-        elif self._writer.write_error is not None:
+        elif self._writer.write_error is not None:       # disk full etc.: the rig goes on, counted
             self._report(self._errors, topic, f"not recorded: the bag stopped at {self._writer.write_error}")
 
     def _pass_on(self, topic: str, data: bytes, log_ns: int) -> None:
@@ -247,31 +249,14 @@ class BagRecorder:
         with self._lock:
             self._received[topic] += 1
         try:
-            if self._canon is not None:
-                try:
-                    data = self._canon.canonicalize(data, self._classes[topic], strict=True)
-                except CdrLayoutError as exc:     # written as received, like rosbag2; reported
-                    self._report(self._not_canonical, topic, f"padding not zeroed ({exc})")
-            if self._use_stamp[topic]:
-                log_ns = cdr_stamp_ns(data)
-            else:
-                log_ns = info["clock_ns"] if isinstance(info, Mapping) and "clock_ns" in info \
-                    else self._clock.now().nanoseconds
-            if self._publish_time == "source" and isinstance(info, Mapping) \
-                    and info.get("source_timestamp"):
-                pub_ns = int(info["source_timestamp"])
-            else:
-                pub_ns = log_ns
-            ok = self._writer.write(topic, data, max(log_ns, 0), max(pub_ns, 0))
+            data, log_ns = self._prepare(topic, data, info)
         except Exception as exc:  # noqa: BLE001 - a bad message must never take the executor down
             self._report(self._errors, topic, f"not recorded: {type(exc).__name__}: {exc}")
             return
-        self._pass_on(topic, data, max(log_ns, 0))
-        if ok:
-            with self._lock:
-                self._counts[topic] += 1
-        elif self._writer.write_error is not None:       # disk full etc.: the rig goes on, counted
-            self._report(self._errors, topic, f"not recorded: the bag stopped at {self._writer.write_error}")
+        pub_ns = log_ns
+        if self._publish_time == "source" and isinstance(info, Mapping) and info.get("source_timestamp"):
+            pub_ns = max(int(info["source_timestamp"]), 0)
+        self._write_one(topic, data, log_ns, pub_ns)
 
     def _report(self, counter: dict, topic: str, reason: str) -> None:
         """Count a problem per topic, keep its last reason and log it (first time per topic and
