@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from obm_plant.realtime import CpuLatencyRequest
 from rosdomain import destroy_nodes, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -563,12 +564,43 @@ def test_realtime_runs_in_process_leave_no_participant_behind(tmp_path, domain_i
 
     from obm_control.graph import run_graph
     switch, frozen, before = sys.getswitchinterval(), gc.get_freeze_count(), _dds_participants()
+    requests, held = _latency_requests(), []          # the CPU latency request: held while the run lasts
     for i in range(2):
-        m = run_graph(mode="realtime", duration=0.5, bag=str(tmp_path / f"r{i}.mcap"), domain_id=domain_id)
+        m = run_graph(mode="realtime", duration=0.5, bag=str(tmp_path / f"r{i}.mcap"), domain_id=domain_id,
+                      during_run=lambda graph: held.append(_latency_requests()))
         assert m["message_counts"]["/obm/joint_states"] > 0
         wait_until(lambda: _dds_participants() == before, f"the run's DDS participant to go (run {i}, {before} before)",
                    timeout=30)
+        assert _latency_requests() == requests
+        if os.access(CpuLatencyRequest.PATH, os.W_OK):
+            assert m["cpu_latency"] == "0 us" and held[-1] == requests + 1
+        else:
+            assert m["cpu_latency"].startswith("refused: ") and held[-1] == requests
     assert sys.getswitchinterval() == switch and gc.get_freeze_count() == frozen
+    m = run_graph(mode="realtime", duration=0.3, bag=str(tmp_path / "off.mcap"), domain_id=domain_id,
+                  cpu_latency_us=None, during_run=lambda graph: held.append(_latency_requests()))
+    assert m["cpu_latency"] == "off" and held[-1] == requests
+
+
+def _latency_requests() -> int:
+    """This process's open files on /dev/cpu_dma_latency (/proc/self/fd), i.e. its PM QoS requests."""
+    n = 0
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            n += os.readlink(f"/proc/self/fd/{fd}") == CpuLatencyRequest.PATH
+        except OSError:
+            pass
+    return n
+
+
+def test_the_cpu_latency_flag_takes_microseconds_or_off():
+    from obm_control.apps.rig import parser
+    assert parser().parse_args([]).cpu_latency == 0
+    assert parser().parse_args(["--cpu-latency", "off"]).cpu_latency is None
+    assert parser().parse_args(["--cpu-latency", "20"]).cpu_latency == 20
+    for bad in ("-1", "fast"):
+        with pytest.raises(SystemExit):
+            parser().parse_args(["--cpu-latency", bad])
 
 
 @pytest.mark.parametrize("layout", ["single-process", "multi-process"])
@@ -591,6 +623,31 @@ def test_latency_breakdown_adds_up_to_the_plants_measured_latency(tmp_path, doma
     assert np.median(total) == pytest.approx(m["latency_us"]["p50"], rel=0.1)
     assert np.max(total) <= m["latency_us"]["max"] * 1.1
     assert np.all(d["cycle"] >= d["end_to_end"])
+
+
+def test_realtime_outputs_follow_the_plants_receipt_of_the_command(tmp_path, domain_id, monkeypatch):
+    """In realtime the controller publishes a sample's reference and controller state in a task the
+    executor runs after the events it already holds, so in one process they come after the plant has
+    the command, not between the command and the plant (ControllerNode._publish_outputs); each of
+    them still reaches the bag, one per command. Published in the callback, as before, every one of
+    them precedes the plant's receipt."""
+    from obm_control.graph import run_graph
+    from obm_control.graph.latency import load
+    from obm_plant.stage_trace import CONTROLLER_STAGES, PLANT_STAGES
+    monkeypatch.setenv("OBM_STAGE_TRACE", str(tmp_path / "trace"))
+    m = run_graph(mode="realtime", duration=2.0, bag=str(tmp_path / "o.mcap"), domain_id=domain_id)
+    counts = m["message_counts"]
+    assert counts["/obm/joint_command"] >= 150          # a busy host may skip a few of the 201 samples
+    assert counts["/obm/reference"] == counts["/obm/controller_state"] == counts["/obm/joint_command"]
+    p, c = load(tmp_path / "trace")
+    n = min(len(p), len(c))
+    received = p[:n, PLANT_STAGES.index("command_received")]
+    outputs = c[:n, CONTROLLER_STAGES.index("outputs_published")]
+    command = c[:n, CONTROLLER_STAGES.index("command_published")]
+    ok = (received > 0) & (outputs > 0)
+    assert ok.sum() >= 150
+    assert np.all(outputs[ok] > command[ok])
+    assert np.mean(outputs[ok] > received[ok]) >= 0.9
 
 
 def test_realtime_writing_falls_just_after_each_sample(tmp_path, domain_id):

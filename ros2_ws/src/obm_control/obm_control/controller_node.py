@@ -2,7 +2,9 @@
 
 Subscribes to the encoder samples (and, with ``base_source: estimator``, the base estimate of the same
 sample), publishes the torque command stamped with the sample it answers, the references and the
-controller's internal view (base angle/rate used, unsaturated torque).
+controller's internal view (base angle/rate used, unsaturated torque). In realtime the last two go
+out in a task after the events the executor already holds, so that they do not delay the plant's
+receipt of the command in one process (:meth:`ControllerNode._publish_outputs`).
 
 Runtime swap: ``controller.type`` (pid | hinf | smc), ``controller.design`` (design name such as K22, or a
 design file path; for smc an SMC law name or parameter-set file), ``controller.boundary_layer`` (smc φ)
@@ -17,7 +19,9 @@ reported in /diagnostics.
 from __future__ import annotations
 
 import sys
+import threading
 import time
+from collections import deque
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -115,6 +119,8 @@ class ControllerNode(Node):
         self._next_diag = 0.0
         self._joint = None          # encoder sample waiting for its base estimate
         self._estimates: dict[int, tuple] = {}
+        self._outputs: deque = deque()      # (k, reference, controller state) not yet published
+        self._outputs_lock = threading.Lock()
         self.pub_cmd = self._pub(topics.JOINT_COMMAND)
         self.pub_ref = self._pub(topics.REFERENCE)
         self.pub_state = self._pub(topics.CONTROLLER_STATE)
@@ -306,15 +312,34 @@ class ControllerNode(Node):
         self.pub_cmd.publish(cmd)
         if trace.on:
             trace.mark(k, 4)                        # command_published
-        self.pub_ref.publish(wire.reference_bytes(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
-                                                  goals=dict(zip(("g1", "g2"), out.goal))))
-        self.pub_state.publish(wire.controller_state_bytes(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw))
-        if trace.on:
-            trace.mark(k, 5)                        # outputs_published
+        self._outputs.append((k, wire.reference_bytes(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
+                                                      goals=dict(zip(("g1", "g2"), out.goal))),
+                              wire.controller_state_bytes(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw)))
+        executor = self.executor
+        if self.cfg["lockstep"] or executor is None:
+            self._publish_outputs()
+        else:
+            executor.create_task(self._publish_outputs)
         self.samples += 1
         if t + 1e-9 >= self._next_diag:
             self._next_diag = t + self.cfg["diagnostics_period"]
             self._diagnostics(js.t_ns)
+
+    def _publish_outputs(self) -> None:
+        """Publish the reference and controller state of the samples answered, in their order.
+
+        Realtime: a task the executor runs after the events already queued, among them the plant's
+        receipt of the command when it shares this process (the EventsExecutor serves its queue in
+        order), so that these two publishes (65 µs median, 130 µs p99 here) are no longer between the
+        command and the plant. Lockstep publishes them at once: a sample's cycle is the sum of its
+        work, in whatever order."""
+        with self._outputs_lock:            # the multi-threaded executor may run two at once
+            while self._outputs:
+                k, ref, state = self._outputs.popleft()
+                self.pub_ref.publish(ref)
+                self.pub_state.publish(state)
+                if self.trace.on:
+                    self.trace.mark(k, 5)           # outputs_published
 
     def _bridge_gap(self, k: int, t: float, enc, base) -> None:
         """Realtime: step the law through the sample instants the plant skipped (overruns) before
@@ -346,6 +371,8 @@ class ControllerNode(Node):
                 f"{self.bad_inputs} bad inputs")
 
     def destroy_node(self):
+        if self._outputs and self.context.ok():
+            self._publish_outputs()         # a task the executor has not run: published, not lost
         self.trace.save()
         log_final(self)
         super().destroy_node()

@@ -43,7 +43,7 @@ from .params import load_rig_params
 from .plant import NonFiniteStateError
 from .build import build_rig
 from .command_gate import CommandGate
-from .realtime import RealtimeClock, set_realtime_priority, sleep_until
+from .realtime import RealtimeClock, set_realtime_priority, set_timer_slack, sleep_until
 from .stage_trace import PLANT_STAGES, StageTrace
 from .timing import TimingStats
 from .watchdog import Watchdog
@@ -423,6 +423,7 @@ class PlantNode(Node):
 
     def _realtime_loop(self) -> None:
         clock = self.clock
+        set_timer_slack(1)                      # the sleeps end on time, not up to 50 µs late
         if self.cfg["realtime_priority"] > 0:
             set_realtime_priority(self.cfg["realtime_priority"], self.get_logger())
         try:

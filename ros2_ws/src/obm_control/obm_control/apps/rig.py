@@ -5,7 +5,8 @@
             [--base-filter none|resonator]
             [--sampling-period S] [--torque-limit-scale X] [--estimator-method M] [--rig-profile ideal|lab]
             [--bag PATH] [--layout single-process|multi-process] [--executor events|single|multi] [--params FILE]
-            [--domain-id N] [--network localhost|subnet] [--realtime-priority P] [--ensemble N]
+            [--domain-id N] [--network localhost|subnet] [--realtime-priority P] [--cpu-latency US|off]
+            [--ensemble N]
             [--json] [--plot DIR]
 
 The metrics are recomputed from the finished bag (as ``obm bag analyze`` does); ``--plot DIR`` draws
@@ -51,8 +52,8 @@ def scenario_with_overrides(spec, *, Ts=None, torque_limit_scale=None, payload_w
 def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None, base_source=None,
         payload_width_mm=None, resolution_deg=None, Ts=None, torque_limit_scale=None, estimator_method=None,
         bag=None, layout: str = "single-process", executor: str = "events", params=None, domain_id=None,
-        network=None, realtime_priority: int = 0, ensemble: int | None = None, plot=None, rig_profile=None,
-        live: dict | None = None, base_resolution_deg=None, base_filter=None) -> dict:
+        network=None, realtime_priority: int = 0, cpu_latency_us: int | None = 0, ensemble: int | None = None,
+        plot=None, rig_profile=None, live: dict | None = None, base_resolution_deg=None, base_filter=None) -> dict:
     """One recorded run of the rig graph; the metrics dict recomputed from its bag (and the
     ensemble's spread, the figure paths). ``live``: also start the live server (``obm live``, its own
     process; keywords of :class:`obm_control.live.launch.LiveProcess`), the run waiting for it at start."""
@@ -75,7 +76,7 @@ def run(*, scenario=None, mode: str = "lockstep", duration=None, controller=None
         live_proc = LiveProcess(scenario=spec, domain_id=domain_id, network=network, **live)
     opts = GraphOptions(scenario=spec, mode=mode, duration=duration, controller=controller, base_source=base_source,
                         bag=bag, layout=layout, executor=executor, params_file=params, domain_id=domain_id,
-                        network=network, realtime_priority=realtime_priority,
+                        network=network, realtime_priority=realtime_priority, cpu_latency_us=cpu_latency_us,
                         **(live_proc.graph_options(mode=mode) if live_proc else {}))
     try:
         graph = RigGraph(opts)
@@ -131,6 +132,20 @@ def format_summary(m: dict) -> str:
     return "\n".join(lines)
 
 
+def _cpu_latency(text: str) -> int | None:
+    """``--cpu-latency``: 'off' or an integer >= 0 [µs]."""
+    import argparse
+    if text == "off":
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer >= 0 [µs] or 'off'")
+    return value
+
+
 def parser():
     from obm_control.graph import EXECUTORS, LAYOUTS, MODES
     ap = flags.parser_for(PROG, __doc__)
@@ -149,6 +164,10 @@ def parser():
     ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
                     help="realtime, opt-in: SCHED_FIFO priority P for the rig (P+1 for the plant's sampling thread; "
                          "needs CAP_SYS_NICE); default 0 = normal scheduling")
+    ap.add_argument("--cpu-latency", type=_cpu_latency, default=0, metavar="US|off",
+                    help="hold a CPU wake-up latency target of US µs while the run lasts (Linux PM QoS, "
+                         "/dev/cpu_dma_latency; needs root, else a warning): 0 keeps idle CPUs polling, so that a "
+                         "sample's threads wake at once; off: the system's idle states (default 0)")
     ap.add_argument("--ensemble", type=int, metavar="N",
                     help="lockstep: also run N perturbed copies (one graph and bag each) and report the RMSE spread")
     ap.add_argument("--live", action="store_true", help="also serve the live view (obm live: a Foxglove WebSocket "
@@ -170,7 +189,8 @@ def _main(argv) -> int:
             resolution_deg=over["resolution_deg"], Ts=over["Ts"], torque_limit_scale=over["torque_limit_scale"],
             estimator_method=args.estimator_method, bag=args.bag, layout=args.layout, executor=args.executor,
             params=args.params, domain_id=args.domain_id, network=args.network,
-            realtime_priority=args.realtime_priority, ensemble=args.ensemble, plot=args.plot,
+            realtime_priority=args.realtime_priority, cpu_latency_us=args.cpu_latency, ensemble=args.ensemble,
+            plot=args.plot,
             rig_profile=over.get("rig_profile"), base_resolution_deg=over["base_resolution_deg"],
             base_filter=over.get("base_filter"),
             live={"port": args.live_port, "http_port": args.live_port and args.live_port + 1} if args.live else None)

@@ -19,6 +19,8 @@ Lockstep real-time factors (simulated / wall time of the run proper):
 * ``ros_lockstep_multi_process_rtf``: one process per node;
 * ``ros_lockstep_rtf``: the default configuration (one process, events executor) at the default
   scenario's 100 Hz (the events run above);
+* ``ros_cpu_latency_us``: the CPU wake-up latency target the runs held [µs] (``obm rig --cpu-latency``,
+  default 0: idle CPUs poll); null where the request was refused (it needs root), with the reason;
 * ``ros_lockstep_1khz_rtf``: the same at Ts = 1 ms (``--sampling-period 0.001``, 10 s, PID); null in
   quick mode (a run of its own);
 * ``ros_latency_breakdown_us``: where a sample's time goes (``obm_control.graph.latency``, the
@@ -148,6 +150,8 @@ def bench(realtime_s: float = 60.0, quick: bool = False) -> dict:
                     m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
                 breakdowns["lockstep_single_process"] = _breakdown(tmp / "trace-lock", True)
                 lock_rmse = m["rmse"]
+                held = m["cpu_latency"]         # "0 us", or "refused: <reason>"
+                out["ros_cpu_latency_us"] = int(held.split()[0]) if held.endswith(" us") else None
             else:
                 m = _run(tmp, f"lock-{ex}", "--executor", ex, *extra)
             out[f"ros_lockstep_single_process_{ex}_rtf"] = m["real_time_factor"]
@@ -177,6 +181,8 @@ def bench(realtime_s: float = 60.0, quick: bool = False) -> dict:
     rename = lambda k: k.replace("ros_realtime_", "ros_realtime_fifo_mp_")   # noqa: E731
     reasons = {**rt.pop("null_reasons"), **{rename(k): v for k, v in fifo.pop("null_reasons").items()}}
     reasons.update(reasons1k)
+    if out.get("ros_cpu_latency_us") is None:
+        reasons["ros_cpu_latency_us"] = f"the CPU latency request was {held}"
     out.update(rt)
     out.update({rename(k): v for k, v in fifo.items()})
     out["ros_latency_breakdown_us"] = {k: v for k, v in breakdowns.items() if v} or None

@@ -43,6 +43,9 @@ class GraphOptions:
     require_publishers: dict = field(default_factory=dict)
     command_binding: bool = True            # False: the plant takes any command (only to show the attack)
     realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
+    # the CPUs' wake-up latency target [µs] held while the run lasts (Linux PM QoS, /dev/cpu_dma_latency:
+    # 0 = idle CPUs poll instead of halting); None: no request, the system's idle states
+    cpu_latency_us: int | None = 0
     bag_free_bytes: int | None = None       # fault injection: the bag's disk is full after this many more bytes
     live_relay: int = 0                     # > 0: the recorder relays what it writes to this many live views
     #                                         (obm_control.graph.relay), the run waiting at start for their readers
@@ -54,6 +57,8 @@ def check_options(opts: GraphOptions) -> None:
         value = getattr(opts, key)
         if value not in allowed:
             raise ValueError(f"{key} {value!r} is unknown; allowed: {', '.join(allowed)}")
+    if opts.cpu_latency_us is not None and not (isinstance(opts.cpu_latency_us, int) and opts.cpu_latency_us >= 0):
+        raise ValueError(f"cpu_latency_us {opts.cpu_latency_us!r}: an integer >= 0 [µs], or None (no request)")
 
 
 def default_bag_path(scenario_name: str, mode: str) -> Path:

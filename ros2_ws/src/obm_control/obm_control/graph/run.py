@@ -19,6 +19,7 @@ from obm_msgs_py.command_auth import new_key
 from obm_msgs_py.network import closed_by_default
 from obm_msgs_py.nodeutil import flush_publishers, make_executor, overrides, spin_until
 from obm_msgs_py.qos import subscription_qos
+from obm_plant.realtime import CpuLatencyRequest
 from obm_plant.scenario import load_scenario
 
 from ..baglog import RUN_RECORD, read_run, run_metrics
@@ -81,6 +82,7 @@ class RigGraph(ProcessControl):
         self.recorder_received: dict[str, int] = {}
         self.bag_write_error: str | None = None
         self.unacknowledged: list[str] = []     # in-process publishers' topics not fully acknowledged at the end
+        self.cpu_latency = "off"                # the CPU latency request the run held (CpuLatencyRequest.describe)
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
@@ -101,10 +103,19 @@ class RigGraph(ProcessControl):
         metrics["bag"] = str(self.bag_path)
         metrics["interrupted"] = self.stop.is_set() and not self.plant_finished
         metrics["unacknowledged_topics"] = self.unacknowledged
+        metrics["cpu_latency"] = self.cpu_latency
         return metrics
 
     def _run(self) -> dict:
         closed_by_default(self.opts.network)
+        latency_request = self._hold_cpu_latency()
+        try:
+            return self._run_nodes()
+        finally:
+            if latency_request is not None:
+                latency_request.close()
+
+    def _run_nodes(self) -> dict:
         old_policy = self._raise_priority()
         ctx = rclpy.Context()
         writer = None
@@ -159,6 +170,7 @@ class RigGraph(ProcessControl):
                                              # written after the run (no longer secret): lets any
                                              # analysis tell the controller's commands from foreign ones
                                              "command_key": self.command_key or "",
+                                             "cpu_latency": self.cpu_latency,
                                              "interrupted": str(self.stop.is_set() and not self.plant_finished)})
             return recorder.counts
         finally:
@@ -180,6 +192,20 @@ class RigGraph(ProcessControl):
             self._restore_signal_handlers(old_handlers)
             if old_policy is not None:
                 os.sched_setscheduler(0, *old_policy)
+
+    def _hold_cpu_latency(self) -> CpuLatencyRequest | None:
+        """The run's CPU wake-up latency request (``cpu_latency_us``; None: none). On a host whose
+        idle CPUs halt, each wake-up of a sleeping thread (the plant's sampling thread, the executor
+        woken by a sample) waits for the CPU to come back; a target of 0 keeps them polling for the
+        run. A refusal (not root) is a warning: the run goes on with the system's idle states."""
+        if self.opts.cpu_latency_us is None:
+            return None
+        req = CpuLatencyRequest(self.opts.cpu_latency_us)
+        self.cpu_latency = req.describe()
+        if not req.held:
+            print(f"warning: CPU latency request of {req.target_us} µs refused ({req.reason}); idle CPUs may "
+                  f"halt between samples (--cpu-latency off: do not ask)", file=sys.stderr)
+        return req
 
     def _raise_priority(self):
         """Opt-in (``realtime_priority`` > 0, realtime mode): SCHED_FIFO for this thread before the
