@@ -22,3 +22,24 @@ def test_the_running_summary_is_the_histograms_and_the_final_one_exact():
     for _ in range(10):
         top.add(HISTOGRAM_BINS * 3.0)
     assert top.summary(exact=False)["p99"] == HISTOGRAM_BINS - 1      # the last bin reads as its lower edge
+
+
+def test_the_block_counts_find_the_same_bin_as_the_whole_histogram():
+    """The running percentile is searched in the block counts, then in one block's bins: the bin it
+    finds is the one np.searchsorted finds on the cumulative sum of all bins, for ranks that fall on
+    a block's first and last bins, in an empty block's neighbour, and in the last bin."""
+    from obm_plant.timing import BLOCK, HISTOGRAM_BINS, TimingStats
+    edges = [BLOCK - 0.5, BLOCK + 0.0, BLOCK + 0.5, 2 * BLOCK - 0.5, 7 * BLOCK + 0.2, HISTOGRAM_BINS + 10.0, 0.0]
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        v = rng.choice(edges, size=int(rng.integers(1, 60)))
+        s = TimingStats(len(v), bin_us=1.0)
+        for x in v:
+            s.add(float(x))
+        cdf = np.cumsum(s._hist)
+        run = s.summary(exact=False)
+        for name, q in (("p50", 0.5), ("p99", 0.99)):
+            rank = int(np.floor(q * (len(v) - 1)))
+            i = int(np.searchsorted(cdf, rank + 1))
+            assert run[name] == ((i + 0.5) if i < HISTOGRAM_BINS - 1 else i), (trial, name, sorted(v))
+            assert abs(run[name] - np.percentile(v, 100 * q, method="lower")) <= 0.5 or i == HISTOGRAM_BINS - 1

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 HISTOGRAM_BINS = 50_000     # bins of a running summary: with 1 µs bins, 0 .. 50 ms, the rest in the last bin
+BLOCK = 250                 # bins per block of the histogram's block counts (HISTOGRAM_BINS / BLOCK blocks)
 
 
 @dataclass
@@ -18,6 +19,10 @@ class TimingStats:
     1 kHz is a skipped sample every second late in a run (measured). A percentile from the histogram
     is the centre of the bin holding the lower of the two values np.percentile interpolates between
     (``method="lower"``): within ``bin_us`` / 2 of it below the last bin (which reads as its lower edge).
+    The histogram also keeps counts per block of :data:`BLOCK` bins, so that the bin holding a rank is
+    found by summing 200 block counts and then the 250 bins of one block, not all 50,000 bins: a
+    cumulative sum over 50,000 bins (400 kB, twice per summary) cost 30 µs hot and, in a realtime run
+    at 1 kHz, most of the plant's 0.7 ms status, one skipped sample a second (measured; docs/rig.md).
     """
 
     capacity: int
@@ -28,13 +33,16 @@ class TimingStats:
     def __post_init__(self):
         self.values = np.zeros(max(1, self.capacity))
         self._hist = np.zeros(HISTOGRAM_BINS, dtype=np.int64) if self.bin_us > 0 else None
+        self._blocks = np.zeros(HISTOGRAM_BINS // BLOCK, dtype=np.int64) if self.bin_us > 0 else None
         self._max = -np.inf
 
     def add(self, v: float) -> None:
         self.values[self.n % len(self.values)] = v
         self.n += 1
         if self._hist is not None:
-            self._hist[min(max(int(v / self.bin_us), 0), HISTOGRAM_BINS - 1)] += 1
+            i = min(max(int(v / self.bin_us), 0), HISTOGRAM_BINS - 1)
+            self._hist[i] += 1
+            self._blocks[i // BLOCK] += 1
             if v > self._max:
                 self._max = v
 
@@ -42,11 +50,14 @@ class TimingStats:
         """p50, p99, max and n of every value so far (of the last ``capacity`` if more were added);
         ``exact=False`` with a histogram: from the histogram (constant cost; every value counted)."""
         if not exact and self._hist is not None and self.n:
-            cdf = np.cumsum(self._hist)
+            cdf_blocks = np.cumsum(self._blocks)
             out = {}
             for name, q in (("p50", 0.5), ("p99", 0.99)):
                 rank = int(np.floor(q * (self.n - 1)))        # the lower of np.percentile's two ranks
-                i = int(np.searchsorted(cdf, rank + 1))
+                j = int(np.searchsorted(cdf_blocks, rank + 1))     # the block holding it, then its bin
+                before = int(cdf_blocks[j - 1]) if j else 0
+                i = j * BLOCK + int(np.searchsorted(np.cumsum(self._hist[j * BLOCK:(j + 1) * BLOCK]),
+                                                    rank + 1 - before))
                 out[name] = (i + 0.5) * self.bin_us if i < HISTOGRAM_BINS - 1 else i * self.bin_us
             return {**out, "max": float(self._max), "n": int(self.n)}
         v = self.values[: min(self.n, len(self.values))]
