@@ -582,6 +582,21 @@ def test_realtime_runs_in_process_leave_no_participant_behind(tmp_path, domain_i
     assert m["cpu_latency"] == "off" and held[-1] == requests
 
 
+def test_a_refused_cpu_latency_request_warns_in_realtime_and_the_run_goes_on(tmp_path, domain_id, monkeypatch,
+                                                                               capfd):
+    """Where /dev/cpu_dma_latency cannot be opened (not root; here a path that does not exist), a
+    realtime run says so on stderr, records why and runs; a lockstep run only records it."""
+    from obm_control.graph import run_graph
+    monkeypatch.setattr(CpuLatencyRequest, "PATH", str(tmp_path / "no-cpu-dma-latency"))
+    m = run_graph(mode="realtime", duration=0.3, bag=str(tmp_path / "rt.mcap"), domain_id=domain_id)
+    assert m["cpu_latency"].startswith("refused: ") and "no-cpu-dma-latency" in m["cpu_latency"]
+    assert m["message_counts"]["/obm/joint_states"] > 0
+    assert "CPU latency request of 0 µs refused" in capfd.readouterr().err
+    m = run_graph(duration=0.3, bag=str(tmp_path / "lock.mcap"), domain_id=domain_id, command_timeout=HANG)
+    assert m["cpu_latency"].startswith("refused: ") and m["message_counts"]["/obm/joint_states"] == 31
+    assert "CPU latency request" not in capfd.readouterr().err
+
+
 def _latency_requests() -> int:
     """This process's open files on /dev/cpu_dma_latency (/proc/self/fd), i.e. its PM QoS requests."""
     n = 0

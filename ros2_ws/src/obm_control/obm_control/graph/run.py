@@ -197,12 +197,13 @@ class RigGraph(ProcessControl):
         """The run's CPU wake-up latency request (``cpu_latency_us``; None: none). On a host whose
         idle CPUs halt, each wake-up of a sleeping thread (the plant's sampling thread, the executor
         woken by a sample) waits for the CPU to come back; a target of 0 keeps them polling for the
-        run. A refusal (not root) is a warning: the run goes on with the system's idle states."""
+        run. A refusal (not root) is a warning in realtime (in lockstep only the run's record says
+        it): the run goes on with the system's idle states."""
         if self.opts.cpu_latency_us is None:
             return None
         req = CpuLatencyRequest(self.opts.cpu_latency_us)
         self.cpu_latency = req.describe()
-        if not req.held:
+        if not req.held and self.opts.mode == "realtime":
             print(f"warning: CPU latency request of {req.target_us} µs refused ({req.reason}); idle CPUs may "
                   f"halt between samples (--cpu-latency off: do not ask)", file=sys.stderr)
         return req
