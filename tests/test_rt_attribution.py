@@ -64,3 +64,38 @@ def test_the_probe_period_is_the_scenario_the_rig_runs(tmp_path):
     path = tmp_path / "fast.yaml"
     path.write_text(yaml.safe_dump({**load_scenario(None).to_dict(), "Ts": 0.002}))
     assert _sampling_period([str(path), "--layout", "multi-process"]) == 0.002
+
+
+def test_the_probes_of_every_cpu_are_merged_and_a_stall_of_either_is_the_hosts():
+    """One probe per CPU (``host_jitter --cpu``): a stall that only the probe of the other CPU saw
+    makes the overlapping overrun the host's; the merged list is in time order, the stalls summed."""
+    cpu0 = {"cpu": 0, "late": [[3.5, 1_500.0]], "stalls": 0, "sched_fifo": True,
+            "lateness_us": {"p50": 30.0, "p99": 90.0, "max": 1_500.0}}
+    cpu1 = {"cpu": 1, "late": [[1.0205, 20_000.0], [2.0, 1_200.0]], "stalls": 1, "sched_fifo": True,
+            "lateness_us": {"p50": 31.0, "p99": 95.0, "max": 20_000.0}}
+    p = rt_attribution.merge_probes([cpu0, cpu1])
+    assert [t for t, _ in p["late"]] == [1.0205, 2.0, 3.5]
+    assert p["stalls"] == 1 and p["stalls_per_cpu"] == {"0": 0, "1": 1} and p["lateness_us"]["max"] == 20_000.0
+    trace = np.array([[1.025, 25_000.0]])             # late 1.000..1.025: 2 instants
+    assert rt_attribution.attribute(trace, cpu0["late"], TS)["overruns_host"] == 0
+    assert rt_attribution.attribute(trace, p["late"], TS)["overruns_host"] == 2
+    assert not rt_attribution.merge_probes([cpu0, {**cpu1, "sched_fifo": False}])["sched_fifo"]
+
+
+def test_the_probe_stays_on_the_cpu_it_is_given():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    import pytest
+
+    from obm_msgs_py.errors import UsageError
+    cpu = max(os.sched_getaffinity(0))
+    out = subprocess.run([sys.executable, "-c", "import json, os; from obm_control.apps import host_jitter; "
+                          f"r = host_jitter.run(duration=0.05, period=0.01, cpu={cpu}); "
+                          "print(json.dumps([r['cpu'], sorted(os.sched_getaffinity(0))]))"],
+                         capture_output=True, text=True, check=True).stdout
+    assert json.loads(out) == [cpu, [cpu]]
+    with pytest.raises(UsageError, match="--cpu 4096: allowed: "):
+        host_jitter.run(duration=0.05, period=0.01, cpu=4096)

@@ -1,11 +1,13 @@
 """``obm host jitter``: how late can a wake-up be on this machine, with no rig at all?
 
-    obm host jitter [--duration S] [--period S] [--priority P] [--json] [--out FILE]
+    obm host jitter [--duration S] [--period S] [--priority P] [--cpu N] [--json] [--out FILE]
 
 A bare loop sleeping to absolute deadlines (the plant's ``realtime.sleep_until``: clock_nanosleep,
 CLOCK_MONOTONIC, TIMER_ABSTIME) with no work, no ROS and, with ``--priority``, SCHED_FIFO. Every
 wake-up later than 1 ms is listed with its time.monotonic(); ``stalls`` are wake-ups a whole period
-or more late (the sample instants a rig on this machine would skip however good its code).
+or more late (the sample instants a rig on this machine would skip however good its code). ``--cpu N``
+keeps the loop on CPU N: on a virtual machine the host can stop one virtual CPU and not another, and
+a loop sees only the stalls of the CPU it runs on.
 Run it alone to see the machine, or beside a realtime run (``obm rt attribution``) to tell the
 rig's own overruns from the host's.
 """
@@ -26,9 +28,12 @@ PROG = "obm host jitter"
 LATE = 1e-3         # a wake-up later than this is listed [s]
 
 
-def probe(duration: float, period: float = 0.01, priority: int = 0) -> dict:
-    """Run the loop; returns the lateness percentiles [us], the late wake-ups and the stall count."""
+def probe(duration: float, period: float = 0.01, priority: int = 0, cpu: int | None = None) -> dict:
+    """Run the loop (on CPU ``cpu`` if given); returns the lateness percentiles [us], the late
+    wake-ups and the stall count."""
     from obm_plant.realtime import sleep_until
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
     fifo = False
     if priority > 0:
         try:
@@ -47,21 +52,23 @@ def probe(duration: float, period: float = 0.01, priority: int = 0) -> dict:
         if late[k] > LATE:
             listed.append((now, late[k]))
     s = sorted(late)
-    return {"duration_s": duration, "period_s": period, "sched_fifo": fifo, "wakeups": n,
+    return {"duration_s": duration, "period_s": period, "sched_fifo": fifo, "cpu": cpu, "wakeups": n,
             "lateness_us": {"p50": s[n // 2] * 1e6, "p99": s[min(n - 1, int(0.99 * n))] * 1e6, "max": s[-1] * 1e6},
             "stalls": sum(1 for _, x in listed if x >= period),
             "periods_lost": sum(int(math.floor(x / period)) for _, x in listed),
             "late": [[round(t, 6), round(x * 1e6, 1)] for t, x in listed]}
 
 
-def run(*, duration: float = 60.0, period: float = 0.01, priority: int = 0) -> dict:
+def run(*, duration: float = 60.0, period: float = 0.01, priority: int = 0, cpu: int | None = None) -> dict:
     """:func:`probe` with checked arguments."""
     if not duration > 0 or not period > 0 or duration < period:
         raise UsageError(f"--duration {duration:g} / --period {period:g}: must be positive, the duration at least "
                          "one period")
     if priority < 0:
         raise UsageError(f"--priority {priority}: must be >= 0")
-    return probe(duration, period, priority)
+    if cpu is not None and cpu not in os.sched_getaffinity(0):
+        raise UsageError(f"--cpu {cpu}: allowed: {', '.join(str(c) for c in sorted(os.sched_getaffinity(0)))}")
+    return probe(duration, period, priority, cpu)
 
 
 def parser():
@@ -69,6 +76,7 @@ def parser():
     ap.add_argument("--duration", type=float, default=60.0, metavar="S", help="seconds (default 60)")
     ap.add_argument("--period", type=float, default=0.01, metavar="S", help="loop period [s] (default 0.01, the rig's Ts)")
     ap.add_argument("--priority", type=int, default=0, metavar="P", help="SCHED_FIFO priority (0: default policy)")
+    ap.add_argument("--cpu", type=int, metavar="N", help="keep the loop on CPU N (default: wherever it is scheduled)")
     flags.add_json(ap)
     ap.add_argument("--out", metavar="FILE", help="also write the JSON object to this file")
     return ap
@@ -76,7 +84,7 @@ def parser():
 
 def _main(argv) -> int:
     args = parser().parse_args(argv)
-    r = run(duration=args.duration, period=args.period, priority=args.priority)
+    r = run(duration=args.duration, period=args.period, priority=args.priority, cpu=args.cpu)
     text = json.dumps(r)
     if args.out:
         with open(args.out, "w") as fh:

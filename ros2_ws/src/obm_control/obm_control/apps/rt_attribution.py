@@ -4,10 +4,14 @@
 
 Each run is a fresh ``obm rig --mode realtime`` process (default scenario, recording) with the
 plant's per-wake-up trace (``lateness_trace``), and beside it ``obm host jitter`` (a bare
-absolute-deadline loop at the rig's period, SCHED_FIFO ``--probe-priority`` where allowed). A rig
-overrun (a wake-up a period or more late) whose late interval overlaps a probe wake-up at least
-min(``HOST_STALL``, Ts) late is the host's: the bare loop, with no work and top priority, was stalled at the same moment, so no
-code in the rig could have taken that sample. The rest of the overruns the rig's clock counted are
+absolute-deadline loop at the rig's period, SCHED_FIFO ``--probe-priority`` where allowed), one per
+CPU the rig may run on, each kept on its CPU. A rig overrun (a wake-up a period or more late) whose
+late interval overlaps a wake-up of any probe at least min(``HOST_STALL``, Ts) late is the host's: a
+bare loop, with no work and top priority, was stalled at the same moment on a CPU the rig runs on, so
+no code in the rig could have taken that sample (the sampling thread was there, or the thread whose
+interpreter lock it waited for). One probe on a virtual machine of two CPUs mostly runs on the CPU
+the rig does not, and the host can stop one virtual CPU and not the other: it missed most of the
+stalls of a 1 kHz run (docs/rig.md). The rest of the overruns the rig's clock counted are
 the rig's own. The trace is read with the run's own sampling period (at 1 kHz a wake-up 1.5 ms late
 skipped an instant). Prints one line (or JSON
 object) per run and the min / median / max over the runs. Arguments after ``--`` go to ``obm rig``.
@@ -15,6 +19,7 @@ object) per run and the min / median / max over the runs. Arguments after ``--``
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -53,6 +58,17 @@ def attribute(trace: np.ndarray, probe_late: list, Ts: float, stall: float = HOS
     return {"overruns_in_trace": total, "overruns_host": host, "overruns_rig": total - host}
 
 
+def merge_probes(probes: list[dict]) -> dict:
+    """One probe's figures from the probes of several CPUs (``obm host jitter --cpu``): every late
+    wake-up of any of them (in time order), the stalls summed, the lateness of the worst, FIFO if
+    all of them were, and per CPU its stalls (``stalls_per_cpu``)."""
+    late = sorted((row for p in probes for row in p["late"]), key=lambda row: row[0])
+    return {"late": late, "stalls": sum(p["stalls"] for p in probes),
+            "lateness_us": max((p["lateness_us"] for p in probes), key=lambda x: x["max"]),
+            "sched_fifo": all(p["sched_fifo"] for p in probes),
+            "stalls_per_cpu": {str(p.get("cpu")): p["stalls"] for p in probes}}
+
+
 def _sampling_period(rig_args) -> float:
     """Ts [s] of the scenario the rig's arguments run (its file and ``--sampling-period``), parsed as
     ``obm rig`` parses them."""
@@ -71,21 +87,22 @@ def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: P
     params.setdefault("plant_node", {}).setdefault("ros__parameters", {})["lateness_trace"] = str(trace)
     pfile = tmp / f"params{i}.yaml"
     pfile.write_text(yaml.safe_dump(params))
-    probe_out = tmp / f"probe{i}.json"
     ts = _sampling_period(rig_args)      # the probe ticks at the rig's period: at 1 kHz a 2 ms stall is the host's
-    probe = subprocess.Popen([sys.executable, "-m", "obm_control.apps.host_jitter", "--duration", str(duration + 12),
-                              "--period", repr(ts), "--priority", str(probe_priority), "--out", str(probe_out)],
-                             stdout=subprocess.DEVNULL)
+    outs = {c: tmp / f"probe{i}-cpu{c}.json" for c in sorted(os.sched_getaffinity(0))}
+    probes = [subprocess.Popen([sys.executable, "-m", "obm_control.apps.host_jitter", "--duration", str(duration + 12),
+                                "--period", repr(ts), "--priority", str(probe_priority), "--cpu", str(c),
+                                "--out", str(out)], stdout=subprocess.DEVNULL) for c, out in outs.items()]
     try:
         rig = subprocess.run([sys.executable, "-m", "obm_control.apps.rig", "--mode", "realtime", "--duration",
                               str(duration), "--json", "--bag", str(tmp / f"run{i}.mcap"), "--params", str(pfile),
                               *rig_args], capture_output=True, text=True, check=False)
     finally:
-        probe.wait()
+        for probe in probes:
+            probe.wait()
     if rig.returncode != 0:
         raise RunFailed(f"obm rig failed ({rig.returncode}): {(rig.stderr.strip().splitlines() or [''])[-1]}")
     m = json.loads(rig.stdout)
-    p = json.loads(probe_out.read_text())
+    p = merge_probes([json.loads(out.read_text()) for out in outs.values()])
     Ts = float(m["sampling_period"])                 # the run's own Ts (1 kHz too)
     a = attribute(np.load(trace), p["late"], Ts, stall=min(HOST_STALL, Ts))
     # the rig's own: every overrun its clock counted that no host stall explains (one the trace does
@@ -96,7 +113,8 @@ def one_run(i: int, duration: float, probe_priority: int, rig_args: list, tmp: P
     return {"overruns": m["overruns"], **a, "samples_recorded": comp["recorded"], "samples_expected": comp["expected"],
             "latency_p99_us": m["latency_us"]["p99"], "tick_lateness_p99_us": m["tick_lateness_us"]["p99"],
             "clock_offset_us": m["clock_offset_us"], "rmse_deg": m["rmse"],
-            "probe_stalls": p["stalls"], "probe_max_ms": p["lateness_us"]["max"] / 1e3, "probe_fifo": p["sched_fifo"],
+            "probe_stalls": p["stalls"], "probe_stalls_per_cpu": p["stalls_per_cpu"],
+            "probe_max_ms": p["lateness_us"]["max"] / 1e3, "probe_fifo": p["sched_fifo"],
             "metrics": {k: m[k] for k in ("latency_us", "tick_lateness_us", "deadline_misses", "watchdog_trips",
                                           "samples_expected", "completeness")}}
 

@@ -40,7 +40,8 @@ node with ``--realtime-priority 10`` (SCHED_FIFO; silently the default policy wi
 * ``ros_realtime_overruns``: sample instants the plant skipped (woke a period or more late);
 * ``ros_realtime_overruns_host``: those while the bare-loop probe was stalled too (the host's);
 * ``ros_realtime_overruns_rig``: the rest (the rig's own);
-* ``ros_realtime_host_probe_stalls``: the probe's own stalls (a period or more late);
+* ``ros_realtime_host_probe_stalls``: the probes' own stalls (a period or more late; one probe per CPU,
+  summed);
 * ``ros_realtime_deadline_misses``: samples whose command arrived after the deadline;
 * ``ros_realtime_latency_us``: command latency (dict: p50, p99, max) [µs]; null when no command
   answered its own sample;
