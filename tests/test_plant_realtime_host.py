@@ -10,20 +10,10 @@ import threading
 import pytest
 
 from obm_plant.realtime import CpuLatencyRequest, set_timer_slack
+from openfiles import open_count
 
 DEVICE = CpuLatencyRequest.PATH
 writable = pytest.mark.skipif(not os.access(DEVICE, os.W_OK), reason=f"{DEVICE} is not writable here (needs root)")
-
-
-def _links_to(path: str) -> int:
-    """How many of this process's open files are ``path`` (/proc/self/fd)."""
-    n = 0
-    for fd in os.listdir("/proc/self/fd"):
-        try:
-            n += os.readlink(f"/proc/self/fd/{fd}") == path
-        except OSError:          # the listing's own descriptor, gone by now
-            pass
-    return n
 
 
 def _aggregate_us() -> int:
@@ -37,9 +27,9 @@ def test_the_request_writes_its_target_as_a_signed_32_bit_word(tmp_path):
     target.write_bytes(b"")
     with CpuLatencyRequest(25, path=str(target)) as req:
         assert req.held and req.describe() == "25 us"
-        assert _links_to(str(target)) == 1
+        assert open_count(str(target)) == 1
     assert target.read_bytes() == (25).to_bytes(4, "little", signed=True)
-    assert not req.held and _links_to(str(target)) == 0
+    assert not req.held and open_count(str(target)) == 0
     req.close()                                   # idempotent
 
 
@@ -55,15 +45,15 @@ def test_a_refused_request_says_why_and_holds_nothing(tmp_path):
 
 @writable
 def test_while_held_the_kernels_target_is_zero_and_after_close_the_file_is_gone():
-    before = _links_to(DEVICE)
+    before = open_count(DEVICE)
     req = CpuLatencyRequest(0)
     try:
         assert req.held
-        assert _links_to(DEVICE) == before + 1
+        assert open_count(DEVICE) == before + 1
         assert _aggregate_us() == 0               # the least of all requests: ours holds it at 0
     finally:
         req.close()
-    assert _links_to(DEVICE) == before
+    assert open_count(DEVICE) == before
 
 
 _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)

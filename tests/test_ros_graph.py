@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from obm_plant.realtime import CpuLatencyRequest
+from openfiles import open_count
 from rosdomain import destroy_nodes, reserve
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -564,21 +565,21 @@ def test_realtime_runs_in_process_leave_no_participant_behind(tmp_path, domain_i
 
     from obm_control.graph import run_graph
     switch, frozen, before = sys.getswitchinterval(), gc.get_freeze_count(), _dds_participants()
-    requests, held = _latency_requests(), []          # the CPU latency request: held while the run lasts
+    requests, held = open_count(CpuLatencyRequest.PATH), []    # the CPU latency request: held while the run lasts
     for i in range(2):
         m = run_graph(mode="realtime", duration=0.5, bag=str(tmp_path / f"r{i}.mcap"), domain_id=domain_id,
-                      during_run=lambda graph: held.append(_latency_requests()))
+                      during_run=lambda graph: held.append(open_count(CpuLatencyRequest.PATH)))
         assert m["message_counts"]["/obm/joint_states"] > 0
         wait_until(lambda: _dds_participants() == before, f"the run's DDS participant to go (run {i}, {before} before)",
                    timeout=30)
-        assert _latency_requests() == requests
+        assert open_count(CpuLatencyRequest.PATH) == requests
         if os.access(CpuLatencyRequest.PATH, os.W_OK):
             assert m["cpu_latency"] == "0 us" and held[-1] == requests + 1
         else:
             assert m["cpu_latency"].startswith("refused: ") and held[-1] == requests
     assert sys.getswitchinterval() == switch and gc.get_freeze_count() == frozen
     m = run_graph(mode="realtime", duration=0.3, bag=str(tmp_path / "off.mcap"), domain_id=domain_id,
-                  cpu_latency_us=None, during_run=lambda graph: held.append(_latency_requests()))
+                  cpu_latency_us=None, during_run=lambda graph: held.append(open_count(CpuLatencyRequest.PATH)))
     assert m["cpu_latency"] == "off" and held[-1] == requests
 
 
@@ -595,17 +596,6 @@ def test_a_refused_cpu_latency_request_warns_in_realtime_and_the_run_goes_on(tmp
     m = run_graph(duration=0.3, bag=str(tmp_path / "lock.mcap"), domain_id=domain_id, command_timeout=HANG)
     assert m["cpu_latency"].startswith("refused: ") and m["message_counts"]["/obm/joint_states"] == 31
     assert "CPU latency request" not in capfd.readouterr().err
-
-
-def _latency_requests() -> int:
-    """This process's open files on /dev/cpu_dma_latency (/proc/self/fd), i.e. its PM QoS requests."""
-    n = 0
-    for fd in os.listdir("/proc/self/fd"):
-        try:
-            n += os.readlink(f"/proc/self/fd/{fd}") == CpuLatencyRequest.PATH
-        except OSError:
-            pass
-    return n
 
 
 def test_the_cpu_latency_flag_takes_microseconds_or_off():
