@@ -119,7 +119,7 @@ class ControllerNode(Node):
         self._next_diag = 0.0
         self._joint = None          # encoder sample waiting for its base estimate
         self._estimates: dict[int, tuple] = {}
-        self._outputs: deque = deque()      # (k, reference, controller state) not yet published
+        self._outputs: deque = deque()      # (k, t_ns, r, obs, goal, tau_raw) not yet published
         self._outputs_lock = threading.Lock()
         self.pub_cmd = self._pub(topics.JOINT_COMMAND)
         self.pub_ref = self._pub(topics.REFERENCE)
@@ -312,9 +312,8 @@ class ControllerNode(Node):
         self.pub_cmd.publish(cmd)
         if trace.on:
             trace.mark(k, 4)                        # command_published
-        self._outputs.append((k, wire.reference_bytes(js.t_ns, out.r, out.obs.dr, out.obs.ddr,
-                                                      goals=dict(zip(("g1", "g2"), out.goal))),
-                              wire.controller_state_bytes(js.t_ns, out.obs.qb, out.obs.dqb, out.tau_raw)))
+        # the outputs' bytes are built where they are published: in realtime after the plant's receipt
+        self._outputs.append((k, js.t_ns, out.r, out.obs, out.goal, out.tau_raw.tolist()))
         executor = self.executor
         if self.cfg["lockstep"] or executor is None:
             self._publish_outputs()
@@ -330,14 +329,15 @@ class ControllerNode(Node):
 
         Realtime: a task the executor runs after the events already queued, among them the plant's
         receipt of the command when it shares this process (the EventsExecutor serves its queue in
-        order), so that these two publishes (65 µs median, 130 µs p99 here) are no longer between the
-        command and the plant. Lockstep publishes them at once: a sample's cycle is the sum of its
-        work, in whatever order."""
+        order), so that these two messages' building (~30 µs median) and publishes (65 µs median,
+        130 µs p99 here) are no longer between the command and the plant. Lockstep publishes them at
+        once: a sample's cycle is the sum of its work, in whatever order."""
         with self._outputs_lock:            # the multi-threaded executor may run two at once
             while self._outputs:
-                k, ref, state = self._outputs.popleft()
-                self.pub_ref.publish(ref)
-                self.pub_state.publish(state)
+                k, t_ns, r, obs, goal, tau_raw = self._outputs.popleft()
+                goals = dict(zip(("g1", "g2"), goal))
+                self.pub_ref.publish(wire.reference_bytes(t_ns, r, obs.dr, obs.ddr, goals=goals))
+                self.pub_state.publish(wire.controller_state_bytes(t_ns, obs.qb, obs.dqb, tau_raw))
                 if self.trace.on:
                     self.trace.mark(k, 5)           # outputs_published
 

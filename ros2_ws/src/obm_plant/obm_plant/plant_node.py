@@ -159,7 +159,7 @@ class PlantNode(Node):
         # before the plant's command callback (a wait that releases the interpreter lock, too)
         self._gyro_after_answer = not self.lockstep and sc.base_source != "estimator"
         self._answer_event = threading.Event()
-        # at most this long after the sample instant: a controller swapped to base_source estimator at
+        # at most this long after the sample's publish: a controller swapped to base_source estimator at
         # runtime waits for the estimate, hence for the gyro, so its command comes at most this much later
         self._gyro_wait = min(0.5 * self.Ts, GYRO_WAIT)
         self._pending_gyro = None
@@ -260,12 +260,18 @@ class PlantNode(Node):
             else:
                 self.pub_gyro.publish(gyro)
 
-    def _publish_gyro_after_answer(self, deadline: float) -> None:
+    def _publish_gyro_after_answer(self, t_sample: float) -> None:
         """Realtime (sampling thread): publish the sample's gyro once its command is in, at the
-        latest at ``deadline`` (time.monotonic())."""
+        latest ``_gyro_wait`` after the sample's publish, and never later than 3/4 of a period after
+        the sample instant ``t_sample`` (time.monotonic()): the thread has the next sample to take.
+
+        (From the publish, not from the instant: the integration before the publish took 0.2-0.3 ms
+        of a 1 ms wait at 100 Hz, and a command later than what was left found the estimator's
+        gyro callback queued before it in one process.)"""
         gyro, self._pending_gyro = self._pending_gyro, None
         if gyro is None:
             return
+        deadline = min(self._t_pub_wall + self._gyro_wait, t_sample + 0.75 * self.Ts)
         self._answer_event.wait(max(0.0, deadline - time.monotonic()))
         self.pub_gyro.publish(gyro)
 
@@ -432,7 +438,7 @@ class PlantNode(Node):
             self.wake_times.add(now)
             self.lateness.add((now - self._t0_wall) * 1e6)
             self._publish_sample(0)
-            self._publish_gyro_after_answer(self._t0_wall + self._gyro_wait)
+            self._publish_gyro_after_answer(self._t0_wall)
             while not self.done and self.context.ok():
                 sleep_until(clock.deadline())
                 now = time.monotonic()
@@ -486,7 +492,7 @@ class PlantNode(Node):
                 self._arrivals[:0] = later
         self.k = k
         self._publish_sample(k)
-        self._publish_gyro_after_answer(self._t0_wall + k * self.Ts + self._gyro_wait)
+        self._publish_gyro_after_answer(self._t0_wall + t_k)
         self.pub_truth.publish(truth)           # after the new sample: off the command's critical path
         self._maybe_diagnostics(t_k)
 
