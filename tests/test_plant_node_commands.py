@@ -1,4 +1,5 @@
-"""The plant node's command callback in the window between 'start' and its first sample."""
+"""The plant node's command handling: the window between 'start' and its first sample, the last sample's late
+answer, and the realtime gyro's wait for the command."""
 from __future__ import annotations
 
 
@@ -52,4 +53,67 @@ def test_the_last_samples_late_answer_is_counted_before_the_run_ends(node_ctx, m
         assert plant.stale_commands == 1
     finally:
         plant.started = False
+        plant.destroy_node()
+
+
+class _Stamps:
+    """A publisher stand-in that keeps each publish's time.monotonic()."""
+
+    def __init__(self):
+        self.times = []
+
+    def publish(self, _msg):
+        import time
+        self.times.append(time.monotonic())
+
+
+def _realtime_plant(node_ctx, monkeypatch):
+    monkeypatch.delenv("OBM_COMMAND_KEY", raising=False)
+    from obm_msgs_py.nodeutil import overrides
+    from obm_plant.plant_node import PlantNode
+    plant = PlantNode(context=node_ctx, parameter_overrides=overrides({"mode": "realtime", "autostart": False}))
+    plant.pub_gyro = _Stamps()
+    return plant
+
+
+def test_the_gyro_waits_for_the_command_from_the_samples_publish(node_ctx, monkeypatch):
+    """Realtime, no command yet: the sample's gyro goes out 1 ms after the sample's publish, not 1 ms
+    after the sample instant, which the integration before the publish has eaten into (here 0.9 ms
+    of it: the old deadline was 0.1 ms after the publish)."""
+    import time
+    plant = _realtime_plant(node_ctx, monkeypatch)
+    try:
+        assert plant.Ts == 0.01 and plant._gyro_wait == 0.001
+        plant._answer_event.clear()
+        plant._pending_gyro = b"gyro"
+        now = time.monotonic()
+        plant._t_pub_wall = now
+        plant._publish_gyro_after_answer(now - 0.0009)
+        assert len(plant.pub_gyro.times) == 1 and plant._pending_gyro is None
+        assert plant.pub_gyro.times[0] - now >= 0.001 - 1e-6     # a wait never ends early
+    finally:
+        plant.destroy_node()
+
+
+def test_the_gyros_wait_ends_three_quarters_of_a_period_after_the_instant(node_ctx, monkeypatch):
+    """However long the wait after the publish, the sampling thread is free for the next sample:
+    the gyro goes out at the latest 3/4 Ts after the sample instant (here 1 ms after the publish,
+    against a 5 s wait without that bound); a command already in ends the wait at once."""
+    import time
+    plant = _realtime_plant(node_ctx, monkeypatch)
+    try:
+        plant._gyro_wait = 5.0
+        plant._answer_event.clear()
+        plant._pending_gyro = b"gyro"
+        now = time.monotonic()
+        plant._t_pub_wall = now
+        plant._publish_gyro_after_answer(now - 0.75 * plant.Ts + 0.001)
+        assert 0.001 - 1e-6 <= plant.pub_gyro.times[0] - now < 2.5
+        plant._answer_event.set()               # the command is in
+        plant._pending_gyro = b"gyro"
+        now = time.monotonic()
+        plant._t_pub_wall = now
+        plant._publish_gyro_after_answer(now)
+        assert plant.pub_gyro.times[1] - now < 2.5
+    finally:
         plant.destroy_node()
