@@ -694,3 +694,58 @@ def test_realtime_writing_falls_just_after_each_sample(tmp_path, domain_id):
     phase = np.mod(t - grid["t0"], grid["Ts"]) / grid["Ts"]
     # median lag: 0.005 idle, 0.004-0.006 beside two busy loops; the timer (the subscription removed): 0.39
     assert np.median(lag) < 0.2, (np.percentile(lag, [10, 50, 90]), np.histogram(phase, bins=10, range=(0, 1))[0])
+
+
+def _thread_policies(pid="self") -> dict[int, tuple[int, int]]:
+    """{thread id: (scheduling policy, real-time priority)} of a process's threads (/proc stat fields 41, 40)."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:                          # a thread that ended meanwhile
+            continue
+        out[int(task.name)] = (int(fields[38]), int(fields[37]))
+    return out
+
+
+def _fifo_allowed() -> bool:
+    old = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except PermissionError:
+        return False
+    os.sched_setscheduler(0, *old)
+    return True
+
+
+@pytest.mark.parametrize("layout", ["single-process", "multi-process"])
+def test_realtime_priority_goes_to_the_loops_threads(tmp_path, domain_id, layout):
+    """``realtime_priority`` 10: in one process every thread the run starts runs SCHED_FIFO 10 (the plant's
+    sampling thread 11); with one process per node the node processes' threads do, and the threads the
+    run starts in the graph's own process (the recorder's, off the loop's path) keep the default policy:
+    at the loop's priority its DDS threads took a CPU from the loop's. The caller's policy is restored."""
+    if not _fifo_allowed():
+        pytest.skip("SCHED_FIFO needs CAP_SYS_NICE")
+    from obm_control.graph import run_graph
+    seen = {}
+
+    def look(graph):
+        for name, p in graph.procs.items():
+            seen[name] = set(_thread_policies(p.pid).values())
+        seen["graph"] = _thread_policies()
+    before = _thread_policies()
+    m = run_graph(mode="realtime", duration=1.0, layout=layout, realtime_priority=10,
+                  bag=str(tmp_path / "r.mcap"), domain_id=domain_id, during_run=look)
+    assert m["message_counts"]["/obm/joint_states"] > 0
+    wait_until(lambda: "graph" in seen, "the during-run check", timeout=30)
+    fifo = os.SCHED_FIFO
+    started = {pol for tid, pol in seen["graph"].items() if tid not in before}    # the run's threads here
+    assert len(started) >= 1
+    if layout == "single-process":
+        assert started == {(fifo, 10), (fifo, 11)}, started
+    else:
+        assert started == {(os.SCHED_OTHER, 0)}, started
+        assert seen["plant_node"] == {(fifo, 10), (fifo, 11)}, seen["plant_node"]
+        for name in ("controller_node", "estimator_node"):
+            assert seen[name] == {(fifo, 10)}, (name, seen[name])
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER

@@ -3,6 +3,7 @@
 run's command key again)."""
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -31,6 +32,22 @@ def node_command(name: str, params_file) -> list[str]:
     return [sys.executable, "-m", NODE_MODULES[name], "--ros-args", "--params-file", str(params_file)]
 
 
+@contextlib.contextmanager
+def child_priority(prio: int):
+    """SCHED_FIFO ``prio`` (> 0) for this thread while a child is started, so that the child (and
+    every thread it creates) inherits it and this process does not: the graph's recorder is not on
+    the loop's path, and at the loop's priority its DDS threads took a CPU from the loop's."""
+    if prio <= 0:
+        yield
+        return
+    old = (os.sched_getscheduler(0), os.sched_getparam(0))
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, *old)
+
+
 def stop_processes(procs: dict) -> None:
     """SIGINT every live child, then wait up to 5 s in all before SIGKILL."""
     for p in procs.values():
@@ -48,7 +65,7 @@ def stop_processes(procs: dict) -> None:
 class ProcessControl:
     """Methods of :class:`~obm_control.graph.run.RigGraph` that start, kill and restart node
     processes; they use the graph's ``procs``, ``killed``, ``node_params``, ``command_key``,
-    ``files`` and ``_child_env``."""
+    ``files``, ``_child_env`` and ``child_priority``."""
 
     def _start_processes(self) -> None:
         self._child_env = child_env(self.domain_id)
@@ -63,7 +80,8 @@ class ProcessControl:
         if name in ("plant_node", "controller_node") and self.command_key:
             env[KEY_ENV] = self.command_key
         args = node_command(name, self.files.params_file(name, self.node_params[name]))
-        self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
+        with child_priority(self.child_priority):
+            self.procs[name] = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL)
         return self.procs[name]
 
     def kill_process(self, name: str, sig: int = signal.SIGKILL) -> None:

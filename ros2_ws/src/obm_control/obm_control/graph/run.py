@@ -70,6 +70,7 @@ class RigGraph(ProcessControl):
         self.nodes: dict[str, Node] = {}
         self.procs: dict[str, subprocess.Popen] = {}
         self.killed: set[str] = set()           # node processes killed on purpose (fault study)
+        self.child_priority = 0                 # SCHED_FIFO of the node processes (multi-process; 0: inherit)
         self.kill_counts: dict[str, int] = {}   # kills per node over the run
         self.plant_finished = False
         self.plant_started = False
@@ -210,9 +211,12 @@ class RigGraph(ProcessControl):
 
     def _raise_priority(self):
         """Opt-in (``realtime_priority`` > 0, realtime mode): SCHED_FIFO for this thread before the
-        context, the executor, the DDS threads and the node processes exist, so all of them inherit
-        it; the plant's sampling thread runs one level higher. Returns the policy to restore."""
+        context, the executor and the DDS threads exist, so all of them inherit it; the plant's
+        sampling thread runs one level higher. Returns the policy to restore. Multi-process: only the
+        node processes get it (:func:`~obm_control.graph.processes.child_priority`); this process,
+        the recorder's, keeps its policy."""
         prio = int(self.opts.realtime_priority or 0)
+        self.child_priority = 0
         if prio <= 0 or self.opts.mode != "realtime":
             return None
         old = (os.sched_getscheduler(0), os.sched_getparam(0))
@@ -224,6 +228,10 @@ class RigGraph(ProcessControl):
             return None
         for vals in (self.node_params["plant_node"],):
             vals.setdefault("realtime_priority", min(prio + 1, 99))
+        if self.opts.layout == "multi-process":
+            os.sched_setscheduler(0, *old)      # the node processes only (processes.child_priority)
+            self.child_priority = min(prio, 98)
+            return None
         return old
 
     def _make_watch(self, rec_node, writer, recorder):
