@@ -95,25 +95,27 @@ def test_the_gyro_waits_for_the_command_from_the_samples_publish(node_ctx, monke
         plant.destroy_node()
 
 
-def test_the_gyros_wait_ends_three_quarters_of_a_period_after_the_instant(node_ctx, monkeypatch):
+def test_the_gyros_wait_ends_half_a_period_after_the_instant(node_ctx, monkeypatch):
     """However long the wait after the publish, the sampling thread is free for the next sample:
-    the gyro goes out at the latest 3/4 Ts after the sample instant (here 1 ms after the publish,
-    against a 5 s wait without that bound); a command already in ends the wait at once."""
+    the gyro goes out at the latest Ts/2 after the sample instant (here, with a 2 s period, 1 ms after
+    the publish, against 0.5 s with a 3/4 Ts bound and 5 s with none); a command already in ends the
+    wait at once."""
     import time
     plant = _realtime_plant(node_ctx, monkeypatch)
     try:
         plant._gyro_wait = 5.0
+        plant.Ts = 2.0                          # the bound is half of it
         plant._answer_event.clear()
         plant._pending_gyro = b"gyro"
         now = time.monotonic()
         plant._t_pub_wall = now
-        plant._publish_gyro_after_answer(now - 0.75 * plant.Ts + 0.001)
-        assert 0.001 - 1e-6 <= plant.pub_gyro.times[0] - now < 2.5
+        plant._publish_gyro_after_answer(now - 0.5 * plant.Ts + 0.001)
+        assert 0.001 - 1e-6 <= plant.pub_gyro.times[0] - now < 0.25
         plant._answer_event.set()               # the command is in
         plant._pending_gyro = b"gyro"
         now = time.monotonic()
         plant._t_pub_wall = now
         plant._publish_gyro_after_answer(now)
-        assert plant.pub_gyro.times[1] - now < 2.5
+        assert plant.pub_gyro.times[1] - now < 0.25
     finally:
         plant.destroy_node()

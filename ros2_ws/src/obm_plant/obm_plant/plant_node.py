@@ -262,7 +262,7 @@ class PlantNode(Node):
 
     def _publish_gyro_after_answer(self, t_sample: float) -> None:
         """Realtime (sampling thread): publish the sample's gyro once its command is in, at the
-        latest ``_gyro_wait`` after the sample's publish, and never later than 3/4 of a period after
+        latest ``_gyro_wait`` after the sample's publish, and never later than half a period after
         the sample instant ``t_sample`` (time.monotonic()): the thread has the next sample to take.
 
         (From the publish, not from the instant: the integration before the publish took 0.2-0.3 ms
@@ -271,7 +271,7 @@ class PlantNode(Node):
         gyro, self._pending_gyro = self._pending_gyro, None
         if gyro is None:
             return
-        deadline = min(self._t_pub_wall + self._gyro_wait, t_sample + 0.75 * self.Ts)
+        deadline = min(self._t_pub_wall + self._gyro_wait, t_sample + 0.5 * self.Ts)
         self._answer_event.wait(max(0.0, deadline - time.monotonic()))
         self.pub_gyro.publish(gyro)
 
