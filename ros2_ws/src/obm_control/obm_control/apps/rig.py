@@ -162,8 +162,9 @@ def parser():
     ap.add_argument("--network", choices=("localhost", "subnet"),
                     help="DDS discovery range (default: LOCALHOST unless ROS_AUTOMATIC_DISCOVERY_RANGE is set)")
     ap.add_argument("--realtime-priority", type=int, default=0, metavar="P",
-                    help="realtime, opt-in: SCHED_FIFO priority P for the rig (P+1 for the plant's sampling thread; "
-                         "needs CAP_SYS_NICE); default 0 = normal scheduling")
+                    help="realtime, opt-in: SCHED_FIFO priority P for the rig's nodes (P+1 for the plant's sampling "
+                         "thread; multi-process: the node processes, not the recorder's; needs CAP_SYS_NICE); "
+                         "default 0 = normal scheduling")
     ap.add_argument("--cpu-latency", type=_cpu_latency, default=0, metavar="US|off",
                     help="hold a CPU wake-up latency target of US µs while the run lasts (Linux PM QoS, "
                          "/dev/cpu_dma_latency; needs root, else a warning): 0 keeps idle CPUs polling, so that a "

@@ -42,7 +42,7 @@ class GraphOptions:
     require_subscribers: dict = field(default_factory=dict)
     require_publishers: dict = field(default_factory=dict)
     command_binding: bool = True            # False: the plant takes any command (only to show the attack)
-    realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the rig's threads (0 = off)
+    realtime_priority: int = 0              # realtime, opt-in: SCHED_FIFO priority of the nodes' threads (0 = off)
     # the CPUs' wake-up latency target [µs] held while the run lasts (Linux PM QoS, /dev/cpu_dma_latency:
     # 0 = idle CPUs poll instead of halting); None: no request, the system's idle states
     cpu_latency_us: int | None = 0
