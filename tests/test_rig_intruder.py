@@ -57,7 +57,10 @@ def test_lockstep_intruder_is_rejected_and_changes_nothing(tmp_path, domain_id):
         m = _run(tmp_path, "attacked", domain_id)
     finally:
         sent = intruder.stop()
-    assert sent["sent"] > 500                               # it answered (nearly) every one of the 601 samples
+    # it took part: the intruder answers each sample it has taken when the run ends and it is stopped, and
+    # a fast lockstep graph outruns it (seen: 321 of 601 on an idle fresh clone); the rejection of every
+    # one it sent is what the lines below assert exactly
+    assert sent["sent"] > 150
     assert m["rmse"] == clean["rmse"]                       # exactly: not one foreign torque was applied
     assert m["peak_torque"] == clean["peak_torque"]
     assert m["commands_foreign_recorded"] == sent["sent"]   # the bag shows every intruder message as foreign
